@@ -1,0 +1,69 @@
+"""6-DOF rigid-body equations of motion: flat earth, NED position, body velocity, quaternion attitude.
+
+State (13 floats): pn pe pd | u v w (body, m/s) | q0 q1 q2 q3 (body->NED) | p q r (body, rad/s).
+Rotational dynamics use the full inertia tensor: omega_dot = J^-1 (M - omega x J omega).
+"""
+from __future__ import annotations
+
+from .airframe import Airframe
+
+
+class Inertia:
+    """The inertia tensor and its inverse, as 9 floats each (row major)."""
+
+    def __init__(self, af: Airframe, rotor_inertia: float = 0.0) -> None:
+        self.mass = af.mass
+        j = (af.Ixx, -af.Ixy, -af.Ixz,
+             -af.Ixy, af.Iyy, -af.Iyz,
+             -af.Ixz, -af.Iyz, af.Izz)
+        self.j = j
+        self.j_inv = _inverse3(j)
+        self.rotor_inertia = rotor_inertia
+
+
+def _inverse3(m: tuple[float, ...]) -> tuple[float, ...]:
+    a, b, c, d, e, f, g, h, i = m
+    co = (e * i - f * h, -(d * i - f * g), d * h - e * g,
+          -(b * i - c * h), a * i - c * g, -(a * h - b * g),
+          b * f - c * e, -(a * f - c * d), a * e - b * d)
+    det = a * co[0] + b * co[1] + c * co[2]
+    # inverse = adjugate / det, adjugate = transpose of cofactors
+    return (co[0] / det, co[3] / det, co[6] / det,
+            co[1] / det, co[4] / det, co[7] / det,
+            co[2] / det, co[5] / det, co[8] / det)
+
+
+def rigid_body_derivative(inertia: Inertia, x, r: tuple[float, ...], fx: float, fy: float, fz: float,
+                          mx: float, my: float, mz: float, rotor_omega: float = 0.0) -> list[float]:
+    """Time derivative of the 13-float state under body forces (N) and moments (N m).
+
+    r is the body->NED rotation of x's quaternion (passed in because the caller already has it).
+    rotor_omega adds the propeller's angular momentum (spinning about +x) to the gyroscopic terms.
+    """
+    u, v, w = x[3], x[4], x[5]
+    q0, q1, q2, q3 = x[6], x[7], x[8], x[9]
+    p, q, rr = x[10], x[11], x[12]
+    m = inertia.mass
+    j = inertia.j
+    hx = j[0] * p + j[1] * q + j[2] * rr + inertia.rotor_inertia * rotor_omega
+    hy = j[3] * p + j[4] * q + j[5] * rr
+    hz = j[6] * p + j[7] * q + j[8] * rr
+    tx = mx - (q * hz - rr * hy)
+    ty = my - (rr * hx - p * hz)
+    tz = mz - (p * hy - q * hx)
+    ji = inertia.j_inv
+    return [
+        r[0] * u + r[1] * v + r[2] * w,
+        r[3] * u + r[4] * v + r[5] * w,
+        r[6] * u + r[7] * v + r[8] * w,
+        rr * v - q * w + fx / m,
+        p * w - rr * u + fy / m,
+        q * u - p * v + fz / m,
+        -0.5 * (p * q1 + q * q2 + rr * q3),
+        0.5 * (p * q0 + rr * q2 - q * q3),
+        0.5 * (q * q0 - rr * q1 + p * q3),
+        0.5 * (rr * q0 + q * q1 - p * q2),
+        ji[0] * tx + ji[1] * ty + ji[2] * tz,
+        ji[3] * tx + ji[4] * ty + ji[5] * tz,
+        ji[6] * tx + ji[7] * ty + ji[8] * tz,
+    ]

@@ -1,0 +1,122 @@
+"""Sensors with seeded noise, bias, rate and latency: IMU, barometer, airspeed, magnetometer, GPS.
+
+Outputs are SI (m/s^2, rad/s, Pa, K, tesla, degrees only for latitude/longitude); conversion to
+MAVLink units happens at the link. Biases are drawn once per flight from the rng passed in; noise is
+drawn in a fixed order every sample, so the same seed gives the same readings.
+"""
+from __future__ import annotations
+
+import math
+import random
+from collections import deque
+from dataclasses import dataclass
+
+from uavmath.atmosphere import isa, pressure_altitude
+from uavmath.geodesy import Home, ned_to_geodetic
+
+from .airframe import Airframe
+
+# Centred dipole of IGRF-13 at 2020: geomagnetic north pole and field at the equator.
+_DIPOLE_POLE_LAT, _DIPOLE_POLE_LON, _DIPOLE_B0 = 80.65, -72.68, 29.40e-6
+
+
+def dipole_field_ned(lat_deg: float, lon_deg: float) -> tuple[float, float, float]:
+    """Earth's field (tesla, NED) from a tilted dipole: inclination and declination within a few
+    degrees of the real field at mid latitudes, which is what a simulated compass needs."""
+    def ecef_unit(lat: float, lon: float) -> tuple[float, float, float]:
+        la, lo = math.radians(lat), math.radians(lon)
+        return math.cos(la) * math.cos(lo), math.cos(la) * math.sin(lo), math.sin(la)
+    m = ecef_unit(_DIPOLE_POLE_LAT, _DIPOLE_POLE_LON)
+    rr = ecef_unit(lat_deg, lon_deg)
+    dot = sum(a * b for a, b in zip(m, rr))
+    b = [-_DIPOLE_B0 * (3.0 * dot * ri - mi) for ri, mi in zip(rr, m)]
+    la, lo = math.radians(lat_deg), math.radians(lon_deg)
+    n = (-math.sin(la) * math.cos(lo), -math.sin(la) * math.sin(lo), math.cos(la))
+    e = (-math.sin(lo), math.cos(lo), 0.0)
+    d = (-math.cos(la) * math.cos(lo), -math.cos(la) * math.sin(lo), -math.sin(la))
+    return tuple(sum(bi * ui for bi, ui in zip(b, u)) for u in (n, e, d))
+
+
+@dataclass(frozen=True)
+class GpsFix:
+    time_s: float            # when the fix was valid (the reading arrives gps_latency later)
+    lat_deg: float
+    lon_deg: float
+    alt_m: float             # AMSL
+    vel_ned: tuple[float, float, float]
+    eph_m: float
+    epv_m: float
+    fix_type: int = 3
+    satellites: int = 12
+
+
+@dataclass(frozen=True)
+class SensorReadings:
+    time_s: float
+    accel: tuple[float, float, float]   # body, m/s^2, specific force
+    gyro: tuple[float, float, float]    # body, rad/s
+    mag: tuple[float, float, float]     # body, tesla
+    abs_pressure_pa: float
+    diff_pressure_pa: float
+    temperature_k: float
+    pressure_alt_m: float
+    gps: GpsFix | None                  # the latest fix that has arrived (None before the first)
+    gps_new: bool                       # a fix arrived since the previous sample
+
+
+class Sensors:
+    def __init__(self, af: Airframe, home: Home, rng: random.Random) -> None:
+        self.af = af
+        self.home = home
+        self.rng = rng
+        g = rng.gauss
+        self.gyro_bias = tuple(g(0.0, af.gyro_bias) for _ in range(3))
+        self.accel_bias = tuple(g(0.0, af.accel_bias) for _ in range(3))
+        self.baro_bias = g(0.0, af.baro_bias)
+        self.airspeed_bias = g(0.0, af.airspeed_bias)
+        self.field_ned = dipole_field_ned(home.lat_deg, home.lon_deg)
+        self._gps_err = [g(0.0, af.gps_h_sigma), g(0.0, af.gps_h_sigma), g(0.0, af.gps_v_sigma)]
+        self._gps_period = 1.0 / af.gps_rate
+        self._next_gps_t = 0.0
+        self._pending: deque[tuple[float, GpsFix]] = deque()
+        self._gps: GpsFix | None = None
+
+    def _gps_sample(self, t: float, pos_ned, vel_ned) -> GpsFix:
+        af, g = self.af, self.rng.gauss
+        # First-order Gauss-Markov errors, discretised exactly for the sample interval.
+        a = math.exp(-self._gps_period / af.gps_tau)
+        s = math.sqrt(1.0 - a * a)
+        e = self._gps_err
+        e[0] = a * e[0] + s * g(0.0, af.gps_h_sigma)
+        e[1] = a * e[1] + s * g(0.0, af.gps_h_sigma)
+        e[2] = a * e[2] + s * g(0.0, af.gps_v_sigma)
+        lat, lon, alt = ned_to_geodetic(self.home, pos_ned[0] + e[0], pos_ned[1] + e[1], pos_ned[2] + e[2])
+        vn = af.gps_vel_noise
+        vel = (vel_ned[0] + g(0.0, vn), vel_ned[1] + g(0.0, vn), vel_ned[2] + g(0.0, vn))
+        return GpsFix(t, lat, lon, alt, vel, max(af.gps_h_sigma, 0.3), max(af.gps_v_sigma, 0.5))
+
+    def sample(self, t: float, pos_ned, vel_ned, dcm, rates, specific_force, u_rel: float) -> SensorReadings:
+        af, g = self.af, self.rng.gauss
+        gn, an = af.gyro_noise, af.accel_noise
+        gyro = tuple(w + b + g(0.0, gn) for w, b in zip(rates, self.gyro_bias))
+        accel = tuple(f + b + g(0.0, an) for f, b in zip(specific_force, self.accel_bias))
+        fn, fe, fd = self.field_ned
+        r = dcm
+        mn = af.mag_noise
+        mag = (r[0] * fn + r[3] * fe + r[6] * fd + g(0.0, mn),
+               r[1] * fn + r[4] * fe + r[7] * fd + g(0.0, mn),
+               r[2] * fn + r[5] * fe + r[8] * fd + g(0.0, mn))
+        temp, p_static, rho = isa(self.home.alt_m - pos_ned[2])
+        p_abs = p_static + self.baro_bias + g(0.0, af.baro_noise)
+        q_pitot = 0.5 * rho * u_rel * abs(u_rel)
+        diff = q_pitot + self.airspeed_bias + g(0.0, af.airspeed_noise)
+        # GPS: sample on its own schedule, deliver after the latency.
+        while t + 1e-9 >= self._next_gps_t:
+            fix = self._gps_sample(self._next_gps_t, pos_ned, vel_ned)
+            self._pending.append((self._next_gps_t + af.gps_latency, fix))
+            self._next_gps_t += self._gps_period
+        new = False
+        while self._pending and self._pending[0][0] <= t + 1e-9:
+            self._gps = self._pending.popleft()[1]
+            new = True
+        return SensorReadings(t, accel, gyro, mag, p_abs, diff, temp, pressure_altitude(p_abs), self._gps, new)

@@ -1,0 +1,215 @@
+"""The simulator executive: one fixed-step RK4 physics loop with the models called in a fixed order.
+
+Per physics step: atmosphere -> wind -> battery voltage -> RK4 of the 19-float state (actuators,
+propulsion, aerodynamics, ground and rigid body inside, see dynamics.py) -> limits -> ground and crash
+check. Time is a step counter times dt, so no clock is read and the same seed gives the same flight.
+The exchange with an autopilot (sample sensors, take commands) happens at any multiple of dt.
+"""
+from __future__ import annotations
+
+import math
+import random
+from dataclasses import dataclass
+
+from uavmath.atmosphere import isa
+from uavmath.geodesy import Home, ned_to_geodetic
+from uavmath.rotations import euler_to_quat, quat_normalize, quat_to_dcm, quat_to_euler
+
+from .airframe import Airframe, load_airframe
+from .battery import terminal_voltage
+from .dynamics import I_CHARGE, I_LEFT, I_OMEGA, I_RIGHT, N_STATE, Aux, Inputs, Model, rk4
+from .ground import crash_reason, resting_depth, touching
+from .sensors import SensorReadings, Sensors
+from .servos import clamp_servo
+from .wind import WindModel
+
+DEFAULT_HOME = Home(23.1586, 113.3540, 20.0)  # South China Agricultural University, Guangzhou
+
+
+@dataclass(frozen=True)
+class Truth:
+    """Ground truth at one instant, SI units."""
+    time_s: float
+    pos_ned: tuple[float, float, float]
+    lat_deg: float
+    lon_deg: float
+    alt_m: float                       # AMSL
+    vel_ned: tuple[float, float, float]
+    vel_body: tuple[float, float, float]
+    quat: tuple[float, float, float, float]
+    euler: tuple[float, float, float]  # roll, pitch, yaw
+    rates: tuple[float, float, float]  # body p, q, r
+    specific_force: tuple[float, float, float]
+    airspeed: float
+    alpha: float
+    beta: float
+    wind_ned: tuple[float, float, float]
+    elevator: float
+    aileron: float
+    throttle: float
+    motor_rad_s: float
+    thrust_n: float
+    battery_voltage: float
+    battery_current: float
+    battery_used_ah: float
+    battery_remaining: float
+    on_ground: bool
+    crashed: bool
+    crash_reason: str | None
+
+
+class Simulator:
+    def __init__(self, airframe: Airframe | None = None, home: Home = DEFAULT_HOME, seed: int = 0,
+                 wind: WindModel | None = None, physics_rate_hz: float = 200.0,
+                 battery_charge: float = 1.0, heading_rad: float = 0.0) -> None:
+        if not (math.isfinite(physics_rate_hz) and physics_rate_hz >= 200.0):
+            raise ValueError(f"physics_rate_hz {physics_rate_hz!r} must be at least 200")
+        if not (math.isfinite(battery_charge) and 0.0 < battery_charge <= 1.0):
+            raise ValueError(f"battery_charge {battery_charge!r} must be within (0, 1]")
+        self.af = airframe or load_airframe()
+        self.model = Model(self.af)
+        self.home = home
+        self.dt = 1.0 / physics_rate_hz
+        self.steps = 0
+        # One rng per consumer, derived from the seed, so enabling turbulence does not change noise.
+        self.sensors = Sensors(self.af, home, random.Random(f"{seed}/sensors"))
+        self.wind = wind or WindModel(random.Random(f"{seed}/wind"))
+        self.left_cmd = self.right_cmd = self.throttle = 0.0
+        self.crashed = False
+        self.crash_reason: str | None = None
+        self._wind_ned = self.wind.steady_ned
+        q = euler_to_quat(0.0, 0.0, heading_rad)
+        x = [0.0] * N_STATE
+        x[2] = resting_depth(self.af)
+        x[6:10] = q
+        x[I_CHARGE] = (1.0 - battery_charge) * self.af.batt_C
+        self.x = x
+        self._aux: Aux | None = None     # derived quantities at the present state, computed on demand
+        self._start = self._evaluate()   # ... at the start of the last step (battery current, airspeed)
+
+    # --- inputs -------------------------------------------------------------------------------
+    @property
+    def time_s(self) -> float:
+        return self.steps * self.dt
+
+    def set_controls(self, left: float, right: float, throttle: float) -> None:
+        """Normalised commands: elevons -1..1 of full travel (positive trailing edge down), throttle 0..1.
+        Non-finite values are refused and the previous commands kept."""
+        for name, v in (("left", left), ("right", right), ("throttle", throttle)):
+            if not math.isfinite(v):
+                raise ValueError(f"control {name} = {v!r} is not finite")
+        t = self.af.servo_travel
+        self.left_cmd = max(-1.0, min(1.0, left)) * t
+        self.right_cmd = max(-1.0, min(1.0, right)) * t
+        self.throttle = max(0.0, min(1.0, throttle))
+
+    def hand_launch(self) -> bool:
+        """Throw the aircraft from rest: launch airspeed and pitch along its heading. Returns False
+        (and does nothing) unless it is resting intact on the ground."""
+        if self.crashed or not self.aux.touching or self.groundspeed() > 1.0:
+            return False
+        af, x = self.af, self.x
+        _, _, psi = quat_to_euler(*x[6:10])
+        q = euler_to_quat(0.0, af.launch_pitch, psi)
+        r = quat_to_dcm(*q)
+        wn, we, wd = self._wind_ned
+        # The thrower gives airspeed: ground velocity = airspeed along the nose + wind.
+        vn = r[0] * af.launch_speed + wn
+        ve = r[3] * af.launch_speed + we
+        vd = r[6] * af.launch_speed + wd
+        x[2] = -af.launch_height
+        x[3] = r[0] * vn + r[3] * ve + r[6] * vd
+        x[4] = r[1] * vn + r[4] * ve + r[7] * vd
+        x[5] = r[2] * vn + r[5] * ve + r[8] * vd
+        x[6:10] = q
+        x[10] = x[11] = x[12] = 0.0
+        self._aux = None
+        self._start = self._evaluate()
+        return True
+
+    # --- stepping -----------------------------------------------------------------------------
+    def _inputs(self) -> Inputs:
+        x = self.x
+        _, _, rho = isa(self.home.alt_m - x[2])
+        start = getattr(self, "_start", None)
+        v_batt = terminal_voltage(self.af, x[I_CHARGE], start.battery_current if start else 0.0)
+        wn, we, wd = self._wind_ned
+        # An empty pack delivers nothing: the throttle has no effect.
+        thr = self.throttle if v_batt > 0.0 else 0.0
+        return Inputs(self.left_cmd, self.right_cmd, thr, v_batt, wn, we, wd, rho)
+
+    def _evaluate(self) -> Aux:
+        return self.model.derivative(self.x, self._inputs(), want_aux=True)[1]
+
+    @property
+    def aux(self) -> Aux:
+        if self._aux is None:
+            self._aux = self._evaluate()
+        return self._aux
+
+    def step(self) -> None:
+        """One physics step of dt."""
+        dt = self.dt
+        if self.crashed:
+            self.steps += 1
+            return
+        x = self.x
+        _, _, psi = quat_to_euler(*x[6:10])
+        self._wind_ned = self.wind.step(self.time_s, dt, -x[2], self._start.airspeed, psi)
+        inp = self._inputs()
+        x, self._start = rk4(self.model, x, inp, dt)
+        x[6:10] = quat_normalize(*x[6:10])
+        x[I_LEFT], x[I_LEFT + 1] = clamp_servo(self.af, x[I_LEFT], x[I_LEFT + 1])
+        x[I_RIGHT], x[I_RIGHT + 1] = clamp_servo(self.af, x[I_RIGHT], x[I_RIGHT + 1])
+        x[I_OMEGA] = max(x[I_OMEGA], 0.0)
+        self.x = x
+        self.steps += 1
+        self._aux = None
+        if touching(self.af, x):
+            self._check_crash()
+
+    def _check_crash(self) -> None:
+        x = self.x
+        r = quat_to_dcm(*x[6:10])
+        sink = r[6] * x[3] + r[7] * x[4] + r[8] * x[5]
+        roll, pitch, _ = quat_to_euler(*x[6:10])
+        reason = crash_reason(self.af, sink, roll, pitch)
+        if reason is not None:
+            self.crashed = True
+            self.crash_reason = f"t={self.time_s:.2f} s: {reason}"
+            for i in (3, 4, 5, 10, 11, 12, I_OMEGA, I_LEFT + 1, I_RIGHT + 1):
+                x[i] = 0.0
+            self._start = self._evaluate()
+
+    def advance(self, duration_s: float) -> None:
+        """Step the physics for duration_s (rounded to whole physics steps)."""
+        for _ in range(max(0, round(duration_s / self.dt))):
+            self.step()
+
+    # --- outputs ------------------------------------------------------------------------------
+    def groundspeed(self) -> float:
+        x = self.x
+        return math.sqrt(x[3] ** 2 + x[4] ** 2 + x[5] ** 2)
+
+    def truth(self) -> Truth:
+        x, aux = self.x, self.aux
+        q = (x[6], x[7], x[8], x[9])
+        r = quat_to_dcm(*q)
+        u, v, w = x[3], x[4], x[5]
+        vel_ned = (r[0] * u + r[1] * v + r[2] * w, r[3] * u + r[4] * v + r[5] * w, r[6] * u + r[7] * v + r[8] * w)
+        lat, lon, alt = ned_to_geodetic(self.home, x[0], x[1], x[2])
+        v_batt = terminal_voltage(self.af, x[I_CHARGE], aux.battery_current)
+        return Truth(
+            self.time_s, (x[0], x[1], x[2]), lat, lon, alt, vel_ned, (u, v, w), q, quat_to_euler(*q),
+            (x[10], x[11], x[12]), aux.specific_force, aux.airspeed, aux.alpha, aux.beta, self._wind_ned,
+            aux.elevator, aux.aileron, self.throttle, x[I_OMEGA], aux.thrust, v_batt, aux.battery_current,
+            x[I_CHARGE], max(0.0, 1.0 - x[I_CHARGE] / self.af.batt_C), aux.touching, self.crashed,
+            self.crash_reason)
+
+    def sample_sensors(self) -> SensorReadings:
+        x, aux = self.x, self.aux
+        r = quat_to_dcm(x[6], x[7], x[8], x[9])
+        u, v, w = x[3], x[4], x[5]
+        vel_ned = (r[0] * u + r[1] * v + r[2] * w, r[3] * u + r[4] * v + r[5] * w, r[6] * u + r[7] * v + r[8] * w)
+        return self.sensors.sample(self.time_s, (x[0], x[1], x[2]), vel_ned, r, (x[10], x[11], x[12]),
+                                   aux.specific_force, aux.u_rel)

@@ -1,0 +1,189 @@
+"""Trim: the steady flight condition for a given airspeed, climb angle and turn radius.
+
+Unknowns: alpha, beta, roll, elevator, aileron, throttle and motor speed. Equations: the rigid-body
+accelerations (u, v, w, p, q, r) and the motor's speed derivative vanish, evaluated by the same
+`Model.derivative` the simulator integrates. The flying wing has no rudder, so sideslip and bank
+are outcomes of the balance (the propeller's torque is trimmed by aileron, its yaw by sideslip).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from uavmath.atmosphere import isa
+from uavmath.rotations import euler_to_quat
+
+from .airframe import Airframe
+from .aerodynamics import coefficients
+from .battery import terminal_voltage
+from .dynamics import I_CHARGE, I_LEFT, I_OMEGA, I_RIGHT, N_STATE, Inputs, Model
+from .servos import mix_elevons
+
+TRIM_ALTITUDE_AGL = 100.0  # m: clear of the ground; density is taken at home altitude + this
+
+
+@dataclass(frozen=True)
+class TrimCondition:
+    airspeed: float            # m/s
+    climb: float = 0.0         # rad, flight-path angle in the air mass
+    turn_radius: float = math.inf  # m, positive turns right, negative left, inf straight
+    altitude_amsl: float = 20.0 + TRIM_ALTITUDE_AGL
+    battery_charge: float = 1.0  # state of charge the trim is computed at (full pack by default)
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.airspeed) and 3.0 <= self.airspeed <= 60.0):
+            raise ValueError(f"airspeed {self.airspeed!r} m/s is outside [3, 60]")
+        if not (math.isfinite(self.climb) and abs(self.climb) <= math.radians(30.0)):
+            raise ValueError(f"climb angle {math.degrees(self.climb)!r} deg is outside [-30, 30]")
+        if math.isnan(self.turn_radius) or abs(self.turn_radius) < 5.0:
+            raise ValueError(f"turn radius {self.turn_radius!r} m must be at least 5 m in magnitude (or inf)")
+
+    @property
+    def turn_rate(self) -> float:
+        return 0.0 if math.isinf(self.turn_radius) else self.airspeed * math.cos(self.climb) / self.turn_radius
+
+
+@dataclass(frozen=True)
+class TrimResult:
+    airspeed_mps: float
+    climb_deg: float
+    turn_radius_m: float | None
+    alpha_deg: float
+    beta_deg: float
+    roll_deg: float
+    pitch_deg: float
+    elevator_deg: float   # the paper's sign: positive de gives a nose-down moment
+    aileron_deg: float
+    throttle: float
+    thrust_N: float
+    motor_rad_s: float
+    motor_rpm: float
+    current_A: float      # from the battery, including avionics
+    voltage_V: float
+    power_W: float        # electrical power drawn from the battery
+    shaft_power_W: float
+    CL: float
+    CD: float
+    lift_to_drag: float
+    endurance_min: float  # holding this condition from the trim's charge down to the reserve
+    endurance_reserve_pct: float
+    residual: float       # norm of the scaled accelerations at the solution
+    feasible: bool
+    problems: tuple[str, ...]
+
+    def as_dict(self) -> dict:
+        d = asdict(self)
+        d["problems"] = list(self.problems)
+        return d
+
+
+def pitch_for_climb(alpha: float, beta: float, phi: float, gamma: float) -> float:
+    """Pitch angle giving flight-path angle gamma (Stevens & Lewis, eq. 3.6-13)."""
+    a = math.cos(alpha) * math.cos(beta)
+    b = math.sin(phi) * math.sin(beta) + math.cos(phi) * math.sin(alpha) * math.cos(beta)
+    sg = math.sin(gamma)
+    return math.atan2(a * b + sg * math.sqrt(max(a * a - sg * sg + b * b, 0.0)), a * a - sg * sg)
+
+
+def trim_state(af: Airframe, cond: TrimCondition, z) -> tuple[list[float], Inputs]:
+    """State and inputs for unknowns z = (alpha, beta, phi, de, da, throttle, omega)."""
+    alpha, beta, phi, de, da, thr, omega = (float(v) for v in z)
+    theta = pitch_for_climb(alpha, beta, phi, cond.climb)
+    v = cond.airspeed
+    x = [0.0] * N_STATE
+    x[2] = -TRIM_ALTITUDE_AGL
+    x[3] = v * math.cos(alpha) * math.cos(beta)
+    x[4] = v * math.sin(beta)
+    x[5] = v * math.sin(alpha) * math.cos(beta)
+    x[6:10] = euler_to_quat(phi, theta, 0.0)
+    psi_dot = cond.turn_rate
+    x[10] = -psi_dot * math.sin(theta)
+    x[11] = psi_dot * math.sin(phi) * math.cos(theta)
+    x[12] = psi_dot * math.cos(phi) * math.cos(theta)
+    left, right = mix_elevons(de, da)
+    x[I_LEFT], x[I_RIGHT] = left, right
+    x[I_OMEGA] = omega
+    x[I_CHARGE] = (1.0 - cond.battery_charge) * af.batt_C
+    _, _, rho = isa(cond.altitude_amsl)
+    return x, Inputs(left, right, thr, 0.0, 0.0, 0.0, 0.0, rho)
+
+
+def _with_voltage(af: Airframe, model: Model, x, inp: Inputs) -> Inputs:
+    # Terminal voltage depends (weakly, R = 6 mOhm) on the current it supplies: two fixed-point passes.
+    current = 0.0
+    for _ in range(3):
+        inp = inp._replace(v_battery=terminal_voltage(af, x[I_CHARGE], current))
+        current = model.derivative(x, inp, want_aux=True)[1].battery_current
+    return inp
+
+
+def trim(af: Airframe, cond: TrimCondition) -> TrimResult:
+    model = Model(af)
+    # Residuals scaled to comparable sizes: accelerations per g, angular accelerations per rad/s^2,
+    # motor torque imbalance per 0.01 N m.
+    def residual(z):
+        x, inp = trim_state(af, cond, z)
+        inp = _with_voltage(af, model, x, inp)
+        dx = model.derivative(x, inp)
+        return [dx[3] / 9.81, dx[4] / 9.81, dx[5] / 9.81, dx[10], dx[11], dx[12],
+                dx[I_OMEGA] * af.rotor_inertia / 0.01]
+
+    omega0 = math.sqrt(0.05 * 0.5 * 1.225 * cond.airspeed ** 2 * af.S / af.KT)
+    z0 = [0.06, 0.0, 0.0, -0.05, 0.0, 0.4, omega0]
+    sol = least_squares(residual, z0, xtol=1e-14, ftol=1e-14, gtol=1e-14, max_nfev=2000,
+                        bounds=([-0.5, -0.5, -1.4, -1.0, -1.0, -0.5, 0.0], [0.8, 0.5, 1.4, 1.0, 1.0, 1.5, 1e4]))
+    alpha, beta, phi, de, da, thr, omega = (float(v) for v in sol.x)
+    x, inp = trim_state(af, cond, sol.x)
+    inp = _with_voltage(af, model, x, inp)
+    _, aux = model.derivative(x, inp, want_aux=True)
+    from .propulsion import propulsion
+    prop = propulsion(af, omega, thr, inp.v_battery, aux.u_rel, inp.rho)
+    k = af.b / (2.0 * cond.airspeed), af.c / (2.0 * cond.airspeed)
+    cl, cd, *_ = coefficients(af, alpha, beta, k[0] * x[10], k[1] * x[11], k[0] * x[12], de, da)
+    theta = pitch_for_climb(alpha, beta, phi, cond.climb)
+    res = float(np.linalg.norm(sol.fun))
+    problems = []
+    if res > 1e-6:
+        problems.append(f"no steady solution (residual {res:.2e})")
+    if not 0.0 <= thr <= 1.0:
+        problems.append(f"needs throttle {thr:.2f}, outside 0..1")
+    travel = af.servo_travel
+    if abs(de) + abs(da) > travel:
+        problems.append(f"needs {math.degrees(abs(de) + abs(da)):.1f} deg of elevon, travel is {math.degrees(travel):.1f}")
+    if alpha > af.alpha_stall:
+        problems.append(f"alpha {math.degrees(alpha):.1f} deg is past the stall ({math.degrees(af.alpha_stall):.1f})")
+    p_motor = thr * prop.motor_current / af.esc_efficiency * inp.v_battery
+    endurance = endurance_minutes(af, p_motor, cond.battery_charge) if not problems else 0.0
+    return TrimResult(
+        cond.airspeed, math.degrees(cond.climb), None if math.isinf(cond.turn_radius) else cond.turn_radius,
+        math.degrees(alpha), math.degrees(beta), math.degrees(phi), math.degrees(theta),
+        math.degrees(de), math.degrees(da), thr, prop.thrust, omega, omega * 30.0 / math.pi,
+        prop.battery_current, inp.v_battery, inp.v_battery * prop.battery_current, prop.shaft_power,
+        cl, cd, cl / cd if cd > 0 else math.inf, endurance, 100.0 * af.batt_reserve, res,
+        not problems, tuple(problems))
+
+
+def endurance_minutes(af: Airframe, motor_power_w: float, charge: float = 1.0, n: int = 400) -> float:
+    """Minutes to draw the pack from `charge` down to the reserve at constant motor power.
+
+    The current rises as the Shepherd voltage falls: dt = d(it) / I(it), I = P/V(it, I) + I_avionics.
+    """
+    it0 = (1.0 - charge) * af.batt_C
+    it1 = (1.0 - af.batt_reserve) * af.batt_C
+    if it1 <= it0:
+        return 0.0
+    h = (it1 - it0) / n
+    hours = 0.0
+    for k in range(n):
+        it = it0 + (k + 0.5) * h
+        current = motor_power_w / af.batt_E0 + af.avionics_current
+        for _ in range(4):
+            v = terminal_voltage(af, it, current)
+            if v <= 0.0:
+                return 60.0 * hours
+            current = motor_power_w / v + af.avionics_current
+        hours += h / current
+    return 60.0 * hours
