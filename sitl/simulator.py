@@ -127,6 +127,31 @@ class Simulator:
         self._start = self._evaluate()
         return True
 
+    def start_in_trim(self, airspeed: float, altitude_agl: float = 100.0, heading_rad: float = 0.0,
+                      climb: float = 0.0, turn_radius: float = math.inf):
+        """Place the aircraft in steady trimmed flight (controls set to the trim) and return the trim."""
+        from .trim import TrimCondition, trim, trim_state
+        cond = TrimCondition(airspeed, climb, turn_radius, self.home.alt_m + altitude_agl,
+                             max(1e-6, 1.0 - self.x[I_CHARGE] / self.af.batt_C))
+        result = trim(self.af, cond)
+        if not result.feasible:
+            raise ValueError(f"no trim at {airspeed} m/s: " + "; ".join(result.problems))
+        z = [math.radians(result.alpha_deg), math.radians(result.beta_deg), math.radians(result.roll_deg),
+             math.radians(result.elevator_deg), math.radians(result.aileron_deg), result.throttle,
+             result.motor_rad_s]
+        x, inp = trim_state(self.af, cond, z)
+        x[2] = -altitude_agl
+        if heading_rad:
+            from uavmath.rotations import quat_to_euler as q2e
+            phi, theta, _ = q2e(*x[6:10])
+            x[6:10] = euler_to_quat(phi, theta, heading_rad)
+        t = self.af.servo_travel
+        self.set_controls(inp.left_cmd / t, inp.right_cmd / t, inp.throttle)
+        self.x = x
+        self._aux = None
+        self._start = self._evaluate()
+        return result
+
     # --- stepping -----------------------------------------------------------------------------
     def _inputs(self) -> Inputs:
         x = self.x

@@ -13,7 +13,7 @@ model, which is not modelled here). W20 is the wind speed at 20 ft:
 Dryden spectra, one-sided in rad/s, each integrating to sigma^2 over [0, inf), V the airspeed:
 
     Phi_u(w) = sigma_u^2 (2 L_u / (pi V)) / (1 + (L_u w / V)^2)
-    Phi_v(w) = sigma_v^2 (L_v / (pi V)) (1 + 3 (L_v w / V)^2) / (1 + (L_v w / V)^2)^2   (Phi_w alike)
+    Phi_v(w) = sigma_v^2 (L_v / (pi V)) (1 + 3 (L_v w / V)^2) / (1 + (L_v w / V)^2)^2  (Phi_w alike)
 
 which are unit white noise through the shaping filters, with T = L / V,
 
@@ -122,7 +122,10 @@ def _step_coeffs(theta: float) -> tuple[float, float, float, float]:
 
 @dataclass(frozen=True)
 class Gust:
-    """MIL-F-8785C discrete 1-cosine gust: peak amplitude_ned after length_m flown, zero after 2 length_m."""
+    """MIL-F-8785C discrete 1-cosine gust.
+
+    Peaks at amplitude_ned once length_m has been flown since start_s; zero again after 2 length_m.
+    """
 
     start_s: float
     length_m: float    # gust length d_m (ramp over distance flown)
@@ -180,7 +183,7 @@ class WindModel:
         self.reset()
 
     def reset(self) -> None:
-        """Forget turbulence and gust progress. The rng is not touched; reseed it to replay a run."""
+        """Forget turbulence and gust progress. The rng is untouched: reseed it to replay a run."""
         self._started = False
         self._zu = 0.0
         self._zv1 = self._zv2 = 0.0
@@ -210,7 +213,8 @@ class WindModel:
         return self._wingspan
 
     @staticmethod
-    def steady_from(speed_mps: float, from_deg: float, down_mps: float = 0.0) -> tuple[float, float, float]:
+    def steady_from(speed_mps: float, from_deg: float,
+                    down_mps: float = 0.0) -> tuple[float, float, float]:
         """Meteorological convention: wind FROM from_deg (0 = from north blows towards south)."""
         speed = _real("speed_mps", speed_mps)
         if speed < 0.0:
@@ -222,7 +226,8 @@ class WindModel:
 
     def step(self, t_s: float, dt_s: float, altitude_agl_m: float, airspeed_mps: float,
              heading_rad: float) -> tuple[float, float, float]:
-        """Advance turbulence filters by dt and return total wind (steady + gusts + turbulence) in NED at time t_s + dt_s."""
+        """Advance turbulence filters by dt and return total wind (steady + gusts + turbulence)
+        in NED at time t_s + dt_s."""
         # One sum catches any NaN/inf; name the culprit only on the slow path.
         if not (math.isfinite(t_s + altitude_agl_m + airspeed_mps + heading_rad)
                 and 0.0 < dt_s < math.inf):

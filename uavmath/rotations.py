@@ -12,12 +12,14 @@ TWO_PI = 2.0 * math.pi
 
 def wrap_pi(angle: float) -> float:
     """Wrap an angle to [-pi, pi)."""
-    return (angle + math.pi) % TWO_PI - math.pi
+    return wrap_2pi(angle + math.pi) - math.pi
 
 
 def wrap_2pi(angle: float) -> float:
     """Wrap an angle to [0, 2 pi)."""
-    return angle % TWO_PI
+    a = angle % TWO_PI
+    # a tiny negative angle rounds to exactly 2 pi under %
+    return 0.0 if a >= TWO_PI else a
 
 
 def euler_to_quat(phi: float, theta: float, psi: float) -> tuple[float, float, float, float]:

@@ -1,0 +1,95 @@
+"""`uav-sitl`: the simulator process and its analysis commands (trim, modes, bench)."""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+from .airframe import AirframeError, load_airframe
+
+
+def _trim_table(d: dict) -> str:
+    rows = [
+        ("airspeed", f"{d['airspeed_mps']:.2f} m/s"), ("climb", f"{d['climb_deg']:.2f} deg"),
+        ("turn radius", "straight" if d["turn_radius_m"] is None else f"{d['turn_radius_m']:.1f} m"),
+        ("alpha", f"{d['alpha_deg']:.3f} deg"), ("beta", f"{d['beta_deg']:.3f} deg"),
+        ("roll", f"{d['roll_deg']:.3f} deg"), ("pitch", f"{d['pitch_deg']:.3f} deg"),
+        ("elevator (+ nose down)", f"{d['elevator_deg']:.3f} deg"), ("aileron", f"{d['aileron_deg']:.3f} deg"),
+        ("throttle", f"{d['throttle']:.3f}"), ("thrust", f"{d['thrust_N']:.3f} N"),
+        ("motor", f"{d['motor_rad_s']:.1f} rad/s ({d['motor_rpm']:.0f} rpm)"),
+        ("battery", f"{d['current_A']:.2f} A at {d['voltage_V']:.2f} V, {d['power_W']:.1f} W"),
+        ("shaft power", f"{d['shaft_power_W']:.1f} W"),
+        ("CL, CD, L/D", f"{d['CL']:.4f}, {d['CD']:.4f}, {d['lift_to_drag']:.2f}"),
+        ("endurance", f"{d['endurance_min']:.1f} min to {d['endurance_reserve_pct']:.0f} % reserve"),
+        ("residual", f"{d['residual']:.1e}"),
+        ("feasible", "yes" if d["feasible"] else "NO: " + "; ".join(d["problems"])),
+    ]
+    w = max(len(k) for k, _ in rows)
+    return "\n".join(f"{k:<{w}}  {v}" for k, v in rows)
+
+
+def _modes_table(d: dict) -> str:
+    lines = [f"modes at {d['airspeed_mps']:.1f} m/s (stick fixed, thrust constant)",
+             f"{'mode':<13}{'eigenvalue':>24}{'wn rad/s':>10}{'damping':>9}{'period s':>10}{'T s':>8}  stability"]
+    for name, m in d["modes"].items():
+        ev = m["eigenvalue"]
+        lam = f"{ev['real']:.4f}" + (f" +/- {ev['imag']:.4f}j" if ev["imag"] > 0 else "")
+        per = f"{m['period_s']:.2f}" if "period_s" in m else "-"
+        tc = f"{m['time_constant_s']:.2f}" if "time_constant_s" in m else "-"
+        st = "stable" if m["stable"] else f"UNSTABLE (doubles in {m['time_to_double_s']:.1f} s)"
+        lines.append(f"{name:<13}{lam:>24}{m['natural_frequency_rad_s']:>10.3f}{m['damping']:>9.3f}{per:>10}{tc:>8}  {st}")
+    return "\n".join(lines)
+
+
+def _condition(args):
+    from .trim import TrimCondition
+    radius = math.inf if args.turn_radius in (None, 0) else args.turn_radius
+    return TrimCondition(args.airspeed, math.radians(args.climb_deg), radius)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="uav-sitl", description=__doc__)
+    parser.add_argument("--airframe", help="airframe TOML file (default: the paper's aircraft)")
+    sub = parser.add_subparsers(dest="command", required=True)
+    p_trim = sub.add_parser("trim", help="trimmed steady flight at an airspeed, climb and turn radius")
+    p_modes = sub.add_parser("modes", help="linearise about trim and print the modes of motion")
+    for p in (p_trim, p_modes):
+        p.add_argument("--airspeed", type=float, required=True, help="m/s")
+        p.add_argument("--climb-deg", type=float, default=0.0, help="flight-path angle, deg (+ climbing)")
+        p.add_argument("--turn-radius", type=float, default=None, help="m, + right turn, - left; default straight")
+        p.add_argument("--json", action="store_true", help="print JSON")
+    p_bench = sub.add_parser("bench", help="physics steps per second and real-time factor")
+    p_bench.add_argument("--seconds", type=float, default=20.0, help="simulated seconds per repeat")
+    p_bench.add_argument("--repeats", type=int, default=5)
+    p_bench.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+    try:
+        af = load_airframe(args.airframe)
+        if args.command == "trim":
+            from .trim import trim
+            result = trim(af, _condition(args)).as_dict()
+            print(json.dumps(result, indent=2) if args.json else _trim_table(result))
+            return 0 if result["feasible"] else 1
+        if args.command == "modes":
+            from .modes import modes
+            result = modes(af, _condition(args))
+            print(json.dumps(result, indent=2) if args.json else _modes_table(result))
+            return 0
+        if args.command == "bench":
+            from .bench import bench
+            result = bench(args.seconds, args.repeats)
+            if args.json:
+                print(json.dumps(result, indent=2))
+            else:
+                print(f"physics {result['physics_rate_hz']:.0f} Hz: {result['steps_per_s']:.0f} steps/s "
+                      f"(median of {result['repeats']}), {result['realtime_factor']:.1f}x real time")
+            return 0
+    except (AirframeError, ValueError) as e:
+        print(f"uav-sitl: error: {e}", file=sys.stderr)
+        return 2
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

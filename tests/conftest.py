@@ -1,0 +1,8 @@
+import pytest
+
+from sitl.airframe import load_airframe
+
+
+@pytest.fixture(scope="session")
+def af():
+    return load_airframe()
