@@ -1,0 +1,1 @@
+"""Autopilot: pure control and guidance cores plus the MAVLink service around them."""

@@ -1,0 +1,1 @@
+"""Feedback control loops (pure cores: time step passed in, no I/O)."""

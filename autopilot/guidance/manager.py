@@ -1,0 +1,345 @@
+"""Path managers: turn a waypoint list into the path segment to follow at each step.
+
+All three share one interface:
+    update(position_ned) -> Line | Orbit   applies every switch whose condition holds, so a
+                                           zero-length segment is skipped within one call
+    active_index                           index of the waypoint being flown towards
+    reached                                indices reached so far, in order, each once
+    drain_events() -> list[int]            indices reached since the previous drain
+    finished                               True once the last waypoint is reached
+
+Conventions:
+- waypoint 0 is where the first leg starts; it is never "reached" (to fly to it first,
+  put the current position in front of it). Indices 1..N-1 are each reached exactly once.
+- After the last waypoint the last straight line is continued; what to do next (loiter,
+  RTL) is the mission layer's decision.
+- Switching geometry is horizontal (altitude errors never block a switch); lines carry
+  the altitude slope between waypoints, orbits fly at their waypoint's altitude.
+"""
+from __future__ import annotations
+
+import math
+
+from .dubins import DubinsPath, dubins_path
+from .paths import Line, Orbit, Path, Vec3, as_vec3
+
+# Consecutive waypoints closer than this horizontally are treated as duplicates.
+MIN_LEG_M = 1e-3
+# Turns below this are straight through (no fillet); within this of pi, a reversal.
+_ANGLE_EPS = 1e-6
+
+
+def _in_half_plane(pn: float, pe: float, z: Vec3, qn: float, qe: float) -> bool:
+    """p in H(z, q) = {p : (p - z) . q >= 0}, horizontally."""
+    return (pn - z[0]) * qn + (pe - z[1]) * qe >= 0.0
+
+
+def _position(position_ned) -> tuple[float, float]:
+    pn, pe, pd = as_vec3("position_ned", position_ned)
+    return pn, pe
+
+
+def _waypoints(waypoints) -> tuple[Vec3, ...]:
+    wps = tuple(as_vec3(f"waypoint {i}", w) for i, w in enumerate(waypoints))
+    if len(wps) < 2:
+        raise ValueError(f"need at least 2 waypoints, got {len(wps)}")
+    for i in range(len(wps) - 1):
+        a, b = wps[i], wps[i + 1]
+        if math.hypot(b[0] - a[0], b[1] - a[1]) < MIN_LEG_M:
+            raise ValueError(f"waypoints {i} and {i + 1} coincide horizontally (duplicate waypoint?)")
+    return wps
+
+
+def _leg(a: Vec3, b: Vec3) -> tuple[Line, float, float, float]:
+    """Line from a to b, its horizontal unit direction and horizontal length."""
+    dn, de = b[0] - a[0], b[1] - a[1]
+    length = math.hypot(dn, de)
+    return Line(a, (b[0] - a[0], b[1] - a[1], b[2] - a[2])), dn / length, de / length, length
+
+
+def _positive(name: str, value: float) -> float:
+    value = float(value)
+    if not (math.isfinite(value) and value > 0.0):
+        raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+    return value
+
+
+class _Progress:
+    """Reached-waypoint bookkeeping shared by the managers."""
+
+    def __init__(self) -> None:
+        self._reached: list[int] = []
+        self._events: list[int] = []
+        self._finished = False
+
+    def _mark(self, index: int) -> None:
+        self._reached.append(index)
+        self._events.append(index)
+
+    @property
+    def reached(self) -> tuple[int, ...]:
+        return tuple(self._reached)
+
+    def drain_events(self) -> list[int]:
+        events, self._events = self._events, []
+        return events
+
+    @property
+    def finished(self) -> bool:
+        return self._finished
+
+
+class RadiusSwitchManager(_Progress):
+    """Fly the line from the previous to the next waypoint; switch within switch_radius of it.
+
+    This is the switching logic of Wang et al. (2021). A radius switch alone never fires if
+    the aircraft misses the circle (wind, short legs), and it would fly on forever; with
+    switch_when_passed (default) it also switches once the aircraft crosses the plane
+    through the waypoint normal to the leg. On a well-tracked leg the circle is always hit
+    first, so the fallback does not change the paper's behaviour.
+    """
+
+    def __init__(self, waypoints, switch_radius: float, switch_when_passed: bool = True) -> None:
+        super().__init__()
+        self.waypoints = _waypoints(waypoints)
+        self.switch_radius = _positive("switch_radius", switch_radius)
+        self.switch_when_passed = bool(switch_when_passed)
+        self._legs = [_leg(self.waypoints[k], self.waypoints[k + 1]) for k in range(len(self.waypoints) - 1)]
+        self._i = 1
+
+    @property
+    def active_index(self) -> int:
+        return self._i
+
+    def update(self, position_ned) -> Line:
+        pn, pe = _position(position_ned)
+        while self._advance(pn, pe):
+            pass
+        return self._legs[self._i - 1][0]
+
+    def _advance(self, pn: float, pe: float) -> bool:
+        if self._finished:
+            return False
+        i = self._i
+        _, qn, qe, _ = self._legs[i - 1]
+        w = self.waypoints[i]
+        close = math.hypot(pn - w[0], pe - w[1]) <= self.switch_radius
+        passed = self.switch_when_passed and _in_half_plane(pn, pe, w, qn, qe)
+        if not (close or passed):
+            return False
+        self._mark(i)
+        if i < len(self.waypoints) - 1:
+            self._i = i + 1
+        else:
+            self._finished = True
+        return True
+
+
+class FilletManager(_Progress):
+    """B&M Algorithm 6: lines joined by fillet arcs of radius turn_radius, half-plane switching.
+
+    On leg i-1 -> i the line is flown until the half-plane at the fillet's entry point, then
+    the fillet orbit until the half-plane at its exit point on leg i -> i+1; waypoint i is
+    reported reached at that exit. The last waypoint is reached on crossing the half-plane
+    through it normal to the last leg.
+
+    Degenerate inputs:
+    - collinear waypoint (no turn): no fillet, switch on the half-plane through the waypoint;
+    - 180-degree reversal: ValueError (no fillet exists; use DubinsManager or add a waypoint);
+    - fillets that do not fit on a leg (entry + exit tangent lengths > leg length):
+      ValueError naming the leg, because the aircraft would switch before reaching the leg.
+    """
+
+    _LINE, _ORBIT = 1, 2
+
+    def __init__(self, waypoints, turn_radius: float) -> None:
+        super().__init__()
+        self.waypoints = wps = _waypoints(waypoints)
+        self.turn_radius = radius = _positive("turn_radius", turn_radius)
+        self._legs = [_leg(wps[k], wps[k + 1]) for k in range(len(wps) - 1)]
+        # Per interior waypoint: (orbit, entry point, exit point, tangent length) or None.
+        self._fillets: list[tuple[Orbit, Vec3, Vec3, float] | None] = [None] * len(wps)
+        for i in range(1, len(wps) - 1):
+            self._fillets[i] = self._fillet(i)
+        for k, (_, _, _, length) in enumerate(self._legs):
+            need = sum(f[3] for f in (self._fillets[k], self._fillets[k + 1]) if f is not None)
+            if need > length + 1e-9:
+                raise ValueError(
+                    f"leg {k}->{k + 1} is {length:.1f} m long but its fillets need {need:.1f} m "
+                    f"with turn_radius {radius:g} m: reduce the radius or space the waypoints")
+        self._i = 1
+        self._state = self._LINE
+
+    def _fillet(self, i: int) -> tuple[Orbit, Vec3, Vec3, float] | None:
+        _, an, ae, _ = self._legs[i - 1]
+        _, bn, be, _ = self._legs[i]
+        cross = an * be - ae * bn
+        turn = math.atan2(abs(cross), an * bn + ae * be)  # heading change at waypoint i
+        if turn < _ANGLE_EPS:
+            return None
+        if turn > math.pi - _ANGLE_EPS:
+            raise ValueError(
+                f"waypoint {i}: legs {i - 1}->{i} and {i}->{i + 1} reverse direction (180-degree turn); "
+                "no fillet exists: use DubinsManager or add an intermediate waypoint")
+        varrho = math.pi - turn  # angle between the legs (B&M's varrho)
+        w = self.waypoints[i]
+        r = self.turn_radius
+        tangent = r / math.tan(0.5 * varrho)
+        bn_, be_ = an - bn, ae - be
+        bnorm = math.hypot(bn_, be_)
+        off = r / math.sin(0.5 * varrho)
+        center = (w[0] - off * bn_ / bnorm, w[1] - off * be_ / bnorm, w[2])
+        orbit = Orbit(center, r, 1 if cross > 0.0 else -1)
+        z_in = (w[0] - tangent * an, w[1] - tangent * ae, w[2])
+        z_out = (w[0] + tangent * bn, w[1] + tangent * be, w[2])
+        return orbit, z_in, z_out, tangent
+
+    @property
+    def active_index(self) -> int:
+        return self._i
+
+    def update(self, position_ned) -> Path:
+        pn, pe = _position(position_ned)
+        while self._advance(pn, pe):
+            pass
+        if self._state == self._ORBIT:
+            return self._fillets[self._i][0]
+        return self._legs[self._i - 1][0]
+
+    def _advance(self, pn: float, pe: float) -> bool:
+        if self._finished:
+            return False
+        i = self._i
+        fillet = self._fillets[i]
+        if self._state == self._ORBIT:
+            _, nn, ne, _ = self._legs[i]
+            if not _in_half_plane(pn, pe, fillet[2], nn, ne):
+                return False
+            self._mark(i)
+            self._i, self._state = i + 1, self._LINE
+            return True
+        _, qn, qe, _ = self._legs[i - 1]
+        if fillet is not None:
+            if not _in_half_plane(pn, pe, fillet[1], qn, qe):
+                return False
+            self._state = self._ORBIT
+            return True
+        # Last waypoint, or straight through: switch on the plane through the waypoint.
+        if not _in_half_plane(pn, pe, self.waypoints[i], qn, qe):
+            return False
+        self._mark(i)
+        if i == len(self.waypoints) - 1:
+            self._finished = True
+        else:
+            self._i = i + 1
+        return True
+
+
+class DubinsManager(_Progress):
+    """B&M Algorithm 8: follow the Dubins path between consecutive poses (n, e, d, course_rad).
+
+    Each path is start circle -> straight -> end circle, switched on the half-planes
+    H1 = (z1, q1), H2 = (z2, q1), H3 = (z3, q3); pose i is reached on crossing H3.
+    B&M wait on H(z1, -q1) before H(z1, q1) so that an arc longer than pi is not cut
+    short; here that wait is used only for such arcs, because after a switch the aircraft
+    is already slightly past the start point, and a (near) zero-length arc would otherwise
+    cost a full circle. Same for the end arc. After the last pose the straight line along
+    its course is continued.
+
+    Raises ValueError if fewer than 2 poses, or two consecutive poses are closer than 3 x
+    turn_radius (B&M's requirement for Algorithm 7), naming the pair.
+    """
+
+    _START_WAIT, _START_ARC, _STRAIGHT, _END_WAIT, _END_ARC = 1, 2, 3, 4, 5
+
+    def __init__(self, poses, turn_radius: float) -> None:
+        super().__init__()
+        self.turn_radius = radius = _positive("turn_radius", turn_radius)
+        parsed = []
+        for i, pose in enumerate(poses):
+            try:
+                n, e, d, chi = (float(x) for x in pose)
+            except (TypeError, ValueError):
+                raise ValueError(f"pose {i} must be (north, east, down, course_rad), got {pose!r}") from None
+            if not all(math.isfinite(x) for x in (n, e, d, chi)):
+                raise ValueError(f"pose {i} must be finite, got {pose!r}")
+            parsed.append((n, e, d, chi))
+        if len(parsed) < 2:
+            raise ValueError(f"need at least 2 poses, got {len(parsed)}")
+        self.poses = tuple(parsed)
+        self.paths: tuple[DubinsPath, ...] = tuple(self._solve(k) for k in range(len(parsed) - 1))
+        end = self.paths[-1]
+        self._final_line = Line(end.z3, end.q3)
+        self._i = 1
+        self._enter()
+
+    def _solve(self, k: int) -> DubinsPath:
+        a, b = self.poses[k], self.poses[k + 1]
+        try:
+            return dubins_path(a[:3], a[3], b[:3], b[3], self.turn_radius)
+        except ValueError as err:
+            raise ValueError(f"poses {k} and {k + 1}: {err}") from None
+
+    def _enter(self) -> None:
+        """Start the Dubins path towards pose self._i."""
+        p = self.paths[self._i - 1]
+        self._path = p
+        self._start_orbit = Orbit(p.start_center, p.radius, p.start_direction)
+        self._end_orbit = Orbit(p.end_center, p.radius, p.end_direction)
+        # Climb or descend along the straight segment.
+        slope = (p.z2[2] - p.z1[2]) / p.straight_length if p.straight_length > 1e-6 else 0.0
+        self._line = Line(p.z1, (p.q1[0], p.q1[1], slope))
+        self._state = self._START_ARC if p.start_arc_rad <= math.pi else self._START_WAIT
+
+    @property
+    def active_index(self) -> int:
+        return self._i
+
+    @property
+    def active_dubins_path(self) -> DubinsPath:
+        return self._path
+
+    def update(self, position_ned) -> Path:
+        pn, pe = _position(position_ned)
+        while self._advance(pn, pe):
+            pass
+        if self._finished:
+            return self._final_line
+        if self._state in (self._START_WAIT, self._START_ARC):
+            return self._start_orbit
+        if self._state == self._STRAIGHT:
+            return self._line
+        return self._end_orbit
+
+    def _advance(self, pn: float, pe: float) -> bool:
+        if self._finished:
+            return False
+        p, s = self._path, self._state
+        q1n, q1e = p.q1[0], p.q1[1]
+        q3n, q3e = p.q3[0], p.q3[1]
+        if s == self._START_WAIT:
+            if not _in_half_plane(pn, pe, p.z1, -q1n, -q1e):
+                return False
+            self._state = self._START_ARC
+        elif s == self._START_ARC:
+            if not _in_half_plane(pn, pe, p.z1, q1n, q1e):
+                return False
+            self._state = self._STRAIGHT
+        elif s == self._STRAIGHT:
+            if not _in_half_plane(pn, pe, p.z2, q1n, q1e):
+                return False
+            self._state = self._END_ARC if p.end_arc_rad <= math.pi else self._END_WAIT
+        elif s == self._END_WAIT:
+            if not _in_half_plane(pn, pe, p.z3, -q3n, -q3e):
+                return False
+            self._state = self._END_ARC
+        else:  # END_ARC
+            if not _in_half_plane(pn, pe, p.z3, q3n, q3e):
+                return False
+            self._mark(self._i)
+            if self._i == len(self.poses) - 1:
+                self._finished = True
+            else:
+                self._i += 1
+                self._enter()
+        return True

@@ -1,0 +1,1 @@
+"""Ground tools: one CLI (`uav-gcs`) to start the stack, fly missions, and analyse flights."""
