@@ -60,6 +60,43 @@ def linearise(af: Airframe, cond: TrimCondition):
     return a, result
 
 
+def control_derivatives(af: Airframe, cond: TrimCondition) -> np.ndarray:
+    """B matrix (9 x 3): state derivatives per unit elevator (rad), aileron (rad) and throttle.
+
+    Throttle acts through the motor's steady speed at the trim airspeed (the motor settles in
+    tens of milliseconds, far faster than the airspeed loop it serves).
+    """
+    from .propulsion import steady_omega
+    from .servos import mix_elevons
+    from .dynamics import I_LEFT, I_OMEGA, I_RIGHT
+    result = trim(af, cond)
+    z = [math.radians(result.alpha_deg), math.radians(result.beta_deg), math.radians(result.roll_deg),
+         math.radians(result.elevator_deg), math.radians(result.aileron_deg), result.throttle,
+         result.motor_rad_s]
+    model = Model(af)
+    x0, inp0 = trim_state(af, cond, z)
+    inp0 = _with_voltage(af, model, x0, inp0)
+    from uavmath.rotations import quat_to_euler
+    y0 = np.array([*x0[3:6], *x0[10:13], *quat_to_euler(*x0[6:10])])
+    de0, da0 = z[3], z[4]
+
+    def f(de: float, da: float, thr: float) -> np.ndarray:
+        x = list(x0)
+        x[I_LEFT], x[I_RIGHT] = mix_elevons(de, da)
+        x[I_OMEGA] = steady_omega(af, thr, inp0.v_battery, x0[3], inp0.rho)
+        return _euler_derivative(model, x, inp0._replace(throttle=thr), y0)
+
+    b = np.zeros((9, 3))
+    h = (1e-4, 1e-4, 1e-3)
+    for j in range(3):
+        d = [0.0, 0.0, 0.0]
+        d[j] = h[j]
+        hi = f(de0 + d[0], da0 + d[1], z[5] + d[2])
+        lo = f(de0 - d[0], da0 - d[1], z[5] - d[2])
+        b[:, j] = (hi - lo) / (2 * h[j])
+    return b
+
+
 def _describe(lam: complex) -> dict:
     re, im = float(lam.real), abs(float(lam.imag))
     wn = math.hypot(re, im)

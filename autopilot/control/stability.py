@@ -1,0 +1,155 @@
+"""The paper's cascaded stability controllers (Wang et al. 2021, Sec. 4.1, Appendix B).
+
+    longitudinal:  altitude --PID--> pitch --PID--> pitch rate --PID--> elevator
+    lateral:       course   --PID--> roll  --PID--> roll rate  --PID--> aileron
+    throttle:      airspeed --PID--> throttle (about the trim throttle)
+
+Seven loops, one PID class. Elevator follows the paper's sign (positive = trailing edge down,
+nose down), so the pitch-rate loop's "nose up" output is negated. Aileron is positive for a right
+roll. The two are mixed onto the elevons by `mix_elevons` (the one place the mixing lives).
+Every gain and limit comes in through `LoopGains` and `Limits`, built from the parameter table.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from uavmath.rotations import wrap_pi
+
+from .pid import PID
+
+G = 9.80665
+
+
+@dataclass(frozen=True)
+class Gains:
+    kp: float
+    ki: float
+    kd: float
+
+
+@dataclass(frozen=True)
+class LoopGains:
+    pitch_rate: Gains
+    pitch: Gains
+    altitude: Gains
+    roll_rate: Gains
+    roll: Gains
+    course: Gains
+    airspeed: Gains
+
+
+@dataclass(frozen=True)
+class Limits:
+    surface: float           # rad, elevon travel available to each of elevator and aileron
+    roll: float              # rad, bank limit
+    pitch_max: float         # rad
+    pitch_min: float         # rad (negative)
+    roll_rate: float         # rad/s, roll-rate command limit
+    pitch_rate: float        # rad/s, pitch-rate command limit
+    climb_rate: float        # m/s, max climb rate: limits the pitch command
+    sink_rate: float         # m/s, max sink rate
+    altitude_zone: float     # m, altitude error beyond which the altitude loop saturates (zone scheme)
+    throttle_min: float
+    throttle_max: float
+    throttle_trim: float
+    airspeed_min: float      # m/s: below it the pitch command is relieved to protect from stall
+
+
+@dataclass(frozen=True)
+class Surfaces:
+    elevator: float  # rad, + nose down
+    aileron: float   # rad, + roll right
+    throttle: float  # 0..1
+
+
+def mix_elevons(elevator: float, aileron: float, travel: float) -> tuple[float, float]:
+    """Normalised (left, right) elevon commands, -1..1 of travel, from elevator and aileron angles.
+
+    Elevator has priority: when the sum exceeds the travel the aileron share is reduced.
+    """
+    e = max(-travel, min(travel, elevator))
+    room = travel - abs(e)
+    a = max(-room, min(room, aileron))
+    return (e + a) / travel, (e - a) / travel
+
+
+class StabilityController:
+    def __init__(self, gains: LoopGains, limits: Limits) -> None:
+        self.limits = limits
+        L = limits
+        self.pitch_rate = PID(0, 0, 0, -L.surface, L.surface)
+        self.pitch = PID(0, 0, 0, -L.pitch_rate, L.pitch_rate)
+        self.altitude = PID(0, 0, 0, L.pitch_min, L.pitch_max)
+        self.roll_rate = PID(0, 0, 0, -L.surface, L.surface)
+        self.roll = PID(0, 0, 0, -L.roll_rate, L.roll_rate)
+        self.course = PID(0, 0, 0, -L.roll, L.roll, wrap_error=True)
+        self.airspeed = PID(0, 0, 0, L.throttle_min - L.throttle_trim, L.throttle_max - L.throttle_trim)
+        self.set_gains(gains)
+
+    def set_gains(self, gains: LoopGains) -> None:
+        self.gains = gains
+        for name in ("pitch_rate", "pitch", "altitude", "roll_rate", "roll", "course", "airspeed"):
+            g = getattr(gains, name)
+            getattr(self, name).set_gains(g.kp, g.ki, g.kd)
+
+    def loops(self) -> dict[str, PID]:
+        return {n: getattr(self, n) for n in ("pitch_rate", "pitch", "altitude", "roll_rate", "roll",
+                                               "course", "airspeed")}
+
+    def reset(self) -> None:
+        for pid in self.loops().values():
+            pid.reset()
+
+    # --- inner loops: attitude to surfaces --------------------------------------------------
+    def attitude(self, dt: float, roll: float, pitch: float, p: float, q: float, r: float,
+                 airspeed: float, roll_cmd: float, pitch_cmd: float) -> tuple[float, float]:
+        """(elevator, aileron) holding a roll and pitch command."""
+        L = self.limits
+        roll_cmd = max(-L.roll, min(L.roll, roll_cmd))
+        pitch_cmd = max(L.pitch_min, min(L.pitch_max, pitch_cmd))
+        # Roll: the gyro rate is the roll loop's derivative, the rate loop differentiates p.
+        p_cmd = self.roll.update(roll_cmd, roll, dt, measurement_rate=p)
+        aileron = self.roll_rate.update(p_cmd, p, dt)
+        # Pitch: in a banked turn the body pitches at (g/V) tan(phi) sin(phi) just to turn.
+        v = max(airspeed, 1.0)
+        q_turn = G / v * math.tan(max(-1.2, min(1.2, roll))) * math.sin(roll)
+        q_cmd = self.pitch.update(pitch_cmd, pitch, dt, ff=q_turn, measurement_rate=q)
+        nose_up = self.pitch_rate.update(q_cmd, q, dt)
+        return -nose_up, aileron
+
+    # --- outer loops ----------------------------------------------------------------------
+    def course_to_roll(self, dt: float, course_cmd: float, course: float, roll_ff: float = 0.0) -> float:
+        return self.course.update(course_cmd, course, dt, ff=roll_ff)
+
+    def altitude_to_pitch(self, dt: float, altitude_cmd: float, altitude: float, climb_rate: float,
+                          airspeed: float) -> float:
+        """Pitch command from altitude, with the zone scheme and climb-rate and stall limits."""
+        L = self.limits
+        # Zone scheme: far from the target the loop sees a clamped error, so it commands the
+        # pitch limit without winding its integrator up; the climb rate caps that pitch.
+        err = max(-L.altitude_zone, min(L.altitude_zone, altitude_cmd - altitude))
+        pitch = self.altitude.update(altitude + err, altitude, dt, measurement_rate=climb_rate)
+        v = max(airspeed, 1.0)
+        pitch = min(pitch, math.asin(min(1.0, L.climb_rate / v)) + 0.05)
+        pitch = max(pitch, -math.asin(min(1.0, L.sink_rate / v)))
+        if airspeed < L.airspeed_min:  # underspeed: trade height for speed
+            pitch = min(pitch, L.pitch_max * max(0.0, 1.0 - (L.airspeed_min - airspeed) / 3.0))
+        return pitch
+
+    def airspeed_to_throttle(self, dt: float, airspeed_cmd: float, airspeed: float,
+                             accel: float | None = None) -> float:
+        L = self.limits
+        delta = self.airspeed.update(airspeed_cmd, airspeed, dt, measurement_rate=accel)
+        return max(L.throttle_min, min(L.throttle_max, L.throttle_trim + delta))
+
+
+PAPER_GAINS = LoopGains(  # Appendix B, read as SI: rad, rad/s, m, m/s in; rad or throttle fraction out
+    pitch_rate=Gains(0.3889, 7.5461, 0.0661),
+    pitch=Gains(8.2978, 0.2536, 0.1088),
+    altitude=Gains(0.6879, 0.2373, 0.1282),
+    roll_rate=Gains(0.2631, 5.5033, 0.047),
+    roll=Gains(22.2973, 0.0329, 0.7683),
+    course=Gains(1.02, 0.0011, 0.0),
+    airspeed=Gains(1.4665, 0.0, 0.2171),
+)
