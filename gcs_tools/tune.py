@@ -27,10 +27,10 @@ ROLL_WN, ROLL_ZETA = 10.0, 0.9
 PITCH_ERR_FULL = math.radians(45.0)   # pitch error that commands full elevator (B&M kp = de_max/e_max)
 PITCH_ZETA = 0.8
 COURSE_RATIO, COURSE_ZETA = 30.0, 1.0
-ALT_RATIO, ALT_ZETA = 10.0, 0.9
+ALT_RATIO, ALT_ZETA = 20.0, 0.9
 AIRSPEED_WN, AIRSPEED_ZETA = 2.0, 0.9
 ROLL_RATE_I_ZERO = 0.5    # rad/s: rate-loop integrator zeros, below each loop's crossover
-PITCH_RATE_I_ZERO = 6.0
+PITCH_RATE_I_ZERO = 3.0
 CONTROL_DT = 0.02
 
 
