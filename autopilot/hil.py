@@ -1,0 +1,84 @@
+"""The autopilot's end of the HIL link: decode the simulator's frames, encode actuator commands.
+
+The state estimate is the simulator's HIL_STATE_QUATERNION (as PX4's HIL-state mode and ArduPilot
+SITL's default AHRS use ground truth); HIL_SENSOR and HIL_GPS are decoded and counted for the
+telemetry but not fused. Conversions from MAVLink's integers to SI happen here, once.
+"""
+from __future__ import annotations
+
+import math
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from uavmath.rotations import quat_to_euler
+
+from .vehicle import Actuators, Autopilot, Battery
+
+AUTOPILOT_COMPONENT = mavlink.MAV_COMP_ID_AUTOPILOT1
+MG = 9.80665 / 1000.0
+
+
+class HilLink:
+    def __init__(self, autopilot: Autopilot, system_id: int = 1) -> None:
+        self.ap = autopilot
+        self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=AUTOPILOT_COMPONENT)
+        self.mav.robust_parsing = True
+        self.bad_frames = 0
+        self.last_time_usec: int | None = None   # of the newest HIL_STATE_QUATERNION
+        self.gps_fixes = 0
+        self.last_sensor = None
+
+    def receive(self, data: bytes) -> bool:
+        """Apply the frames in `data`; True when a new state arrived (the autopilot should step)."""
+        try:
+            msgs = self.mav.parse_buffer(data) or []
+        except Exception:
+            self.bad_frames += 1
+            return False
+        new_state = False
+        for msg in msgs:
+            kind = msg.get_type()
+            if kind == "HIL_STATE_QUATERNION":
+                new_state = self._state(msg) or new_state
+            elif kind == "BATTERY_STATUS":
+                v = msg.voltages[0]
+                if v != 65535:
+                    self.ap.set_battery(self._t(), Battery(v / 1000.0, msg.current_battery / 100.0,
+                                                           float(msg.current_consumed),
+                                                           max(0, msg.battery_remaining) / 100.0))
+            elif kind == "HIL_GPS":
+                self.gps_fixes += 1
+            elif kind == "HIL_SENSOR":
+                self.last_sensor = msg
+            elif kind == "BAD_DATA":
+                self.bad_frames += 1
+        return new_state
+
+    def _t(self) -> float:
+        return (self.last_time_usec or 0) / 1e6
+
+    def _state(self, m) -> bool:
+        q = m.attitude_quaternion
+        vals = (*q, m.rollspeed, m.pitchspeed, m.yawspeed)
+        norm = math.sqrt(sum(c * c for c in q)) if all(math.isfinite(v) for v in vals) else 0.0
+        if abs(norm - 1.0) > 0.01 or not (-90e7 <= m.lat <= 90e7 and -180e7 <= m.lon <= 180e7):
+            self.bad_frames += 1
+            return False
+        if self.last_time_usec is not None and m.time_usec < self.last_time_usec:
+            self.bad_frames += 1  # time runs forward on the HIL link: a stale or replayed frame
+            return False
+        self.last_time_usec = m.time_usec
+        t = m.time_usec / 1e6
+        self.ap.set_state_geodetic(t, m.lat / 1e7, m.lon / 1e7, m.alt / 1000.0,
+                                   (m.vx / 100.0, m.vy / 100.0, m.vz / 100.0),
+                                   quat_to_euler(*q), (m.rollspeed, m.pitchspeed, m.yawspeed),
+                                   m.true_airspeed / 100.0)
+        return True
+
+    def actuator_frame(self, act: Actuators) -> bytes:
+        controls = [0.0] * 16
+        controls[0], controls[1], controls[3] = act.left, act.right, act.throttle
+        controls[4] = 1.0 if act.launch else 0.0
+        mode = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.ap.armed else 0)
+        return self.mav.hil_actuator_controls_encode(self.last_time_usec or 0, controls, mode,
+                                                     mavlink.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP).pack(self.mav)

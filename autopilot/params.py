@@ -1,0 +1,182 @@
+"""The parameter table: every gain, limit and threshold of the autopilot, declared once.
+
+Names follow ArduPlane where the meaning is the same (at most 16 characters, as MAVLink allows).
+Values are in the units users see (degrees, percent, metres, seconds, as ArduPlane shows them);
+`Params.si(name)` applies the declared scale, so code inside reads SI only and the conversion
+happens here, once. `docs/parameters.md` is generated from this table (`uav-gcs params-doc`).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+D2R = math.pi / 180.0
+
+
+@dataclass(frozen=True)
+class ParamDef:
+    name: str
+    default: float
+    min: float
+    max: float
+    units: str
+    description: str
+    integer: bool = False
+    si_scale: float = 1.0  # multiply the value by this to get SI (deg -> rad, % -> fraction)
+
+
+def _p(name, default, lo, hi, units, desc, integer=False, scale=1.0) -> ParamDef:
+    return ParamDef(name, float(default), float(lo), float(hi), units, desc, integer, scale)
+
+
+# The tuned gains come from successive loop closure on the linear model (`uav-gcs tune`);
+# CTRL_GAIN_SET = 0 flies the paper's Appendix B gains instead, whatever these say.
+TABLE: tuple[ParamDef, ...] = (
+    _p("CTRL_GAIN_SET", 1, 0, 1, "", "Gain set: 0 = the paper's Appendix B gains, 1 = the PTCH_/RLL_/ALT_/CRS_/ARSPD_ gains below", True),
+    _p("PTCH_RATE_P", 0.06644, 0, 5, "rad/(rad/s)", "Pitch-rate loop P: elevator per pitch-rate error"),
+    _p("PTCH_RATE_I", 0.1993, 0, 50, "rad/rad", "Pitch-rate loop I"),
+    _p("PTCH_RATE_D", 0.0, 0, 1, "rad/(rad/s^2)", "Pitch-rate loop D"),
+    _p("PTCH_ANG_P", 8.356, 0, 50, "1/s", "Pitch loop P: pitch-rate command per pitch error"),
+    _p("PTCH_ANG_I", 4.178, 0, 50, "1/s^2", "Pitch loop I"),
+    _p("PTCH_ANG_D", 0.0, 0, 5, "1", "Pitch loop D (on the gyro pitch rate)"),
+    _p("ALT_P", 0.08431, 0, 5, "rad/m", "Altitude loop P: pitch command per altitude error"),
+    _p("ALT_I", 0.03949, 0, 5, "rad/(m s)", "Altitude loop I"),
+    _p("ALT_D", 0.0, 0, 5, "rad/(m/s)", "Altitude loop D (on the climb rate)"),
+    _p("RLL_RATE_P", 0.01031, 0, 5, "rad/(rad/s)", "Roll-rate loop P: aileron per roll-rate error"),
+    _p("RLL_RATE_I", 0.005157, 0, 50, "rad/rad", "Roll-rate loop I"),
+    _p("RLL_RATE_D", 0.0, 0, 1, "rad/(rad/s^2)", "Roll-rate loop D"),
+    _p("RLL_ANG_P", 30.36, 0, 100, "1/s", "Roll loop P: roll-rate command per roll error"),
+    _p("RLL_ANG_I", 0.0, 0, 50, "1/s^2", "Roll loop I"),
+    _p("RLL_ANG_D", 0.0, 0, 5, "1", "Roll loop D (on the gyro roll rate)"),
+    _p("CRS_P", 1.224, 0, 10, "rad/rad", "Course loop P: bank command per course error"),
+    _p("CRS_I", 0.2039, 0, 10, "1/s", "Course loop I"),
+    _p("CRS_D", 0.0, 0, 10, "s", "Course loop D"),
+    _p("ARSPD_P", 0.3779, 0, 5, "1/(m/s)", "Airspeed loop P: throttle fraction per airspeed error"),
+    _p("ARSPD_I", 0.449, 0, 5, "1/m", "Airspeed loop I"),
+    _p("ARSPD_D", 0.0, 0, 5, "s^2/m", "Airspeed loop D (on the longitudinal acceleration)"),
+    # limits
+    _p("ROLL_LIMIT_DEG", 45, 5, 80, "deg", "Maximum bank angle commanded", scale=D2R),
+    _p("PTCH_LIM_MAX_DEG", 20, 0, 60, "deg", "Maximum pitch angle commanded", scale=D2R),
+    _p("PTCH_LIM_MIN_DEG", -20, -60, 0, "deg", "Minimum pitch angle commanded", scale=D2R),
+    _p("RLL_RATE_MAX", 180, 10, 720, "deg/s", "Maximum roll rate commanded", scale=D2R),
+    _p("PTCH_RATE_MAX", 90, 10, 360, "deg/s", "Maximum pitch rate commanded", scale=D2R),
+    _p("TECS_CLMB_MAX", 4.0, 0.5, 15, "m/s", "Maximum climb rate"),
+    _p("TECS_SINK_MAX", 4.0, 0.5, 15, "m/s", "Maximum sink rate"),
+    _p("ALT_HOLD_ZONE", 10.0, 1, 100, "m", "Altitude error beyond which the altitude loop saturates (zone scheme)"),
+    _p("SERVO_TRAVEL", 25.0, 5, 60, "deg", "Elevon travel at full command, as the airframe's servos are set up", scale=D2R),
+    _p("AIRSPEED_CRUISE", 18.0, 9, 30, "m/s", "Cruise airspeed"),
+    _p("ARSPD_FBW_MIN", 12.0, 8, 30, "m/s", "Minimum airspeed commanded; below it pitch is relieved"),
+    _p("ARSPD_FBW_MAX", 26.0, 10, 40, "m/s", "Maximum airspeed commanded"),
+    _p("THR_MAX", 100, 0, 100, "%", "Maximum throttle", scale=0.01),
+    _p("THR_MIN", 0, 0, 100, "%", "Minimum throttle in flight", scale=0.01),
+    _p("TRIM_THROTTLE", 53, 0, 100, "%", "Throttle at cruise, the airspeed loop works about it", scale=0.01),
+    # guidance
+    _p("NAV_CHI_INF_DEG", 60, 5, 90, "deg", "Vector-field approach angle far from a line", scale=D2R),
+    _p("NAV_K_PATH", 0.02, 0.001, 1, "1/m", "Vector-field gain: how sharply a line is approached"),
+    _p("NAV_K_ORBIT", 2.0, 0.1, 20, "1", "Vector-field gain for orbits"),
+    _p("NAV_PATH_MGR", 1, 0, 1, "", "Path manager: 0 = the paper's switch within WP_RADIUS, 1 = fillets with half-plane switching", True),
+    _p("NAV_TURN_RAD", 40.0, 10, 500, "m", "Turn radius used for fillets between legs"),
+    _p("WP_RADIUS", 20.0, 1, 500, "m", "Waypoint acceptance radius (the paper's switching radius)"),
+    _p("WP_LOITER_RAD", 60.0, 20, 1000, "m", "Loiter radius (RTL, LOITER, CIRCLE, loiter items without one)"),
+    _p("RTL_ALTITUDE", 100.0, 10, 500, "m", "Altitude above home for RTL"),
+    # takeoff and landing
+    _p("TKOFF_ALT", 50.0, 5, 500, "m", "Takeoff altitude above home for the TAKEOFF mode"),
+    _p("TKOFF_LVL_PITCH", 15.0, 0, 30, "deg", "Pitch held during the takeoff climb", scale=D2R),
+    _p("TKOFF_THR_MAX", 100, 0, 100, "%", "Throttle during the takeoff climb", scale=0.01),
+    _p("LAND_GLIDE_DEG", 5.0, 1, 15, "deg", "Glide-slope angle of the final approach", scale=D2R),
+    _p("LAND_FLARE_ALT", 2.0, 0.5, 10, "m", "Height above ground at which the flare starts"),
+    _p("LAND_PITCH_DEG", 4.0, -5, 15, "deg", "Pitch held in the flare", scale=D2R),
+    _p("LAND_AIRSPEED", 13.0, 9, 25, "m/s", "Approach airspeed"),
+    _p("LAND_DISARMDELAY", 2.0, 0, 60, "s", "Disarm this long after touchdown"),
+    # failsafes
+    _p("FS_GCS_ENABL", 0, 0, 1, "", "Ground-station heartbeat failsafe: 0 off, 1 on", True),
+    _p("FS_LONG_TIMEOUT", 5.0, 1, 300, "s", "Ground-station silence before the failsafe acts"),
+    _p("FS_LONG_ACTN", 1, 0, 2, "", "Ground-station failsafe action: 0 continue, 1 RTL, 2 land", True),
+    _p("FS_SIM_TIMEOUT", 1.0, 0.1, 30, "s", "Simulator-link silence before its failsafe (level, idle, wings level)"),
+    _p("BATT_CAPACITY", 2191, 100, 100000, "mAh", "Pack capacity (the paper's 2.191 Ah)"),
+    _p("BATT_LOW_VOLT", 14.4, 0, 60, "V", "Battery low voltage (3.6 V/cell on 4S)"),
+    _p("BATT_CRT_VOLT", 13.6, 0, 60, "V", "Battery critical voltage (3.4 V/cell)"),
+    _p("BATT_LOW_MAH", 438, 0, 100000, "mAh", "Battery low when this much capacity is left (20 %)"),
+    _p("BATT_CRT_MAH", 219, 0, 100000, "mAh", "Battery critical when this much is left (10 %)"),
+    _p("BATT_FS_LOW_ACT", 1, 0, 2, "", "Battery low action: 0 none, 1 RTL, 2 land", True),
+    _p("BATT_FS_CRT_ACT", 2, 0, 2, "", "Battery critical action: 0 none, 1 RTL, 2 land", True),
+    _p("BATT_ARM_VOLT", 15.2, 0, 60, "V", "Arming refused below this battery voltage"),
+    _p("FENCE_ENABLE", 1, 0, 1, "", "Geofence: 0 off, 1 on when a fence is stored", True),
+    _p("FENCE_ACTION", 1, 0, 2, "", "Fence breach action: 0 report only, 1 RTL, 2 land", True),
+    _p("FENCE_ALT_MAX", 120.0, 10, 1000, "m", "Maximum altitude above home"),
+    _p("ARMING_CHECK", 1, 0, 1, "", "Arming checks: 0 none (not advised), 1 all", True),
+    _p("SYSID_THISMAV", 1, 1, 255, "", "MAVLink system id of this vehicle", True),
+    _p("SYSID_MYGCS", 255, 1, 255, "", "System id of the ground station whose heartbeat counts for the failsafe", True),
+)
+
+BY_NAME: dict[str, ParamDef] = {p.name: p for p in TABLE}
+assert len(BY_NAME) == len(TABLE), "duplicate parameter name"
+assert all(len(p.name) <= 16 for p in TABLE), "MAVLink parameter names are at most 16 characters"
+
+
+class ParamError(ValueError):
+    pass
+
+
+class Params:
+    """Current values. A refused set leaves the value as it was."""
+
+    def __init__(self, values: dict[str, float] | None = None) -> None:
+        self._values = {p.name: p.default for p in TABLE}
+        self.version = 0
+        for name, value in (values or {}).items():
+            self.set(name, value)
+
+    def __contains__(self, name: str) -> bool:
+        return name in self._values
+
+    def __getitem__(self, name: str) -> float:
+        return self._values[name]
+
+    def si(self, name: str) -> float:
+        return self._values[name] * BY_NAME[name].si_scale
+
+    def names(self) -> list[str]:
+        return [p.name for p in TABLE]
+
+    def items(self):
+        return ((p.name, self._values[p.name]) for p in TABLE)
+
+    def check(self, name: str, value: float) -> float:
+        """The value as it would be stored, or ParamError saying why not."""
+        p = BY_NAME.get(name)
+        if p is None:
+            raise ParamError(f"unknown parameter {name!r}")
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            raise ParamError(f"{name}: {value!r} is not a number") from None
+        if not math.isfinite(v):
+            raise ParamError(f"{name}: {v!r} is not finite")
+        if not p.min <= v <= p.max:
+            raise ParamError(f"{name}: {v:g} is outside [{p.min:g}, {p.max:g}] {p.units}".rstrip())
+        if p.integer:
+            if abs(v - round(v)) > 1e-6:
+                raise ParamError(f"{name}: {v:g} must be an integer")
+            v = float(round(v))
+        return v
+
+    def set(self, name: str, value: float) -> float:
+        v = self.check(name, value)
+        if self._values[name] != v:
+            self._values[name] = v
+            self.version += 1
+        return v
+
+    def as_dict(self) -> dict[str, float]:
+        return dict(self._values)
+
+
+def markdown_table() -> str:
+    lines = ["# Parameters", "",
+             "Generated from `autopilot/params.py` by `uav-gcs params-doc`; do not edit by hand.", "",
+             "| name | default | min | max | units | description |", "| --- | --- | --- | --- | --- | --- |"]
+    for p in TABLE:
+        fmt = (lambda x: f"{int(x)}") if p.integer else (lambda x: f"{x:g}")
+        lines.append(f"| `{p.name}` | {fmt(p.default)} | {fmt(p.min)} | {fmt(p.max)} | {p.units} | {p.description} |")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,416 @@
+"""The autopilot core: modes, arming, failsafes and the control cascade, as pure logic.
+
+`Autopilot.step(state, t)` takes the vehicle state and the simulator time and returns the
+actuator commands; commands from ground stations are methods returning (accepted, reason).
+Everything a ground station sees (mode, armed, mission progress, events for STATUSTEXT) is
+readable state. No sockets, no clock: the MAVLink services and the HIL link drive it.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from uavmath.geodesy import Home, geodetic_to_ned, ned_to_geodetic
+
+from . import modes as M
+from .control.stability import Gains, Limits, LoopGains, PAPER_GAINS, StabilityController, mix_elevons
+from .guidance.follower import PathFollower, cross_track_error
+from .guidance.paths import Orbit
+from .mission import MissionItem, PlanStore
+from .navigator import GotoTask, LandTask, LoiterTask, MissionRunner, NavOutput, NavState, TakeoffTask, at_rest, on_ground
+from .params import Params
+
+MISSION, FENCE, RALLY = mavlink.MAV_MISSION_TYPE_MISSION, mavlink.MAV_MISSION_TYPE_FENCE, mavlink.MAV_MISSION_TYPE_RALLY
+
+
+@dataclass(frozen=True)
+class Battery:
+    voltage: float = 0.0
+    current: float = 0.0
+    consumed_mah: float = 0.0
+    remaining: float = 1.0  # 0..1
+
+
+@dataclass(frozen=True)
+class Actuators:
+    left: float      # -1..1 of elevon travel
+    right: float
+    throttle: float  # 0..1
+    launch: bool     # ask the simulator's thrower to launch
+
+
+@dataclass
+class Telemetry:
+    """What NAV_CONTROLLER_OUTPUT and friends report."""
+    nav_roll: float = 0.0
+    nav_pitch: float = 0.0
+    nav_bearing: float = 0.0
+    target_bearing: float = 0.0
+    wp_dist: float = 0.0
+    alt_error: float = 0.0
+    aspd_error: float = 0.0
+    xtrack_error: float = 0.0
+    target_altitude: float = 0.0
+    target_airspeed: float = 0.0
+
+
+def gains_from(params: Params) -> LoopGains:
+    if params["CTRL_GAIN_SET"] == 0:
+        return PAPER_GAINS
+    def g(prefix: str) -> Gains:
+        return Gains(params[prefix + "_P"], params[prefix + "_I"], params[prefix + "_D"])
+    return LoopGains(g("PTCH_RATE"), g("PTCH_ANG"), g("ALT"), g("RLL_RATE"), g("RLL_ANG"), g("CRS"), g("ARSPD"))
+
+
+def limits_from(params: Params) -> Limits:
+    si = params.si
+    return Limits(surface=si("SERVO_TRAVEL"), roll=si("ROLL_LIMIT_DEG"), pitch_max=si("PTCH_LIM_MAX_DEG"),
+                  pitch_min=si("PTCH_LIM_MIN_DEG"), roll_rate=si("RLL_RATE_MAX"), pitch_rate=si("PTCH_RATE_MAX"),
+                  climb_rate=si("TECS_CLMB_MAX"), sink_rate=si("TECS_SINK_MAX"), altitude_zone=si("ALT_HOLD_ZONE"),
+                  throttle_min=si("THR_MIN"), throttle_max=si("THR_MAX"), throttle_trim=si("TRIM_THROTTLE"),
+                  airspeed_min=si("ARSPD_FBW_MIN"))
+
+
+class Autopilot:
+    def __init__(self, params: Params | None = None, plans: PlanStore | None = None) -> None:
+        self.params = params or Params()
+        self.plans = plans or PlanStore()
+        self.home: Home | None = None
+        self.mode = M.MANUAL
+        self.armed = False
+        self.state: NavState | None = None
+        self.state_time: float | None = None   # sim time of the last state
+        self.battery = Battery()
+        self.battery_time: float | None = None
+        self.events: list[tuple[int, str]] = []  # (MAV_SEVERITY, text) for STATUSTEXT
+        self.reached: list[int] = []             # MISSION_ITEM_REACHED to send
+        self.telemetry = Telemetry()
+        self.runner: MissionRunner | None = None
+        self.task = None                         # the non-AUTO mode's task
+        self.stick = (0.0, 0.0, 0.0, 0.0)        # roll, pitch, throttle (0..1), yaw; -1..1
+        self.stick_time: float | None = None
+        self.airspeed_target: float | None = None  # DO_CHANGE_SPEED override
+        self.failsafe: set[str] = set()
+        self.landed_time: float | None = None
+        self._params_version = -1
+        self._last_t: float | None = None
+        self._configure()
+
+    # --- configuration ---------------------------------------------------------------------
+    def _configure(self) -> None:
+        p = self.params
+        if not hasattr(self, "control"):
+            self.control = StabilityController(gains_from(p), limits_from(p))
+        else:
+            self.control.set_gains(gains_from(p))
+            self.control.limits = limits_from(p)
+            for pid, lo, hi in self._pid_limits():
+                pid.set_limits(lo, hi, pid.integrator_limit)
+        self.follower = PathFollower(p.si("NAV_CHI_INF_DEG"), p["NAV_K_PATH"], p["NAV_K_ORBIT"])
+        self._params_version = p.version
+
+    def _pid_limits(self):
+        L, c = self.control.limits, self.control
+        return ((c.pitch_rate, -L.surface, L.surface), (c.pitch, -L.pitch_rate, L.pitch_rate),
+                (c.altitude, L.pitch_min, L.pitch_max), (c.roll_rate, -L.surface, L.surface),
+                (c.roll, -L.roll_rate, L.roll_rate), (c.course, -L.roll, L.roll),
+                (c.airspeed, L.throttle_min - L.throttle_trim, L.throttle_max - L.throttle_trim))
+
+    def say(self, severity: int, text: str) -> None:
+        self.events.append((severity, text[:50]))
+
+    # --- inputs -----------------------------------------------------------------------------
+    def set_state(self, state: NavState) -> None:
+        self.state = state
+        self.state_time = state.t
+
+    def set_state_geodetic(self, t: float, lat: float, lon: float, alt_amsl: float, vel, euler, rates,
+                           airspeed: float) -> None:
+        """State from a position fix: the first one sets home, as ArduPilot does at boot."""
+        if self.home is None:
+            self.home = Home(lat, lon, alt_amsl)
+            self.say(mavlink.MAV_SEVERITY_INFO, "Home set")
+        pos = geodetic_to_ned(self.home, lat, lon, alt_amsl)
+        self.set_state(NavState(t, pos, tuple(vel), *euler, *rates, airspeed))
+
+    def set_battery(self, t: float, battery: Battery) -> None:
+        self.battery = battery
+        self.battery_time = t
+
+    def set_stick(self, t: float, roll: float, pitch: float, throttle: float, yaw: float = 0.0) -> None:
+        self.stick = (max(-1, min(1, roll)), max(-1, min(1, pitch)), max(0, min(1, throttle)), yaw)
+        self.stick_time = t
+
+    # --- commands ---------------------------------------------------------------------------
+    def arming_problems(self) -> list[str]:
+        p, probs = self.params, []
+        if self.state is None:
+            probs.append("no state estimate")
+        if self.home is None:
+            probs.append("home not set")
+        if self.battery_time is None:
+            probs.append("no battery monitor")
+        elif self.battery.voltage < p["BATT_ARM_VOLT"]:
+            probs.append(f"battery {self.battery.voltage:.1f} V below BATT_ARM_VOLT {p['BATT_ARM_VOLT']:.1f}")
+        if self.mode == M.AUTO and len(self.plans.get(MISSION)) <= 1:
+            probs.append("AUTO with no mission")
+        return probs
+
+    def arm(self, force: bool = False) -> tuple[bool, str]:
+        if self.armed:
+            return True, "already armed"
+        probs = [] if force or self.params["ARMING_CHECK"] == 0 else self.arming_problems()
+        if probs:
+            reason = "Arm: " + "; ".join(probs)
+            self.say(mavlink.MAV_SEVERITY_CRITICAL, reason)
+            return False, reason
+        self.armed = True
+        self.landed_time = None
+        self.failsafe.clear()
+        self.say(mavlink.MAV_SEVERITY_INFO, "Throttle armed")
+        if self.mode == M.AUTO:
+            self._enter_mode(M.AUTO)
+        return True, "armed"
+
+    def disarm(self, force: bool = False) -> tuple[bool, str]:
+        if not self.armed:
+            return True, "already disarmed"
+        if not force and self.state is not None and not at_rest(self.state):
+            reason = "Disarm refused: flying (use force)"
+            self.say(mavlink.MAV_SEVERITY_WARNING, reason)
+            return False, reason
+        self.armed = False
+        self.say(mavlink.MAV_SEVERITY_INFO, "Throttle disarmed")
+        return True, "disarmed"
+
+    def set_mode(self, mode: int) -> tuple[bool, str]:
+        if mode not in M.NAMES:
+            return False, f"unknown mode {mode}"
+        if mode in M.NEEDS_POSITION and (self.state is None or self.home is None):
+            return False, f"{M.mode_name(mode)} needs a position estimate"
+        if mode == M.AUTO and len(self.plans.get(MISSION)) <= 1:
+            return False, "AUTO: no mission stored"
+        self._enter_mode(mode)
+        return True, M.mode_name(mode)
+
+    def _enter_mode(self, mode: int) -> None:
+        changed = mode != self.mode
+        self.mode = mode
+        self.control.reset()
+        st = self.state
+        p = self.params
+        self.task = None
+        if mode == M.AUTO:
+            if (self.runner is None or self.runner.items is not self.plans.get(MISSION)
+                    or self.runner.finished):
+                self.runner = MissionRunner(p, self.plans.get(MISSION), self.home)
+            else:
+                self.runner.task = None  # resume the current item afresh
+        elif st is not None and self.home is not None:
+            if mode == M.RTL:
+                self.task = GotoTask(p, st.pos, self._rtl_point(), p["WP_LOITER_RAD"])
+            elif mode in (M.LOITER, M.CIRCLE):
+                self.task = LoiterTask((st.pos[0], st.pos[1], st.pos[2]), p["WP_LOITER_RAD"], 1)
+            elif mode == M.TAKEOFF:
+                self.task = TakeoffTask(p, p["TKOFF_ALT"], st.yaw)
+        if changed:
+            self.say(mavlink.MAV_SEVERITY_INFO, f"Mode {M.mode_name(mode)}")
+
+    def _rtl_point(self):
+        from .fence import nearest_rally, rally_points
+        alt = self.params["RTL_ALTITUDE"]
+        pts = rally_points(self.plans.get(RALLY), self.home) if self.plans.get(RALLY) else []
+        n, e, _ = nearest_rally(self.state.pos, pts) if pts else (0.0, 0.0, 0.0)
+        return (n, e, -alt)
+
+    def guided_goto(self, lat: float, lon: float, alt_rel: float) -> tuple[bool, str]:
+        if self.state is None or self.home is None:
+            return False, "no position estimate"
+        point = geodetic_to_ned(self.home, lat, lon, self.home.alt_m + alt_rel)
+        if math.hypot(point[0], point[1]) > 50_000:
+            return False, "guided point more than 50 km from home"
+        self._enter_mode(M.GUIDED)
+        self.task = GotoTask(self.params, self.state.pos, point, self.params["WP_LOITER_RAD"])
+        return True, "guided"
+
+    def change_speed(self, airspeed: float) -> tuple[bool, str]:
+        p = self.params
+        if not (math.isfinite(airspeed) and p["ARSPD_FBW_MIN"] <= airspeed <= p["ARSPD_FBW_MAX"]):
+            return False, f"speed {airspeed} outside ARSPD_FBW_MIN..MAX"
+        self.airspeed_target = airspeed
+        return True, f"airspeed {airspeed:.1f}"
+
+    def set_home(self, home: Home) -> None:
+        old = self.home
+        self.home = home
+        if self.state is not None and old is not None:
+            lat, lon, alt = ned_to_geodetic(old, *self.state.pos)
+            self.state = NavState(self.state.t, geodetic_to_ned(home, lat, lon, alt), *[
+                getattr(self.state, f) for f in ("vel", "roll", "pitch", "yaw", "p", "q", "r", "airspeed")])
+        self.say(mavlink.MAV_SEVERITY_INFO, "Home changed")
+
+    def set_current(self, seq: int) -> tuple[bool, str]:
+        items = self.plans.get(MISSION)
+        if not 0 <= seq < len(items):
+            return False, f"seq {seq} is not in the mission (0..{len(items) - 1})"
+        if self.runner is None or self.runner.items is not items:
+            self.runner = MissionRunner(self.params, items, self.home) if self.home else None
+        if self.runner is not None:
+            self.runner.set_current(seq)
+        return True, f"current {seq}"
+
+    @property
+    def mission_current(self) -> int:
+        return self.runner.current if self.runner is not None else 0
+
+    # --- the step ---------------------------------------------------------------------------
+    def step(self, t: float) -> Actuators:
+        """Control step at simulator time t with the latest state."""
+        if self.params.version != self._params_version:
+            self._configure()
+        dt = 0.02 if self._last_t is None else min(max(t - self._last_t, 1e-3), 0.2)
+        self._last_t = t
+        st = self.state
+        if st is None:
+            return Actuators(0.0, 0.0, 0.0, False)
+        self._failsafes(t)
+        out = self._navigate(st)
+        act = self._fly(st, out, dt)
+        self._landing_bookkeeping(st, out, t)
+        return act
+
+    def _navigate(self, st: NavState) -> NavOutput:
+        p = self.params
+        if self.mode == M.AUTO and self.runner is not None and self.armed:
+            out, ev = self.runner.update(st)
+            for text in ev.messages:
+                self.say(mavlink.MAV_SEVERITY_INFO, text)
+            for seq in ev.reached:
+                self.reached.append(seq)
+                self.say(mavlink.MAV_SEVERITY_INFO, f"Reached waypoint #{seq}")
+            if ev.speed is not None:
+                self.airspeed_target = ev.speed
+            if ev.home_changed is not None:
+                self.set_home(ev.home_changed)
+                self.runner.home = self.home
+            if ev.finished and not ev.landed:
+                self.say(mavlink.MAV_SEVERITY_INFO, "Mission complete: loitering")
+                self._enter_mode(M.LOITER)
+                return self.task.update(st)
+            return out
+        if self.task is not None:
+            return self.task.update(st)
+        return NavOutput(altitude=st.altitude)
+
+    def _fly(self, st: NavState, out: NavOutput, dt: float) -> Actuators:
+        p, c = self.params, self.control
+        travel = p.si("SERVO_TRAVEL")
+        if not self.armed or self.landed_time is not None:  # landed: motor off until disarmed
+            return Actuators(0.0, 0.0, 0.0, False)
+        if self.mode == M.MANUAL:
+            r, pi, thr, _ = self.stick
+            left, right = mix_elevons(-pi * travel, r * travel, travel)
+            return Actuators(left, right, thr, False)
+        cruise = self.airspeed_target or p["AIRSPEED_CRUISE"]
+        if self.mode in (M.FBWA, M.STABILIZE):
+            r, pi, thr, _ = self.stick
+            roll_cmd = r * p.si("ROLL_LIMIT_DEG")
+            pitch_cmd = pi * (p.si("PTCH_LIM_MAX_DEG") if pi > 0 else -p.si("PTCH_LIM_MIN_DEG"))
+            throttle = thr
+            launch = False
+        else:
+            airspeed_cmd = out.airspeed or cruise
+            if out.roll is not None:
+                roll_cmd = out.roll
+            elif out.path is not None:
+                cmd = self.follower.update(out.path, st.pos, st.course, st.groundspeed, st.wind, st.airspeed)
+                roll_cmd = c.course_to_roll(dt, cmd.course_rad, st.course, cmd.roll_ff_rad)
+                self.telemetry.nav_bearing = cmd.course_rad
+                self.telemetry.xtrack_error = cross_track_error(out.path, st.pos)
+                if out.pitch is None:
+                    out.altitude = out.altitude if out.altitude is not None else cmd.altitude_m
+            else:
+                roll_cmd = 0.0
+            if out.pitch is not None:
+                pitch_cmd = out.pitch
+            else:
+                pitch_cmd = c.altitude_to_pitch(dt, out.altitude, st.altitude, st.climb_rate, st.airspeed)
+            if out.throttle is not None:
+                throttle = out.throttle
+            else:
+                throttle = c.airspeed_to_throttle(dt, airspeed_cmd, st.airspeed)
+            launch = out.launch
+            tel = self.telemetry
+            tel.target_altitude, tel.target_airspeed = out.altitude, airspeed_cmd
+            tel.alt_error, tel.aspd_error = out.altitude - st.altitude, airspeed_cmd - st.airspeed
+            if out.target is not None:
+                tel.wp_dist = math.hypot(out.target[0] - st.pos[0], out.target[1] - st.pos[1])
+                tel.target_bearing = math.atan2(out.target[1] - st.pos[1], out.target[0] - st.pos[0])
+        elevator, aileron = c.attitude(dt, st.roll, st.pitch, st.p, st.q, st.r, st.airspeed, roll_cmd, pitch_cmd)
+        self.telemetry.nav_roll, self.telemetry.nav_pitch = roll_cmd, pitch_cmd
+        left, right = mix_elevons(elevator, aileron, travel)
+        return Actuators(left, right, throttle, launch)
+
+    def _landing_bookkeeping(self, st: NavState, out: NavOutput, t: float) -> None:
+        if not self.armed:
+            return
+        if out.landed and self.landed_time is None:
+            self.landed_time = t
+            self.say(mavlink.MAV_SEVERITY_INFO, "Landed")
+        if self.landed_time is not None and t - self.landed_time >= self.params["LAND_DISARMDELAY"]:
+            self.armed = False
+            self.say(mavlink.MAV_SEVERITY_INFO, "Throttle disarmed: landed")
+
+    # --- failsafes --------------------------------------------------------------------------
+    def _failsafes(self, t: float) -> None:
+        if not self.armed or self.state is None or on_ground(self.state):
+            return
+        p, b = self.params, self.battery
+        left_mah = p["BATT_CAPACITY"] - b.consumed_mah
+        if self.battery_time is not None:
+            if "batt_crit" not in self.failsafe and (b.voltage < p["BATT_CRT_VOLT"] or left_mah < p["BATT_CRT_MAH"]):
+                self.failsafe.add("batt_crit")
+                self._failsafe_action(int(p["BATT_FS_CRT_ACT"]), f"Battery critical {b.voltage:.1f} V {left_mah:.0f} mAh")
+            elif "batt_low" not in self.failsafe and (b.voltage < p["BATT_LOW_VOLT"] or left_mah < p["BATT_LOW_MAH"]):
+                self.failsafe.add("batt_low")
+                self._failsafe_action(int(p["BATT_FS_LOW_ACT"]), f"Battery low {b.voltage:.1f} V {left_mah:.0f} mAh")
+
+    def gcs_lost(self) -> None:
+        """Called by the ground-station service when FS_GCS_ENABL is set and heartbeats stopped."""
+        if self.armed and "gcs" not in self.failsafe and self.state is not None and not on_ground(self.state):
+            self.failsafe.add("gcs")
+            self._failsafe_action(int(self.params["FS_LONG_ACTN"]), "GCS heartbeat lost")
+
+    def gcs_regained(self) -> None:
+        if "gcs" in self.failsafe:
+            self.failsafe.discard("gcs")
+            self.say(mavlink.MAV_SEVERITY_INFO, "GCS heartbeat regained")
+
+    def _failsafe_action(self, action: int, reason: str) -> None:
+        if action == 0:
+            self.say(mavlink.MAV_SEVERITY_WARNING, f"{reason}: continuing")
+        elif action == 1:
+            self.say(mavlink.MAV_SEVERITY_CRITICAL, f"{reason}: RTL")
+            if self.mode != M.RTL:
+                self._enter_mode(M.RTL)
+        else:
+            self.say(mavlink.MAV_SEVERITY_CRITICAL, f"{reason}: landing")
+            self._land_now()
+
+    def _land_now(self) -> None:
+        """Land: through the mission's DO_LAND_START if there is one, else at home from here."""
+        items = self.plans.get(MISSION)
+        if self.runner is not None and self.runner.items is items and self.runner.jump_to_land_start():
+            self._enter_mode(M.AUTO)
+            return
+        h = self.home
+        landing = (MissionItem(0, mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL, lat_deg=h.lat_deg,
+                               lon_deg=h.lon_deg, alt_m=h.alt_m),
+                   MissionItem(1, mavlink.MAV_CMD_NAV_LAND, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                               lat_deg=h.lat_deg, lon_deg=h.lon_deg, alt_m=0.0))
+        self.runner = MissionRunner(self.params, landing, h)
+        self.mode = M.AUTO
+        self.task = None
+        self.control.reset()

@@ -1,0 +1,67 @@
+"""In-process lockstep: the simulator core and the autopilot core exchanging real MAVLink bytes.
+
+The same frames the two processes send over UDP, encoded and decoded by pymavlink, passed by
+function call: a mission flies as fast as the machine allows, with no sockets and no clock.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from autopilot.hil import HilLink
+from autopilot.vehicle import Autopilot
+from sitl.hil import SimLink
+from sitl.simulator import Simulator
+
+
+@dataclass
+class Sample:
+    """One exchange step, for metrics and plots."""
+    t: float
+    pos: tuple[float, float, float]
+    airspeed: float
+    alt_target: float
+    airspeed_target: float
+    xtrack: float
+    mode: int
+    armed: bool
+    current: int
+    battery_remaining: float
+    on_ground: bool
+
+
+class Lockstep:
+    def __init__(self, sim: Simulator, autopilot: Autopilot, exchange_hz: float = 50.0) -> None:
+        self.sim = sim
+        self.ap = autopilot
+        self.sim_link = SimLink()
+        self.ap_link = HilLink(autopilot)
+        steps = round(1.0 / (exchange_hz * sim.dt))
+        if steps < 1:
+            raise ValueError(f"exchange rate {exchange_hz} Hz is faster than the physics")
+        self.exchange_dt = steps * sim.dt
+        self.log: list[Sample] = []
+        self.record = True
+
+    def step(self) -> None:
+        sim, ap = self.sim, self.ap
+        truth = sim.truth()
+        frames = self.sim_link.frames(truth, sim.sample_sensors())
+        if self.ap_link.receive(frames):
+            act = ap.step(truth.time_s)
+            for cmd in self.sim_link.receive(self.ap_link.actuator_frame(act)):
+                sim.set_controls(cmd.left, cmd.right, cmd.throttle if cmd.armed else 0.0)
+                if cmd.launch and cmd.armed:
+                    sim.hand_launch()
+        if self.record:
+            tel = ap.telemetry
+            self.log.append(Sample(truth.time_s, truth.pos_ned, truth.airspeed, tel.target_altitude,
+                                   tel.target_airspeed, tel.xtrack_error, ap.mode, ap.armed, ap.mission_current,
+                                   truth.battery_remaining, truth.on_ground))
+        sim.advance(self.exchange_dt)
+
+    def run(self, seconds: float, until=None) -> None:
+        n = round(seconds / self.exchange_dt)
+        for _ in range(n):
+            self.step()
+            if until is not None and until(self):
+                return

@@ -1,0 +1,109 @@
+"""The simulator's end of the HIL link: MAVLink 2 frames out, actuator commands in.
+
+Sans-I/O: `frames(...)` returns the bytes to send for one exchange step, `receive(bytes)` parses
+what arrived. pymavlink's dialect does all encoding and decoding; unit conversion to MAVLink's
+integers happens here and nowhere else on the simulator side.
+
+Contract (docs/hil.md): every exchange step HIL_STATE_QUATERNION (ground truth), HIL_SENSOR and
+BATTERY_STATUS, and HIL_GPS when a new fix has arrived; back comes HIL_ACTUATOR_CONTROLS echoing
+the frame's time_usec with controls[0] left elevon, [1] right elevon (-1..1 of travel, + trailing
+edge down), [3] throttle (0..1), [4] > 0.5 asking the thrower to hand-launch.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from .sensors import SensorReadings
+from .simulator import Truth
+
+SIM_COMPONENT = mavlink.MAV_COMP_ID_USER1  # the simulator's component id on the HIL link
+T_TO_GAUSS = 1e4
+MG = 9.80665 / 1000.0
+_ALL_SENSOR_FIELDS = 0x1FFF
+
+
+def _i16(x: float) -> int:
+    return max(-32768, min(32767, int(round(x))))
+
+
+@dataclass(frozen=True)
+class ActuatorCommand:
+    time_usec: int       # the frame this answers
+    left: float
+    right: float
+    throttle: float
+    launch: bool
+    armed: bool
+
+
+class SimLink:
+    def __init__(self, system_id: int = 1) -> None:
+        self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=SIM_COMPONENT)
+        self.mav.robust_parsing = True
+        self.bad_frames = 0      # malformed or out-of-range datagrams, dropped
+        self.received = 0
+
+    def frames(self, truth: Truth, sensors: SensorReadings) -> bytes:
+        t_us = int(round(truth.time_s * 1e6))
+        m = self.mav
+        vn, ve, vd = truth.vel_ned
+        out = [
+            m.hil_state_quaternion_encode(
+                t_us, list(truth.quat), *truth.rates,
+                int(round(truth.lat_deg * 1e7)), int(round(truth.lon_deg * 1e7)), int(round(truth.alt_m * 1000)),
+                _i16(vn * 100), _i16(ve * 100), _i16(vd * 100),
+                int(min(65535, truth.airspeed * 100 * math.sqrt(max(_density_ratio(truth.alt_m), 0.0)))),
+                int(min(65535, truth.airspeed * 100)),
+                *(_i16(a / MG) for a in truth.specific_force)).pack(m),
+            m.hil_sensor_encode(
+                t_us, *sensors.accel, *sensors.gyro, *(b * T_TO_GAUSS for b in sensors.mag),
+                sensors.abs_pressure_pa / 100.0, sensors.diff_pressure_pa / 100.0, sensors.pressure_alt_m,
+                sensors.temperature_k - 273.15, _ALL_SENSOR_FIELDS).pack(m),
+            m.battery_status_encode(
+                0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, 32767,
+                [min(65534, int(truth.battery_voltage * 1000))] + [65535] * 9,
+                _i16(truth.battery_current * 100), int(round(truth.battery_used_ah * 1000)), -1,
+                int(round(truth.battery_remaining * 100))).pack(m),
+        ]
+        if sensors.gps_new and sensors.gps is not None:
+            g = sensors.gps
+            gvn, gve, gvd = g.vel_ned
+            cog = math.degrees(math.atan2(gve, gvn)) % 360.0
+            out.append(m.hil_gps_encode(
+                int(round(g.time_s * 1e6)), g.fix_type, int(round(g.lat_deg * 1e7)), int(round(g.lon_deg * 1e7)),
+                int(round(g.alt_m * 1000)), int(g.eph_m * 100), int(g.epv_m * 100),
+                int(math.hypot(gvn, gve) * 100), _i16(gvn * 100), _i16(gve * 100), _i16(gvd * 100),
+                int(cog * 100) % 36000, g.satellites).pack(m))
+        return b"".join(out)
+
+    def receive(self, data: bytes) -> list[ActuatorCommand]:
+        """Actuator commands in `data`; anything malformed is dropped and counted."""
+        try:
+            msgs = self.mav.parse_buffer(data) or []
+        except Exception:  # pymavlink raises on some corrupt input even when robust
+            self.bad_frames += 1
+            return []
+        out = []
+        for msg in msgs:
+            if msg.get_type() == "BAD_DATA":
+                self.bad_frames += 1
+                continue
+            if msg.get_type() != "HIL_ACTUATOR_CONTROLS":
+                continue
+            c = msg.controls
+            vals = (c[0], c[1], c[3], c[4])
+            if not all(math.isfinite(v) for v in vals):
+                self.bad_frames += 1
+                continue
+            self.received += 1
+            out.append(ActuatorCommand(msg.time_usec, c[0], c[1], c[3], c[4] > 0.5,
+                                       bool(msg.mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)))
+        return out
+
+
+def _density_ratio(alt_m: float) -> float:
+    from uavmath.atmosphere import RHO0, isa
+    return isa(alt_m)[2] / RHO0
