@@ -41,7 +41,7 @@ TABLE: tuple[ParamDef, ...] = (
     _p("PTCH_ANG_D", 0.0, 0, 5, "1", "Pitch loop D (on the gyro pitch rate)"),
     _p("ALT_P", 0.08431, 0, 5, "rad/m", "Altitude loop P: pitch command per altitude error"),
     _p("ALT_I", 0.03949, 0, 5, "rad/(m s)", "Altitude loop I"),
-    _p("ALT_D", 0.0, 0, 5, "rad/(m/s)", "Altitude loop D (on the climb rate)"),
+    _p("ALT_D", 0.02108, 0, 5, "rad/(m/s)", "Altitude loop D (on the climb rate)"),
     _p("RLL_RATE_P", 0.01031, 0, 5, "rad/(rad/s)", "Roll-rate loop P: aileron per roll-rate error"),
     _p("RLL_RATE_I", 0.005157, 0, 50, "rad/rad", "Roll-rate loop I"),
     _p("RLL_RATE_D", 0.0, 0, 1, "rad/(rad/s^2)", "Roll-rate loop D"),

@@ -368,6 +368,14 @@ class Autopilot:
         if not self.armed or self.state is None or on_ground(self.state):
             return
         p, b = self.params, self.battery
+        fence = self.fence()
+        if fence is not None:
+            reason = fence.breach(self.state.pos)
+            if reason is None:
+                self.failsafe.discard("fence")
+            elif "fence" not in self.failsafe:
+                self.failsafe.add("fence")
+                self._failsafe_action(int(p["FENCE_ACTION"]), f"Fence breach: {reason}")
         left_mah = p["BATT_CAPACITY"] - b.consumed_mah
         if self.battery_time is not None:
             if "batt_crit" not in self.failsafe and (b.voltage < p["BATT_CRT_VOLT"] or left_mah < p["BATT_CRT_MAH"]):
@@ -376,6 +384,18 @@ class Autopilot:
             elif "batt_low" not in self.failsafe and (b.voltage < p["BATT_LOW_VOLT"] or left_mah < p["BATT_LOW_MAH"]):
                 self.failsafe.add("batt_low")
                 self._failsafe_action(int(p["BATT_FS_LOW_ACT"]), f"Battery low {b.voltage:.1f} V {left_mah:.0f} mAh")
+
+    def fence(self):
+        """The stored geofence in local coordinates, when enabled (rebuilt when it changes)."""
+        from .fence import Fence
+        items = self.plans.get(FENCE)
+        if not self.params["FENCE_ENABLE"] or self.home is None:
+            return None
+        key = (items, self.home, self.params["FENCE_ALT_MAX"])
+        if getattr(self, "_fence_key", None) != key:
+            self._fence_key = key
+            self._fence = Fence.from_items(items, self.home, alt_max_m=self.params["FENCE_ALT_MAX"]) if items else None
+        return self._fence
 
     def gcs_lost(self) -> None:
         """Called by the ground-station service when FS_GCS_ENABL is set and heartbeats stopped."""

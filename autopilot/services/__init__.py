@@ -1,0 +1,1 @@
+"""Sans-I/O MAVLink microservices of the vehicle: decoded messages in, message objects out."""

@@ -1,0 +1,43 @@
+"""Building missions in code: items from local offsets about home (tests, benchmarks, comparisons)."""
+from __future__ import annotations
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from autopilot.mission import MissionItem
+from uavmath.geodesy import Home, ned_to_geodetic
+
+REL = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT
+_NO_POSITION = {mavlink.MAV_CMD_DO_JUMP, mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_CMD_CONDITION_DELAY,
+                mavlink.MAV_CMD_CONDITION_DISTANCE, mavlink.MAV_CMD_DO_LAND_START,
+                mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH}
+
+
+def mission(home: Home, *steps: tuple) -> tuple[MissionItem, ...]:
+    """Seq 0 is home; each step is (command, north_m, east_m, alt_above_home_m, p1, p2, p3, p4),
+    trailing fields optional. Commands without a position take (command, p1, p2, p3, p4)."""
+    items = [MissionItem(0, mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL,
+                         lat_deg=home.lat_deg, lon_deg=home.lon_deg, alt_m=home.alt_m)]
+    for seq, step in enumerate(steps, start=1):
+        cmd = step[0]
+        if cmd in _NO_POSITION:
+            p = list(step[1:]) + [0.0] * (4 - len(step[1:]))
+            items.append(MissionItem(seq, cmd, mavlink.MAV_FRAME_MISSION, *p[:4]))
+            continue
+        n, e, alt = step[1:4]
+        p = list(step[4:]) + [0.0] * (4 - len(step[4:]))
+        lat, lon, _ = ned_to_geodetic(home, n, e, 0.0)
+        items.append(MissionItem(seq, cmd, REL, *p[:4], lat, lon, alt))
+    return tuple(items)
+
+
+def square(home: Home, side: float = 300.0, alt: float = 60.0, laps: int = 1, land: bool = True):
+    """Hand-launch, `laps` laps of a square (DO_JUMP), and a landing back at home."""
+    c = mavlink
+    steps = [(c.MAV_CMD_NAV_TAKEOFF, 0, 0, 40.0),
+             (c.MAV_CMD_NAV_WAYPOINT, side, 0, alt), (c.MAV_CMD_NAV_WAYPOINT, side, side, alt),
+             (c.MAV_CMD_NAV_WAYPOINT, 0, side, alt), (c.MAV_CMD_NAV_WAYPOINT, 0, 0, alt)]
+    if laps > 1:
+        steps.append((c.MAV_CMD_DO_JUMP, 2, laps - 1))
+    if land:
+        steps += [(c.MAV_CMD_NAV_WAYPOINT, side, 0, 30.0), (c.MAV_CMD_NAV_LAND, 0, 0, 0.0)]
+    return mission(home, *steps)
