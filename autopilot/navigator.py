@@ -187,24 +187,43 @@ class TakeoffTask(Task):
 
 
 class LandTask(Task):
-    """Approach along the line from `start` to the touchdown point on the glide slope, flare at
-    LAND_FLARE_ALT with the motor off, and report touchdown."""
+    """Approach along the line from `start` to the touchdown point on the glide slope; below
+    LAND_FLARE_ALT the flare sinks at TECS_LAND_SINK at the approach speed (a pitch-up flare
+    with the motor off would stall this wing: its trimmed stall speed is within 15 % of the
+    approach speed), the motor stops just above the ground, and touchdown is reported at rest."""
     name = "land"
 
     def __init__(self, params: Params, start: Vec3, touchdown: Vec3) -> None:
-        if _dist2(start, touchdown) < 30.0:  # no usable previous leg: approach from due south
-            start = (touchdown[0] - 300.0, touchdown[1], start[2])
+        self.glide = math.tan(params.si("LAND_GLIDE_DEG"))
+        dist = _dist2(start, touchdown)
+        if dist < 30.0:  # no usable previous leg: approach from due south
+            start, dist = (touchdown[0] - 1.0, touchdown[1], start[2]), 1.0
+        # The approach must be long enough to glide down from the start's height: if it is not,
+        # fly out along the approach's extension first, descending, then turn back onto final.
+        need = (touchdown[2] - start[2]) / self.glide + 50.0
+        un, ue = (touchdown[0] - start[0]) / dist, (touchdown[1] - start[1]) / dist
+        self.outbound = None
+        if dist < need:
+            gate = (touchdown[0] - un * need, touchdown[1] - ue * need, start[2])
+            self.outbound = WaypointTask(params, start, gate, None, None)
+            self.outbound.manager = RadiusSwitchManager([start, gate], params["WP_RADIUS"])
+            start = gate
         self.touchdown = touchdown
         self.line = Line(start, (touchdown[0] - start[0], touchdown[1] - start[1], 0.0))
-        self.glide = math.tan(params.si("LAND_GLIDE_DEG"))
         self.flare_alt = params["LAND_FLARE_ALT"]
-        self.flare_pitch = params.si("LAND_PITCH_DEG")
+        self.flare_sink = params["TECS_LAND_SINK"]
         self.airspeed = params["LAND_AIRSPEED"]
         self.start_alt = -start[2]
-        self._flare = False
+        self._flare_start: tuple[float, float] | None = None  # (time, height)
         self._ground_since: float | None = None
 
     def update(self, st: NavState) -> NavOutput:
+        if self.outbound is not None:
+            out = self.outbound.update(st)
+            if not out.done:
+                out.status = "land: flying out to the approach"
+                return out
+            self.outbound = None
         ground = -self.touchdown[2]
         height = st.altitude - ground
         qn, qe, _ = self.line.direction
@@ -212,8 +231,8 @@ class LandTask(Task):
         to_go = (self.touchdown[0] - st.pos[0]) * qn + (self.touchdown[1] - st.pos[1]) * qe
         slope_alt = ground + max(0.0, to_go) * self.glide
         alt = min(self.start_alt, slope_alt) if to_go > 0 else ground
-        if height < self.flare_alt and to_go < 150.0:
-            self._flare = True
+        if self._flare_start is None and height < self.flare_alt and to_go < 150.0:
+            self._flare_start = (st.t, height)
         landed = False
         if at_rest(st):
             if self._ground_since is None:
@@ -221,12 +240,17 @@ class LandTask(Task):
             landed = st.t - self._ground_since > 1.0
         else:
             self._ground_since = None
-        if self._flare:
-            return NavOutput(path=self.line, altitude=ground, pitch=self.flare_pitch, throttle=0.0,
-                             airspeed=self.airspeed, landed=landed, done=landed,
+        if self._flare_start is not None:
+            t0, h0 = self._flare_start
+            target = ground + max(-1.0, h0 - self.flare_sink * (st.t - t0))
+            motor_off = height < 0.3 or on_ground(st)
+            return NavOutput(path=self.line, altitude=target, airspeed=self.airspeed,
+                             throttle=0.0 if motor_off else None, landed=landed, done=landed,
                              target=self.touchdown, status="land: flare")
-        return NavOutput(path=self.line, altitude=alt, airspeed=self.airspeed, target=self.touchdown,
-                         status="land: approach")
+        # Slow to the approach speed only once lined up: turning at it would stall the wing.
+        lined_up = abs(wrap_pi(st.course - self.line.course_rad)) < math.radians(20.0)
+        return NavOutput(path=self.line, altitude=alt, airspeed=self.airspeed if lined_up else None,
+                         target=self.touchdown, status="land: approach")
 
 
 class GotoTask(Task):

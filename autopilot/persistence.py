@@ -97,7 +97,7 @@ def _read_text(path: Path) -> str | None:
     except OSError as e:
         raise StoreError(f"{path}: cannot read: {e.strerror or e}") from None
     try:
-        return data.decode("utf-8")
+        return data.decode("utf-8-sig")  # a BOM from a Windows editor is not part of the text
     except UnicodeDecodeError as e:
         raise StoreError(f"{path}: not UTF-8 text (byte {e.start})") from None
 
@@ -116,6 +116,7 @@ def parse_param_lines(text: str, source: str) -> list[ParamLine]:
     duplicates included. Syntax only: StoreError "source:line: why" on the first bad line."""
     out: list[ParamLine] = []
     columns: tuple[int, int] | None = None  # (count, line) of the first parameter line
+    text = text.removeprefix("\ufeff")
 
     for lineno, raw in enumerate(text.splitlines(), 1):
         line = raw.split("#", 1)[0].strip()

@@ -66,7 +66,9 @@ def design(af: Airframe, airspeed: float = 18.0) -> tuple[LoopGains, dict]:
     gains = LoopGains(
         roll_rate=Gains(kd_phi, kd_phi * ROLL_RATE_I_ZERO, 0.0),
         roll=Gains(kp_phi / kd_phi, 0.0, 0.0),
-        course=Gains(2 * COURSE_ZETA * w_chi * v / G, w_chi ** 2 * v / G, 0.0),
+        # a quarter of B&M's course integral: the full one winds up through every fillet turn
+        # and doubles the cross-track error on survey legs (median 3 m -> 15 m on a lawnmower)
+        course=Gains(2 * COURSE_ZETA * w_chi * v / G, 0.25 * w_chi ** 2 * v / G, 0.0),
         pitch_rate=Gains(kd_th, kd_th * PITCH_RATE_I_ZERO, 0.0),
         pitch=Gains(kp_th / kd_th, 0.5 * kp_th / kd_th, 0.0),
         # climb-rate damping (D on the measured climb rate): the pitch loop and phugoid lag the
@@ -91,28 +93,24 @@ def _delay(s):
 
 
 def _margins(loop) -> dict:
+    """Phase margin at the first gain crossover and gain margin at the first -180 deg crossing,
+    from the continuous phase (unwrapped from low frequency, where it lies in (-360, 0])."""
     w = np.logspace(-2, 3, 20000)
     l = loop(1j * w)
     mag = np.abs(l)
     ph = np.unwrap(np.angle(l))
+    if ph[0] > 0:
+        ph = ph - 2 * math.pi
     out = {"crossover_rad_s": None, "phase_margin_deg": None, "gain_margin_db": None}
     idx = np.where((mag[:-1] >= 1) & (mag[1:] < 1))[0]
     if len(idx):
         k = idx[0]
         out["crossover_rad_s"] = float(w[k])
-        out["phase_margin_deg"] = float(180.0 + math.degrees(_wrap(ph[k])))
-    wrapped = _wrap(ph)
-    start = idx[0] if len(idx) else 0
-    for k in np.where(np.diff(np.sign(wrapped)) != 0)[0]:
-        # the first -180 deg crossing above the crossover (integrators give low-frequency ones)
-        if k >= start and abs(wrapped[k]) > 3.0:
-            out["gain_margin_db"] = float(-20 * math.log10(mag[k]))
-            break
+        out["phase_margin_deg"] = float(180.0 + math.degrees(ph[k]))
+    cross = np.where((ph[:-1] > -math.pi) & (ph[1:] <= -math.pi))[0]
+    if len(cross):
+        out["gain_margin_db"] = float(-20 * math.log10(mag[cross[0]]))
     return out
-
-
-def _wrap(angle):
-    return (angle + math.pi) % (2 * math.pi) - math.pi
 
 
 def inner_loop_margins(af: Airframe, gains: LoopGains, airspeed: float) -> dict:

@@ -106,7 +106,8 @@ class StabilityController:
                  airspeed: float, roll_cmd: float, pitch_cmd: float) -> tuple[float, float]:
         """(elevator, aileron) holding a roll and pitch command."""
         L = self.limits
-        roll_cmd = max(-L.roll, min(L.roll, roll_cmd))
+        lim = min(L.roll, self.bank_limit(airspeed))
+        roll_cmd = max(-lim, min(lim, roll_cmd))
         pitch_cmd = max(L.pitch_min, min(L.pitch_max, pitch_cmd))
         # Roll: the gyro rate is the roll loop's derivative, the rate loop differentiates p.
         p_cmd = self.roll.update(roll_cmd, roll, dt, measurement_rate=p)
@@ -117,6 +118,12 @@ class StabilityController:
         q_cmd = self.pitch.update(pitch_cmd, pitch, dt, ff=q_turn, measurement_rate=q)
         nose_up = self.pitch_rate.update(q_cmd, q, dt)
         return -nose_up, aileron
+
+    def bank_limit(self, airspeed: float) -> float:
+        """Stall protection: a bank of phi needs a load factor 1/cos(phi), which raises the stall
+        speed by its square root; keep (V / airspeed_min)^2 >= 1/cos(phi), with 10 deg always allowed."""
+        n = (max(airspeed, 0.0) / self.limits.airspeed_min) ** 2
+        return max(math.radians(10.0), math.acos(min(1.0, 1.0 / n)) if n > 1.0 else 0.0)
 
     # --- outer loops ----------------------------------------------------------------------
     def course_to_roll(self, dt: float, course_cmd: float, course: float, roll_ff: float = 0.0) -> float:

@@ -1,0 +1,41 @@
+"""The default gains are the successive-loop-closure design, with margins across the envelope;
+the paper's gains, read in SI, are unstable on this model (the finding the README reports)."""
+import pytest
+
+from autopilot.control.stability import PAPER_GAINS
+from autopilot.params import Params
+from autopilot.vehicle import gains_from
+from gcs_tools.step_response import fly_step, metrics
+from gcs_tools.tune import design, inner_loop_margins, rounded
+
+
+def test_default_gains_are_reproduced_by_the_design(af):
+    designed = rounded(design(af)[0])
+    assert gains_from(Params()) == designed
+
+
+@pytest.mark.parametrize("airspeed", [14.0, 18.0, 24.0])
+def test_tuned_loops_have_margins_across_the_envelope(af, airspeed):
+    for loop, m in inner_loop_margins(af, gains_from(Params()), airspeed).items():
+        assert m["phase_margin_deg"] > 40.0, loop
+        assert m["gain_margin_db"] > 3.0, loop
+
+
+def test_paper_rate_loops_are_unstable_with_the_servo_and_sample_delay(af):
+    m = inner_loop_margins(af, PAPER_GAINS, 18.0)
+    assert m["roll_rate"]["gain_margin_db"] < 0 and m["pitch_rate"]["gain_margin_db"] < 0
+
+
+@pytest.mark.parametrize("loop, max_overshoot, max_settle", [
+    ("airspeed", 25.0, 10.0), ("course", 25.0, 25.0), ("altitude", 35.0, 15.0)])
+def test_tuned_step_responses_are_well_damped(loop, max_overshoot, max_settle):
+    m = metrics(fly_step(loop, Params()))
+    assert not m["diverged"]
+    assert m["overshoot_pct"] < max_overshoot and m["settling_time_s"] < max_settle
+    assert m["steady_state_error_pct"] < 2.0
+
+
+def test_paper_gains_diverge_on_this_model():
+    p = Params()
+    p.set("CTRL_GAIN_SET", 0)
+    assert metrics(fly_step("altitude", p))["diverged"]

@@ -1,0 +1,105 @@
+"""Whole missions flown in lockstep through the MAVLink HIL frames, asserted on the track."""
+import math
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mav
+
+from autopilot import modes as M
+from autopilot.params import Params
+from gcs_tools.inprocess import fly
+from gcs_tools.plan import mission, square
+from sitl.simulator import DEFAULT_HOME
+
+C = mav
+
+
+def survey(home):
+    """Takeoff, three survey legs, a repeat of the legs, two loiter turns, approach and landing."""
+    return mission(home,
+                   (C.MAV_CMD_NAV_TAKEOFF, 0, 0, 40.0),
+                   (C.MAV_CMD_NAV_WAYPOINT, 250, -100, 50.0),
+                   (C.MAV_CMD_NAV_WAYPOINT, 250, 100, 50.0),
+                   (C.MAV_CMD_NAV_WAYPOINT, 150, 100, 50.0),
+                   (C.MAV_CMD_NAV_WAYPOINT, 150, -100, 50.0),
+                   (C.MAV_CMD_DO_JUMP, 2, 1),
+                   (C.MAV_CMD_NAV_LOITER_TURNS, 0, 200, 50.0, 2, 0, 60),
+                   (C.MAV_CMD_NAV_WAYPOINT, 300, 0, 30.0),
+                   (C.MAV_CMD_NAV_LAND, 0, 0, 0.0))
+
+
+def reached(ap):
+    return [int(t.split("#")[1]) for _, t in ap.events if t.startswith("Reached waypoint #")]
+
+
+@pytest.fixture(scope="module")
+def calm_flight():
+    return fly(survey(DEFAULT_HOME), seed=1, max_s=900)
+
+
+def test_survey_mission_flies_to_touchdown_and_disarms(calm_flight):
+    f = calm_flight
+    t = f.sim.truth()
+    assert not t.crashed, t.crash_reason
+    assert t.on_ground and not f.ap.armed
+    # every NAV item, the repeated legs twice, in order
+    assert reached(f.ap) == [1, 2, 3, 4, 5, 2, 3, 4, 5, 7, 8, 9]
+    # touchdown near the land point (the belly slide continues along the approach)
+    assert math.hypot(*t.pos_ned[:2]) < 60.0
+
+
+def test_survey_tracks_its_legs_and_altitude(calm_flight):
+    log = calm_flight.lockstep.log
+    on_leg = [s for s in log if s.current in (3, 5) and s.mode == M.AUTO]
+    # leg 2->3 and 4->5 run east-west at n = 250 and n = 150
+    for s in on_leg[len(on_leg) // 4:]:
+        assert abs(-s.pos[2] - 50.0) < 5.0
+    xt = [abs(s.xtrack) for s in on_leg]
+    assert sorted(xt)[len(xt) // 2] < 3.0  # median cross-track error on the legs
+
+
+def test_loiter_turns_circle_the_point_at_the_radius(calm_flight):
+    log = calm_flight.lockstep.log
+    loiter = [s for s in log if s.current == 7]
+    tail = loiter[len(loiter) // 2:]
+    radii = [math.hypot(s.pos[0] - 0, s.pos[1] - 200) for s in tail]
+    assert abs(sum(radii) / len(radii) - 60.0) < 5.0
+    assert loiter[-1].t - loiter[0].t > 2 * 2 * math.pi * 60 / 18.0 * 0.9  # at least two turns' time
+
+
+def test_mission_in_wind_and_turbulence_completes():
+    f = fly(square(DEFAULT_HOME), seed=3, wind=(6.0, 240.0, 7.7), max_s=900)
+    t = f.sim.truth()
+    assert not t.crashed, t.crash_reason
+    assert t.on_ground and not f.ap.armed
+    assert reached(f.ap) == [1, 2, 3, 4, 5, 6, 7]
+
+
+def test_paper_path_manager_also_flies_the_mission():
+    p = Params()
+    p.set("NAV_PATH_MGR", 0)
+    f = fly(square(DEFAULT_HOME), p, seed=2, max_s=900)
+    assert not f.sim.crashed and reached(f.ap) == [1, 2, 3, 4, 5, 6, 7]
+
+
+def test_low_battery_brings_it_home_and_lands():
+    # start with 30 % left: the low threshold (20 %) trips mid-mission, critical (10 %) lands it
+    p = Params()
+    p.set("BATT_ARM_VOLT", 14.8)  # a part-used pack: 15.0 V would be refused at the default 15.2 V
+    f = fly(square(DEFAULT_HOME, laps=20, land=False), p, seed=4, battery_charge=0.3, max_s=1800)
+    texts = [t for _, t in f.ap.events]
+    assert any(t.startswith("Battery low") and t.endswith("RTL") for t in texts)
+    assert any(t.startswith("Battery critical") for t in texts)
+    t = f.sim.truth()
+    assert not t.crashed and t.on_ground and not f.ap.armed
+    assert math.hypot(*t.pos_ned[:2]) < 150.0  # landed at home
+
+
+def test_arming_refuses_a_part_used_pack():
+    with pytest.raises(RuntimeError, match="BATT_ARM_VOLT"):
+        fly(square(DEFAULT_HOME), seed=4, battery_charge=0.3, max_s=10)
+
+
+def test_same_seed_same_flight():
+    a = fly(square(DEFAULT_HOME, land=False), seed=5, wind=(4.0, 90.0, 7.7), max_s=60)
+    b = fly(square(DEFAULT_HOME, land=False), seed=5, wind=(4.0, 90.0, 7.7), max_s=60)
+    assert [s.pos for s in a.lockstep.log] == [s.pos for s in b.lockstep.log]
