@@ -29,7 +29,7 @@ PAPER_TABLE = {  # the paper's step-response table
                  "steady_state_error_pct": 0.01},
 }
 STEPS = {"airspeed": 1.0, "course": math.radians(10.0), "altitude": 1.0}   # m/s, rad, m
-DURATION = {"airspeed": 30.0, "course": 40.0, "altitude": 35.0}
+DURATION = {"airspeed": 30.0, "course": 75.0, "altitude": 35.0}
 STEP_AT = 15.0  # s: the loops settle on the trim first, so the step starts from steady flight
 CONTROL_DT = 0.02
 

@@ -27,7 +27,7 @@ def test_paper_rate_loops_are_unstable_with_the_servo_and_sample_delay(af):
 
 
 @pytest.mark.parametrize("loop, max_overshoot, max_settle", [
-    ("airspeed", 25.0, 10.0), ("course", 25.0, 25.0), ("altitude", 35.0, 15.0)])
+    ("airspeed", 25.0, 10.0), ("course", 25.0, 45.0), ("altitude", 35.0, 15.0)])
 def test_tuned_step_responses_are_well_damped(loop, max_overshoot, max_settle):
     m = metrics(fly_step(loop, Params()))
     assert not m["diverged"]

@@ -71,7 +71,7 @@ def clear_all(kind):
     return mavlink.MAVLink_mission_clear_all_message(SYS, COMP, kind)
 
 
-def set_current(seq):
+def set_current_msg(seq):
     return mavlink.MAVLink_mission_set_current_message(SYS, COMP, seq)
 
 
@@ -161,7 +161,7 @@ class GcsSim:
 
     def upload(self, items, kind, now):
         self.mode, self.kind, self.items = "up", kind, items
-        return self._send(mavlink.MAVLink_mission_count_message(SYS, COMP, len(items), kind), now)
+        return self._send(count_msg(len(items), kind), now)
 
     def download(self, kind, now):
         self.mode, self.kind, self.count, self.got = "down", kind, None, []
@@ -186,7 +186,7 @@ class GcsSim:
 
     def _next(self, now):
         if len(self.got) < self.count:
-            return self._send(mavlink.MAVLink_mission_request_int_message(SYS, COMP, len(self.got), self.kind), now)
+            return self._send(request_int(len(self.got), self.kind), now)
         self.done, self.result = True, self.got
         return [mavlink.MAVLink_mission_ack_message(SYS, COMP, ACCEPTED, self.kind)]
 
@@ -289,8 +289,7 @@ def test_the_vehicle_asks_for_each_item_in_order_and_acks_once():
     ack = w.down(only(out, "MISSION_ACK"))
     assert (ack.type, ack.mission_type, ack.target_system, ack.target_component) == (ACCEPTED, MISSION, *GCS)
     assert not svc.uploading(MISSION)
-    count = w.down(only(svc.handle(w.up(request_list(MISSION)), 1.0),
-                        "MISSION_COUNT"))
+    count = w.down(only(svc.handle(w.up(request_list(MISSION)), 1.0), "MISSION_COUNT"))
     assert (count.count, count.mission_type) == (5, MISSION)
 
 
@@ -308,7 +307,8 @@ def test_int_frames_are_stored_canonically_and_legacy_mission_item_is_accepted()
     stored = store.get(MISSION)
     assert stored[2].frame == REL
     # float32 degrees: the reason MISSION_ITEM is deprecated (about 0.2 m here)
-    assert stored[3].lat_deg == pytest.approx(47.4, abs=4e-6) and stored[3].lon_deg == pytest.approx(8.55, abs=1e-6)
+    assert stored[3].lat_deg == pytest.approx(47.4, abs=4e-6)
+    assert stored[3].lon_deg == pytest.approx(8.55, abs=1e-6)
     # legacy MISSION_REQUEST is answered with MISSION_ITEM_INT, as the spec says
     got = only(svc.handle(w.up(mavlink.MAVLink_mission_request_message(SYS, COMP, 3, MISSION)), 1.0),
                "MISSION_ITEM_INT")
@@ -337,8 +337,7 @@ def test_too_many_items_is_no_space_at_once_and_count_zero_clears():
     assert not svc.uploading(MISSION)
     assert any("4" in t for t in texts(svc))
     # a count no uint16 can carry, from a message object not off the wire, likewise
-    assert ack_of(svc.handle(count_msg(10**9, MISSION), 0.0)) == \
-        mavlink.MAV_MISSION_NO_SPACE
+    assert ack_of(svc.handle(count_msg(10**9, MISSION), 0.0)) == mavlink.MAV_MISSION_NO_SPACE
     assert upload(svc, mission_plan()[:4], MISSION)[0] == ACCEPTED
     v = store.version(MISSION)
     out = svc.handle(w.up(count_msg(0, MISSION)), 5.0)
@@ -440,8 +439,7 @@ def test_gcs_cancel_ends_the_upload():
     svc, store, _ = make_service()
     svc.handle(count_msg(5, MISSION), 0.0)
     svc.handle(mission_plan()[0], 0.1)
-    assert svc.handle(mavlink.MAVLink_mission_ack_message(
-        SYS, COMP, mavlink.MAV_MISSION_OPERATION_CANCELLED, MISSION), 0.2) == []
+    assert svc.handle(gcs_ack(mavlink.MAV_MISSION_OPERATION_CANCELLED), 0.2) == []
     assert not svc.uploading(MISSION) and store.get(MISSION) == ()
     assert svc.poll(10.0) == []
 
@@ -456,12 +454,10 @@ def test_restart_by_the_same_sender_and_denial_of_another():
     svc.handle(a.up(sent[0]), 0.1)
     svc.handle(a.up(sent[1]), 0.2)
     # another GCS: denied, for the count and for items
-    assert ack_of(svc.handle(b.up(count_msg(2, MISSION)), 0.3)) == \
-        mavlink.MAV_MISSION_DENIED
+    assert ack_of(svc.handle(b.up(count_msg(2, MISSION)), 0.3)) == mavlink.MAV_MISSION_DENIED
     assert ack_of(svc.handle(b.up(sent[2]), 0.3)) == mavlink.MAV_MISSION_DENIED
     # ... downloads of that type too, while it is being written
-    assert ack_of(svc.handle(b.up(request_list(MISSION)), 0.3)) == \
-        mavlink.MAV_MISSION_DENIED
+    assert ack_of(svc.handle(b.up(request_list(MISSION)), 0.3)) == mavlink.MAV_MISSION_DENIED
     # but it may upload another type meanwhile
     assert upload(svc, rally_plan(), RALLY, t0=0.3)[0] == ACCEPTED
     # the owner restarts with a new count: requests start again at 0
@@ -505,20 +501,16 @@ def test_guided_mode_items_are_left_to_another_service():
 def test_empty_mission_download_reports_home_as_seq_0():
     svc, store, _ = make_service()
     w = Wire()
-    count = w.down(only(svc.handle(w.up(request_list(MISSION)), 0.0),
-                        "MISSION_COUNT"))
+    count = w.down(only(svc.handle(w.up(request_list(MISSION)), 0.0), "MISSION_COUNT"))
     assert count.count == 1
-    home = w.down(only(svc.handle(w.up(request_int(0, MISSION)), 0.1),
-                       "MISSION_ITEM_INT"))
+    home = w.down(only(svc.handle(w.up(request_int(0, MISSION)), 0.1), "MISSION_ITEM_INT"))
     assert (home.seq, home.command, home.frame, home.x, home.y, home.z, home.mission_type) == \
         (0, mavlink.MAV_CMD_NAV_WAYPOINT, GLOBAL, LAT0, LON0, 488.0, MISSION)
     assert (home.target_system, home.target_component) == GCS
     # fence and rally have no home; nor the mission without one
-    assert only(svc.handle(request_list(FENCE), 0.2),
-                "MISSION_COUNT").count == 0
+    assert only(svc.handle(request_list(FENCE), 0.2), "MISSION_COUNT").count == 0
     nohome, _, _ = make_service(home_item=lambda: None)
-    assert only(nohome.handle(request_list(MISSION), 0.2),
-                "MISSION_COUNT").count == 0
+    assert only(nohome.handle(request_list(MISSION), 0.2), "MISSION_COUNT").count == 0
     # a full download through the simulator, too
     got, _ = download(svc, MISSION, t0=1.0)
     assert len(got) == 1 and got[0].x == LAT0
@@ -534,7 +526,7 @@ def test_download_requests_are_idempotent_and_range_checked():
     assert [getattr(first, f) for f in ITEM_FIELDS] == [getattr(again, f) for f in ITEM_FIELDS]
     for seq in (5, 65535, -1, 10**12):
         assert ack_of(svc.handle(req(seq), 10.3)) == mavlink.MAV_MISSION_INVALID_SEQUENCE
-    assert svc.handle(mavlink.MAVLink_mission_ack_message(SYS, COMP, ACCEPTED, RALLY), 10.4) == []
+    assert svc.handle(gcs_ack(ACCEPTED, RALLY), 10.4) == []
 
 
 def test_a_download_is_served_from_one_plan_even_if_another_link_stores_a_new_one():
@@ -542,15 +534,12 @@ def test_a_download_is_served_from_one_plan_even_if_another_link_stores_a_new_on
     a, _, _ = make_service(store)
     b, _, _ = make_service(store)
     upload(a, mission_plan(), MISSION)
-    assert only(a.handle(request_list(MISSION), 10.0),
-                "MISSION_COUNT").count == 5
+    assert only(a.handle(request_list(MISSION), 10.0), "MISSION_COUNT").count == 5
     assert upload(b, mission_plan()[:3], MISSION, t0=10.0)[0] == ACCEPTED
-    got = only(a.handle(request_int(4, MISSION), 11.0),
-               "MISSION_ITEM_INT")
+    got = only(a.handle(request_int(4, MISSION), 11.0), "MISSION_ITEM_INT")
     assert got.command == mavlink.MAV_CMD_NAV_LAND  # still the plan it counted
-    a.handle(mavlink.MAVLink_mission_ack_message(SYS, COMP, ACCEPTED, MISSION), 11.1)
-    assert only(a.handle(request_list(MISSION), 11.2),
-                "MISSION_COUNT").count == 3
+    a.handle(gcs_ack(ACCEPTED, MISSION), 11.1)
+    assert only(a.handle(request_list(MISSION), 11.2), "MISSION_COUNT").count == 3
 
 
 # --- clear, set current, partial lists, targets ------------------------------------------
@@ -561,17 +550,14 @@ def test_clear_all_one_type_and_every_type():
         upload(svc, PLANS[kind](), kind)
     changed.clear()
     w = Wire()
-    ack = w.down(only(svc.handle(w.up(clear_all(FENCE)), 1.0),
-                      "MISSION_ACK"))
+    ack = w.down(only(svc.handle(w.up(clear_all(FENCE)), 1.0), "MISSION_ACK"))
     assert (ack.type, ack.mission_type) == (ACCEPTED, FENCE)
     assert store.get(FENCE) == () and len(store.get(MISSION)) == 5 and changed == [FENCE]
-    ack = w.down(only(svc.handle(w.up(clear_all(ALL)), 2.0),
-                      "MISSION_ACK"))
+    ack = w.down(only(svc.handle(w.up(clear_all(ALL)), 2.0), "MISSION_ACK"))
     assert (ack.type, ack.mission_type) == (ACCEPTED, ALL)
     assert all(store.get(k) == () for k in (MISSION, FENCE, RALLY))
     assert sorted(changed) == sorted([FENCE, MISSION, FENCE, RALLY])
-    assert ack_of(svc.handle(clear_all(9), 3.0)) == \
-        mavlink.MAV_MISSION_UNSUPPORTED
+    assert ack_of(svc.handle(clear_all(9), 3.0)) == mavlink.MAV_MISSION_UNSUPPORTED
 
 
 def test_clear_all_is_denied_while_another_gcs_uploads():
@@ -579,8 +565,7 @@ def test_clear_all_is_denied_while_another_gcs_uploads():
     a, b = Wire(GCS), Wire(OTHER_GCS)
     upload(svc, mission_plan(), MISSION)
     svc.handle(a.up(count_msg(5, MISSION)), 1.0)
-    assert ack_of(svc.handle(b.up(clear_all(ALL)), 1.1)) == \
-        mavlink.MAV_MISSION_DENIED
+    assert ack_of(svc.handle(b.up(clear_all(ALL)), 1.1)) == mavlink.MAV_MISSION_DENIED
     assert len(store.get(MISSION)) == 5 and svc.uploading(MISSION)
     # the uploader itself may clear: its upload is abandoned
     assert ack_of(svc.handle(a.up(clear_all(MISSION)), 1.2)) == ACCEPTED
@@ -597,18 +582,17 @@ def test_set_current_success_and_failure():
     svc, store, _ = make_service(set_current=set_current)
     w = Wire()
     # no mission: refused before asking the navigator
-    out = svc.handle(w.up(set_current(1)), 0.0)
+    out = svc.handle(w.up(set_current_msg(1)), 0.0)
     assert ack_of(out) == mavlink.MAV_MISSION_INVALID_SEQUENCE and calls == []
     upload(svc, mission_plan(), MISSION)
-    cur = w.down(only(svc.handle(w.up(set_current(2)), 1.0),
-                      "MISSION_CURRENT"))
+    cur = w.down(only(svc.handle(w.up(set_current_msg(2)), 1.0), "MISSION_CURRENT"))
     assert calls == [2] and cur.seq == 2 and cur.total == 4
     svc.events.clear()
-    out = svc.handle(w.up(set_current(3)), 2.0)
+    out = svc.handle(w.up(set_current_msg(3)), 2.0)
     ack = w.down(only(out, "MISSION_ACK"))
     assert (ack.type, ack.mission_type) == (mavlink.MAV_MISSION_INVALID_SEQUENCE, MISSION)
     assert svc.events == [(mavlink.MAV_SEVERITY_WARNING, "Cannot jump to seq 3 now")]
-    out = svc.handle(w.up(set_current(5)), 3.0)
+    out = svc.handle(w.up(set_current_msg(5)), 3.0)
     assert ack_of(out) == mavlink.MAV_MISSION_INVALID_SEQUENCE and calls == [2, 3]
     assert "out of range" in svc.events[-1][1]
 
@@ -619,8 +603,7 @@ def test_set_current_callback_that_raises_is_a_refusal():
 
     svc, _, _ = make_service(set_current=boom)
     upload(svc, mission_plan(), MISSION)
-    assert ack_of(svc.handle(set_current(1), 1.0)) == \
-        mavlink.MAV_MISSION_INVALID_SEQUENCE
+    assert ack_of(svc.handle(set_current_msg(1), 1.0)) == mavlink.MAV_MISSION_INVALID_SEQUENCE
     assert "navigator not ready" in svc.events[-1][1]
 
 
@@ -644,7 +627,8 @@ def test_messages_for_another_system_are_ignored_and_broadcast_is_handled():
     msgs = [
         mavlink.MAVLink_mission_count_message(other, COMP, 3, MISSION),
         item(0, mavlink.MAV_CMD_NAV_WAYPOINT, x=LAT0, y=LON0, target=other),
-        mavlink.MAVLink_mission_item_message(other, COMP, 0, REL, 16, 0, 1, 0, 0, 0, 0, 47.4, 8.5, 50, MISSION),
+        mavlink.MAVLink_mission_item_message(other, COMP, 0, REL, 16, 0, 1, 0, 0, 0, 0, 47.4, 8.5, 50,
+                                             MISSION),
         mavlink.MAVLink_mission_request_list_message(other, COMP, MISSION),
         mavlink.MAVLink_mission_request_int_message(other, COMP, 0, MISSION),
         mavlink.MAVLink_mission_request_message(other, COMP, 0, MISSION),
@@ -672,8 +656,7 @@ def test_callbacks_that_raise_leave_an_event_not_an_exception():
     assert upload(svc, mission_plan(), MISSION)[0] == ACCEPTED and len(store.get(MISSION)) == 5
     assert any("disk full" in t for t in texts(svc))
     store.clear(MISSION)
-    assert only(svc.handle(request_list(MISSION), 9.0),
-                "MISSION_COUNT").count == 0
+    assert only(svc.handle(request_list(MISSION), 9.0), "MISSION_COUNT").count == 0
     assert any("home_item" in t for t in texts(svc))
 
 
@@ -739,8 +722,7 @@ def test_wire_valid_garbage_items_through_pack_and_parse(seq, frame, command, pa
         result = ack_of(out)
         assert (result == ACCEPTED) == (len(store.get(MISSION)) == 1)
         if result == ACCEPTED:
-            w.down(only(svc.handle(request_int(0, MISSION), 1.0),
-                        "MISSION_ITEM_INT"))
+            w.down(only(svc.handle(request_int(0, MISSION), 1.0), "MISSION_ITEM_INT"))
 
 
 @settings(max_examples=150, deadline=None)
@@ -767,7 +749,7 @@ def test_any_owned_message_with_extreme_or_junk_fields_never_raises(type_, a, b,
     for v in (a, junk):
         out = svc.handle(build(v), 10.5) + svc.poll(12.0)
         _packable(out)
-    assert svc.handle(build(a), 11.0) is not None
+    assert not any("Mission protocol" in t for t in texts(svc))  # handled, not swallowed
     # junk in the target field itself is just not for us
     odd = mavlink.MAVLink_mission_count_message(junk, COMP, 3, MISSION)
     assert svc.handle(odd, 11.0) == []

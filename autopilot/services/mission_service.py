@@ -24,8 +24,10 @@ Upload (GCS -> vehicle), one transfer per mission type, owned by the sender that
       cancelled with MISSION_ACK OPERATION_CANCELLED. Progress resets the count.
     - After the last item the plan is validated and stored all-or-nothing (PlanStore.replace):
       MISSION_ACK ACCEPTED (opaque_id = the plan version, where the dialect has the field), or
-      the first problem's MAV_MISSION_RESULT, every problem's reason going to `events`. The
-      stored plan is untouched by any failed, refused or cancelled upload.
+      the first problem's MAV_MISSION_RESULT, the problems' reasons (the first
+      MAX_PROBLEM_EVENTS) going to `events`. The stored plan is untouched by any failed,
+      refused or cancelled upload. Transfers are per connection: uploads on two connections at
+      once both run, and the last one completed is the plan (each stored plan is whole).
     - The final ACK is remembered for a while: if the GCS, having lost it, re-sends one of the
       items, the same ACK is re-sent instead of an error.
     - An item that cannot even be read into a MissionItem (only possible for message objects
@@ -137,7 +139,6 @@ class _Upload:
     kind: int
     src: tuple[int, int]
     count: int
-    started_t: float
     request_t: float  # when the current request was last sent
     items: list[MissionItem] = field(default_factory=list)
     retries: int = 0  # re-sends of the current request
@@ -299,7 +300,7 @@ class MissionService:
             self._clear(kind)
             self._say(_INFO, f"{_TITLE[kind]} cleared")
             return [self._ack(src, mavlink.MAV_MISSION_ACCEPTED, kind, self._opaque(kind))]
-        up = _Upload(kind=kind, src=src, count=count, started_t=now, request_t=now)
+        up = _Upload(kind=kind, src=src, count=count, request_t=now)
         self._uploads[kind] = up
         return [self._request(up, now)]
 
