@@ -1,12 +1,48 @@
-"""`uav-autopilot`: the autopilot process."""
+"""`uav-autopilot`: the autopilot process (HIL link to the simulator, MAVLink to ground stations)."""
 from __future__ import annotations
 
+import argparse
+import logging
 import sys
+from pathlib import Path
+
+from uavlink.urls import parse_url
 
 
 def main(argv: list[str] | None = None) -> int:
-    print("uav-autopilot: error: the autopilot process is not built yet (issues #3 and #4)", file=sys.stderr)
-    return 2
+    ap = argparse.ArgumentParser(prog="uav-autopilot", description=__doc__)
+    ap.add_argument("--sim", default="udpin:127.0.0.1:14560", help="where the HIL link listens (udpin:ADDR:PORT)")
+    ap.add_argument("--gcs", action="append", default=None,
+                    help="ground-station link, repeatable: udpout:HOST:PORT, udpin:ADDR:PORT, tcpin:ADDR:PORT "
+                         "(default: udpout:127.0.0.1:14550 and tcpin:127.0.0.1:5760)")
+    ap.add_argument("--state-dir", default=".uav-state", help="where parameters and plans persist")
+    ap.add_argument("--params", help="parameter file (default STATE_DIR/params.parm)")
+    ap.add_argument("--plans", help="mission/fence/rally file (default STATE_DIR/plans.json)")
+    ap.add_argument("-v", "--verbose", action="store_true")
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(asctime)s uav-autopilot %(levelname)s %(message)s")
+    try:
+        sim = parse_url(args.sim)
+        if sim.kind != "udpin":
+            raise ValueError(f"--sim {args.sim}: the HIL link must be udpin:ADDR:PORT")
+        gcs = [parse_url(u) for u in (args.gcs or ["udpout:127.0.0.1:14550", "tcpin:127.0.0.1:5760"])]
+        for u in gcs:
+            if u.kind == "tcp":
+                raise ValueError(f"--gcs {u}: use tcpin:ADDR:PORT to serve TCP ground stations")
+    except ValueError as e:
+        print(f"uav-autopilot: error: {e}", file=sys.stderr)
+        return 2
+    state = Path(args.state_dir)
+    state.mkdir(parents=True, exist_ok=True)
+    params = Path(args.params) if args.params else state / "params.parm"
+    plans = Path(args.plans) if args.plans else state / "plans.json"
+    from .process import run
+    try:
+        return run(sim, gcs, params, plans)
+    except OSError as e:
+        print(f"uav-autopilot: error: {e}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -26,7 +26,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", action="store_true")
     p = sub.add_parser("params-doc", help="write docs/parameters.md from the parameter table")
     p.add_argument("--out", default="docs/parameters.md")
-    sub.add_parser("up", help="start simulator and autopilot")
+    p = sub.add_parser("up", help="start simulator and autopilot; ground stations connect")
+    p.add_argument("--speedup", default="1", help="real time x N, or 'max' (lockstep)")
+    p.add_argument("--gcs", action="append", help="ground-station URL for the autopilot, repeatable "
+                   "(default udpout:127.0.0.1:14550 and tcpin:127.0.0.1:5760)")
+    p.add_argument("--state-dir", default=".uav-state", help="where the autopilot keeps parameters and plans")
+    p.add_argument("sim_args", nargs=argparse.REMAINDER,
+                   help="after --: uav-sitl options (--home LAT,LON,ALT --wind SPEED,FROM[,TURB] --seed N)")
     args = parser.parse_args(argv)
 
     if args.command == "step-response":
@@ -79,6 +85,8 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.command == "up":
         from .stack import up
+        if args.sim_args and args.sim_args[0] == "--":
+            args.sim_args = args.sim_args[1:]
         return up(args)
     return 2
 

@@ -48,10 +48,46 @@ def _condition(args):
     return TrimCondition(args.airspeed, math.radians(args.climb_deg), radius)
 
 
+def _speedup(text: str) -> float | None:
+    if text == "max":
+        return None
+    v = float(text)
+    if not (v > 0 and v < 1e4):
+        raise argparse.ArgumentTypeError(f"speedup {text!r}: a positive factor or 'max'")
+    return v
+
+
+def _home(text: str):
+    from uavmath.geodesy import Home
+    try:
+        lat, lon, alt = (float(x) for x in text.split(","))
+        return Home(lat, lon, alt)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(f"home {text!r}: LAT,LON,ALT in degrees and metres ({e})") from None
+
+
+def _wind(text: str):
+    try:
+        parts = [float(x) for x in text.split(",")]
+    except ValueError:
+        parts = []
+    if len(parts) not in (2, 3) or parts[0] < 0 or (len(parts) == 3 and parts[2] < 0):
+        raise argparse.ArgumentTypeError(f"wind {text!r}: SPEED,FROM_DEG[,TURBULENCE_W20] (m/s, deg, m/s)")
+    return (parts[0], parts[1], parts[2] if len(parts) == 3 else 0.0)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="uav-sitl", description=__doc__)
     parser.add_argument("--airframe", help="airframe TOML file (default: the paper's aircraft)")
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser.add_argument("--autopilot", default="udpout:127.0.0.1:14560",
+                        help="where the autopilot's HIL link listens (udpout:HOST:PORT)")
+    parser.add_argument("--speedup", type=_speedup, default=1.0, help="real time x N, or 'max' for lockstep")
+    parser.add_argument("--home", type=_home, default=None, help="LAT,LON,ALT of the launch point")
+    parser.add_argument("--wind", type=_wind, default=(0.0, 0.0, 0.0), help="SPEED,FROM_DEG[,TURBULENCE_W20]")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--duration", type=float, default=None, help="stop after this many simulated seconds")
+    parser.add_argument("-v", "--verbose", action="store_true")
+    sub = parser.add_subparsers(dest="command")
     p_trim = sub.add_parser("trim", help="trimmed steady flight at an airspeed, climb and turn radius")
     p_modes = sub.add_parser("modes", help="linearise about trim and print the modes of motion")
     for p in (p_trim, p_modes):
@@ -66,6 +102,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         af = load_airframe(args.airframe)
+        if args.command is None:
+            return _run(af, args)
         if args.command == "trim":
             from .trim import trim
             result = trim(af, _condition(args)).as_dict()
@@ -89,6 +127,24 @@ def main(argv: list[str] | None = None) -> int:
         print(f"uav-sitl: error: {e}", file=sys.stderr)
         return 2
     return 2
+
+
+def _run(af, args) -> int:
+    import logging
+    import random
+    from uavlink.urls import parse_url
+    from .process import run
+    from .simulator import DEFAULT_HOME, Simulator
+    from .wind import WindModel
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(asctime)s uav-sitl %(levelname)s %(message)s")
+    url = parse_url(args.autopilot)
+    if url.kind != "udpout":
+        raise ValueError(f"--autopilot {args.autopilot}: the HIL link is udpout:HOST:PORT")
+    speed, from_deg, w20 = args.wind
+    wind = WindModel(random.Random(f"{args.seed}/wind"), WindModel.steady_from(speed, from_deg), w20_mps=w20)
+    sim = Simulator(af, home=args.home or DEFAULT_HOME, seed=args.seed, wind=wind)
+    return run(sim, url, args.speedup, args.duration)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,429 @@
+"""Ground-station side of the autopilot, sans I/O: one `GcsSession` per connected client.
+
+A session owns its MAVLink object (sequence numbers, parser state), its mission and parameter
+transfers and its stream rates. `receive(bytes, now)` returns the replies; `tick(now)` returns what
+is due by wall time (heartbeat, streams, STATUSTEXT, transfer retries). All the unit conversion
+between the autopilot's SI state and MAVLink's integers for telemetry lives here.
+"""
+from __future__ import annotations
+
+import math
+import time as _time_module  # only for SYSTEM_TIME's unix time, which is wall time by definition
+from collections import deque
+from dataclasses import dataclass
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from uavmath.geodesy import ned_to_geodetic
+from uavmath.rotations import wrap_2pi
+
+from .. import modes as M
+from ..mission import MISSION, MissionItem
+from ..navigator import on_ground
+from ..params import Params
+from ..vehicle import Autopilot
+from .mission_service import MissionService, is_guided_request
+from .param_service import PARAM_CAPABILITIES, ParamService
+
+VERSION = (0, 1, 0)
+FORCE_MAGIC = 21196  # MAV_CMD_COMPONENT_ARM_DISARM param2 that forces arm or disarm
+
+# Default stream rates (Hz), as ArduPilot's SRx_ defaults give a ground station.
+DEFAULT_RATES = {
+    "SYS_STATUS": 1.0, "ATTITUDE": 10.0, "GLOBAL_POSITION_INT": 5.0, "LOCAL_POSITION_NED": 2.0,
+    "GPS_RAW_INT": 2.0, "VFR_HUD": 4.0, "BATTERY_STATUS": 1.0, "NAV_CONTROLLER_OUTPUT": 2.0,
+    "HOME_POSITION": 0.2, "MISSION_CURRENT": 1.0, "SERVO_OUTPUT_RAW": 2.0, "WIND": 1.0,
+    "EXTENDED_SYS_STATE": 1.0, "SYSTEM_TIME": 0.5,
+}
+# REQUEST_DATA_STREAM groups, as ArduPilot maps them.
+STREAM_GROUPS = {
+    mavlink.MAV_DATA_STREAM_EXTENDED_STATUS: ("SYS_STATUS", "GPS_RAW_INT", "NAV_CONTROLLER_OUTPUT", "MISSION_CURRENT"),
+    mavlink.MAV_DATA_STREAM_POSITION: ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"),
+    mavlink.MAV_DATA_STREAM_EXTRA1: ("ATTITUDE",),
+    mavlink.MAV_DATA_STREAM_EXTRA2: ("VFR_HUD",),
+    mavlink.MAV_DATA_STREAM_EXTRA3: ("BATTERY_STATUS", "WIND", "SYSTEM_TIME", "EXTENDED_SYS_STATE", "HOME_POSITION"),
+    mavlink.MAV_DATA_STREAM_RC_CHANNELS: ("SERVO_OUTPUT_RAW",),
+}
+MSG_IDS = {name: getattr(mavlink, f"MAVLINK_MSG_ID_{name}") for name in DEFAULT_RATES}
+MSG_IDS.update({"HEARTBEAT": mavlink.MAVLINK_MSG_ID_HEARTBEAT, "AUTOPILOT_VERSION": mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION})
+MSG_NAMES = {v: k for k, v in MSG_IDS.items()}
+
+CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+                | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY | PARAM_CAPABILITIES)
+
+
+class VehicleHub:
+    """What every session shares: the autopilot, its parameters and plans, the event log."""
+
+    def __init__(self, autopilot: Autopilot, boot_wall: float, on_param_set=None, on_plans_changed=None) -> None:
+        self.ap = autopilot
+        self.boot_wall = boot_wall
+        self.statustexts: deque[tuple[int, int, str]] = deque(maxlen=200)  # (serial, severity, text)
+        self.reached: deque[tuple[int, int]] = deque(maxlen=200)            # (serial, seq)
+        self._serial = 0
+        self.on_param_set = on_param_set or (lambda name, value: None)
+        self.on_plans_changed = on_plans_changed or (lambda kind: None)
+        self.last_gcs_heartbeat: float | None = None
+        self.sim_link_ok = False
+        self.actuators = None  # last Actuators sent to the simulator, for SERVO_OUTPUT_RAW
+
+    @property
+    def params(self) -> Params:
+        return self.ap.params
+
+    def collect(self) -> None:
+        """Move the autopilot's new events into the shared logs the sessions send from."""
+        for sev, text in self.ap.events:
+            self._serial += 1
+            self.statustexts.append((self._serial, sev, text))
+        self.ap.events.clear()
+        for seq in self.ap.reached:
+            self._serial += 1
+            self.reached.append((self._serial, seq))
+        self.ap.reached.clear()
+
+    def say(self, severity: int, text: str) -> None:
+        self.ap.say(severity, text)
+        self.collect()
+
+    def check_gcs_failsafe(self, now: float) -> None:
+        p = self.params
+        if not p["FS_GCS_ENABL"] or self.last_gcs_heartbeat is None:
+            return
+        if now - self.last_gcs_heartbeat > p["FS_LONG_TIMEOUT"]:
+            self.ap.gcs_lost()
+        else:
+            self.ap.gcs_regained()
+        self.collect()
+
+    def home_item(self) -> MissionItem | None:
+        h = self.ap.home
+        if h is None:
+            return None
+        return MissionItem(0, mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL, lat_deg=h.lat_deg,
+                           lon_deg=h.lon_deg, alt_m=h.alt_m)
+
+    def plans_changed(self, kind: int) -> None:
+        ap = self.ap
+        if kind == MISSION and ap.mode == M.AUTO and ap.runner is not None and ap.plans.get(MISSION):
+            seq = min(ap.runner.current, len(ap.plans.get(MISSION)) - 1)
+            ap.runner = None
+            ap.set_current(max(1, seq))
+        self.on_plans_changed(kind)
+
+
+class GcsSession:
+    def __init__(self, hub: VehicleHub, now: float, name: str = "gcs") -> None:
+        self.hub = hub
+        self.name = name
+        p = hub.params
+        self.sysid = int(p["SYSID_THISMAV"])
+        self.compid = mavlink.MAV_COMP_ID_AUTOPILOT1
+        self.mav = mavlink.MAVLink(None, srcSystem=self.sysid, srcComponent=self.compid)
+        self.mav.robust_parsing = True
+        self.params_svc = ParamService(p, self.sysid, self.compid, on_set=hub.on_param_set)
+        self.mission_svc = MissionService(hub.ap.plans, self.sysid, self.compid, hub.home_item,
+                                          on_changed=hub.plans_changed, set_current=hub.ap.set_current,
+                                          mission_state=self._mission_state)
+        self.periods = {name: 1.0 / rate for name, rate in DEFAULT_RATES.items()}
+        self.next_due = {name: now for name in self.periods}
+        self.next_heartbeat = now
+        self.sent_serial = hub._serial  # events before the session started are not replayed
+        self.bad_frames = 0
+        self.received = 0
+        self.last_rx: float | None = None
+        self.peer_sysid: int | None = None
+
+    # --- receiving ----------------------------------------------------------------------------
+    def receive(self, data: bytes, now: float) -> bytes:
+        try:
+            msgs = self.mav.parse_buffer(data) or []
+        except Exception:
+            self.bad_frames += 1
+            return b""
+        out: list = []
+        for msg in msgs:
+            kind = msg.get_type()
+            if kind == "BAD_DATA":
+                self.bad_frames += 1
+                continue
+            self.received += 1
+            self.last_rx = now
+            try:
+                out += self._dispatch(msg, kind, now)
+            except Exception as e:  # a message we cannot act on is dropped and counted, never fatal
+                self.bad_frames += 1
+                self.hub.say(mavlink.MAV_SEVERITY_WARNING, f"bad {kind}: {type(e).__name__}")
+        return self._pack(out)
+
+    def _for_us(self, msg) -> bool:
+        ts = getattr(msg, "target_system", 0)
+        return ts in (0, self.sysid)
+
+    def _dispatch(self, msg, kind: str, now: float) -> list:
+        hub, ap = self.hub, self.hub.ap
+        if kind == "HEARTBEAT":
+            if msg.type == mavlink.MAV_TYPE_GCS:
+                self.peer_sysid = msg.get_srcSystem()
+                if msg.get_srcSystem() == int(hub.params["SYSID_MYGCS"]):
+                    hub.last_gcs_heartbeat = now
+            return []
+        if kind in self.params_svc.OWNED:
+            return self.params_svc.handle(msg, now)
+        if kind in ("MISSION_ITEM_INT", "MISSION_ITEM") and is_guided_request(msg) and self._for_us(msg):
+            return self._guided_item(msg)
+        if kind in self.mission_svc.OWNED:
+            return self.mission_svc.handle(msg, now)
+        if not self._for_us(msg):
+            return []
+        if kind in ("COMMAND_LONG", "COMMAND_INT"):
+            return self._command(msg, kind)
+        if kind == "SET_MODE":
+            ok, why = ap.set_mode(int(msg.custom_mode))
+            if not ok:
+                hub.say(mavlink.MAV_SEVERITY_WARNING, f"Mode change refused: {why}")
+            hub.collect()
+            return []
+        if kind == "REQUEST_DATA_STREAM":
+            rate = float(msg.req_message_rate)
+            names = (DEFAULT_RATES.keys() if msg.req_stream_id == mavlink.MAV_DATA_STREAM_ALL
+                     else STREAM_GROUPS.get(msg.req_stream_id, ()))
+            for name in names:
+                self.periods[name] = (1.0 / rate) if (msg.start_stop and rate > 0) else math.inf
+                self.next_due[name] = now
+            return []
+        if kind == "MANUAL_CONTROL":
+            ap.set_stick(ap.state_time or 0.0, msg.y / 1000.0, msg.x / 1000.0, msg.z / 1000.0, msg.r / 1000.0)
+            return []
+        if kind == "RC_CHANNELS_OVERRIDE":
+            def norm(pwm, centre=1500.0):
+                return None if pwm in (0, 65535, 65534) else (pwm - centre) / 500.0
+            roll, pitch = norm(msg.chan1_raw), norm(msg.chan2_raw)
+            thr = None if msg.chan3_raw in (0, 65535, 65534) else (msg.chan3_raw - 1000) / 1000.0
+            r0, p0, t0, y0 = ap.stick
+            ap.set_stick(ap.state_time or 0.0, r0 if roll is None else roll, p0 if pitch is None else -pitch,
+                         t0 if thr is None else thr, y0)
+            return []
+        return []
+
+    def _guided_item(self, msg) -> list:
+        item = MissionItem.from_mavlink(msg)
+        alt = item.alt_m if item.frame == mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT else item.alt_m - (self.hub.ap.home.alt_m if self.hub.ap.home else 0)
+        ok, why = self.hub.ap.guided_goto(item.lat_deg, item.lon_deg, alt)
+        self.hub.collect()
+        result = mavlink.MAV_MISSION_ACCEPTED if ok else mavlink.MAV_MISSION_ERROR
+        return [mavlink.MAVLink_mission_ack_message(msg.get_srcSystem(), msg.get_srcComponent(), result,
+                                                    mavlink.MAV_MISSION_TYPE_MISSION)]
+
+    # --- commands -----------------------------------------------------------------------------
+    def _command(self, msg, kind: str) -> list:
+        cmd = msg.command
+        try:
+            result, extra = self._run_command(msg, kind)
+        except (ValueError, TypeError, OverflowError) as e:
+            result, extra = mavlink.MAV_RESULT_DENIED, []
+            self.hub.say(mavlink.MAV_SEVERITY_WARNING, f"Command {cmd} refused: {e}")
+        self.hub.collect()
+        ack = mavlink.MAVLink_command_ack_message(cmd, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
+        return [ack] + extra
+
+    def _run_command(self, msg, kind: str) -> tuple[int, list]:
+        ap, C = self.hub.ap, mavlink
+        cmd = msg.command
+        p = [msg.param1, msg.param2, msg.param3, msg.param4]
+        if kind == "COMMAND_INT":
+            x, y, z = msg.x / 1e7, msg.y / 1e7, msg.z
+            frame = msg.frame
+        else:
+            x, y, z = msg.param5, msg.param6, msg.param7
+            frame = C.MAV_FRAME_GLOBAL_RELATIVE_ALT
+        ok = lambda r: (C.MAV_RESULT_ACCEPTED if r[0] else C.MAV_RESULT_DENIED, [])  # noqa: E731
+        if cmd == C.MAV_CMD_COMPONENT_ARM_DISARM:
+            force = int(p[1]) == FORCE_MAGIC
+            return ok(ap.arm(force) if p[0] >= 0.5 else ap.disarm(force))
+        if cmd == C.MAV_CMD_DO_SET_MODE:
+            return ok(ap.set_mode(int(p[1])))
+        if cmd == C.MAV_CMD_MISSION_START:
+            if int(p[0]) > 0:
+                ap.set_current(int(p[0]))
+            return ok(ap.set_mode(M.AUTO))
+        if cmd == C.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            return ok(ap.set_mode(M.RTL))
+        if cmd == C.MAV_CMD_NAV_TAKEOFF:
+            if math.isfinite(z) and z > 0:
+                ap.params.set("TKOFF_ALT", z)
+            return ok(ap.set_mode(M.TAKEOFF))
+        if cmd == C.MAV_CMD_DO_REPOSITION:
+            if not (math.isfinite(x) and math.isfinite(y)) or (x == 0 and y == 0):
+                return C.MAV_RESULT_DENIED, []
+            home_alt = ap.home.alt_m if ap.home else 0.0
+            alt = z if frame in (C.MAV_FRAME_GLOBAL_RELATIVE_ALT, C.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT) else z - home_alt
+            if not math.isfinite(alt):
+                alt = ap.state.altitude if ap.state else 50.0
+            return ok(ap.guided_goto(x, y, alt))
+        if cmd == C.MAV_CMD_DO_CHANGE_SPEED:
+            return ok(ap.change_speed(p[1]))
+        if cmd == C.MAV_CMD_DO_SET_HOME:
+            from uavmath.geodesy import Home
+            if p[0] >= 0.5:
+                if ap.state is None or ap.home is None:
+                    return C.MAV_RESULT_DENIED, []
+                lat, lon, alt = ned_to_geodetic(ap.home, *ap.state.pos)
+                ap.set_home(Home(lat, lon, alt))
+            else:
+                ap.set_home(Home(x, y, z))
+            return C.MAV_RESULT_ACCEPTED, []
+        if cmd == C.MAV_CMD_DO_SET_MISSION_CURRENT:
+            return ok(ap.set_current(int(p[0])))
+        if cmd == C.MAV_CMD_REQUEST_MESSAGE:
+            name = MSG_NAMES.get(int(p[0]))
+            if name is None:
+                return C.MAV_RESULT_UNSUPPORTED, []
+            return C.MAV_RESULT_ACCEPTED, [self._message(name)]
+        if cmd == C.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            return C.MAV_RESULT_ACCEPTED, [self._message("AUTOPILOT_VERSION")]
+        if cmd == C.MAV_CMD_SET_MESSAGE_INTERVAL:
+            name = MSG_NAMES.get(int(p[0]))
+            if name is None or name not in self.periods:
+                return C.MAV_RESULT_UNSUPPORTED, []
+            us = p[1]
+            self.periods[name] = (math.inf if us < 0 else 1.0 / DEFAULT_RATES[name] if us == 0
+                                  else max(us / 1e6, 0.01))
+            return C.MAV_RESULT_ACCEPTED, []
+        return C.MAV_RESULT_UNSUPPORTED, []
+
+    # --- sending ------------------------------------------------------------------------------
+    def tick(self, now: float) -> bytes:
+        out: list = []
+        if now >= self.next_heartbeat:
+            out.append(self._message("HEARTBEAT"))
+            self.next_heartbeat = now + 1.0
+        if self.hub.ap.state is not None:
+            for name, period in self.periods.items():
+                if period != math.inf and now >= self.next_due[name]:
+                    msg = self._message(name)
+                    if msg is not None:
+                        out.append(msg)
+                    self.next_due[name] = max(self.next_due[name] + period, now)
+        for serial, sev, text in self.hub.statustexts:
+            if serial > self.sent_serial:
+                out.append(mavlink.MAVLink_statustext_message(sev, text.encode()[:50]))
+        for serial, seq in self.hub.reached:
+            if serial > self.sent_serial:
+                out.append(mavlink.MAVLink_mission_item_reached_message(seq))
+        self.sent_serial = self.hub._serial
+        out += self.params_svc.poll(now)
+        out += self.mission_svc.poll(now)
+        for svc in (self.params_svc, self.mission_svc):
+            for sev, text in svc.events:
+                out.append(mavlink.MAVLink_statustext_message(sev, text.encode()[:50]))
+            svc.events.clear()
+        return self._pack(out)
+
+    def _pack(self, msgs: list) -> bytes:
+        return b"".join(m.pack(self.mav) for m in msgs if m is not None)
+
+    def _mission_state(self) -> int:
+        ap = self.hub.ap
+        if len(ap.plans.get(MISSION)) <= 1:
+            return mavlink.MISSION_STATE_NO_MISSION
+        if ap.mode == M.AUTO and ap.armed:
+            return mavlink.MISSION_STATE_ACTIVE
+        if ap.runner is not None and ap.runner.finished:
+            return mavlink.MISSION_STATE_COMPLETE
+        return mavlink.MISSION_STATE_NOT_STARTED
+
+    def _message(self, name: str):
+        hub, ap = self.hub, self.hub.ap
+        st = ap.state
+        t_ms = int((ap.state_time or 0.0) * 1000) & 0xFFFFFFFF
+        C = mavlink
+        if name == "HEARTBEAT":
+            base = C.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+            if ap.armed:
+                base |= C.MAV_MODE_FLAG_SAFETY_ARMED
+            if ap.mode in (M.STABILIZE, M.FBWA) or ap.mode in M.NEEDS_POSITION:
+                base |= C.MAV_MODE_FLAG_STABILIZE_ENABLED
+            if ap.mode in (M.AUTO, M.RTL, M.LOITER, M.CIRCLE, M.TAKEOFF, M.GUIDED):
+                base |= C.MAV_MODE_FLAG_GUIDED_ENABLED
+            if ap.mode == M.AUTO:
+                base |= C.MAV_MODE_FLAG_AUTO_ENABLED
+            if ap.mode in (M.MANUAL, M.STABILIZE, M.FBWA):
+                base |= C.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+            status = (C.MAV_STATE_CRITICAL if ap.failsafe and ap.armed else
+                      C.MAV_STATE_ACTIVE if ap.armed else C.MAV_STATE_STANDBY)
+            return C.MAVLink_heartbeat_message(C.MAV_TYPE_FIXED_WING, C.MAV_AUTOPILOT_ARDUPILOTMEGA, base,
+                                               ap.mode, status, 3)
+        if name == "AUTOPILOT_VERSION":
+            major, minor, patch = VERSION
+            sw = (major << 24) | (minor << 16) | (patch << 8) | C.FIRMWARE_VERSION_TYPE_DEV
+            return C.MAVLink_autopilot_version_message(CAPABILITIES, sw, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8,
+                                                       0, 0, self.sysid)
+        if name == "SYS_STATUS":
+            present = (C.MAV_SYS_STATUS_SENSOR_3D_GYRO | C.MAV_SYS_STATUS_SENSOR_3D_ACCEL | C.MAV_SYS_STATUS_SENSOR_3D_MAG
+                       | C.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE | C.MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE
+                       | C.MAV_SYS_STATUS_SENSOR_GPS | C.MAV_SYS_STATUS_SENSOR_BATTERY)
+            health = present if hub.sim_link_ok else 0
+            b = ap.battery
+            return C.MAVLink_sys_status_message(present, present, health, 0, int(b.voltage * 1000),
+                                                int(b.current * 100), int(round(b.remaining * 100)),
+                                                0, 0, 0, 0, 0, 0)
+        if name == "BATTERY_STATUS":
+            b = ap.battery
+            return C.MAVLink_battery_status_message(0, C.MAV_BATTERY_FUNCTION_ALL, C.MAV_BATTERY_TYPE_LIPO, 32767,
+                                                    [min(65534, int(b.voltage * 1000))] + [65535] * 9,
+                                                    int(b.current * 100), int(b.consumed_mah), -1,
+                                                    int(round(b.remaining * 100)))
+        if name == "HOME_POSITION":
+            h = ap.home
+            if h is None:
+                return None
+            return C.MAVLink_home_position_message(int(h.lat_deg * 1e7), int(h.lon_deg * 1e7), int(h.alt_m * 1000),
+                                                   0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0)
+        if name == "MISSION_CURRENT":
+            return self.mission_svc.mission_current(ap.mission_current)
+        if name == "SYSTEM_TIME":
+            return C.MAVLink_system_time_message(int(_time_module.time() * 1e6), t_ms)
+        if st is None or ap.home is None:
+            return None
+        if name == "ATTITUDE":
+            return C.MAVLink_attitude_message(t_ms, st.roll, st.pitch, st.yaw, st.p, st.q, st.r)
+        lat, lon, alt = ned_to_geodetic(ap.home, *st.pos)
+        hdg = int(math.degrees(wrap_2pi(st.yaw)) * 100) % 36000
+        if name == "GLOBAL_POSITION_INT":
+            return C.MAVLink_global_position_int_message(
+                t_ms, int(lat * 1e7), int(lon * 1e7), int(alt * 1000), int(st.altitude * 1000),
+                *(max(-32768, min(32767, int(v * 100))) for v in st.vel), hdg)
+        if name == "LOCAL_POSITION_NED":
+            return C.MAVLink_local_position_ned_message(t_ms, *st.pos, *st.vel)
+        if name == "GPS_RAW_INT":
+            cog = int(math.degrees(wrap_2pi(st.course)) * 100) % 36000
+            return C.MAVLink_gps_raw_int_message(int((ap.state_time or 0) * 1e6), C.GPS_FIX_TYPE_3D_FIX,
+                                                 int(lat * 1e7), int(lon * 1e7), int(alt * 1000), 80, 120,
+                                                 int(st.groundspeed * 100), cog, 12)
+        if name == "VFR_HUD":
+            thr = int(round((hub.actuators.throttle if hub.actuators else 0.0) * 100))
+            return C.MAVLink_vfr_hud_message(st.airspeed, st.groundspeed, hdg // 100, thr, alt, st.climb_rate)
+        if name == "NAV_CONTROLLER_OUTPUT":
+            t = ap.telemetry
+            return C.MAVLink_nav_controller_output_message(
+                math.degrees(t.nav_roll), math.degrees(t.nav_pitch), int(math.degrees(t.nav_bearing)),
+                int(math.degrees(t.target_bearing)), int(min(65535, max(0.0, t.wp_dist))), t.alt_error,
+                t.aspd_error, t.xtrack_error)
+        if name == "SERVO_OUTPUT_RAW":
+            a = hub.actuators
+            if a is None:
+                return None
+            pwm = lambda v: int(1500 + 500 * max(-1.0, min(1.0, v)))  # noqa: E731
+            return C.MAVLink_servo_output_raw_message(t_ms * 1000 & 0xFFFFFFFF, 0, pwm(a.left), pwm(a.right), 0,
+                                                      int(1000 + 1000 * a.throttle), 0, 0, 0, 0)
+        if name == "WIND":
+            wn, we, _ = st.wind
+            speed = math.hypot(wn, we)
+            from_deg = math.degrees(math.atan2(-we, -wn)) % 360.0 if speed > 0.1 else 0.0
+            return C.MAVLink_wind_message(from_deg, speed, 0.0)
+        if name == "EXTENDED_SYS_STATE":
+            landed = (C.MAV_LANDED_STATE_ON_GROUND if on_ground(st) else C.MAV_LANDED_STATE_IN_AIR)
+            return C.MAVLink_extended_sys_state_message(C.MAV_VTOL_STATE_UNDEFINED, landed)
+        return None

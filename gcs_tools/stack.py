@@ -1,0 +1,81 @@
+"""`uav-gcs up`: the simulator and the autopilot as child processes, stopped together."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+DEFAULT_GCS = ["udpout:127.0.0.1:14550", "tcpin:127.0.0.1:5760"]
+HIL_PORT = 14560
+
+
+class Stack:
+    """Start both programs; `stop()` terminates them and waits, leaving nothing behind."""
+
+    def __init__(self, speedup: str = "1", gcs: list[str] | None = None, sim_args: list[str] | None = None,
+                 state_dir: str = ".uav-state", hil_port: int = HIL_PORT, quiet: bool = False,
+                 autopilot_args: list[str] | None = None) -> None:
+        self.gcs = gcs or DEFAULT_GCS
+        py = sys.executable
+        out = subprocess.DEVNULL if quiet else None
+        ap_cmd = [py, "-m", "autopilot", "--sim", f"udpin:127.0.0.1:{hil_port}", "--state-dir", state_dir]
+        for url in self.gcs:
+            ap_cmd += ["--gcs", url]
+        ap_cmd += autopilot_args or []
+        sim_cmd = [py, "-m", "sitl", "--autopilot", f"udpout:127.0.0.1:{hil_port}", "--speedup", str(speedup)]
+        sim_cmd += sim_args or []
+        # own process groups, so a Ctrl-C in the terminal reaches us once and we stop them in order
+        self.autopilot = subprocess.Popen(ap_cmd, stdout=out, stderr=out, start_new_session=True)
+        time.sleep(0.3)  # let the HIL server bind before the simulator starts streaming
+        self.sim = subprocess.Popen(sim_cmd, stdout=out, stderr=out, start_new_session=True)
+
+    def alive(self) -> bool:
+        return self.autopilot.poll() is None and self.sim.poll() is None
+
+    def stop(self, timeout: float = 5.0) -> None:
+        for p in (self.sim, self.autopilot):
+            if p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+        deadline = time.monotonic() + timeout
+        for p in (self.sim, self.autopilot):
+            try:
+                p.wait(max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+
+    def __enter__(self) -> "Stack":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+
+def up(args) -> int:
+    stack = Stack(args.speedup, args.gcs or None, args.sim_args, args.state_dir)
+    print("uav-sitl stack up: the paper's flying wing, autopilot ArduPlane-compatible (MAVLink 2)")
+    for url in stack.gcs:
+        kind, host, port = url.split(":")
+        hint = {"udpout": f"QGroundControl/MAVProxy listening on UDP {host}:{port} sees it (QGC's default)",
+                "udpin": f"connect with udpout:{host}:{port} (e.g. mavproxy.py --master=udpout:{host}:{port})",
+                "tcpin": f"connect with tcp:{host}:{port} (e.g. mavproxy.py --master=tcp:{host}:{port})"}[kind]
+        print(f"  {url:<26} {hint}")
+    print("Ctrl-C stops both.", flush=True)
+    stopping = False
+
+    def on_signal(signum, frame):
+        nonlocal stopping
+        stopping = True
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    try:
+        while not stopping and stack.alive():
+            time.sleep(0.2)
+    finally:
+        stack.stop()
+    if not stopping:
+        print("uav-gcs: a child process exited; stopped the stack", file=sys.stderr)
+        return 1
+    return 0

@@ -1,0 +1,90 @@
+"""Thin asyncio endpoints. Each calls `on_data(data, peer)` for what arrives and offers `send`."""
+from __future__ import annotations
+
+import asyncio
+from typing import Callable
+
+from .urls import Url
+
+OnData = Callable[[bytes, object], None]
+
+
+class _Udp(asyncio.DatagramProtocol):
+    def __init__(self, owner: "UdpEndpoint") -> None:
+        self.owner = owner
+        self.transport: asyncio.DatagramTransport | None = None
+
+    def connection_made(self, transport) -> None:
+        self.transport = transport
+
+    def datagram_received(self, data: bytes, addr) -> None:
+        self.owner.on_data(data, addr)
+
+    def error_received(self, exc) -> None:  # e.g. ICMP port unreachable while a peer is down
+        pass
+
+
+class UdpEndpoint:
+    """udpin: bound to ADDR:PORT, replies to each sender; udpout: sends to HOST:PORT."""
+
+    def __init__(self, url: Url, on_data: OnData | None = None) -> None:
+        self.url = url
+        self.on_data = on_data or (lambda data, peer: None)
+        self._proto = _Udp(self)
+        self.default_peer = (url.host, url.port) if url.kind == "udpout" else None
+
+    async def start(self) -> None:
+        loop = asyncio.get_running_loop()
+        if self.url.kind == "udpin":
+            await loop.create_datagram_endpoint(lambda: self._proto, local_addr=(self.url.host, self.url.port))
+        else:
+            await loop.create_datagram_endpoint(lambda: self._proto, local_addr=("0.0.0.0", 0))
+
+    def send(self, data: bytes, peer=None) -> None:
+        peer = peer or self.default_peer
+        if data and peer is not None and self._proto.transport is not None:
+            self._proto.transport.sendto(data, peer)
+
+    def close(self) -> None:
+        if self._proto.transport is not None:
+            self._proto.transport.close()
+
+
+class TcpServer:
+    """tcpin: every client connection is a peer (its StreamWriter)."""
+
+    def __init__(self, url: Url, on_data: OnData | None = None,
+                 on_close: Callable[[object], None] = lambda peer: None) -> None:
+        self.url = url
+        self.on_data = on_data or (lambda data, peer: None)
+        self.on_close = on_close
+        self.server: asyncio.AbstractServer | None = None
+        self.peers: set = set()
+
+    async def start(self) -> None:
+        self.server = await asyncio.start_server(self._client, self.url.host, self.url.port)
+
+    async def _client(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+        self.peers.add(writer)
+        try:
+            while True:
+                data = await reader.read(4096)
+                if not data:
+                    break
+                self.on_data(data, writer)
+        except (ConnectionError, asyncio.IncompleteReadError):
+            pass
+        finally:
+            self.peers.discard(writer)
+            self.on_close(writer)
+            writer.close()
+
+    def send(self, data: bytes, peer) -> None:
+        if data and peer in self.peers and not peer.is_closing():
+            peer.write(data)
+
+    def close(self) -> None:
+        if self.server is not None:
+            self.server.close()
+        for w in list(self.peers):
+            w.close()
