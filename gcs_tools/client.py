@@ -1,0 +1,143 @@
+"""A small ground-station client on pymavlink's mavutil: what the CLI commands and the end-to-end
+tests use to talk to a running autopilot, the way a user's script would."""
+from __future__ import annotations
+
+import time
+
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from autopilot.mission import MissionItem
+
+GCS_SYSID = 255
+
+
+class ClientError(RuntimeError):
+    pass
+
+
+class Client:
+    def __init__(self, url: str, timeout: float = 10.0) -> None:
+        url = url.replace("tcp:", "tcp:", 1)
+        self.m = mavutil.mavlink_connection(url, source_system=GCS_SYSID, source_component=mavlink.MAV_COMP_ID_MISSIONPLANNER)
+        self.timeout = timeout
+        self._hb_next = 0.0
+        self.statustexts: list[str] = []
+        self.heartbeat()
+        hb = self.wait("HEARTBEAT", timeout, cond=lambda m: m.get_srcComponent() == mavlink.MAV_COMP_ID_AUTOPILOT1)
+        if hb is None:
+            raise ClientError(f"no heartbeat from an autopilot on {url} within {timeout:.0f} s")
+        self.target = (hb.get_srcSystem(), hb.get_srcComponent())
+        self.last_heartbeat = hb
+
+    def close(self) -> None:
+        self.m.close()
+
+    def heartbeat(self) -> None:
+        self.m.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE)
+        self._hb_next = time.monotonic() + 1.0
+
+    def wait(self, types, timeout: float | None = None, cond=None):
+        """The next message of the given type(s) meeting cond, keeping our heartbeat going."""
+        deadline = time.monotonic() + (self.timeout if timeout is None else timeout)
+        types = [types] if isinstance(types, str) else list(types)
+        while time.monotonic() < deadline:
+            if time.monotonic() >= self._hb_next:
+                self.heartbeat()
+            msg = self.m.recv_match(blocking=True, timeout=0.1)
+            if msg is None:
+                continue
+            kind = msg.get_type()
+            if kind == "STATUSTEXT":
+                self.statustexts.append(msg.text)
+            if kind == "HEARTBEAT" and msg.get_srcComponent() == mavlink.MAV_COMP_ID_AUTOPILOT1:
+                self.last_heartbeat = msg
+            if kind in types and (cond is None or cond(msg)):
+                return msg
+        return None
+
+    # --- commands ---
+    def command(self, cmd: int, *params: float, timeout: float = 5.0) -> int:
+        p = list(params) + [0.0] * (7 - len(params))
+        for _ in range(3):
+            self.m.mav.command_long_send(*self.target, cmd, 0, *p)
+            ack = self.wait("COMMAND_ACK", timeout / 3, cond=lambda m: m.command == cmd)
+            if ack is not None:
+                return ack.result
+        raise ClientError(f"no COMMAND_ACK for command {cmd}")
+
+    def arm(self, force: bool = False) -> int:
+        return self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, 21196 if force else 0)
+
+    def disarm(self, force: bool = False) -> int:
+        return self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 21196 if force else 0)
+
+    def set_mode(self, mode: int) -> int:
+        return self.command(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode)
+
+    # --- parameters ---
+    def params(self, timeout: float = 30.0) -> dict[str, float]:
+        self.m.mav.param_request_list_send(*self.target)
+        got: dict[int, tuple[str, float]] = {}
+        count = None
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline and (count is None or len(got) < count):
+            msg = self.wait("PARAM_VALUE", 2.0)
+            if msg is None:  # the spec's way: ask for the missing ones by index
+                for i in range(count or 0):
+                    if i not in got:
+                        self.m.mav.param_request_read_send(*self.target, b"", i)
+                continue
+            count = msg.param_count
+            got[msg.param_index] = (msg.param_id, msg.param_value)
+        if count is None or len(got) < count:
+            raise ClientError(f"parameter download incomplete: {len(got)} of {count}")
+        return {name: value for name, value in got.values()}
+
+    def set_param(self, name: str, value: float, timeout: float = 5.0) -> float:
+        for _ in range(3):
+            self.m.mav.param_set_send(*self.target, name.encode(), float(value), mavlink.MAV_PARAM_TYPE_REAL32)
+            msg = self.wait("PARAM_VALUE", timeout / 3, cond=lambda m: m.param_id == name)
+            if msg is not None:
+                return msg.param_value
+        raise ClientError(f"no PARAM_VALUE answering the set of {name}")
+
+    # --- missions ---
+    def upload(self, items: list[MissionItem], kind: int = mavlink.MAV_MISSION_TYPE_MISSION, timeout: float = 30.0) -> int:
+        """Upload; returns the MAV_MISSION_RESULT of the vehicle's final MISSION_ACK."""
+        self.m.mav.mission_count_send(*self.target, len(items), kind)
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            msg = self.wait(["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], 3.0,
+                            cond=lambda m: m.mission_type == kind)
+            if msg is None:
+                raise ClientError("mission upload: the vehicle stopped asking for items")
+            if msg.get_type() == "MISSION_ACK":
+                return msg.type
+            item = items[msg.seq]
+            self.m.mav.send(item.to_mission_item_int(*self.target, self.m.mav))
+        raise ClientError("mission upload timed out")
+
+    def download(self, kind: int = mavlink.MAV_MISSION_TYPE_MISSION, timeout: float = 30.0) -> list[MissionItem]:
+        self.m.mav.mission_request_list_send(*self.target, kind)
+        msg = self.wait("MISSION_COUNT", 5.0, cond=lambda m: m.mission_type == kind)
+        if msg is None:
+            raise ClientError("mission download: no MISSION_COUNT")
+        items: list[MissionItem] = []
+        deadline = time.monotonic() + timeout
+        while len(items) < msg.count and time.monotonic() < deadline:
+            self.m.mav.mission_request_int_send(*self.target, len(items), kind)
+            it = self.wait("MISSION_ITEM_INT", 1.5, cond=lambda m, k=len(items): m.seq == k and m.mission_type == kind)
+            if it is not None:
+                items.append(MissionItem.from_mavlink(it))
+        if len(items) < msg.count:
+            raise ClientError(f"mission download incomplete: {len(items)} of {msg.count}")
+        self.m.mav.mission_ack_send(*self.target, mavlink.MAV_MISSION_ACCEPTED, kind)
+        return items
+
+    def clear(self, kind: int = mavlink.MAV_MISSION_TYPE_MISSION) -> int:
+        self.m.mav.mission_clear_all_send(*self.target, kind)
+        ack = self.wait("MISSION_ACK", 5.0)
+        if ack is None:
+            raise ClientError("no MISSION_ACK for the clear")
+        return ack.type

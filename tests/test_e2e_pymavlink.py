@@ -1,0 +1,101 @@
+"""The two processes over loopback, driven with pymavlink's mavutil as a user's script would."""
+import math
+import socket
+import time
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mav
+
+from autopilot import modes as M
+from gcs_tools.client import Client
+from gcs_tools.plan import square
+from gcs_tools.stack import Stack
+from sitl.simulator import DEFAULT_HOME
+from uavmath.geodesy import geodetic_to_ned
+
+
+def free_port(kind=socket.SOCK_DGRAM):
+    s = socket.socket(socket.AF_INET, kind)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+@pytest.fixture(scope="module")
+def stack(tmp_path_factory):
+    udp, tcp, hil = free_port(), free_port(socket.SOCK_STREAM), free_port()
+    st = Stack("max", [f"udpin:127.0.0.1:{udp}", f"tcpin:127.0.0.1:{tcp}"], [],
+               str(tmp_path_factory.mktemp("state")), hil_port=hil, quiet=True)
+    time.sleep(1.0)
+    yield st, udp, tcp
+    st.stop()
+    assert st.sim.poll() is not None and st.autopilot.poll() is not None
+
+
+def test_mission_flight_over_udp(stack):
+    st, udp, tcp = stack
+    c = Client(f"udpout:127.0.0.1:{udp}")
+    hb = c.last_heartbeat
+    assert hb.type == mav.MAV_TYPE_FIXED_WING and hb.autopilot == mav.MAV_AUTOPILOT_ARDUPILOTMEGA
+    params = c.params()
+    assert params["WP_RADIUS"] == 20.0 and len(params) > 60
+    assert c.set_param("WP_RADIUS", 25.0) == 25.0
+    assert c.set_param("WP_RADIUS", -5.0) == 25.0  # refused: the old value answers
+    items = list(square(DEFAULT_HOME))
+    assert c.upload(items) == mav.MAV_MISSION_ACCEPTED
+    back = c.download()
+    assert [(i.command, round(i.lat_deg, 6), round(i.lon_deg, 6)) for i in back] == \
+           [(i.command, round(i.lat_deg, 6), round(i.lon_deg, 6)) for i in items]
+    bad = list(items)
+    bad[2] = type(bad[2])(**{**bad[2].__dict__, "lat_deg": 91.0})
+    assert c.upload(bad) == mav.MAV_MISSION_INVALID_PARAM5_X
+    assert len(c.download()) == len(items)  # the refused upload left the stored mission
+    assert c.set_mode(M.AUTO) == mav.MAV_RESULT_ACCEPTED
+    assert c.arm() == mav.MAV_RESULT_ACCEPTED
+    assert c.command(mav.MAV_CMD_DO_SET_SERVO, 1, 1500) == mav.MAV_RESULT_UNSUPPORTED
+    reached = set()
+    deadline = time.monotonic() + 120
+    pos = None
+    while time.monotonic() < deadline and 7 not in reached:
+        msg = c.wait(["MISSION_ITEM_REACHED", "GLOBAL_POSITION_INT"], 5.0)
+        if msg is None:
+            continue
+        if msg.get_type() == "MISSION_ITEM_REACHED":
+            reached.add(msg.seq)
+        else:
+            pos = msg
+    assert reached >= {1, 2, 3, 4, 5, 6, 7}, f"reached {sorted(reached)}; {c.statustexts[-5:]}"
+    # landed near home, and disarms
+    hb = c.wait("HEARTBEAT", 10, cond=lambda m: not m.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+    assert hb is not None
+    pos = c.wait("GLOBAL_POSITION_INT", 5)
+    n, e, _ = geodetic_to_ned(DEFAULT_HOME, pos.lat / 1e7, pos.lon / 1e7, pos.alt / 1000)
+    assert math.hypot(n, e) < 80 and pos.relative_alt < 1000
+    c.close()
+
+
+def test_tcp_client_gets_heartbeat_and_parameters(stack):
+    st, udp, tcp = stack
+    c = Client(f"tcp:127.0.0.1:{tcp}")
+    assert c.last_heartbeat.type == mav.MAV_TYPE_FIXED_WING
+    assert c.params()["WP_RADIUS"] == 25.0  # the set over UDP is seen by every client
+    c.m.mav.command_long_send(*c.target, mav.MAV_CMD_REQUEST_MESSAGE, 0, mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0)
+    v = c.wait("AUTOPILOT_VERSION", 5)
+    assert v.capabilities & mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    assert v.capabilities & mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    c.close()
+
+
+def test_garbage_datagrams_are_dropped_and_services_still_answer(stack):
+    st, udp, tcp = stack
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    import random
+    rng = random.Random(1)
+    for _ in range(2000):
+        s.sendto(bytes(rng.randrange(256) for _ in range(rng.randrange(1, 300))), ("127.0.0.1", udp))
+    s.close()
+    c = Client(f"udpout:127.0.0.1:{udp}")
+    assert c.set_param("WP_RADIUS", 20.0) == 20.0
+    assert st.alive()
+    c.close()
