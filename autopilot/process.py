@@ -108,8 +108,9 @@ class AutopilotProcess:
         for url in self.gcs_urls:
             ep = UdpEndpoint(url) if url.kind in ("udpin", "udpout") else TcpServer(url)
             ep.on_data = functools.partial(self._on_gcs, ep)
-            if url.kind == "tcpin":
+            if url.kind == "tcpin":  # a TCP client gets heartbeats from the moment it connects
                 ep.on_close = lambda peer, u=str(url): self.sessions.pop((u, id(peer)), None)
+                ep.on_connect = lambda peer, e=ep, u=str(url): self._session((u, id(peer)), e, peer, time.monotonic())
             await ep.start()
             if url.kind == "udpout":  # a ground station listens there: talk to it from the start
                 self._session((str(url), ep.default_peer), ep, ep.default_peer, time.monotonic())

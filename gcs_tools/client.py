@@ -56,6 +56,17 @@ class Client:
                 return msg
         return None
 
+    def latest(self, kind: str, timeout: float = 5.0):
+        """The newest message of a type: drain what is queued, else wait for the next one."""
+        newest = None
+        while True:
+            msg = self.m.recv_match(blocking=False)
+            if msg is None:
+                break
+            if msg.get_type() == kind:
+                newest = msg
+        return newest or self.wait(kind, timeout)
+
     # --- commands ---
     def command(self, cmd: int, *params: float, timeout: float = 5.0) -> int:
         p = list(params) + [0.0] * (7 - len(params))

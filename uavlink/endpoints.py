@@ -58,6 +58,7 @@ class TcpServer:
         self.url = url
         self.on_data = on_data or (lambda data, peer: None)
         self.on_close = on_close
+        self.on_connect: Callable[[object], None] = lambda peer: None
         self.server: asyncio.AbstractServer | None = None
         self.peers: set = set()
 
@@ -66,6 +67,7 @@ class TcpServer:
 
     async def _client(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
         self.peers.add(writer)
+        self.on_connect(writer)
         try:
             while True:
                 data = await reader.read(4096)

@@ -1,0 +1,35 @@
+# uav-sitl: the simulator and the autopilot in one image, serving ground stations on
+# UDP 14550 (udpin) and TCP 5760.
+FROM debian:bookworm-slim
+
+RUN apt-get update \
+ && apt-get install -y --no-install-recommends python3 python3-venv \
+ && rm -rf /var/lib/apt/lists/*
+
+RUN useradd --create-home --uid 1000 uav
+WORKDIR /opt/uav-sitl
+COPY pyproject.toml README.md ./
+COPY sitl ./sitl
+COPY autopilot ./autopilot
+COPY gcs_tools ./gcs_tools
+COPY uavmath ./uavmath
+COPY uavlink ./uavlink
+COPY missions ./missions
+RUN python3 -m venv /opt/venv \
+ && /opt/venv/bin/pip install --no-cache-dir . \
+ && mkdir -p /data && chown uav /data
+
+USER uav
+ENV PATH=/opt/venv/bin:$PATH \
+    UAV_SPEEDUP=1 \
+    UAV_GCS="udpin:0.0.0.0:14550 tcpin:0.0.0.0:5760" \
+    UAV_SIM_ARGS=""
+EXPOSE 14550/udp 5760/tcp
+VOLUME /data
+
+# The container opts in to all interfaces explicitly (UAV_GCS); native runs bind to loopback.
+HEALTHCHECK --interval=10s --timeout=5s --start-period=10s --retries=3 \
+  CMD python3 -c "import socket,sys; s=socket.create_connection(('127.0.0.1',5760),2); s.settimeout(3); sys.exit(0 if s.recv(1) else 1)"
+
+STOPSIGNAL SIGTERM
+ENTRYPOINT ["sh", "-c", "exec uav-gcs up --speedup \"$UAV_SPEEDUP\" --state-dir /data $(for u in $UAV_GCS; do printf -- '--gcs %s ' \"$u\"; done) -- $UAV_SIM_ARGS \"$@\"", "--"]
