@@ -83,10 +83,13 @@ class AutopilotProcess:
                 self.hub.sim_link_ok = True
                 self.hub.say(mavlink.MAV_SEVERITY_INFO, "Simulator link up")
             self.last_hil_wall = now
-            act = self.ap.step(self.hil._t())
+            t = self.hil._t()
+            act = self.ap.step(t)
             self.hub.actuators = act
             self.hub.collect()
             self.hil_endpoint.send(self.hil.actuator_frame(act), peer)
+            for session, ep, gcs_peer in list(self.sessions.values()):
+                ep.send(session.stream(t), gcs_peer)
 
     def _session(self, key, endpoint, peer, now: float) -> GcsSession:
         entry = self.sessions.get(key)

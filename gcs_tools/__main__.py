@@ -24,6 +24,42 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seconds", type=float, default=120.0, help="simulated seconds per repeat")
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--json", action="store_true")
+    p = sub.add_parser("fly", help="fly a mission file and report (exit 1 when it did not complete)")
+    p.add_argument("file", help="QGC WPL 110 .waypoints or QGroundControl .plan")
+    p.add_argument("--speedup", default="max", help="real time x N, or 'max' (lockstep)")
+    p.add_argument("--wind", help="SPEED,FROM_DEG[,TURBULENCE_W20]")
+    p.add_argument("--seed", type=int)
+    p.add_argument("--connect", help="fly on a running stack at this URL instead of starting one")
+    p.add_argument("--check", nargs="?", const="auto", help="expectations file (default: FILE's .expect.toml)")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--plot", metavar="FILE.png")
+    connect_default = "tcp:127.0.0.1:5760"
+    p = sub.add_parser("mission", help="upload, download or clear the mission, fence and rally points")
+    p.add_argument("action", choices=("upload", "download", "clear"))
+    p.add_argument("file", nargs="?", help=".waypoints or .plan")
+    p.add_argument("--connect", default=connect_default)
+    p = sub.add_parser("param", help="list, get, set, save or load parameters")
+    p.add_argument("action", choices=("list", "get", "set", "save", "load"))
+    p.add_argument("args", nargs="*")
+    p.add_argument("--connect", default=connect_default)
+    p.add_argument("--json", action="store_true")
+    for name, helptext in (("arm", "arm (with the arming checks)"), ("disarm", "disarm")):
+        p = sub.add_parser(name, help=helptext)
+        p.add_argument("--force", action="store_true")
+        p.add_argument("--connect", default=connect_default)
+    p = sub.add_parser("mode", help="change mode (MANUAL, FBWA, AUTO, RTL, LOITER, TAKEOFF, GUIDED, ...)")
+    p.add_argument("name")
+    p.add_argument("--connect", default=connect_default)
+    p = sub.add_parser("rtl", help="return to launch")
+    p.add_argument("--connect", default=connect_default)
+    p = sub.add_parser("takeoff", help="hand-launch takeoff to ALT metres")
+    p.add_argument("alt", type=float)
+    p.add_argument("--connect", default=connect_default)
+    p = sub.add_parser("goto", help="fly to and orbit LAT LON at ALT metres above home (GUIDED)")
+    p.add_argument("lat", type=float)
+    p.add_argument("lon", type=float)
+    p.add_argument("alt", type=float)
+    p.add_argument("--connect", default=connect_default)
     p = sub.add_parser("params-doc", help="write docs/parameters.md from the parameter table")
     p.add_argument("--out", default="docs/parameters.md")
     p = sub.add_parser("up", help="start simulator and autopilot; ground stations connect")
@@ -77,6 +113,10 @@ def main(argv: list[str] | None = None) -> int:
             f"in-process closed loop: {r['in_process_realtime_factor']:.1f}x real time (median of {r['repeats']}); "
             f"flight model alone: {r['physics_only_realtime_factor']:.1f}x"))
         return 0
+    if args.command == "fly":
+        return _fly(args)
+    if args.command in ("mission", "param", "arm", "disarm", "mode", "rtl", "takeoff", "goto"):
+        return _remote(args)
     if args.command == "params-doc":
         from autopilot.params import markdown_table
         with open(args.out, "w", encoding="utf-8") as f:
@@ -89,6 +129,76 @@ def main(argv: list[str] | None = None) -> int:
             args.sim_args = args.sim_args[1:]
         return up(args)
     return 2
+
+
+def _remote(args) -> int:
+    from . import commands
+    from .client import Client, ClientError
+    from .missionfile import MissionFileError
+    try:
+        if args.command == "mission" and args.action == "upload":
+            from .missionfile import load
+            if not args.file:
+                raise ValueError("mission upload needs a FILE")
+            load(args.file)  # a malformed file is refused before connecting
+        c = Client(args.connect)
+        if args.command == "mission":
+            if args.action == "upload":
+                return commands.mission_upload(c, args.file)
+            if args.action == "download":
+                if not args.file:
+                    raise ValueError("mission download needs a FILE (.waypoints or .plan)")
+                return commands.mission_download(c, args.file)
+            return commands.mission_clear(c)
+        if args.command == "param":
+            need = {"list": 0, "get": None, "set": 2, "save": 1, "load": 1}[args.action]
+            if need is not None and len(args.args) != need:
+                raise ValueError(f"param {args.action} takes {need} argument(s)")
+            return commands.param(c, args.action, args.args, args.json)
+        return commands.simple(c, args.command, args)
+    except (ClientError, MissionFileError, ValueError, OSError) as e:
+        print(f"uav-gcs {args.command}: error: {e}", file=sys.stderr)
+        return 2
+
+
+def _fly(args) -> int:
+    from pathlib import Path
+    from .fly import check, expectations_for, fly, load_expectations, plot_report
+    from .missionfile import MissionFileError
+    mission = Path(args.file)
+    try:
+        doc = {}
+        if args.check:
+            exp = expectations_for(mission) if args.check == "auto" else Path(args.check)
+            if exp is None:
+                raise ValueError(f"{mission}: no expectations file {mission.with_suffix('.expect.toml')}")
+            doc = load_expectations(exp)
+        cond = doc.get("conditions", {})
+        wind = tuple(float(x) for x in args.wind.split(",")) if args.wind else cond.get("wind")
+        seed = args.seed if args.seed is not None else cond.get("seed")
+        progress = None if args.json else (lambda line: print(line, flush=True))
+        report = fly(mission, args.speedup, wind, seed, args.connect, cond.get("max_sim_s", 1800.0),
+                     progress=progress)
+    except (MissionFileError, ValueError, RuntimeError) as e:
+        print(f"uav-gcs fly: error: {e}", file=sys.stderr)
+        return 2
+    result = report.as_dict()
+    if doc:
+        result["check_failures"] = check(report, doc)
+    if args.plot:
+        result["plot"] = plot_report(report, args.plot)
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        for k in ("completed", "crashed", "landed", "waypoints_reached", "waypoints_total", "xtrack_rms_m",
+                  "xtrack_max_m", "alt_err_rms_m", "airspeed_err_rms_mps", "sim_time_s", "wall_time_s",
+                  "battery_used_mAh", "battery_remaining_pct", "end_reason"):
+            v = result[k]
+            print(f"{k:<24} {v:.2f}" if isinstance(v, float) else f"{k:<24} {v}")
+        for f in result.get("check_failures", []):
+            print(f"CHECK FAILED: {f}")
+    ok = report.completed if "completed" not in doc.get("expect", {}) else True
+    return 0 if ok and not result.get("check_failures") else 1
 
 
 if __name__ == "__main__":

@@ -2,7 +2,9 @@
 
 A session owns its MAVLink object (sequence numbers, parser state), its mission and parameter
 transfers and its stream rates. `receive(bytes, now)` returns the replies; `tick(now)` returns what
-is due by wall time (heartbeat, streams, STATUSTEXT, transfer retries). All the unit conversion
+is due by wall time (heartbeat, transfer retries); `stream(sim_t)` what is due by simulator time
+(telemetry streams, STATUSTEXT, MISSION_ITEM_REACHED), so that, as in ArduPilot SITL, a flight
+at 10x speed streams ten times the messages per wall second and a log has the same detail. All the unit conversion
 between the autopilot's SI state and MAVLink's integers for telemetry lives here.
 """
 from __future__ import annotations
@@ -127,7 +129,7 @@ class GcsSession:
                                           on_changed=hub.plans_changed, set_current=hub.ap.set_current,
                                           mission_state=self._mission_state)
         self.periods = {name: 1.0 / rate for name, rate in DEFAULT_RATES.items()}
-        self.next_due = {name: now for name in self.periods}
+        self.next_due = {name: 0.0 for name in self.periods}  # simulator time
         self.next_heartbeat = now
         self.sent_serial = hub._serial  # events before the session started are not replayed
         self.bad_frames = 0
@@ -191,7 +193,7 @@ class GcsSession:
                      else STREAM_GROUPS.get(msg.req_stream_id, ()))
             for name in names:
                 self.periods[name] = (1.0 / rate) if (msg.start_stop and rate > 0) else math.inf
-                self.next_due[name] = now
+                self.next_due[name] = 0.0
             return []
         if kind == "MANUAL_CONTROL":
             ap.set_stick(ap.state_time or 0.0, msg.y / 1000.0, msg.x / 1000.0, msg.z / 1000.0, msg.r / 1000.0)
@@ -238,7 +240,10 @@ class GcsSession:
         else:
             x, y, z = msg.param5, msg.param6, msg.param7
             frame = C.MAV_FRAME_GLOBAL_RELATIVE_ALT
-        ok = lambda r: (C.MAV_RESULT_ACCEPTED if r[0] else C.MAV_RESULT_DENIED, [])  # noqa: E731
+        def ok(r: tuple[bool, str]) -> tuple[int, list]:
+            if not r[0]:  # say why, as ArduPilot does: the ack alone cannot carry a reason
+                self.hub.say(C.MAV_SEVERITY_WARNING, r[1])
+            return (C.MAV_RESULT_ACCEPTED if r[0] else C.MAV_RESULT_DENIED), []
         if cmd == C.MAV_CMD_COMPONENT_ARM_DISARM:
             force = int(p[1]) == FORCE_MAGIC
             return ok(ap.arm(force) if p[0] >= 0.5 else ap.disarm(force))
@@ -295,24 +300,12 @@ class GcsSession:
 
     # --- sending ------------------------------------------------------------------------------
     def tick(self, now: float) -> bytes:
+        """Wall-time duties: heartbeat, transfer retries, and events when no simulator runs."""
         out: list = []
         if now >= self.next_heartbeat:
             out.append(self._message("HEARTBEAT"))
             self.next_heartbeat = now + 1.0
-        if self.hub.ap.state is not None:
-            for name, period in self.periods.items():
-                if period != math.inf and now >= self.next_due[name]:
-                    msg = self._message(name)
-                    if msg is not None:
-                        out.append(msg)
-                    self.next_due[name] = max(self.next_due[name] + period, now)
-        for serial, sev, text in self.hub.statustexts:
-            if serial > self.sent_serial:
-                out.append(mavlink.MAVLink_statustext_message(sev, text.encode()[:50]))
-        for serial, seq in self.hub.reached:
-            if serial > self.sent_serial:
-                out.append(mavlink.MAVLink_mission_item_reached_message(seq))
-        self.sent_serial = self.hub._serial
+        out += self._events()
         out += self.params_svc.poll(now)
         out += self.mission_svc.poll(now)
         for svc in (self.params_svc, self.mission_svc):
@@ -320,6 +313,33 @@ class GcsSession:
                 out.append(mavlink.MAVLink_statustext_message(sev, text.encode()[:50]))
             svc.events.clear()
         return self._pack(out)
+
+    def stream(self, sim_t: float) -> bytes:
+        """Telemetry due at simulator time sim_t (called after every autopilot step)."""
+        out: list = []
+        if self.hub.ap.state is not None:
+            for name, period in self.periods.items():
+                due = self.next_due[name]
+                if period != math.inf and sim_t >= due:
+                    msg = self._message(name)
+                    if msg is not None:
+                        out.append(msg)
+                    self.next_due[name] = due + period if sim_t - due < period else sim_t + period
+        out += self._events()
+        return self._pack(out) if out else b""
+
+    def _events(self) -> list:
+        out = []
+        if self.sent_serial == self.hub._serial:
+            return out
+        for serial, sev, text in self.hub.statustexts:
+            if serial > self.sent_serial:
+                out.append(mavlink.MAVLink_statustext_message(sev, text.encode()[:50]))
+        for serial, seq in self.hub.reached:
+            if serial > self.sent_serial:
+                out.append(mavlink.MAVLink_mission_item_reached_message(seq))
+        self.sent_serial = self.hub._serial
+        return out
 
     def _pack(self, msgs: list) -> bytes:
         return b"".join(m.pack(self.mav) for m in msgs if m is not None)
