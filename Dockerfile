@@ -15,8 +15,11 @@ COPY gcs_tools ./gcs_tools
 COPY uavmath ./uavmath
 COPY uavlink ./uavlink
 COPY missions ./missions
+COPY docker ./docker
 RUN python3 -m venv /opt/venv \
+ && if [ -s docker/extra-ca.pem ]; then export PIP_CERT=/opt/uav-sitl/docker/extra-ca.pem; fi \
  && /opt/venv/bin/pip install --no-cache-dir . \
+ && rm -f docker/extra-ca.pem \
  && mkdir -p /data && chown uav /data
 
 USER uav

@@ -33,6 +33,28 @@ def stack(tmp_path_factory):
     assert st.sim.poll() is not None and st.autopilot.poll() is not None
 
 
+def test_qgroundcontrol_connect_sequence(stack):
+    """What QGroundControl does on connect: capabilities, the full parameter list, then the
+    mission, fence and rally downloads, each answered completely."""
+    st, udp, tcp = stack
+    c = Client(f"udpout:127.0.0.1:{udp}")
+    assert c.command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION) == mav.MAV_RESULT_ACCEPTED
+    v = c.wait("AUTOPILOT_VERSION", 5)
+    assert v is not None and v.capabilities & mav.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+    params = c.params()
+    assert "SYSID_THISMAV" in params and "FS_GCS_ENABL" in params
+    mission = c.download(mav.MAV_MISSION_TYPE_MISSION)
+    assert len(mission) == 1 and mission[0].seq == 0  # empty mission: home as seq 0, as ArduPilot
+    assert abs(mission[0].lat_deg - DEFAULT_HOME.lat_deg) < 1e-6
+    assert c.download(mav.MAV_MISSION_TYPE_FENCE) == []
+    assert c.download(mav.MAV_MISSION_TYPE_RALLY) == []
+    assert c.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_ATTITUDE, 50_000) == mav.MAV_RESULT_ACCEPTED
+    assert c.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, 9999, 50_000) == mav.MAV_RESULT_UNSUPPORTED
+    ok = c.set_mode(M.AUTO)
+    assert ok == mav.MAV_RESULT_DENIED and any("no mission" in t for t in c.statustexts)
+    c.close()
+
+
 def test_mission_flight_over_udp(stack):
     st, udp, tcp = stack
     c = Client(f"udpout:127.0.0.1:{udp}")
