@@ -59,8 +59,10 @@ class HilLink:
 
     def _state(self, m) -> bool:
         q = m.attitude_quaternion
-        vals = (*q, m.rollspeed, m.pitchspeed, m.yawspeed)
-        norm = math.sqrt(sum(c * c for c in q)) if all(math.isfinite(v) for v in vals) else 0.0
+        q0, q1, q2, q3 = q
+        # One sum catches any NaN or inf (the fields are float32: the sum cannot overflow).
+        finite = math.isfinite(q0 + q1 + q2 + q3 + m.rollspeed + m.pitchspeed + m.yawspeed)
+        norm = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3) if finite else 0.0
         if abs(norm - 1.0) > 0.01 or not (-90e7 <= m.lat <= 90e7 and -180e7 <= m.lon <= 180e7):
             self.bad_frames += 1
             return False

@@ -15,6 +15,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from uavmath.geodesy import Home, geodetic_to_ned, ned_to_geodetic
 
 from . import modes as M
+from .fence import Fence
 from .control.stability import Gains, Limits, LoopGains, PAPER_GAINS, StabilityController, mix_elevons
 from .guidance.follower import PathFollower, cross_track_error
 from .guidance.paths import Orbit
@@ -387,7 +388,6 @@ class Autopilot:
 
     def fence(self):
         """The stored geofence in local coordinates, when enabled (rebuilt when it changes)."""
-        from .fence import Fence
         items = self.plans.get(FENCE)
         if not self.params["FENCE_ENABLE"] or self.home is None:
             return None

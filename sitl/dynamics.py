@@ -12,12 +12,12 @@ from typing import NamedTuple
 
 from uavmath.rotations import quat_to_dcm
 
-from .aerodynamics import aero_loads
+from .aerodynamics import Aerodynamics
 from .airframe import Airframe
-from .ground import ground_loads
-from .propulsion import propulsion
+from .ground import Ground
+from .propulsion import Propulsion
 from .rigid_body import Inertia, rigid_body_derivative
-from .servos import servo_accel, unmix_elevons
+from .servos import Servos
 
 G = 9.80665
 N_STATE = 19
@@ -52,50 +52,72 @@ class Aux(NamedTuple):
 
 
 class Model:
+    """The executive's derivative for one airframe. Each domain's model is built here once, with its
+    constants read from the airframe, so the four evaluations per RK4 step only do arithmetic."""
+
     def __init__(self, af: Airframe) -> None:
         self.af = af
         self.inertia = Inertia(af, af.rotor_inertia)
+        self.aero = Aerodynamics(af)
+        self.propulsion = Propulsion(af)
+        self.ground = Ground(af)
+        self.servos = Servos(af)
+        self.mass = af.mass
+        self.weight = af.mass * G
 
     def derivative(self, x, inp: Inputs, want_aux: bool = False):
-        af = self.af
         r = quat_to_dcm(x[6], x[7], x[8], x[9])
-        wn, we, wd = inp.wind_n, inp.wind_e, inp.wind_d
-        ur = x[3] - (r[0] * wn + r[3] * we + r[6] * wd)
-        vr = x[4] - (r[1] * wn + r[4] * we + r[7] * wd)
-        wr = x[5] - (r[2] * wn + r[5] * we + r[8] * wd)
-        de, da = unmix_elevons(x[I_LEFT], x[I_RIGHT])
-        fxa, fya, fza, la, ma, na, va, alpha, beta = aero_loads(
-            af, inp.rho, ur, vr, wr, x[10], x[11], x[12], de, da)
-        prop = propulsion(af, x[I_OMEGA], inp.throttle, inp.v_battery, ur, inp.rho)
-        gfx, gfy, gfz, glx, gly, glz, touching = ground_loads(af, x, r)
-        fx = fxa + prop.thrust + gfx
+        r0, r1, r2, r3, r4, r5, r6, r7, r8 = r
+        left_cmd, right_cmd, throttle, v_battery, wn, we, wd, rho = inp
+        # Air-relative velocity in body axes: body velocity minus the wind rotated into the body.
+        ur = x[3] - (r0 * wn + r3 * we + r6 * wd)
+        vr = x[4] - (r1 * wn + r4 * we + r7 * wd)
+        wr = x[5] - (r2 * wn + r5 * we + r8 * wd)
+        left, right, omega = x[I_LEFT], x[I_RIGHT], x[I_OMEGA]
+        de, da = 0.5 * (left + right), 0.5 * (left - right)  # servos.unmix_elevons
+        fxa, fya, fza, la, ma, na, va, alpha, beta = self.aero.loads(
+            rho, ur, vr, wr, x[10], x[11], x[12], de, da)
+        omega_dot, thrust, motor_torque, _, motor_current, battery_current, _ = self.propulsion.state(
+            omega, throttle, v_battery, ur, rho)
+        gfx, gfy, gfz, glx, gly, glz, touching = self.ground.loads(x, r)
+        fx = fxa + thrust + gfx
         fy = fya + gfy
         fz = fza + gfz
-        mg = af.mass * G
+        mg = self.weight
         dx = rigid_body_derivative(
             self.inertia, x, r,
-            fx + mg * r[6], fy + mg * r[7], fz + mg * r[8],
-            la - prop.motor_torque + glx, ma + gly, na + glz, x[I_OMEGA])
-        dx.append(x[I_LEFT + 1])
-        dx.append(servo_accel(af, x[I_LEFT], x[I_LEFT + 1], inp.left_cmd))
-        dx.append(x[I_RIGHT + 1])
-        dx.append(servo_accel(af, x[I_RIGHT], x[I_RIGHT + 1], inp.right_cmd))
-        dx.append(prop.omega_dot)
-        dx.append(prop.battery_current / 3600.0)
+            fx + mg * r6, fy + mg * r7, fz + mg * r8,
+            la - motor_torque + glx, ma + gly, na + glz, omega)
+        servo_accel = self.servos.accel
+        left_rate, right_rate = x[I_LEFT + 1], x[I_RIGHT + 1]
+        dx += (left_rate, servo_accel(left, left_rate, left_cmd),
+               right_rate, servo_accel(right, right_rate, right_cmd),
+               omega_dot, battery_current / 3600.0)
         if not want_aux:
             return dx
-        m = af.mass
-        aux = Aux((fx / m, fy / m, fz / m), va, alpha, beta, ur, prop.thrust, prop.motor_current,
-                  prop.battery_current, de, da, touching)
+        m = self.mass
+        aux = Aux((fx / m, fy / m, fz / m), va, alpha, beta, ur, thrust, motor_current,
+                  battery_current, de, da, touching)
         return dx, aux
+
+
+def _stage(x: list[float], h: float, k: list[float]) -> list[float]:
+    """x + h k for the 19-float state, spelled out: a comprehension over zip(x, k) costs half as much
+    again, and this runs three times per physics step."""
+    x0, x1, x2, x3, x4, x5, x6, x7, x8, x9, x10, x11, x12, x13, x14, x15, x16, x17, x18 = x
+    k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18 = k
+    return [x0 + h * k0, x1 + h * k1, x2 + h * k2, x3 + h * k3, x4 + h * k4, x5 + h * k5, x6 + h * k6,
+            x7 + h * k7, x8 + h * k8, x9 + h * k9, x10 + h * k10, x11 + h * k11, x12 + h * k12,
+            x13 + h * k13, x14 + h * k14, x15 + h * k15, x16 + h * k16, x17 + h * k17, x18 + h * k18]
 
 
 def rk4(model: Model, x: list[float], inp: Inputs, dt: float) -> tuple[list[float], Aux]:
     """One classical RK4 step with inputs held; also returns the derived quantities at the start."""
     f = model.derivative
+    h = 0.5 * dt
     k1, aux = f(x, inp, True)
-    k2 = f([a + 0.5 * dt * b for a, b in zip(x, k1)], inp)
-    k3 = f([a + 0.5 * dt * b for a, b in zip(x, k2)], inp)
-    k4 = f([a + dt * b for a, b in zip(x, k3)], inp)
+    k2 = f(_stage(x, h, k1), inp)
+    k3 = f(_stage(x, h, k2), inp)
+    k4 = f(_stage(x, dt, k3), inp)
     h6 = dt / 6.0
     return [a + h6 * (b + 2.0 * (c + d) + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4)], aux

@@ -4,10 +4,12 @@ Sans-I/O: `frames(...)` returns the bytes to send for one exchange step, `receiv
 what arrived. pymavlink's dialect does all encoding and decoding; unit conversion to MAVLink's
 integers happens here and nowhere else on the simulator side.
 
-Contract (docs/hil.md): every exchange step HIL_STATE_QUATERNION (ground truth), HIL_SENSOR and
-BATTERY_STATUS, and HIL_GPS when a new fix has arrived; back comes HIL_ACTUATOR_CONTROLS echoing
-the frame's time_usec with controls[0] left elevon, [1] right elevon (-1..1 of travel, + trailing
-edge down), [3] throttle (0..1), [4] > 0.5 asking the thrower to hand-launch.
+Contract (docs/hil.md): every exchange step HIL_STATE_QUATERNION (ground truth) and HIL_SENSOR;
+BATTERY_STATUS at 5 Hz of simulator time (as a power module reports, at 5-10 Hz: in the first
+frame, then in the first frame at or after each multiple of 0.2 s); HIL_GPS when a new fix has
+arrived. Back comes HIL_ACTUATOR_CONTROLS echoing the frame's time_usec with controls[0] left
+elevon, [1] right elevon (-1..1 of travel, + trailing edge down), [3] throttle (0..1), [4] > 0.5
+asking the thrower to hand-launch.
 """
 from __future__ import annotations
 
@@ -16,17 +18,22 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from uavmath.atmosphere import RHO0, isa
+
 from .sensors import SensorReadings
 from .simulator import Truth
 
 SIM_COMPONENT = mavlink.MAV_COMP_ID_USER1  # the simulator's component id on the HIL link
 T_TO_GAUSS = 1e4
 MG = 9.80665 / 1000.0
+BATTERY_PERIOD_US = 200_000  # BATTERY_STATUS at 5 Hz of simulator time
 _ALL_SENSOR_FIELDS = 0x1FFF
+_NO_CELLS = [65535] * 9      # voltages[1:]: one voltage for the whole pack, no per-cell readings
 
 
 def _i16(x: float) -> int:
-    return max(-32768, min(32767, int(round(x))))
+    v = round(x)
+    return -32768 if v < -32768 else (32767 if v > 32767 else v)
 
 
 @dataclass(frozen=True)
@@ -45,29 +52,38 @@ class SimLink:
         self.mav.robust_parsing = True
         self.bad_frames = 0      # malformed or out-of-range datagrams, dropped
         self.received = 0
+        self._next_battery_us: int | None = None  # when BATTERY_STATUS is next due
 
     def frames(self, truth: Truth, sensors: SensorReadings) -> bytes:
         t_us = int(round(truth.time_s * 1e6))
         m = self.mav
         vn, ve, vd = truth.vel_ned
+        p, q, r = truth.rates
+        ax, ay, az = truth.specific_force
+        airspeed = truth.airspeed
+        sigma = isa(truth.alt_m)[2] / RHO0  # density ratio: indicated = true airspeed * sqrt(sigma)
         out = [
             m.hil_state_quaternion_encode(
-                t_us, list(truth.quat), *truth.rates,
+                t_us, list(truth.quat), p, q, r,
                 int(round(truth.lat_deg * 1e7)), int(round(truth.lon_deg * 1e7)), int(round(truth.alt_m * 1000)),
                 _i16(vn * 100), _i16(ve * 100), _i16(vd * 100),
-                int(min(65535, truth.airspeed * 100 * math.sqrt(max(_density_ratio(truth.alt_m), 0.0)))),
-                int(min(65535, truth.airspeed * 100)),
-                *(_i16(a / MG) for a in truth.specific_force)).pack(m),
+                int(min(65535, airspeed * 100 * math.sqrt(max(sigma, 0.0)))),
+                int(min(65535, airspeed * 100)),
+                _i16(ax / MG), _i16(ay / MG), _i16(az / MG)).pack(m),
             m.hil_sensor_encode(
-                t_us, *sensors.accel, *sensors.gyro, *(b * T_TO_GAUSS for b in sensors.mag),
+                t_us, *sensors.accel, *sensors.gyro,
+                sensors.mag[0] * T_TO_GAUSS, sensors.mag[1] * T_TO_GAUSS, sensors.mag[2] * T_TO_GAUSS,
                 sensors.abs_pressure_pa / 100.0, sensors.diff_pressure_pa / 100.0, sensors.pressure_alt_m,
                 sensors.temperature_k - 273.15, _ALL_SENSOR_FIELDS).pack(m),
-            m.battery_status_encode(
-                0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, 32767,
-                [min(65534, int(truth.battery_voltage * 1000))] + [65535] * 9,
-                _i16(truth.battery_current * 100), int(round(truth.battery_used_ah * 1000)), -1,
-                int(round(truth.battery_remaining * 100))).pack(m),
         ]
+        due = self._next_battery_us
+        if due is None or t_us >= due or t_us < due - BATTERY_PERIOD_US:  # (or time went back)
+            self._next_battery_us = (t_us // BATTERY_PERIOD_US + 1) * BATTERY_PERIOD_US
+            out.append(m.battery_status_encode(
+                0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, 32767,
+                [min(65534, int(truth.battery_voltage * 1000))] + _NO_CELLS,
+                _i16(truth.battery_current * 100), int(round(truth.battery_used_ah * 1000)), -1,
+                int(round(truth.battery_remaining * 100))).pack(m))
         if sensors.gps_new and sensors.gps is not None:
             g = sensors.gps
             gvn, gve, gvd = g.vel_ned
@@ -94,16 +110,10 @@ class SimLink:
             if msg.get_type() != "HIL_ACTUATOR_CONTROLS":
                 continue
             c = msg.controls
-            vals = (c[0], c[1], c[3], c[4])
-            if not all(math.isfinite(v) for v in vals):
+            if not math.isfinite(c[0] + c[1] + c[3] + c[4]):  # float32 fields: the sum cannot overflow
                 self.bad_frames += 1
                 continue
             self.received += 1
             out.append(ActuatorCommand(msg.time_usec, c[0], c[1], c[3], c[4] > 0.5,
                                        bool(msg.mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)))
         return out
-
-
-def _density_ratio(alt_m: float) -> float:
-    from uavmath.atmosphere import RHO0, isa
-    return isa(alt_m)[2] / RHO0

@@ -43,19 +43,20 @@ def rigid_body_derivative(inertia: Inertia, x, r: tuple[float, ...], fx: float, 
     u, v, w = x[3], x[4], x[5]
     q0, q1, q2, q3 = x[6], x[7], x[8], x[9]
     p, q, rr = x[10], x[11], x[12]
+    r0, r1, r2, r3, r4, r5, r6, r7, r8 = r
     m = inertia.mass
-    j = inertia.j
-    hx = j[0] * p + j[1] * q + j[2] * rr + inertia.rotor_inertia * rotor_omega
-    hy = j[3] * p + j[4] * q + j[5] * rr
-    hz = j[6] * p + j[7] * q + j[8] * rr
+    j0, j1, j2, j3, j4, j5, j6, j7, j8 = inertia.j
+    hx = j0 * p + j1 * q + j2 * rr + inertia.rotor_inertia * rotor_omega
+    hy = j3 * p + j4 * q + j5 * rr
+    hz = j6 * p + j7 * q + j8 * rr
     tx = mx - (q * hz - rr * hy)
     ty = my - (rr * hx - p * hz)
     tz = mz - (p * hy - q * hx)
-    ji = inertia.j_inv
+    i0, i1, i2, i3, i4, i5, i6, i7, i8 = inertia.j_inv
     return [
-        r[0] * u + r[1] * v + r[2] * w,
-        r[3] * u + r[4] * v + r[5] * w,
-        r[6] * u + r[7] * v + r[8] * w,
+        r0 * u + r1 * v + r2 * w,
+        r3 * u + r4 * v + r5 * w,
+        r6 * u + r7 * v + r8 * w,
         rr * v - q * w + fx / m,
         p * w - rr * u + fy / m,
         q * u - p * v + fz / m,
@@ -63,7 +64,7 @@ def rigid_body_derivative(inertia: Inertia, x, r: tuple[float, ...], fx: float, 
         0.5 * (p * q0 + rr * q2 - q * q3),
         0.5 * (q * q0 - rr * q1 + p * q3),
         0.5 * (rr * q0 + q * q1 - p * q2),
-        ji[0] * tx + ji[1] * ty + ji[2] * tz,
-        ji[3] * tx + ji[4] * ty + ji[5] * tz,
-        ji[6] * tx + ji[7] * ty + ji[8] * tz,
+        i0 * tx + i1 * ty + i2 * tz,
+        i3 * tx + i4 * ty + i5 * tz,
+        i6 * tx + i7 * ty + i8 * tz,
     ]

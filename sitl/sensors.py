@@ -98,8 +98,11 @@ class Sensors:
     def sample(self, t: float, pos_ned, vel_ned, dcm, rates, specific_force, u_rel: float) -> SensorReadings:
         af, g = self.af, self.rng.gauss
         gn, an = af.gyro_noise, af.accel_noise
-        gyro = tuple(w + b + g(0.0, gn) for w, b in zip(rates, self.gyro_bias))
-        accel = tuple(f + b + g(0.0, an) for f, b in zip(specific_force, self.accel_bias))
+        # Noise drawn in this order: gyro x y z, accel x y z, mag x y z, baro, airspeed (then GPS).
+        (wx, wy, wz), (gbx, gby, gbz) = rates, self.gyro_bias
+        gyro = (wx + gbx + g(0.0, gn), wy + gby + g(0.0, gn), wz + gbz + g(0.0, gn))
+        (fx, fy, fz), (abx, aby, abz) = specific_force, self.accel_bias
+        accel = (fx + abx + g(0.0, an), fy + aby + g(0.0, an), fz + abz + g(0.0, an))
         fn, fe, fd = self.field_ned
         r = dcm
         mn = af.mag_noise

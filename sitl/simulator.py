@@ -18,9 +18,8 @@ from uavmath.rotations import euler_to_quat, quat_normalize, quat_to_dcm, quat_t
 from .airframe import Airframe, load_airframe
 from .battery import terminal_voltage
 from .dynamics import I_CHARGE, I_LEFT, I_OMEGA, I_RIGHT, N_STATE, Aux, Inputs, Model, rk4
-from .ground import crash_reason, resting_depth, touching
+from .ground import crash_reason, resting_depth
 from .sensors import SensorReadings, Sensors
-from .servos import clamp_servo
 from .wind import WindModel
 
 DEFAULT_HOME = Home(23.1586, 113.3540, 20.0)  # South China Agricultural University, Guangzhou
@@ -85,7 +84,8 @@ class Simulator:
         x[I_CHARGE] = (1.0 - battery_charge) * self.af.batt_C
         self.x = x
         self._aux: Aux | None = None     # derived quantities at the present state, computed on demand
-        self._start = self._evaluate()   # ... at the start of the last step (battery current, airspeed)
+        self._start: Aux | None = None   # ... at the start of the last step (battery current, airspeed)
+        self._start = self._evaluate()
 
     # --- inputs -------------------------------------------------------------------------------
     @property
@@ -156,7 +156,7 @@ class Simulator:
     def _inputs(self) -> Inputs:
         x = self.x
         _, _, rho = isa(self.home.alt_m - x[2])
-        start = getattr(self, "_start", None)
+        start = self._start
         v_batt = terminal_voltage(self.af, x[I_CHARGE], start.battery_current if start else 0.0)
         wn, we, wd = self._wind_ned
         # An empty pack delivers nothing: the throttle has no effect.
@@ -179,18 +179,20 @@ class Simulator:
             self.steps += 1
             return
         x = self.x
-        _, _, psi = quat_to_euler(*x[6:10])
-        self._wind_ned = self.wind.step(self.time_s, dt, -x[2], self._start.airspeed, psi)
-        inp = self._inputs()
-        x, self._start = rk4(self.model, x, inp, dt)
-        x[6:10] = quat_normalize(*x[6:10])
-        x[I_LEFT], x[I_LEFT + 1] = clamp_servo(self.af, x[I_LEFT], x[I_LEFT + 1])
-        x[I_RIGHT], x[I_RIGHT + 1] = clamp_servo(self.af, x[I_RIGHT], x[I_RIGHT + 1])
-        x[I_OMEGA] = max(x[I_OMEGA], 0.0)
+        _, _, psi = quat_to_euler(x[6], x[7], x[8], x[9])
+        self._wind_ned = self.wind.step(self.steps * dt, dt, -x[2], self._start.airspeed, psi)
+        model = self.model
+        x, self._start = rk4(model, x, self._inputs(), dt)
+        x[6:10] = quat_normalize(x[6], x[7], x[8], x[9])
+        clamp = model.servos.clamp
+        x[I_LEFT], x[I_LEFT + 1] = clamp(x[I_LEFT], x[I_LEFT + 1])
+        x[I_RIGHT], x[I_RIGHT + 1] = clamp(x[I_RIGHT], x[I_RIGHT + 1])
+        if x[I_OMEGA] < 0.0:
+            x[I_OMEGA] = 0.0
         self.x = x
         self.steps += 1
         self._aux = None
-        if touching(self.af, x):
+        if model.ground.touching(x):
             self._check_crash()
 
     def _check_crash(self) -> None:

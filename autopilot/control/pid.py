@@ -62,7 +62,10 @@ class PID:
         if self.d_filter_tau_s < 0.0:
             raise ValueError(f"d_filter_tau_s must be >= 0, got {d_filter_tau_s!r}")
         self.wrap_error = bool(wrap_error)
-        self._info = PIDInfo(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, False)
+        # The last update's terms, in PIDInfo's field order; the PIDInfo itself is built only
+        # when asked for (building one per update costs more than the update's arithmetic).
+        self._terms = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, False)
+        self._info: PIDInfo | None = None
         self.reset()
 
     # Gains are plain attributes guarded by properties: settable in flight, state untouched.
@@ -132,6 +135,8 @@ class PID:
 
     @property
     def info(self) -> PIDInfo:
+        if self._info is None:
+            self._info = PIDInfo(*self._terms)
         return self._info
 
     def update(
@@ -194,14 +199,6 @@ class PID:
 
         unclamped = p + trial + d + ff  # same order as PIDInfo documents
         output = min(self.out_max, max(self.out_min, unclamped))
-        self._info = PIDInfo(
-            target=target,
-            actual=measurement,
-            p=p,
-            i=trial,
-            d=d,
-            ff=ff,
-            output=output,
-            saturated=held or unclamped != output,
-        )
+        self._terms = (target, measurement, p, trial, d, ff, output, held or unclamped != output)
+        self._info = None
         return output

@@ -24,7 +24,8 @@ _MIN_COS_CRAB = 0.1
 
 
 def _position(position_ned) -> tuple[float, float, float]:
-    pn, pe, pd = (float(x) for x in position_ned)
+    pn, pe, pd = position_ned
+    pn, pe, pd = float(pn), float(pe), float(pd)
     if not (math.isfinite(pn) and math.isfinite(pe) and math.isfinite(pd)):
         raise ValueError(f"position_ned must be finite, got {position_ned!r}")
     return pn, pe, pd
