@@ -48,6 +48,8 @@ class HilLink:
                                                            max(0, msg.battery_remaining) / 100.0))
             elif kind == "HIL_GPS":
                 self.gps_fixes += 1
+            elif kind == "STATUSTEXT":  # the simulated world's events (a crash), relayed to the GCS
+                self.ap.say(msg.severity, "SIM: " + msg.text)
             elif kind == "HIL_SENSOR":
                 self.last_sensor = msg
             elif kind == "BAD_DATA":

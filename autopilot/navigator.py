@@ -64,7 +64,7 @@ class NavState:
 @dataclass
 class NavOutput:
     path: Line | Orbit | None = None
-    altitude: float = 0.0            # m above home
+    altitude: float | None = None    # m above home; None: the path's own altitude profile
     airspeed: float | None = None    # None: the cruise speed
     pitch: float | None = None       # hold this pitch instead of flying the altitude
     roll: float | None = None        # hold this bank instead of flying the path
@@ -123,9 +123,10 @@ class WaypointTask(Task):
     def update(self, st: NavState) -> NavOutput:
         path = self.manager.update(st.pos)
         done = 1 in self.manager.drain_events() or self.manager.finished
+        # On a line the altitude follows the line from waypoint to waypoint (B&M eq. 10.5), so a
+        # climb between waypoints is spread over the leg; on a fillet, the waypoint's altitude.
         alt = -path.center[2] if isinstance(path, Orbit) else None
-        return NavOutput(path=path, altitude=alt if alt is not None else -self.target[2],
-                         airspeed=self.airspeed, done=done, target=self.target)
+        return NavOutput(path=path, altitude=alt, airspeed=self.airspeed, done=done, target=self.target)
 
 
 class LoiterTask(Task):
@@ -176,7 +177,7 @@ class TakeoffTask(Task):
 
     def update(self, st: NavState) -> NavOutput:
         if not self._airborne:
-            if not on_ground(st) or st.airspeed > 8.0:  # thrown
+            if not on_ground(st) or st.groundspeed > 4.0:  # thrown (airspeed alone could be the wind)
                 self._airborne = True
             else:
                 return NavOutput(roll=0.0, pitch=self.pitch, throttle=0.0, launch=True,
@@ -240,25 +241,32 @@ class LandTask(Task):
             landed = st.t - self._ground_since > 1.0
         else:
             self._ground_since = None
+        # Half the wind speed on top of the approach speed (the usual gust margin, at most 4 m/s):
+        # a gust that halves the headwind must not leave the wing at its stall speed.
+        airspeed = self.airspeed + min(4.0, 0.5 * math.hypot(st.wind[0], st.wind[1]))
         if self._flare_start is not None:
             t0, h0 = self._flare_start
             target = ground + max(-1.0, h0 - self.flare_sink * (st.t - t0))
             motor_off = height < 0.3 or on_ground(st)
-            return NavOutput(path=self.line, altitude=target, airspeed=self.airspeed,
+            return NavOutput(path=self.line, altitude=target, airspeed=airspeed,
                              throttle=0.0 if motor_off else None, landed=landed, done=landed,
                              target=self.touchdown, status="land: flare")
         # Slow to the approach speed only once lined up: turning at it would stall the wing.
         lined_up = abs(wrap_pi(st.course - self.line.course_rad)) < math.radians(20.0)
-        return NavOutput(path=self.line, altitude=alt, airspeed=self.airspeed if lined_up else None,
+        return NavOutput(path=self.line, altitude=alt, airspeed=airspeed if lined_up else None,
                          target=self.touchdown, status="land: approach")
 
 
 class GotoTask(Task):
-    """Fly straight to a point at an altitude, then orbit it (RTL, GUIDED)."""
+    """Fly straight to a point at an altitude, then orbit it (RTL, GUIDED). With `finish`, done on
+    arrival at the orbit (a mission's RTL item: the mission then ends, loitering there)."""
     name = "goto"
 
-    def __init__(self, params: Params, start: Vec3, point: Vec3, radius: float, airspeed: float | None = None):
+    def __init__(self, params: Params, start: Vec3, point: Vec3, radius: float, airspeed: float | None = None,
+                 finish: bool = False):
         self.point = point
+        self.target = point
+        self.finish = finish
         self.airspeed = airspeed
         self.leg = WaypointTask(params, start, point, None, airspeed) if _dist2(start, point) > radius else None
         self.loiter = LoiterTask(point, radius, 1, "unlim", airspeed=airspeed)
@@ -271,7 +279,7 @@ class GotoTask(Task):
                 return out
             self.leg = None
         out = self.loiter.update(st)
-        out.done = False
+        out.done = self.finish
         return out
 
 
@@ -370,7 +378,8 @@ class MissionRunner:
             }[cmd]
             self.task = LoiterTask(self._pos(item, st), radius, direction, kind, amount, self.airspeed)
         elif cmd == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-            self.task = GotoTask(p, start, (0.0, 0.0, -p["RTL_ALTITUDE"]), p["WP_LOITER_RAD"], self.airspeed)
+            self.task = GotoTask(p, start, (0.0, 0.0, -p["RTL_ALTITUDE"]), p["WP_LOITER_RAD"], self.airspeed,
+                                 finish=True)
         elif cmd == mavlink.MAV_CMD_NAV_LAND:
             self.task = LandTask(p, start, self._pos(item, st))
         ev.messages.append(f"Mission: {self.current} {self.task.name}")

@@ -330,10 +330,12 @@ class Autopilot:
                 roll_cmd = c.course_to_roll(dt, cmd.course_rad, st.course, cmd.roll_ff_rad)
                 self.telemetry.nav_bearing = cmd.course_rad
                 self.telemetry.xtrack_error = cross_track_error(out.path, st.pos)
-                if out.pitch is None:
-                    out.altitude = out.altitude if out.altitude is not None else cmd.altitude_m
+                if out.altitude is None:
+                    out.altitude = cmd.altitude_m
             else:
                 roll_cmd = 0.0
+            if out.altitude is None:
+                out.altitude = st.altitude
             if out.pitch is not None:
                 pitch_cmd = out.pitch
             else:

@@ -115,18 +115,24 @@ class Client:
 
     # --- missions ---
     def upload(self, items: list[MissionItem], kind: int = mavlink.MAV_MISSION_TYPE_MISSION, timeout: float = 30.0) -> int:
-        """Upload; returns the MAV_MISSION_RESULT of the vehicle's final MISSION_ACK."""
-        self.m.mav.mission_count_send(*self.target, len(items), kind)
+        """Upload; returns the MAV_MISSION_RESULT of the vehicle's final MISSION_ACK. When the link
+        goes quiet the last message is sent again (the spec's sender retry)."""
+        count = mavlink.MAVLink_mission_count_message(*self.target, len(items), kind)
+        last = count
+        self.m.mav.send(count)
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            msg = self.wait(["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], 3.0,
+            msg = self.wait(["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], 2.0,
                             cond=lambda m: m.mission_type == kind)
             if msg is None:
-                raise ClientError("mission upload: the vehicle stopped asking for items")
+                self.m.mav.send(last)
+                continue
             if msg.get_type() == "MISSION_ACK":
                 return msg.type
-            item = items[msg.seq]
-            self.m.mav.send(item.to_mission_item_int(*self.target, self.m.mav))
+            if not 0 <= msg.seq < len(items):
+                continue
+            last = items[msg.seq].to_mission_item_int(*self.target, self.m.mav)
+            self.m.mav.send(last)
         raise ClientError("mission upload timed out")
 
     def download(self, kind: int = mavlink.MAV_MISSION_TYPE_MISSION, timeout: float = 30.0) -> list[MissionItem]:

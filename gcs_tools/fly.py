@@ -29,6 +29,9 @@ NAV = {mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CM
        mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, mavlink.MAV_CMD_NAV_LAND}
 
 
+FAILSAFE_TEXTS = ("Battery low", "Battery critical", "GCS heartbeat lost", "Fence breach")
+
+
 @dataclass
 class Report:
     mission: str
@@ -192,9 +195,21 @@ def _follow(c: Client, r: Report, home: Home, plan, max_sim_s: float, wall_deadl
             break
     else:
         r.end_reason = r.end_reason or "wall-time limit"
+    # what was already sent when the flight ended (MISSION_ITEM_REACHED follows its STATUSTEXT)
+    drain_until = time.monotonic() + 1.0
+    while time.monotonic() < drain_until:
+        msg = c.wait(["MISSION_ITEM_REACHED", "BATTERY_STATUS"], 0.3)
+        if msg is None:
+            break
+        if msg.get_type() == "MISSION_ITEM_REACHED":
+            r.reached_sequence.append(msg.seq)
+        else:
+            r.battery_used_mAh = float(msg.current_consumed)
+            r.battery_remaining_pct = float(msg.battery_remaining)
     reached = set(r.reached_sequence)
     r.waypoints_reached = len(reached & set(s for s, cmd in item_cmd.items() if cmd in NAV and s > 0))
-    r.completed = (not r.crashed and r.waypoints_reached == r.waypoints_total
+    failsafe = any(t.startswith(FAILSAFE_TEXTS) for t in r.statustext)
+    r.completed = (not r.crashed and not failsafe and r.waypoints_reached == r.waypoints_total
                    and r.end_reason in ("disarmed", "mission complete"))
     if xt:
         r.xtrack_rms_m = math.sqrt(sum(v * v for v in xt) / len(xt))

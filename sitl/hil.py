@@ -95,6 +95,10 @@ class SimLink:
                 int(cog * 100) % 36000, g.satellites).pack(m))
         return b"".join(out)
 
+    def status_text(self, severity: int, text: str) -> bytes:
+        """An event of the simulated world (a crash) for the autopilot to relay to ground stations."""
+        return self.mav.statustext_encode(severity, text.encode()[:50]).pack(self.mav)
+
     def receive(self, data: bytes) -> list[ActuatorCommand]:
         """Actuator commands in `data`; anything malformed is dropped and counted."""
         try:

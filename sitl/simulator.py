@@ -75,6 +75,9 @@ class Simulator:
         self.wind = wind or WindModel(random.Random(f"{seed}/wind"))
         self.left_cmd = self.right_cmd = self.throttle = 0.0
         self.crashed = False
+        # Until the throw the thrower holds the wing still: resting unheld in a stiff breeze it
+        # would lift a wingtip and cartwheel, which is not how a hand-launched aircraft waits.
+        self.held = True
         self.crash_reason: str | None = None
         self._wind_ned = self.wind.steady_ned
         q = euler_to_quat(0.0, 0.0, heading_rad)
@@ -104,12 +107,16 @@ class Simulator:
         self.throttle = max(0.0, min(1.0, throttle))
 
     def hand_launch(self) -> bool:
-        """Throw the aircraft from rest: launch airspeed and pitch along its heading. Returns False
-        (and does nothing) unless it is resting intact on the ground."""
+        """Throw the aircraft from rest: launch airspeed and pitch, into the wind when there is
+        some (as a thrower faces it), else along its heading. Returns False (and does nothing)
+        unless it is resting intact on the ground."""
         if self.crashed or not self.aux.touching or self.groundspeed() > 1.0:
             return False
         af, x = self.af, self.x
         _, _, psi = quat_to_euler(*x[6:10])
+        wn, we, _ = self._wind_ned
+        if math.hypot(wn, we) > 1.0:
+            psi = math.atan2(-we, -wn)
         q = euler_to_quat(0.0, af.launch_pitch, psi)
         r = quat_to_dcm(*q)
         wn, we, wd = self._wind_ned
@@ -123,6 +130,7 @@ class Simulator:
         x[5] = r[2] * vn + r[5] * ve + r[8] * vd
         x[6:10] = q
         x[10] = x[11] = x[12] = 0.0
+        self.held = False
         self._aux = None
         self._start = self._evaluate()
         return True
@@ -147,6 +155,7 @@ class Simulator:
             x[6:10] = euler_to_quat(phi, theta, heading_rad)
         t = self.af.servo_travel
         self.set_controls(inp.left_cmd / t, inp.right_cmd / t, inp.throttle)
+        self.held = False
         self.x = x
         self._aux = None
         self._start = self._evaluate()
@@ -175,7 +184,11 @@ class Simulator:
     def step(self) -> None:
         """One physics step of dt."""
         dt = self.dt
-        if self.crashed:
+        if self.crashed or self.held:
+            if self.held:  # the air still moves: sensors see the wind
+                x = self.x
+                self._wind_ned = self.wind.step(self.steps * dt, dt, -x[2], self._start.airspeed, 0.0)
+                self._aux = None
             self.steps += 1
             return
         x = self.x

@@ -13,6 +13,7 @@ from uavmath.geodesy import geodetic_to_ned
 
 def test_rests_on_the_ground_at_home(af):
     sim = Simulator(af)
+    sim.held = False  # the belly contact alone carries it
     t0 = sim.truth()
     sim.advance(30.0)
     t = sim.truth()
@@ -40,6 +41,7 @@ def test_hand_launch_then_trimmed_controls_fly(af):
 
 def test_falling_from_height_is_a_crash_with_a_reason(af):
     sim = Simulator(af)
+    sim.held = False
     sim.x[2] = -30.0
     sim.x[3] = 0.0
     sim.advance(5.0)
@@ -58,6 +60,19 @@ def test_gentle_belly_landing_survives(af):
     t = sim.truth()
     assert not t.crashed, t.crash_reason
     assert t.on_ground and math.dist(t.vel_ned, (0, 0, 0)) < 0.5
+
+
+def test_held_until_thrown_even_in_a_gale(af):
+    wind = WindModel(random.Random(1), WindModel.steady_from(12.0, 90.0), w20_mps=15.4)
+    sim = Simulator(af, wind=wind)
+    sim.advance(10.0)
+    t = sim.truth()
+    assert t.on_ground and not t.crashed and t.pos_ned[:2] == (0.0, 0.0)
+    assert sim.sample_sensors().diff_pressure_pa > 0  # the pitot feels the wind meanwhile
+    assert sim.hand_launch() and not sim.held
+    t = sim.truth()
+    # thrown into the wind: the nose points east, where the wind comes from
+    assert abs(t.euler[2] - math.pi / 2) < 0.05
 
 
 def test_servo_rate_and_travel_limits(af):

@@ -127,7 +127,7 @@ class GcsSession:
         self.params_svc = ParamService(p, self.sysid, self.compid, on_set=hub.on_param_set)
         self.mission_svc = MissionService(hub.ap.plans, self.sysid, self.compid, hub.home_item,
                                           on_changed=hub.plans_changed, set_current=hub.ap.set_current,
-                                          mission_state=self._mission_state)
+                                          mission_state=self._mission_state, max_retries=10)
         self.periods = {name: 1.0 / rate for name, rate in DEFAULT_RATES.items()}
         self.next_due = {name: 0.0 for name in self.periods}  # simulator time
         self.next_heartbeat = now
@@ -228,7 +228,7 @@ class GcsSession:
             self.hub.say(mavlink.MAV_SEVERITY_WARNING, f"Command {cmd} refused: {e}")
         self.hub.collect()
         ack = mavlink.MAVLink_command_ack_message(cmd, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
-        return [ack] + extra
+        return self._events() + [ack] + extra  # the reason (STATUSTEXT) before the ack, as ArduPilot
 
     def _run_command(self, msg, kind: str) -> tuple[int, list]:
         ap, C = self.hub.ap, mavlink
