@@ -95,6 +95,8 @@ class Client:
         while time.monotonic() < deadline and (count is None or len(got) < count):
             msg = self.wait("PARAM_VALUE", 2.0)
             if msg is None:  # the spec's way: ask for the missing ones by index
+                if count is None:
+                    self.m.mav.param_request_list_send(*self.target)
                 for i in range(count or 0):
                     if i not in got:
                         self.m.mav.param_request_read_send(*self.target, b"", i)
@@ -136,9 +138,12 @@ class Client:
         raise ClientError("mission upload timed out")
 
     def download(self, kind: int = mavlink.MAV_MISSION_TYPE_MISSION, timeout: float = 30.0) -> list[MissionItem]:
-        self.m.mav.mission_request_list_send(*self.target, kind)
-        msg = self.wait("MISSION_COUNT", 5.0, cond=lambda m: m.mission_type == kind)
-        if msg is None:
+        for _ in range(8):  # the request or its answer may be lost: ask again
+            self.m.mav.mission_request_list_send(*self.target, kind)
+            msg = self.wait("MISSION_COUNT", 1.5, cond=lambda m: m.mission_type == kind)
+            if msg is not None:
+                break
+        else:
             raise ClientError("mission download: no MISSION_COUNT")
         items: list[MissionItem] = []
         deadline = time.monotonic() + timeout
