@@ -60,6 +60,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("lon", type=float)
     p.add_argument("alt", type=float)
     p.add_argument("--connect", default=connect_default)
+    p = sub.add_parser("regress", help="fly every mission in a directory against its expectations; a table")
+    p.add_argument("directory", nargs="?", default="missions")
+    p.add_argument("--json", action="store_true")
     p = sub.add_parser("params-doc", help="write docs/parameters.md from the parameter table")
     p.add_argument("--out", default="docs/parameters.md")
     p = sub.add_parser("up", help="start simulator and autopilot; ground stations connect")
@@ -117,6 +120,8 @@ def main(argv: list[str] | None = None) -> int:
         return _fly(args)
     if args.command in ("mission", "param", "arm", "disarm", "mode", "rtl", "takeoff", "goto"):
         return _remote(args)
+    if args.command == "regress":
+        return _regress(args)
     if args.command == "params-doc":
         from autopilot.params import markdown_table
         with open(args.out, "w", encoding="utf-8") as f:
@@ -159,6 +164,31 @@ def _remote(args) -> int:
     except (ClientError, MissionFileError, ValueError, OSError) as e:
         print(f"uav-gcs {args.command}: error: {e}", file=sys.stderr)
         return 2
+
+
+def _regress(args) -> int:
+    from pathlib import Path
+    from .fly import expectations_for, fly_with_expectations
+    rows, failed = [], 0
+    for m in sorted(Path(args.directory).iterdir()):
+        if m.suffix not in (".waypoints", ".plan") or expectations_for(m) is None:
+            continue
+        report, failures = fly_with_expectations(m, expectations_for(m))
+        failed += bool(failures)
+        rows.append({**report.as_dict(), "mission": m.name, "passed": not failures, "failures": failures})
+    if args.json:
+        print(json.dumps(rows, indent=2))
+    else:
+        print("| mission | result | completed | landed | waypoints | xtrack RMS / max m | alt err RMS m | "
+              "sim s | wall s | battery left % |")
+        print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+        f = lambda v, d=1: "-" if v is None else f"{v:.{d}f}"  # noqa: E731
+        for r in rows:
+            print(f"| {r['mission']} | {'pass' if r['passed'] else 'FAIL'} | {r['completed']} | {r['landed']} | "
+                  f"{r['waypoints_reached']}/{r['waypoints_total']} | {f(r['xtrack_rms_m'])} / {f(r['xtrack_max_m'])} | "
+                  f"{f(r['alt_err_rms_m'])} | {f(r['sim_time_s'], 0)} | {f(r['wall_time_s'])} | "
+                  f"{f(r['battery_remaining_pct'], 0)} |")
+    return 1 if failed else 0
 
 
 def _fly(args) -> int:

@@ -1,0 +1,10 @@
+"""The default path manager removes the paper's named shortcoming: no readjusting at each corner."""
+from gcs_tools.compare import compare_path_managers
+
+
+def test_fillets_cut_corner_overshoot_and_cross_track_error():
+    r = compare_path_managers()
+    old, new = r["paper_radius_switch"], r["fillet_half_plane"]
+    assert new["corner_overshoot_m"] < 0.5 * old["corner_overshoot_m"]
+    assert new["xtrack_rms_m"] < 0.6 * old["xtrack_rms_m"]
+    assert new["lap_time_s"] < old["lap_time_s"]  # no detour to readjust at each waypoint
