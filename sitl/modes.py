@@ -13,11 +13,11 @@ import math
 
 import numpy as np
 
-from uavmath.rotations import euler_to_quat
+from uavmath.rotations import euler_to_quat, quat_to_euler
 
 from .airframe import Airframe
 from .dynamics import Model
-from .trim import TrimCondition, _with_voltage, trim, trim_state
+from .trim import TrimCondition, trimmed_point
 
 STATE_NAMES = ("u", "v", "w", "p", "q", "r", "roll", "pitch", "yaw")
 LONGITUDINAL = (0, 2, 4, 7)
@@ -39,17 +39,7 @@ def _euler_derivative(model: Model, x0: list[float], inp, y: np.ndarray) -> np.n
 
 def linearise(af: Airframe, cond: TrimCondition):
     """(A matrix 9x9 over STATE_NAMES, trim result)."""
-    result = trim(af, cond)
-    if not result.feasible:
-        raise ValueError(f"cannot linearise: the trim at {cond.airspeed} m/s is not feasible: "
-                         + "; ".join(result.problems))
-    z = [math.radians(result.alpha_deg), math.radians(result.beta_deg), math.radians(result.roll_deg),
-         math.radians(result.elevator_deg), math.radians(result.aileron_deg), result.throttle,
-         result.motor_rad_s]
-    model = Model(af)
-    x0, inp = trim_state(af, cond, z)
-    inp = _with_voltage(af, model, x0, inp)
-    from uavmath.rotations import quat_to_euler
+    result, model, x0, inp = trimmed_point(af, cond)
     y0 = np.array([*x0[3:6], *x0[10:13], *quat_to_euler(*x0[6:10])])
     steps = np.array([1e-3, 1e-3, 1e-3, 1e-4, 1e-4, 1e-4, 1e-5, 1e-5, 1e-5])
     a = np.zeros((9, 9))
@@ -69,15 +59,9 @@ def control_derivatives(af: Airframe, cond: TrimCondition) -> np.ndarray:
     from .propulsion import steady_omega
     from .servos import mix_elevons
     from .dynamics import I_LEFT, I_OMEGA, I_RIGHT
-    result = trim(af, cond)
-    z = [math.radians(result.alpha_deg), math.radians(result.beta_deg), math.radians(result.roll_deg),
-         math.radians(result.elevator_deg), math.radians(result.aileron_deg), result.throttle,
-         result.motor_rad_s]
-    model = Model(af)
-    x0, inp0 = trim_state(af, cond, z)
-    inp0 = _with_voltage(af, model, x0, inp0)
-    from uavmath.rotations import quat_to_euler
+    result, model, x0, inp0 = trimmed_point(af, cond)
     y0 = np.array([*x0[3:6], *x0[10:13], *quat_to_euler(*x0[6:10])])
+    z = result.unknowns
     de0, da0 = z[3], z[4]
 
     def f(de: float, da: float, thr: float) -> np.ndarray:

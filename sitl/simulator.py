@@ -144,9 +144,7 @@ class Simulator:
         result = trim(self.af, cond)
         if not result.feasible:
             raise ValueError(f"no trim at {airspeed} m/s: " + "; ".join(result.problems))
-        z = [math.radians(result.alpha_deg), math.radians(result.beta_deg), math.radians(result.roll_deg),
-             math.radians(result.elevator_deg), math.radians(result.aileron_deg), result.throttle,
-             result.motor_rad_s]
+        z = result.unknowns
         x, inp = trim_state(self.af, cond, z)
         x[2] = -altitude_agl
         if heading_rad:

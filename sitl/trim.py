@@ -74,6 +74,12 @@ class TrimResult:
     feasible: bool
     problems: tuple[str, ...]
 
+    @property
+    def unknowns(self) -> list[float]:
+        """(alpha, beta, roll, elevator, aileron, throttle, motor speed) in SI, as trim_state takes."""
+        return [math.radians(self.alpha_deg), math.radians(self.beta_deg), math.radians(self.roll_deg),
+                math.radians(self.elevator_deg), math.radians(self.aileron_deg), self.throttle, self.motor_rad_s]
+
     def as_dict(self) -> dict:
         d = asdict(self)
         d["problems"] = list(self.problems)
@@ -164,6 +170,16 @@ def trim(af: Airframe, cond: TrimCondition) -> TrimResult:
         prop.battery_current, inp.v_battery, inp.v_battery * prop.battery_current, prop.shaft_power,
         cl, cd, cl / cd if cd > 0 else math.inf, endurance, 100.0 * af.batt_reserve, res,
         not problems, tuple(problems))
+
+
+def trimmed_point(af: Airframe, cond: TrimCondition):
+    """(trim result, model, state, inputs) at a feasible trim, for linearisation."""
+    result = trim(af, cond)
+    if not result.feasible:
+        raise ValueError(f"no feasible trim at {cond.airspeed} m/s: " + "; ".join(result.problems))
+    model = Model(af)
+    x, inp = trim_state(af, cond, result.unknowns)
+    return result, model, x, _with_voltage(af, model, x, inp)
 
 
 def endurance_minutes(af: Airframe, motor_power_w: float, charge: float = 1.0, n: int = 400) -> float:
