@@ -60,6 +60,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("lon", type=float)
     p.add_argument("alt", type=float)
     p.add_argument("--connect", default=connect_default)
+    p = sub.add_parser("record", help="record telemetry to a .tlog (Ctrl-C stops)")
+    p.add_argument("file")
+    p.add_argument("--connect", default=connect_default)
+    p.add_argument("--duration", type=float, help="stop after this many seconds")
+    p = sub.add_parser("plot", help="ground track, altitude, airspeed and battery from a .tlog")
+    p.add_argument("log")
+    p.add_argument("--out", required=True, help="PNG file")
+    p = sub.add_parser("watch", help="live view: mode, position, altitude, airspeed, battery, waypoint")
+    p.add_argument("--connect", default=connect_default)
+    p.add_argument("--once", action="store_true", help="print one view and exit")
     p = sub.add_parser("regress", help="fly every mission in a directory against its expectations; a table")
     p.add_argument("directory", nargs="?", default="missions")
     p.add_argument("--json", action="store_true")
@@ -120,6 +130,18 @@ def main(argv: list[str] | None = None) -> int:
         return _fly(args)
     if args.command in ("mission", "param", "arm", "disarm", "mode", "rtl", "takeoff", "goto"):
         return _remote(args)
+    if args.command in ("record", "plot", "watch"):
+        from . import logs
+        from .client import ClientError
+        try:
+            if args.command == "record":
+                return logs.record(args.connect, args.file, args.duration)
+            if args.command == "plot":
+                return logs.plot(args.log, args.out)
+            return logs.watch(args.connect, args.once)
+        except (ClientError, ValueError, OSError) as e:
+            print(f"uav-gcs {args.command}: error: {e}", file=sys.stderr)
+            return 2
     if args.command == "regress":
         return _regress(args)
     if args.command == "params-doc":

@@ -121,3 +121,20 @@ def test_garbage_datagrams_are_dropped_and_services_still_answer(stack):
     assert c.set_param("WP_RADIUS", 20.0) == 20.0
     assert st.alive()
     c.close()
+
+
+def test_record_a_tlog_that_pymavlink_reads_and_plot_it(stack, tmp_path):
+    from pymavlink import mavutil
+    from gcs_tools.logs import plot, read_log
+    st, udp, tcp = stack
+    log = tmp_path / "flight.tlog"
+    from gcs_tools.logs import record
+    assert record(f"tcp:127.0.0.1:{tcp}", str(log), duration=3.0) == 0
+    m = mavutil.mavlink_connection(str(log))
+    kinds = set()
+    while (msg := m.recv_match(blocking=False)) is not None:
+        kinds.add(msg.get_type())
+    assert {"HEARTBEAT", "GLOBAL_POSITION_INT", "ATTITUDE"} <= kinds
+    assert len(read_log(str(log))["t"]) > 5
+    png = tmp_path / "flight.png"
+    assert plot(str(log), str(png)) == 0 and png.stat().st_size > 10_000

@@ -1,0 +1,141 @@
+"""`uav-gcs record`, `plot` and `watch`: telemetry to a .tlog, a .tlog to a figure, a live view.
+
+Logs are .tlog as MAVProxy and QGroundControl write them (8-byte big-endian microsecond timestamp
+before each raw frame), written and read by pymavlink's mavutil, so mavlogdump.py reads them too.
+Plotting reads logs; it never sits inside a flight loop.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from autopilot import modes as M
+
+from .client import Client
+
+
+def record(connect: str, path: str, duration: float | None = None) -> int:
+    c = Client(connect)
+    c.m.setup_logfile(path)
+    c.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
+    t0 = time.monotonic()
+    n = 0
+    print(f"recording {connect} to {path}; Ctrl-C stops", flush=True)
+    try:
+        while duration is None or time.monotonic() - t0 < duration:
+            if c.wait(["HEARTBEAT", "GLOBAL_POSITION_INT"], 1.0) is not None:
+                n += 1
+    except KeyboardInterrupt:
+        pass
+    c.m.logfile.close()
+    print(f"{path}: {time.monotonic() - t0:.0f} s recorded")
+    return 0
+
+
+def read_log(path: str) -> dict:
+    """Series from a .tlog: track, altitude, airspeed, battery, waypoints seen in mission uploads."""
+    m = mavutil.mavlink_connection(path)
+    out = {"t": [], "lat": [], "lon": [], "alt": [], "as_t": [], "airspeed": [], "batt_t": [], "batt": [],
+           "home": None, "wps": {}}
+    while True:
+        msg = m.recv_match(blocking=False)
+        if msg is None:
+            break
+        kind = msg.get_type()
+        if kind == "GLOBAL_POSITION_INT":
+            out["t"].append(msg.time_boot_ms / 1000.0)
+            out["lat"].append(msg.lat / 1e7)
+            out["lon"].append(msg.lon / 1e7)
+            out["alt"].append(msg.relative_alt / 1000.0)
+        elif kind == "VFR_HUD" and out["t"]:
+            out["as_t"].append(out["t"][-1])
+            out["airspeed"].append(msg.airspeed)
+        elif kind == "BATTERY_STATUS" and out["t"]:
+            out["batt_t"].append(out["t"][-1])
+            out["batt"].append(msg.battery_remaining)
+        elif kind == "HOME_POSITION":
+            out["home"] = (msg.latitude / 1e7, msg.longitude / 1e7)
+        elif kind == "MISSION_ITEM_INT" and msg.mission_type == mavlink.MAV_MISSION_TYPE_MISSION and msg.seq > 0:
+            if msg.x or msg.y:
+                out["wps"][msg.seq] = (msg.x / 1e7, msg.y / 1e7)
+    if not out["t"]:
+        raise ValueError(f"{path}: no GLOBAL_POSITION_INT in the log: nothing to plot")
+    return out
+
+
+def plot(path: str, out_png: str) -> int:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    d = read_log(path)
+    lat0, lon0 = d["home"] or (d["lat"][0], d["lon"][0])
+    k_n = 111_320.0
+    k_e = 111_320.0 * math.cos(math.radians(lat0))
+    north = [(la - lat0) * k_n for la in d["lat"]]
+    east = [(lo - lon0) * k_e for lo in d["lon"]]
+    t0 = d["t"][0]
+    fig, ax = plt.subplots(2, 2, figsize=(12, 9))
+    ax[0][0].plot(east, north, lw=1.2, label="flown")
+    if d["wps"]:
+        wps = [d["wps"][k] for k in sorted(d["wps"])]
+        ax[0][0].plot([(w[1] - lon0) * k_e for w in wps], [(w[0] - lat0) * k_n for w in wps], "o--",
+                      color="tab:red", lw=0.8, ms=5, label="mission")
+    ax[0][0].plot([0], [0], "k^", label="home")
+    ax[0][0].set_aspect("equal", adjustable="datalim")
+    ax[0][0].set(xlabel="east (m)", ylabel="north (m)", title="ground track")
+    ax[0][0].legend()
+    ax[0][1].plot([t - t0 for t in d["t"]], d["alt"])
+    ax[0][1].set(xlabel="time (s)", ylabel="altitude above home (m)", title="altitude")
+    ax[1][0].plot([t - t0 for t in d["as_t"]], d["airspeed"])
+    ax[1][0].set(xlabel="time (s)", ylabel="airspeed (m/s)", title="airspeed")
+    ax[1][1].plot([t - t0 for t in d["batt_t"]], d["batt"])
+    ax[1][1].set(xlabel="time (s)", ylabel="battery remaining (%)", title="battery")
+    for a in ax.flat:
+        a.grid(alpha=0.3)
+    fig.suptitle(Path(path).name)
+    fig.tight_layout()
+    fig.savefig(out_png, dpi=100)
+    plt.close(fig)
+    print(f"wrote {out_png}")
+    return 0
+
+
+def watch(connect: str, once: bool = False) -> int:
+    c = Client(connect)
+    state: dict = {}
+    last = time.monotonic() + (2.0 if once else 0.0)  # --once: collect a moment of telemetry first
+    try:
+        while True:
+            msg = c.wait(["HEARTBEAT", "GLOBAL_POSITION_INT", "VFR_HUD", "BATTERY_STATUS", "MISSION_CURRENT",
+                          "NAV_CONTROLLER_OUTPUT"], 2.0)
+            if msg is not None:
+                state[msg.get_type()] = msg
+            if time.monotonic() - last >= 0.5 and "GLOBAL_POSITION_INT" in state:
+                last = time.monotonic()
+                hb, p = c.last_heartbeat, state["GLOBAL_POSITION_INT"]
+                hud, b = state.get("VFR_HUD"), state.get("BATTERY_STATUS")
+                mc, nav = state.get("MISSION_CURRENT"), state.get("NAV_CONTROLLER_OUTPUT")
+                armed = "ARMED" if hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED else "disarmed"
+                lines = [
+                    f"mode {M.mode_name(hb.custom_mode):<9} {armed}",
+                    f"position {p.lat / 1e7:.6f} {p.lon / 1e7:.6f}   altitude {p.relative_alt / 1000:6.1f} m",
+                    f"airspeed {hud.airspeed:5.1f} m/s  groundspeed {hud.groundspeed:5.1f} m/s  "
+                    f"throttle {hud.throttle:3d} %" if hud else "airspeed -",
+                    f"battery {b.voltages[0] / 1000:5.2f} V  {b.current_battery / 100:5.1f} A  "
+                    f"{b.battery_remaining:3d} %" if b else "battery -",
+                    f"waypoint {mc.seq if mc else '-'}  distance {nav.wp_dist if nav else '-'} m  "
+                    f"cross-track {nav.xtrack_error if nav else 0:5.1f} m",
+                    "last: " + (c.statustexts[-1] if c.statustexts else ""),
+                ]
+                if sys.stdout.isatty():
+                    print("\x1b[H\x1b[2J", end="")
+                print("\n".join(lines), flush=True)
+                if once:
+                    return 0
+    except KeyboardInterrupt:
+        return 0
