@@ -113,7 +113,7 @@ def fly(path: str | Path, speedup: str = "max", wind=None, seed: int | None = No
                 if result != mavlink.MAV_MISSION_ACCEPTED:
                     raise RuntimeError(f"upload refused: {mavlink.enums['MAV_MISSION_RESULT'][result].name}")
         for msg_id in (mavlink.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT, mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
-                       mavlink.MAVLINK_MSG_ID_VFR_HUD):
+                       mavlink.MAVLINK_MSG_ID_VFR_HUD, mavlink.MAVLINK_MSG_ID_MISSION_CURRENT):
             c.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 100_000)  # 10 Hz of simulator time
         if c.set_mode(M.AUTO) != mavlink.MAV_RESULT_ACCEPTED:
             raise RuntimeError("AUTO refused: " + "; ".join(c.statustexts[-3:]))
@@ -160,8 +160,7 @@ def _follow(c: Client, r: Report, home: Home, plan, max_sim_s: float, wall_deadl
                 break
         elif kind == "MISSION_ITEM_REACHED":
             r.reached_sequence.append(msg.seq)
-            if msg.seq == max(item_cmd):
-                pass
+            current = None  # the next item is unknown until MISSION_CURRENT says: no samples meanwhile
         elif kind == "MISSION_CURRENT":
             current = msg.seq
         elif kind == "NAV_CONTROLLER_OUTPUT":
