@@ -67,6 +67,7 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("plot", help="ground track, altitude, airspeed and battery from a .tlog")
     p.add_argument("log")
     p.add_argument("--out", required=True, help="PNG file")
+    p.add_argument("--mission", help="mission file whose waypoints to draw (if the log has no upload)")
     p = sub.add_parser("watch", help="live view: mode, position, altitude, airspeed, battery, waypoint")
     p.add_argument("--connect", default=connect_default)
     p.add_argument("--once", action="store_true", help="print one view and exit")
@@ -137,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
             if args.command == "record":
                 return logs.record(args.connect, args.file, args.duration)
             if args.command == "plot":
-                return logs.plot(args.log, args.out)
+                return logs.plot(args.log, args.out, args.mission)
             return logs.watch(args.connect, args.once)
         except (ClientError, ValueError, OSError) as e:
             print(f"uav-gcs {args.command}: error: {e}", file=sys.stderr)

@@ -68,11 +68,15 @@ def read_log(path: str) -> dict:
     return out
 
 
-def plot(path: str, out_png: str) -> int:
+def plot(path: str, out_png: str, mission: str | None = None) -> int:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     d = read_log(path)
+    if mission:  # the mission's waypoints, when the upload is not in the log
+        from .missionfile import load
+        d["wps"] = {it.seq: (it.lat_deg, it.lon_deg) for it in load(mission).mission[1:]
+                    if it.lat_deg or it.lon_deg}
     lat0, lon0 = d["home"] or (d["lat"][0], d["lon"][0])
     k_n = 111_320.0
     k_e = 111_320.0 * math.cos(math.radians(lat0))
