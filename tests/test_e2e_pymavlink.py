@@ -138,3 +138,37 @@ def test_record_a_tlog_that_pymavlink_reads_and_plot_it(stack, tmp_path):
     assert len(read_log(str(log))["t"]) > 5
     png = tmp_path / "flight.png"
     assert plot(str(log), str(png)) == 0 and png.stat().st_size > 10_000
+
+
+def test_ground_tool_commands_against_the_running_stack(stack, tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+    st, udp, tcp = stack
+    url = f"tcp:127.0.0.1:{tcp}"
+
+    def gcs(*args):
+        p = subprocess.run([sys.executable, "-m", "gcs_tools", *args, "--connect", url],
+                           capture_output=True, text=True, timeout=60)
+        return p.returncode, p.stdout + p.stderr
+    missions = Path(__file__).resolve().parent.parent / "missions"
+    rc, out = gcs("mission", "upload", str(missions / "fenced_plan.plan"))
+    assert rc == 0 and "fence: 4 items: MAV_MISSION_ACCEPTED" in out and "mission: 7 items" in out
+    rc, out = gcs("mission", "download", str(tmp_path / "back.plan"))
+    assert rc == 0 and "7 mission items, 4 fence, 1 rally" in out
+    rc, out = gcs("param", "set", "WP_LOITER_RAD", "75")
+    assert rc == 0 and "WP_LOITER_RAD = 75" in out
+    rc, out = gcs("param", "set", "WP_LOITER_RAD", "5")
+    assert rc == 1 and "refused, still 75" in out
+    rc, out = gcs("param", "get", "WP_LOITER_RAD")
+    assert rc == 0 and "75" in out
+    rc, out = gcs("param", "save", str(tmp_path / "p.parm"))
+    assert rc == 0 and "WP_LOITER_RAD" in (tmp_path / "p.parm").read_text()
+    rc, out = gcs("mode", "NOSUCHMODE")
+    assert rc == 2 and "unknown mode" in out
+    rc, out = gcs("mode", "fbwa")
+    assert rc == 0 and "MAV_RESULT_ACCEPTED" in out
+    rc, out = gcs("mission", "clear")
+    assert rc == 0 and "MAV_MISSION_ACCEPTED" in out
+    rc, out = gcs("param", "set", "WP_LOITER_RAD", "60")
+    assert rc == 0
