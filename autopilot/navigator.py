@@ -16,7 +16,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from uavmath.geodesy import Home, geodetic_to_ned
 from uavmath.rotations import wrap_pi
 
-from .guidance.manager import FilletManager, RadiusSwitchManager
+from .guidance.manager import DubinsManager, FilletManager, RadiusSwitchManager
 from .guidance.paths import Line, Orbit
 from .mission import MissionItem
 from .params import Params
@@ -98,7 +98,10 @@ class Task:
 
 class WaypointTask(Task):
     """Fly to `target` from `start`; with NAV_PATH_MGR = 1 and a following waypoint, turn onto the
-    next leg on a fillet with half-plane switching; with 0, the paper's switch within WP_RADIUS."""
+    next leg on a fillet with half-plane switching, or, where no fillet fits (a reversal, or a next
+    leg too short for two fillets), on the Dubins path that arrives at the waypoint already on the
+    next leg's course, when the leg is long enough for one; with 0, the paper's switch within
+    WP_RADIUS."""
     name = "waypoint"
 
     def __init__(self, params: Params, start: Vec3, target: Vec3, following: Vec3 | None,
@@ -110,10 +113,20 @@ class WaypointTask(Task):
             start = (target[0] - 1.0, target[1], target[2])
         self.manager = None
         if params["NAV_PATH_MGR"] == 1 and following is not None and _dist2(target, following) > 1.0:
+            # A next leg shorter than two turn radii leaves no room for its own fillets: arrive on
+            # it instead, by a Dubins path (which needs this leg to be at least 3 R long).
+            short_next = _dist2(target, following) < 2.0 * radius - 1.0  # (1 m: rounding of exact fits)
             try:
+                if short_next:
+                    raise ValueError("next leg too short for fillets")
                 self.manager = FilletManager([start, target, following], radius)
             except ValueError:
-                self.manager = None  # leg too short or a reversal: switch at the waypoint instead
+                into = math.atan2(target[1] - start[1], target[0] - start[0])
+                out = math.atan2(following[1] - target[1], following[0] - target[0])
+                try:
+                    self.manager = DubinsManager([(*start, into), (*target, out)], radius)
+                except ValueError:
+                    self.manager = None  # too close for a Dubins path: switch at the waypoint
         if self.manager is None:
             if params["NAV_PATH_MGR"] == 1:
                 self.manager = FilletManager([start, target], radius)

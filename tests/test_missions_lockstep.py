@@ -103,3 +103,19 @@ def test_same_seed_same_flight():
     a = fly(square(DEFAULT_HOME, land=False), seed=5, wind=(4.0, 90.0, 7.7), max_s=60)
     b = fly(square(DEFAULT_HOME, land=False), seed=5, wind=(4.0, 90.0, 7.7), max_s=60)
     assert [s.pos for s in a.lockstep.log] == [s.pos for s in b.lockstep.log]
+
+
+def test_narrow_lawnmower_turns_on_dubins_paths_where_fillets_do_not_fit():
+    from autopilot.guidance.manager import DubinsManager
+    from autopilot.navigator import WaypointTask
+    # passes 60 m apart: two 50 m fillets cannot fit on the 60 m connector
+    task = WaypointTask(Params(), (100.0, 0.0, -50.0), (500.0, 0.0, -50.0), (500.0, 60.0, -50.0), None)
+    assert isinstance(task.manager, DubinsManager)
+    steps = [(C.MAV_CMD_NAV_TAKEOFF, 0, 0, 40.0)]
+    for k in range(4):
+        a, b = (100, 500) if k % 2 == 0 else (500, 100)
+        steps += [(C.MAV_CMD_NAV_WAYPOINT, a, -90 + 60 * k, 50.0), (C.MAV_CMD_NAV_WAYPOINT, b, -90 + 60 * k, 50.0)]
+    steps += [(C.MAV_CMD_NAV_WAYPOINT, -250, 0, 30.0), (C.MAV_CMD_NAV_LAND, 0, 0, 0.0)]
+    f = fly(mission(DEFAULT_HOME, *steps), seed=2, max_s=900)
+    assert not f.sim.crashed and not f.ap.armed and f.sim.truth().on_ground
+    assert reached(f.ap) == list(range(1, 12))
