@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: run test bench clean
+.PHONY: run test bench docker clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -20,6 +20,12 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/uav-sitl bench
+
+# Builds the image; where the host trusts a TLS-intercepting proxy's CA, hand it to pip in the build.
+docker:
+	@if [ -s /etc/ssl/certs/ca-certificates.crt ] && [ ! -e docker/extra-ca.pem ]; then \
+	  cp /etc/ssl/certs/ca-certificates.crt docker/extra-ca.pem; fi
+	docker build --network host -t uav-sitl .
 
 clean:
 	rm -rf $(VENV) build *.egg-info
