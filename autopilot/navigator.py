@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from uavmath.geodesy import Home, geodetic_to_ned
+from uavmath.geodesy import Home
 from uavmath.rotations import wrap_pi
 
 from .guidance.manager import DubinsManager, FilletManager, RadiusSwitchManager

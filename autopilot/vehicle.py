@@ -8,7 +8,7 @@ readable state. No sockets, no clock: the MAVLink services and the HIL link driv
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -18,9 +18,8 @@ from . import modes as M
 from .fence import Fence
 from .control.stability import Gains, Limits, LoopGains, PAPER_GAINS, StabilityController, mix_elevons
 from .guidance.follower import PathFollower, cross_track_error
-from .guidance.paths import Orbit
 from .mission import MissionItem, PlanStore
-from .navigator import GotoTask, LandTask, LoiterTask, MissionRunner, NavOutput, NavState, TakeoffTask, at_rest, on_ground
+from .navigator import GotoTask, LoiterTask, MissionRunner, NavOutput, NavState, TakeoffTask, at_rest, on_ground
 from .params import Params
 
 MISSION, FENCE, RALLY = mavlink.MAV_MISSION_TYPE_MISSION, mavlink.MAV_MISSION_TYPE_FENCE, mavlink.MAV_MISSION_TYPE_RALLY
@@ -283,7 +282,6 @@ class Autopilot:
         return act
 
     def _navigate(self, st: NavState) -> NavOutput:
-        p = self.params
         if self.mode == M.AUTO and self.runner is not None and self.armed:
             out, ev = self.runner.update(st)
             for text in ev.messages:

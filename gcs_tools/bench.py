@@ -31,20 +31,13 @@ def bench(seconds: float = 120.0, repeats: int = 3) -> dict:
 
 def udp_factor(wall_s: float = 10.0) -> float:
     """The two processes in lockstep over UDP: simulated seconds per wall second while flying."""
-    import socket
     import tempfile
 
     from autopilot import modes as M
     from .client import Client
-    from .stack import Stack
+    from .stack import Stack, free_port
 
-    def port() -> int:
-        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        s.bind(("127.0.0.1", 0))
-        p = s.getsockname()[1]
-        s.close()
-        return p
-    gcs, hil = port(), port()
+    gcs, hil = free_port(), free_port()
     with tempfile.TemporaryDirectory() as state, Stack("max", [f"udpin:127.0.0.1:{gcs}"], [], state,
                                                         hil_port=hil, quiet=True):
         c = Client(f"udpout:127.0.0.1:{gcs}")

@@ -7,8 +7,6 @@ the same against any autopilot that speaks this protocol.
 from __future__ import annotations
 
 import math
-import socket
-import sys
 import tempfile
 import time
 import tomllib
@@ -22,7 +20,7 @@ from uavmath.geodesy import Home, geodetic_to_ned
 
 from . import missionfile
 from .client import Client
-from .stack import Stack
+from .stack import Stack, free_port
 
 NAV = {mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_NAV_LOITER_UNLIM,
        mavlink.MAV_CMD_NAV_LOITER_TURNS, mavlink.MAV_CMD_NAV_LOITER_TIME, mavlink.MAV_CMD_NAV_LOITER_TO_ALT,
@@ -60,14 +58,6 @@ class Report:
         return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in d.items()}
 
 
-def _free_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
-
-
 def load_expectations(path: str | Path) -> dict:
     path = Path(path)
     try:
@@ -91,7 +81,7 @@ def fly(path: str | Path, speedup: str = "max", wind=None, seed: int | None = No
     stack = None
     tmp = None
     if connect is None:
-        gcs_port, hil_port = _free_port(), _free_port()
+        gcs_port, hil_port = free_port(), free_port()
         sim_args = [f"--home={lat},{lon},{alt}"]  # '=': a negative latitude is not an option
         if wind is not None:
             sim_args += ["--wind=" + ",".join(f"{v:g}" for v in wind)]

@@ -5,7 +5,7 @@ function call: a mission flies as fast as the machine allows, with no sockets an
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from autopilot.hil import HilLink
 from autopilot.vehicle import Autopilot

@@ -1,14 +1,23 @@
 """`uav-gcs up`: the simulator and the autopilot as child processes, stopped together."""
 from __future__ import annotations
 
-import os
 import signal
+import socket
 import subprocess
 import sys
 import time
 
 DEFAULT_GCS = ["udpout:127.0.0.1:14550", "tcpin:127.0.0.1:5760"]
 HIL_PORT = 14560
+
+
+def free_port(kind: int = socket.SOCK_DGRAM) -> int:
+    """A port the OS says is free on loopback (for tests and for stacks started by the tools)."""
+    s = socket.socket(socket.AF_INET, kind)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
 
 
 class Stack:

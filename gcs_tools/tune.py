@@ -15,7 +15,7 @@ from dataclasses import asdict
 
 import numpy as np
 
-from autopilot.control.stability import Gains, LoopGains, PAPER_GAINS
+from autopilot.control.stability import Gains, LoopGains
 from sitl.airframe import Airframe
 from sitl.modes import control_derivatives, linearise
 from sitl.trim import TrimCondition

@@ -15,17 +15,10 @@ mavsdk = pytest.importorskip("mavsdk")
 from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
 
 from gcs_tools.plan import square  # noqa: E402
-from gcs_tools.stack import Stack  # noqa: E402
+from gcs_tools.stack import Stack, free_port  # noqa: E402
 from sitl.simulator import DEFAULT_HOME  # noqa: E402
 from uavmath.geodesy import geodetic_to_ned  # noqa: E402
 
-
-def free_port(kind=socket.SOCK_DGRAM):
-    s = socket.socket(socket.AF_INET, kind)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 class _Collect(logging.Handler):

@@ -9,17 +9,10 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 from autopilot import modes as M
 from gcs_tools.client import Client
 from gcs_tools.plan import square
-from gcs_tools.stack import Stack
+from gcs_tools.stack import Stack, free_port
 from sitl.simulator import DEFAULT_HOME
 from uavmath.geodesy import geodetic_to_ned
 
-
-def free_port(kind=socket.SOCK_DGRAM):
-    s = socket.socket(socket.AF_INET, kind)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 @pytest.fixture(scope="module")

@@ -1,6 +1,5 @@
 """Mission and parameter transfers through a loopback proxy that drops 30 % of datagrams each
 way, duplicates and reorders some: the spec's retries must deliver exactly what was sent."""
-import asyncio
 import random
 import socket
 import threading
@@ -11,16 +10,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from gcs_tools.client import Client
 from gcs_tools.plan import square
-from gcs_tools.stack import Stack
+from gcs_tools.stack import Stack, free_port
 from sitl.simulator import DEFAULT_HOME
 
-
-def free_port():
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    p = s.getsockname()[1]
-    s.close()
-    return p
 
 
 class LossyProxy:

@@ -14,8 +14,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from uavmath.rotations import wrap_pi
-
 from .pid import PID
 
 G = 9.80665

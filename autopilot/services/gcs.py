@@ -12,7 +12,6 @@ from __future__ import annotations
 import math
 import time as _time_module  # only for SYSTEM_TIME's unix time, which is wall time by definition
 from collections import deque
-from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
