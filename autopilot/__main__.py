@@ -18,6 +18,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--state-dir", default=".uav-state", help="where parameters and plans persist")
     ap.add_argument("--params", help="parameter file (default STATE_DIR/params.parm)")
     ap.add_argument("--plans", help="mission/fence/rally file (default STATE_DIR/plans.json)")
+    ap.add_argument("--stats", help="on exit, write control-loop timing and CPU time (JSON) here")
     ap.add_argument("-v", "--verbose", action="store_true")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
@@ -39,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
     plans = Path(args.plans) if args.plans else state / "plans.json"
     from .process import run
     try:
-        return run(sim, gcs, params, plans)
+        return run(sim, gcs, params, plans, args.stats)
     except OSError as e:
         print(f"uav-autopilot: error: {e}", file=sys.stderr)
         return 1

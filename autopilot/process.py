@@ -12,6 +12,7 @@ import functools
 import logging
 import signal
 import time
+from collections import deque
 from pathlib import Path
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -48,6 +49,7 @@ class AutopilotProcess:
         self.endpoints: list = []
         self.last_hil_wall: float | None = None
         self.hil_frames = 0
+        self.step_periods: deque[float] = deque(maxlen=5000)  # wall s between control steps
 
     # --- persistence ----------------------------------------------------------------------------
     def _load(self):
@@ -79,6 +81,8 @@ class AutopilotProcess:
         if self.hil.receive(data):
             self.hil_frames += 1
             now = time.monotonic()
+            if self.last_hil_wall is not None:
+                self.step_periods.append(now - self.last_hil_wall)
             if not self.hub.sim_link_ok:
                 self.hub.sim_link_ok = True
                 self.hub.say(mavlink.MAV_SEVERITY_INFO, "Simulator link up")
@@ -145,7 +149,17 @@ class AutopilotProcess:
             self.hub.say(mavlink.MAV_SEVERITY_CRITICAL, "Simulator link lost")
 
 
-def run(sim_url: Url, gcs_urls: list[Url], params_path, plans_path) -> int:
+def loop_stats(periods) -> dict:
+    """Control-loop period percentiles (ms) and this process's CPU time, for `uav-gcs bench`."""
+    import os
+    ordered = sorted(periods)
+    pct = (lambda q: 1000.0 * ordered[min(len(ordered) - 1, int(q * len(ordered)))]) if ordered else (lambda q: None)
+    t = os.times()
+    return {"steps": len(ordered), "period_p50_ms": pct(0.5), "period_p99_ms": pct(0.99),
+            "cpu_s": t.user + t.system}
+
+
+def run(sim_url: Url, gcs_urls: list[Url], params_path, plans_path, stats_path=None) -> int:
     async def main() -> None:
         stop = asyncio.Event()
         loop = asyncio.get_running_loop()
@@ -153,5 +167,8 @@ def run(sim_url: Url, gcs_urls: list[Url], params_path, plans_path) -> int:
             loop.add_signal_handler(sig, stop.set)
         proc = AutopilotProcess(sim_url, gcs_urls, params_path, plans_path)
         await proc.run(stop)
+        if stats_path is not None:
+            import json
+            Path(stats_path).write_text(json.dumps(loop_stats(proc.step_periods)))
     asyncio.run(main())
     return 0

@@ -125,7 +125,10 @@ def main(argv: list[str] | None = None) -> int:
         result = bench(args.seconds, args.repeats)
         _print(result, args.json, lambda r: (
             f"in-process closed loop: {r['in_process_realtime_factor']:.1f}x real time (median of {r['repeats']}); "
-            f"flight model alone: {r['physics_only_realtime_factor']:.1f}x"))
+            f"flight model alone: {r['physics_only_realtime_factor']:.1f}x; two processes over UDP in lockstep: "
+            f"{r['udp_realtime_factor']:.1f}x\nat 1x: control period p50 {r['realtime_1x']['control_period_p50_ms']:.2f} ms, "
+            f"p99 {r['realtime_1x']['control_period_p99_ms']:.2f} ms; CPU autopilot "
+            f"{r['realtime_1x']['autopilot_cpu_pct']:.1f} %, simulator {r['realtime_1x']['simulator_cpu_pct']:.1f} %"))
         return 0
     if args.command == "fly":
         return _fly(args)

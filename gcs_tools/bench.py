@@ -20,7 +20,8 @@ def bench(seconds: float = 120.0, repeats: int = 3) -> dict:
         factors.append(f.sim_s / f.wall_s)
     phys = physics_bench(seconds=min(seconds, 20.0), repeats=repeats)
     udp = [udp_factor(min(seconds, 60.0) / 6.0) for _ in range(repeats)]
-    return {"in_process_realtime_factor": statistics.median(factors),
+    rt = realtime_report()
+    return {**rt, "in_process_realtime_factor": statistics.median(factors),
             "in_process_realtime_factor_all": factors,
             "physics_only_realtime_factor": phys["realtime_factor"],
             "udp_realtime_factor": statistics.median(udp), "udp_realtime_factor_all": udp,
@@ -51,3 +52,50 @@ def udp_factor(wall_s: float = 10.0) -> float:
         wall = time.monotonic() - t0
         c.close()
     return (last.time_boot_ms - first.time_boot_ms) / 1000.0 / wall
+
+
+def realtime_report(wall_s: float = 20.0) -> dict:
+    """The two processes at 1x flying a mission: control-loop period p50/p99 (wall time between
+    autopilot steps; nominal 20 ms) and CPU per process (CPU seconds over the run, start-up
+    included, per wall second of flight)."""
+    import json
+    import os
+    import tempfile
+
+    from autopilot import modes as M
+    from .client import Client
+    from .stack import Stack, free_port
+
+    gcs, hil = free_port(), free_port()
+    with tempfile.TemporaryDirectory() as state:
+        stats = os.path.join(state, "stats.json")
+        stack = Stack("1", [f"udpin:127.0.0.1:{gcs}"], [], state, hil_port=hil, quiet=True,
+                      autopilot_args=["--stats", stats])
+        try:
+            c = Client(f"udpout:127.0.0.1:{gcs}")
+            c.wait("GLOBAL_POSITION_INT", 10)
+            c.upload(list(square(DEFAULT_HOME, laps=50, land=False)))
+            c.set_mode(M.AUTO)
+            c.arm()
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < wall_s:
+                c.wait("HEARTBEAT", 1.0)
+            sim_cpu = _cpu_seconds(stack.sim.pid)
+            c.close()
+        finally:
+            stack.stop()
+        ap = json.loads(open(stats).read())
+    return {"realtime_1x": {"control_period_p50_ms": ap["period_p50_ms"], "control_period_p99_ms": ap["period_p99_ms"],
+                            "control_steps": ap["steps"], "wall_s": wall_s,
+                            "autopilot_cpu_pct": 100.0 * ap["cpu_s"] / wall_s,
+                            "simulator_cpu_pct": None if sim_cpu is None else 100.0 * sim_cpu / wall_s}}
+
+
+def _cpu_seconds(pid: int) -> float | None:
+    """User + system CPU seconds of a live process (Linux /proc)."""
+    import os
+    try:
+        fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return None
