@@ -165,3 +165,36 @@ def test_ground_tool_commands_against_the_running_stack(stack, tmp_path):
     assert rc == 0 and "MAV_MISSION_ACCEPTED" in out
     rc, out = gcs("param", "set", "WP_LOITER_RAD", "60")
     assert rc == 0
+
+
+def test_ground_station_heartbeat_loss_triggers_rtl_and_it_flies_home(tmp_path):
+    """FS_GCS_ENABL set, flying AUTO: when the ground station's heartbeats stop for
+    FS_LONG_TIMEOUT (wall time), the vehicle returns (RTL) and the track goes home."""
+    udp, hil = free_port(), free_port()
+    st = Stack("max", [f"udpin:127.0.0.1:{udp}"], [], str(tmp_path), hil_port=hil, quiet=True)
+    try:
+        time.sleep(1.0)
+        c = Client(f"udpout:127.0.0.1:{udp}")
+        assert c.set_param("FS_GCS_ENABL", 1) == 1 and c.set_param("FS_LONG_TIMEOUT", 2) == 2
+        c.wait("GLOBAL_POSITION_INT", 10)
+        items = list(square(DEFAULT_HOME, side=600, laps=20, land=False))
+        assert c.upload(items) == mav.MAV_MISSION_ACCEPTED
+        assert c.set_mode(M.AUTO) == mav.MAV_RESULT_ACCEPTED and c.arm() == mav.MAV_RESULT_ACCEPTED
+        c.wait("MISSION_ITEM_REACHED", 30, cond=lambda m: m.seq == 3)  # far out on the square
+        p = c.latest("GLOBAL_POSITION_INT")
+        n, e, _ = geodetic_to_ned(DEFAULT_HOME, p.lat / 1e7, p.lon / 1e7, p.alt / 1000)
+        assert math.hypot(n, e) > 500
+        c._hb_next = math.inf  # the ground station goes silent (it keeps listening)
+        hb = c.wait("HEARTBEAT", 15, cond=lambda m: m.custom_mode == M.RTL)
+        assert hb is not None, c.statustexts[-5:]
+        assert any("GCS heartbeat lost: RTL" in t for t in c.statustexts)
+        far = []
+        deadline = time.monotonic() + 6
+        while time.monotonic() < deadline:
+            p = c.wait("GLOBAL_POSITION_INT", 2)
+            n, e, _ = geodetic_to_ned(DEFAULT_HOME, p.lat / 1e7, p.lon / 1e7, p.alt / 1000)
+            far.append(math.hypot(n, e))
+        assert max(far[-20:]) < 150  # it came home and circles there (at 50x the way home is quick)
+        c.close()
+    finally:
+        st.stop()
