@@ -119,3 +119,24 @@ def test_narrow_lawnmower_turns_on_dubins_paths_where_fillets_do_not_fit():
     f = fly(mission(DEFAULT_HOME, *steps), seed=2, max_s=900)
     assert not f.sim.crashed and not f.ap.armed and f.sim.truth().on_ground
     assert reached(f.ap) == list(range(1, 12))
+
+
+def test_fbwa_stick_banks_and_manual_moves_the_surfaces():
+    """MANUAL_CONTROL-style stick input: FBWA holds the commanded bank, MANUAL drives the elevons."""
+    from autopilot.vehicle import Autopilot
+    from gcs_tools.lockstep import Lockstep
+    from sitl.simulator import Simulator
+    sim = Simulator(seed=3)
+    sim.start_in_trim(18.0, altitude_agl=100.0)
+    ap = Autopilot()
+    ls = Lockstep(sim, ap)
+    ls.run(0.2)
+    assert ap.set_mode(M.FBWA)[0] and ap.arm()[0]
+    ap.set_stick(0.0, 0.5, 0.0, 0.55)  # half right roll stick, level pitch, 55 % throttle
+    ls.run(6.0)
+    roll = math.degrees(sim.truth().euler[0])
+    assert abs(roll - 0.5 * 45.0) < 4.0  # half of ROLL_LIMIT_DEG
+    assert ap.set_mode(M.MANUAL)[0]
+    ap.set_stick(0.0, 0.0, -1.0, 0.5)  # full nose-down pitch stick
+    ls.run(0.5)
+    assert sim.truth().elevator > 0.3  # trailing edges down
