@@ -384,8 +384,15 @@ class GcsSession:
                        | C.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE | C.MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE
                        | C.MAV_SYS_STATUS_SENSOR_GPS | C.MAV_SYS_STATUS_SENSOR_BATTERY)
             health = present if hub.sim_link_ok else 0
+            # Geofence: present and enabled as ArduPilot reports it, healthy while not breached
+            # (MAVProxy and QGC read a missing health bit as a breach).
+            fence = C.MAV_SYS_STATUS_GEOFENCE
+            enabled = present | (fence if ap.params["FENCE_ENABLE"] else 0)
+            present |= fence
+            if "fence" not in ap.failsafe:
+                health |= fence
             b = ap.battery
-            return C.MAVLink_sys_status_message(present, present, health, 0, int(b.voltage * 1000),
+            return C.MAVLink_sys_status_message(present, enabled, health, 0, int(b.voltage * 1000),
                                                 int(b.current * 100), int(round(b.remaining * 100)),
                                                 0, 0, 0, 0, 0, 0)
         if name == "BATTERY_STATUS":

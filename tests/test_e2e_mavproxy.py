@@ -1,0 +1,151 @@
+"""The two processes over loopback, driven by MAVProxy as a user would from its console: load the
+square mission from a QGC WPL file, arm, switch to AUTO; a pymavlink listener on MAVProxy's
+`--out` watches the flight to the landing and the disarm.
+
+Skipped when MAVProxy is not installed (CI does not install it): `pip install mavproxy`.
+
+MAVProxy's `--non-interactive` ignores stdin (it only sleeps in its main thread), so it runs in
+its normal interactive mode with commands written to a stdin pipe."""
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("MAVProxy")
+MAVPROXY = shutil.which("mavproxy.py")
+if MAVPROXY is None:
+    pytest.skip("mavproxy.py not on PATH", allow_module_level=True)
+
+from pymavlink import mavutil  # noqa: E402
+from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
+
+from gcs_tools.stack import Stack, free_port  # noqa: E402
+
+MISSION = Path(__file__).resolve().parent.parent / "missions" / "square.waypoints"
+AUTO = 10  # ArduPlane
+
+
+class _MAVProxy:
+    """mavproxy.py as a child process in its own session; its stdout collected line by line."""
+
+    def __init__(self, master, out, cwd):
+        self.lines = []
+        self.p = subprocess.Popen([MAVPROXY, f"--master={master}", f"--out={out}"], cwd=cwd,
+                                  stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                  stderr=subprocess.STDOUT, text=True, bufsize=1,
+                                  start_new_session=True)
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self):
+        for line in self.p.stdout:
+            self.lines.append(line.rstrip("\n"))
+
+    def send(self, cmd):
+        self.p.stdin.write(cmd + "\n")
+        self.p.stdin.flush()
+
+    def saw(self, text):
+        return any(text in line for line in self.lines)
+
+    def wait_for(self, text, timeout):
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if self.saw(text):
+                return True
+            time.sleep(0.1)
+        return False
+
+    def stop(self):
+        if self.p.poll() is None:
+            try:
+                self.p.stdin.close()  # EOF on its console ends MAVProxy ('exit' needs requireexit)
+                self.p.wait(5)
+            except (OSError, subprocess.TimeoutExpired):
+                pass
+        if self.p.poll() is None:
+            os.killpg(self.p.pid, signal.SIGTERM)
+            try:
+                self.p.wait(3)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.p.pid, signal.SIGKILL)
+                self.p.wait()
+        self._reader.join(2)
+
+
+def _wait(m, types, timeout, cond=lambda msg: True, reached=None):
+    """The next vehicle message of `types` meeting `cond`; every MISSION_ITEM_REACHED seen on the
+    way goes into `reached` (at max speedup waypoint 1 can come while waiting for the mode)."""
+    types = [types] if isinstance(types, str) else list(types)
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        msg = m.recv_match(type=types + ["MISSION_ITEM_REACHED"], blocking=True, timeout=0.5)
+        if msg is None or msg.get_srcSystem() != 1:
+            continue
+        if msg.get_type() == "MISSION_ITEM_REACHED" and reached is not None:
+            reached.add(msg.seq)
+        if msg.get_type() in types and cond(msg):
+            return msg
+    return None
+
+
+def test_mavproxy_loads_square_mission_arms_and_flies_it(tmp_path):
+    tcp, watch = free_port(socket.SOCK_STREAM), free_port()
+    st = Stack("max", [f"tcpin:127.0.0.1:{tcp}"], [], str(tmp_path / "state"),
+               hil_port=free_port(), quiet=True)
+    tele = mavutil.mavlink_connection(f"udpin:127.0.0.1:{watch}")  # bound before MAVProxy sends
+    mp = None
+    try:
+        time.sleep(1.0)
+        mp = _MAVProxy(f"tcp:127.0.0.1:{tcp}", f"udpout:127.0.0.1:{watch}", str(tmp_path))
+        hb = _wait(tele, "HEARTBEAT", 30, lambda m: m.type == mav.MAV_TYPE_FIXED_WING)
+        assert hb is not None, "no vehicle heartbeat through MAVProxy's --out:\n" + "\n".join(mp.lines)
+        assert hb.autopilot == mav.MAV_AUTOPILOT_ARDUPILOTMEGA
+        time.sleep(3.0)  # let MAVProxy finish its connect chatter (param fetch, streams)
+
+        mp.send(f"wp load {MISSION}")
+        ack = _wait(tele, "MISSION_ACK", 30)
+        assert ack is not None and ack.type == mav.MAV_MISSION_ACCEPTED, "\n".join(mp.lines)
+        assert mp.wait_for("Loaded 8 waypoints", 5), "\n".join(mp.lines)
+        time.sleep(1.0)
+
+        reached = set()
+        t0 = time.monotonic()
+        mp.send("arm throttle")
+        armed = _wait(tele, "HEARTBEAT", 15, lambda m: m.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED,
+                      reached)
+        assert armed is not None, "not armed:\n" + "\n".join(mp.lines)
+        time.sleep(1.0)
+        mp.send("mode AUTO")
+        auto = _wait(tele, "HEARTBEAT", 15, lambda m: m.custom_mode == AUTO, reached)
+        assert auto is not None, "not in AUTO:\n" + "\n".join(mp.lines)
+
+        disarmed = False
+        deadline = t0 + 90
+        while time.monotonic() < deadline and not (7 in reached and disarmed):
+            msg = _wait(tele, ["MISSION_ITEM_REACHED", "HEARTBEAT"], 1.0, reached=reached)
+            if msg is None:
+                continue
+            if msg.get_type() == "MISSION_ITEM_REACHED":
+                reached.add(msg.seq)
+            elif 7 in reached and msg.type == mav.MAV_TYPE_FIXED_WING:
+                disarmed = not msg.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED
+        tail = "\n".join(mp.lines[-40:])
+        assert reached >= {1, 2, 3, 4, 5, 6, 7}, f"reached {sorted(reached)}\n{tail}"
+        assert disarmed, f"still armed after the landing\n{tail}"
+        assert mp.wait_for("Reached waypoint #7", 5), tail  # STATUSTEXT shown by MAVProxy
+        assert mp.p.poll() is None, f"MAVProxy exited\n{tail}"
+    finally:
+        if mp is not None:
+            mp.stop()
+            print("\n".join(mp.lines))  # shown with -s or on failure
+        tele.close()
+        st.stop()
+    assert mp.p.poll() is not None
+    assert st.sim.poll() is not None and st.autopilot.poll() is not None
