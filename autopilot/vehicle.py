@@ -18,11 +18,10 @@ from . import modes as M
 from .fence import Fence
 from .control.stability import Gains, Limits, LoopGains, PAPER_GAINS, StabilityController, mix_elevons
 from .guidance.follower import PathFollower, cross_track_error
-from .mission import MissionItem, PlanStore
+from .mission import FENCE, MISSION, RALLY, MissionItem, PlanStore
 from .navigator import GotoTask, LoiterTask, MissionRunner, NavOutput, NavState, TakeoffTask, at_rest, on_ground
 from .params import Params
 
-MISSION, FENCE, RALLY = mavlink.MAV_MISSION_TYPE_MISSION, mavlink.MAV_MISSION_TYPE_FENCE, mavlink.MAV_MISSION_TYPE_RALLY
 
 
 @dataclass(frozen=True)

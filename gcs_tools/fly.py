@@ -16,15 +16,14 @@ from pathlib import Path
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot import modes as M
+from autopilot.navigator import NAV_COMMANDS
 from uavmath.geodesy import Home, geodetic_to_ned
 
 from . import missionfile
 from .client import Client
 from .stack import Stack, free_port
 
-NAV = {mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_NAV_LOITER_UNLIM,
-       mavlink.MAV_CMD_NAV_LOITER_TURNS, mavlink.MAV_CMD_NAV_LOITER_TIME, mavlink.MAV_CMD_NAV_LOITER_TO_ALT,
-       mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, mavlink.MAV_CMD_NAV_LAND}
+NAV = NAV_COMMANDS
 
 
 FAILSAFE_TEXTS = ("Battery low", "Battery critical", "GCS heartbeat lost", "Fence breach")

@@ -7,7 +7,8 @@ from dataclasses import dataclass
 
 from autopilot import modes as M
 from autopilot.params import Params
-from autopilot.vehicle import MISSION, Autopilot
+from autopilot.mission import MISSION
+from autopilot.vehicle import Autopilot
 from sitl.simulator import Simulator
 from sitl.wind import WindModel
 

@@ -49,9 +49,7 @@ class Lockstep:
         if self.ap_link.receive(frames):
             act = ap.step(truth.time_s)
             for cmd in self.sim_link.receive(self.ap_link.actuator_frame(act)):
-                sim.set_controls(cmd.left, cmd.right, cmd.throttle if cmd.armed else 0.0)
-                if cmd.launch and cmd.armed:
-                    sim.hand_launch()
+                cmd.apply(sim)
         if self.record:
             tel = ap.telemetry
             self.log.append(Sample(truth.time_s, truth.pos_ned, truth.airspeed, tel.target_altitude,

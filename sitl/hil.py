@@ -21,7 +21,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from uavmath.atmosphere import RHO0, isa
 
 from .sensors import SensorReadings
-from .simulator import Truth
+from .simulator import Simulator, Truth
 
 SIM_COMPONENT = mavlink.MAV_COMP_ID_USER1  # the simulator's component id on the HIL link
 T_TO_GAUSS = 1e4
@@ -45,6 +45,13 @@ class ActuatorCommand:
     launch: bool
     armed: bool
 
+    def apply(self, sim: "Simulator") -> None:
+        """What the command means for the aircraft: a disarmed autopilot gets no thrust, and only an
+        armed one can ask for the throw."""
+        sim.set_controls(self.left, self.right, self.throttle if self.armed else 0.0)
+        if self.launch and self.armed:
+            sim.hand_launch()
+
 
 class SimLink:
     def __init__(self, system_id: int = 1) -> None:
@@ -52,6 +59,7 @@ class SimLink:
         self.mav.robust_parsing = True
         self.bad_frames = 0      # malformed or out-of-range datagrams, dropped
         self.received = 0
+        self._crash_reported = False
         self._next_battery_us: int | None = None  # when BATTERY_STATUS is next due
 
     def frames(self, truth: Truth, sensors: SensorReadings) -> bytes:
@@ -93,11 +101,11 @@ class SimLink:
                 int(round(g.alt_m * 1000)), int(g.eph_m * 100), int(g.epv_m * 100),
                 int(math.hypot(gvn, gve) * 100), _i16(gvn * 100), _i16(gve * 100), _i16(gvd * 100),
                 int(cog * 100) % 36000, g.satellites).pack(m))
+        if truth.crashed and not self._crash_reported:  # once, for the autopilot to relay
+            self._crash_reported = True
+            out.append(m.statustext_encode(mavlink.MAV_SEVERITY_CRITICAL,
+                                           f"crash {truth.crash_reason}".encode()[:50]).pack(m))
         return b"".join(out)
-
-    def status_text(self, severity: int, text: str) -> bytes:
-        """An event of the simulated world (a crash) for the autopilot to relay to ground stations."""
-        return self.mav.statustext_encode(severity, text.encode()[:50]).pack(self.mav)
 
     def receive(self, data: bytes) -> list[ActuatorCommand]:
         """Actuator commands in `data`; anything malformed is dropped and counted."""

@@ -13,8 +13,6 @@ import logging
 import signal
 import time
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
-
 from uavlink.endpoints import UdpEndpoint
 from uavlink.urls import Url
 
@@ -39,12 +37,6 @@ class SimProcess:
         self._frame_usec = -1
         self._last_cmd_wall: float | None = None
         self._failsafe = False
-        self._crash_reported = False
-
-    def _apply(self, cmd) -> None:
-        self.sim.set_controls(cmd.left, cmd.right, cmd.throttle if cmd.armed else 0.0)
-        if cmd.launch and cmd.armed:
-            self.sim.hand_launch()
 
     def _on_data(self, data: bytes, peer) -> None:
         for cmd in self.link.receive(data):
@@ -54,20 +46,15 @@ class SimProcess:
                 log.warning("autopilot commands resumed")
             if self.speedup is None:
                 if cmd.time_usec == self._frame_usec:
-                    self._apply(cmd)
+                    cmd.apply(self.sim)
                     self._answered.set()
             else:
-                self._apply(cmd)
+                cmd.apply(self.sim)
 
     def _frames(self) -> bytes:
         truth = self.sim.truth()
         self._frame_usec = int(round(truth.time_s * 1e6))
-        frames = self.link.frames(truth, self.sim.sample_sensors())
-        if truth.crashed and not self._crash_reported:
-            self._crash_reported = True
-            log.warning("crashed: %s", truth.crash_reason)
-            frames += self.link.status_text(mavlink.MAV_SEVERITY_CRITICAL, f"crash {truth.crash_reason}")
-        return frames
+        return self.link.frames(truth, self.sim.sample_sensors())
 
     def _receiver_failsafe(self, now: float) -> None:
         if self._last_cmd_wall is not None and now - self._last_cmd_wall > COMMAND_TIMEOUT_S and not self._failsafe:
