@@ -47,14 +47,18 @@ class Client:
             msg = self.m.recv_match(blocking=True, timeout=0.1)
             if msg is None:
                 continue
-            kind = msg.get_type()
-            if kind == "STATUSTEXT":
-                self.statustexts.append(msg.text)
-            if kind == "HEARTBEAT" and msg.get_srcComponent() == mavlink.MAV_COMP_ID_AUTOPILOT1:
-                self.last_heartbeat = msg
-            if kind in types and (cond is None or cond(msg)):
+            self._note(msg)
+            if msg.get_type() in types and (cond is None or cond(msg)):
                 return msg
         return None
+
+    def _note(self, msg) -> None:
+        """Keep what every reader must see, whichever wait happened to read it."""
+        kind = msg.get_type()
+        if kind == "STATUSTEXT":
+            self.statustexts.append(msg.text)
+        elif kind == "HEARTBEAT" and msg.get_srcComponent() == mavlink.MAV_COMP_ID_AUTOPILOT1:
+            self.last_heartbeat = msg
 
     def latest(self, kind: str, timeout: float = 5.0):
         """The newest message of a type: drain what is queued, else wait for the next one."""
@@ -63,6 +67,7 @@ class Client:
             msg = self.m.recv_match(blocking=False)
             if msg is None:
                 break
+            self._note(msg)
             if msg.get_type() == kind:
                 newest = msg
         return newest or self.wait(kind, timeout)

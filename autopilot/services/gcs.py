@@ -300,11 +300,10 @@ class GcsSession:
     # --- sending ------------------------------------------------------------------------------
     def tick(self, now: float) -> bytes:
         """Wall-time duties: heartbeat, transfer retries, and events when no simulator runs."""
-        out: list = []
+        out = self._events()  # the reason first, then the heartbeat that shows its effect
         if now >= self.next_heartbeat:
             out.append(self._message("HEARTBEAT"))
             self.next_heartbeat = now + 1.0
-        out += self._events()
         out += self.params_svc.poll(now)
         out += self.mission_svc.poll(now)
         for svc in (self.params_svc, self.mission_svc):
