@@ -9,110 +9,123 @@
 Lift and drag act in the stability frame (perpendicular and parallel to the airspeed projected in
 the symmetry plane), the side force along body y, as in Beard & McLain ch. 4.
 
-`Aerodynamics(af)` is the model of one airframe: the simulator builds it once and calls `loads`
-four times per RK4 step, so it keeps the coefficients as plain attributes and does its arithmetic
-inline. `aero_loads` and `coefficients` are the same model as one-off functions (trim, tests).
+`aero_constants(af)` gathers one airframe's coefficients once; `loads` and `coefficients_at` are the
+compiled kernels (see jit.py) the dynamics call four times per RK4 step. `aero_loads`,
+`coefficients` and `stall_blend` are the same model as one-off functions of an airframe.
 """
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 from .airframe import Airframe
+from .jit import jit
 
-_exp, _sin, _cos, _sqrt, _atan2, _asin, _copysign = (math.exp, math.sin, math.cos, math.sqrt, math.atan2,
-                                                   math.asin, math.copysign)
+# Forms of the control-surface drag term f(de) (see the airframe file).
+DE_SQUARE, DE_ABS, DE_LINEAR = 0, 1, 2
+_FORMS = {"square": DE_SQUARE, "abs": DE_ABS, "linear": DE_LINEAR}
 
 
+class AeroConstants(NamedTuple):
+    CL0: float; CLa: float; CLq: float; CLde: float
+    CD0: float; CDa1: float; CDa2: float; CDde: float; CDb1: float; CDb2: float
+    CYb: float; CYp: float; CYr: float; CYda: float
+    Clb: float; Clp: float; Clr: float; Clda: float
+    Cm0: float; Cma: float; Cmq: float; Cmde: float
+    Cnb: float; Cnp: float; Cnr: float; Cnda: float
+    alpha_stall: float; stall_blend_M: float; min_airspeed: float
+    S: float; b: float; c: float
+    cdde_form: int      # DE_SQUARE, DE_ABS or DE_LINEAR
+    cdb1_abs: bool      # the CDb1 term in |beta| (else beta)
+
+
+def aero_constants(af: Airframe) -> AeroConstants:
+    names = AeroConstants._fields[:-2]
+    return AeroConstants(*(float(getattr(af, n)) for n in names), _FORMS[af.CDde_form],
+                         af.CDb1_form == "abs")
+
+
+@jit
 def air_data(ur: float, vr: float, wr: float) -> tuple[float, float, float]:
     """(airspeed, alpha, beta) from the air-relative velocity in body axes."""
-    va = _sqrt(ur * ur + vr * vr + wr * wr)
+    va = math.sqrt(ur * ur + vr * vr + wr * wr)
     if va < 1e-9:
         return 0.0, 0.0, 0.0
     s = vr / va
-    return va, _atan2(wr, ur), _asin(s if -1.0 < s < 1.0 else (-1.0 if s <= -1.0 else 1.0))  # clamped
+    return va, math.atan2(wr, ur), math.asin(s if -1.0 < s < 1.0 else (-1.0 if s <= -1.0 else 1.0))
 
 
-class Aerodynamics:
-    """The coefficient model of one airframe, its numbers read once."""
+@jit
+def blend(k: AeroConstants, alpha: float) -> float:
+    """Beard & McLain eq. 4.10: 0 in attached flow, 1 when fully stalled."""
+    m, a0 = k.stall_blend_M, k.alpha_stall
+    # Clamp the exponents: the blend saturates long before exp() overflows.
+    e1 = -m * (alpha - a0)
+    e2 = m * (alpha + a0)
+    e1 = math.exp(60.0 if e1 > 60.0 else e1)
+    e2 = math.exp(60.0 if e2 > 60.0 else e2)
+    return (1.0 + e1 + e2) / ((1.0 + e1) * (1.0 + e2))
 
-    def __init__(self, af: Airframe) -> None:
-        # Copy every coefficient onto the instance: one attribute load each in the hot path.
-        for name in ("CL0", "CLa", "CLq", "CLde", "CD0", "CDa1", "CDa2", "CDde", "CDb1", "CDb2",
-                     "CYb", "CYp", "CYr", "CYda", "Clb", "Clp", "Clr", "Clda",
-                     "Cm0", "Cma", "Cmq", "Cmde", "Cnb", "Cnp", "Cnr", "Cnda",
-                     "alpha_stall", "stall_blend_M", "min_airspeed", "S", "b", "c"):
-            setattr(self, name, getattr(af, name))
-        # Forms of the control-surface and sideslip drag terms (see the airframe file).
-        self.cdde_abs = af.CDde_form == "abs"
-        self.cdde_linear = af.CDde_form == "linear"
-        self.cdb1_abs = af.CDb1_form == "abs"
 
-    def stall_blend(self, alpha: float) -> float:
-        """Beard & McLain eq. 4.10: 0 in attached flow, 1 when fully stalled."""
-        m, a0 = self.stall_blend_M, self.alpha_stall
-        # Clamp the exponents: the blend saturates long before exp() overflows.
-        e1 = -m * (alpha - a0)
-        e2 = m * (alpha + a0)
-        e1 = _exp(60.0 if e1 > 60.0 else e1)
-        e2 = _exp(60.0 if e2 > 60.0 else e2)
-        return (1.0 + e1 + e2) / ((1.0 + e1) * (1.0 + e2))
+@jit
+def coefficients_at(k: AeroConstants, alpha: float, beta: float, p_hat: float, q_hat: float,
+                    r_hat: float, de: float, da: float, sa: float, ca: float):
+    """(CL, CD, CY, Cl, Cm, Cn); p_hat = b p/(2V), q_hat = c q/(2V), r_hat = b r/(2V);
+    sa, ca = sin(alpha), cos(alpha)."""
+    sigma = blend(k, alpha)
+    attached = 1.0 - sigma
+    cl_flat = 2.0 * math.copysign(sa * sa * ca, alpha)
+    cl = attached * (k.CL0 + k.CLa * alpha) + sigma * cl_flat + k.CLq * q_hat + k.CLde * de
+    f_de = abs(de) if k.cdde_form == DE_ABS else (de if k.cdde_form == DE_LINEAR else de * de)
+    g_b = abs(beta) if k.cdb1_abs else beta
+    cd_attached = k.CD0 + k.CDa1 * alpha + k.CDa2 * alpha * alpha
+    cd = (attached * cd_attached + sigma * 2.0 * sa * sa
+          + k.CDde * f_de + k.CDb1 * g_b + k.CDb2 * beta * beta)
+    cy = k.CYb * beta + k.CYp * p_hat + k.CYr * r_hat + k.CYda * da
+    cl_roll = k.Clb * beta + k.Clp * p_hat + k.Clr * r_hat + k.Clda * da
+    cm = k.Cm0 + k.Cma * alpha + k.Cmq * q_hat + k.Cmde * de
+    cn = k.Cnb * beta + k.Cnp * p_hat + k.Cnr * r_hat + k.Cnda * da
+    return cl, cd, cy, cl_roll, cm, cn
 
-    def coefficients(self, alpha: float, beta: float, p_hat: float, q_hat: float, r_hat: float,
-                     de: float, da: float, sa: float, ca: float):
-        """(CL, CD, CY, Cl, Cm, Cn); p_hat = b p/(2V), q_hat = c q/(2V), r_hat = b r/(2V);
-        sa, ca = sin(alpha), cos(alpha)."""
-        sigma = self.stall_blend(alpha)
-        attached = 1.0 - sigma
-        cl_flat = 2.0 * _copysign(sa * sa * ca, alpha)
-        cl = attached * (self.CL0 + self.CLa * alpha) + sigma * cl_flat + self.CLq * q_hat + self.CLde * de
-        f_de = abs(de) if self.cdde_abs else (de if self.cdde_linear else de * de)
-        g_b = abs(beta) if self.cdb1_abs else beta
-        cd_attached = self.CD0 + self.CDa1 * alpha + self.CDa2 * alpha * alpha
-        cd = (attached * cd_attached + sigma * 2.0 * sa * sa
-              + self.CDde * f_de + self.CDb1 * g_b + self.CDb2 * beta * beta)
-        cy = self.CYb * beta + self.CYp * p_hat + self.CYr * r_hat + self.CYda * da
-        cl_roll = self.Clb * beta + self.Clp * p_hat + self.Clr * r_hat + self.Clda * da
-        cm = self.Cm0 + self.Cma * alpha + self.Cmq * q_hat + self.Cmde * de
-        cn = self.Cnb * beta + self.Cnp * p_hat + self.Cnr * r_hat + self.Cnda * da
-        return cl, cd, cy, cl_roll, cm, cn
 
-    def loads(self, rho: float, ur: float, vr: float, wr: float, p: float, q: float, r: float,
-              de: float, da: float):
-        """(Fx, Fy, Fz, L, M, N, Va, alpha, beta): body-axis forces (N) and moments (N m), from
-        the air-relative velocity (ur, vr, wr) and the body rates, both in body axes."""
-        va, alpha, beta = air_data(ur, vr, wr)
-        if va < self.min_airspeed:
-            return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, va, alpha, beta
-        span, chord = self.b, self.c
-        k_lat, k_lon = span / (2.0 * va), chord / (2.0 * va)
-        sa, ca = _sin(alpha), _cos(alpha)
-        cl, cd, cy, cl_roll, cm, cn = self.coefficients(alpha, beta, k_lat * p, k_lon * q, k_lat * r,
-                                                        de, da, sa, ca)
-        qs = 0.5 * rho * va * va * self.S
-        return (
-            qs * (-cd * ca + cl * sa),
-            qs * cy,
-            qs * (-cd * sa - cl * ca),
-            qs * span * cl_roll,
-            qs * chord * cm,
-            qs * span * cn,
-            va, alpha, beta,
-        )
+@jit
+def loads(k: AeroConstants, rho: float, ur: float, vr: float, wr: float, p: float, q: float,
+          r: float, de: float, da: float):
+    """(Fx, Fy, Fz, L, M, N, Va, alpha, beta): body-axis forces (N) and moments (N m), from
+    the air-relative velocity (ur, vr, wr) and the body rates, both in body axes."""
+    va, alpha, beta = air_data(ur, vr, wr)
+    if va < k.min_airspeed:
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, va, alpha, beta
+    span, chord = k.b, k.c
+    k_lat, k_lon = span / (2.0 * va), chord / (2.0 * va)
+    sa, ca = math.sin(alpha), math.cos(alpha)
+    cl, cd, cy, cl_roll, cm, cn = coefficients_at(k, alpha, beta, k_lat * p, k_lon * q, k_lat * r,
+                                                  de, da, sa, ca)
+    qs = 0.5 * rho * va * va * k.S
+    return (
+        qs * (-cd * ca + cl * sa),
+        qs * cy,
+        qs * (-cd * sa - cl * ca),
+        qs * span * cl_roll,
+        qs * chord * cm,
+        qs * span * cn,
+        va, alpha, beta,
+    )
 
 
 def stall_blend(af: Airframe, alpha: float) -> float:
     """Beard & McLain eq. 4.10: 0 in attached flow, 1 when fully stalled."""
-    return Aerodynamics(af).stall_blend(alpha)
+    return blend(aero_constants(af), alpha)
 
 
 def coefficients(af: Airframe, alpha: float, beta: float, p_hat: float, q_hat: float, r_hat: float,
                  de: float, da: float) -> tuple[float, float, float, float, float, float]:
     """(CL, CD, CY, Cl, Cm, Cn); p_hat = b p/(2V), q_hat = c q/(2V), r_hat = b r/(2V)."""
-    return Aerodynamics(af).coefficients(alpha, beta, p_hat, q_hat, r_hat, de, da,
-                                         math.sin(alpha), math.cos(alpha))
+    return coefficients_at(aero_constants(af), alpha, beta, p_hat, q_hat, r_hat, de, da,
+                           math.sin(alpha), math.cos(alpha))
 
 
 def aero_loads(af: Airframe, rho: float, ur: float, vr: float, wr: float,
                p: float, q: float, r: float, de: float, da: float) -> tuple[float, ...]:
     """(Fx, Fy, Fz, L, M, N, Va, alpha, beta): body-axis forces (N) and moments (N m)."""
-    return Aerodynamics(af).loads(rho, ur, vr, wr, p, q, r, de, da)
+    return loads(aero_constants(af), rho, ur, vr, wr, p, q, r, de, da)

@@ -1,7 +1,8 @@
 """The executive's state derivative: actuators, propulsion, aerodynamics, gravity, ground, rigid body.
 
 The simulator and the trim and linearisation tools all call this one function, so what is trimmed
-and analysed is exactly what is flown. State (19 floats):
+and analysed is exactly what is flown. It and the integrator are compiled kernels (see jit.py):
+plain functions of the state tuple, the held inputs and one airframe's constants. State (19 floats):
     0-12  rigid body (see rigid_body.py)
     13,14 left elevon angle and rate    15,16 right elevon angle and rate
     17    motor speed omega (rad/s)     18    battery charge drawn (A h)
@@ -10,14 +11,13 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-from uavmath.rotations import quat_to_dcm
-
-from .aerodynamics import Aerodynamics
+from .aerodynamics import AeroConstants, aero_constants, loads as aero_loads
 from .airframe import Airframe
-from .ground import Ground
-from .propulsion import Propulsion
-from .rigid_body import Inertia, rigid_body_derivative
-from .servos import Servos
+from .ground import GroundConstants, any_touching, contact_loads, ground_constants
+from .jit import jit
+from .propulsion import PropulsionConstants, propulsion_constants, propulsion_state
+from .rigid_body import Inertia, dcm, inertia_of, normalized, rigid_body_derivative
+from .servos import ServoConstants, accel as servo_accel, clamp as servo_clamp, servo_constants
 
 G = 9.80665
 N_STATE = 19
@@ -51,73 +51,114 @@ class Aux(NamedTuple):
     touching: bool
 
 
+class ModelConstants(NamedTuple):
+    """Every constant of one airframe's model, gathered once; the kernels only do arithmetic."""
+    aero: AeroConstants
+    propulsion: PropulsionConstants
+    ground: GroundConstants
+    servos: ServoConstants
+    inertia: Inertia
+    mass: float
+    weight: float
+
+
+def model_constants(af: Airframe) -> ModelConstants:
+    return ModelConstants(aero_constants(af), propulsion_constants(af), ground_constants(af),
+                          servo_constants(af), inertia_of(af, af.rotor_inertia), float(af.mass),
+                          float(af.mass * G))
+
+
+@jit
+def derivative(m: ModelConstants, x, inp: Inputs):
+    """(dx/dt as a 19-tuple, Aux at x)."""
+    r = dcm(x[6], x[7], x[8], x[9])
+    r0, r1, r2, r3, r4, r5, r6, r7, r8 = r
+    left_cmd, right_cmd, throttle, v_battery, wn, we, wd, rho = inp
+    # Air-relative velocity in body axes: body velocity minus the wind rotated into the body.
+    ur = x[3] - (r0 * wn + r3 * we + r6 * wd)
+    vr = x[4] - (r1 * wn + r4 * we + r7 * wd)
+    wr = x[5] - (r2 * wn + r5 * we + r8 * wd)
+    left, right, omega = x[I_LEFT], x[I_RIGHT], x[I_OMEGA]
+    de, da = 0.5 * (left + right), 0.5 * (left - right)  # servos.unmix_elevons
+    fxa, fya, fza, la, ma, na, va, alpha, beta = aero_loads(
+        m.aero, rho, ur, vr, wr, x[10], x[11], x[12], de, da)
+    omega_dot, thrust, motor_torque, _, motor_current, battery_current, _ = propulsion_state(
+        m.propulsion, omega, throttle, v_battery, ur, rho)
+    gfx, gfy, gfz, glx, gly, glz, touching = contact_loads(m.ground, x, r)
+    fx = fxa + thrust + gfx
+    fy = fya + gfy
+    fz = fza + gfz
+    mg = m.weight
+    b0, b1, b2, b3, b4, b5, b6, b7, b8, b9, b10, b11, b12 = rigid_body_derivative(
+        m.inertia, x, r,
+        fx + mg * r6, fy + mg * r7, fz + mg * r8,
+        la - motor_torque + glx, ma + gly, na + glz, omega)
+    left_rate, right_rate = x[I_LEFT + 1], x[I_RIGHT + 1]
+    dx = (b0, b1, b2, b3, b4, b5, b6, b7, b8, b9, b10, b11, b12,
+          left_rate, servo_accel(m.servos, left, left_rate, left_cmd),
+          right_rate, servo_accel(m.servos, right, right_rate, right_cmd),
+          omega_dot, battery_current / 3600.0)
+    mass = m.mass
+    aux = Aux((fx / mass, fy / mass, fz / mass), va, alpha, beta, ur, thrust, motor_current,
+              battery_current, de, da, touching)
+    return dx, aux
+
+
+@jit
+def _stage(x, h: float, k):
+    """x + h k for the 19-float state, spelled out (tuples, for the compiler and for speed)."""
+    x0, x1, x2, x3, x4, x5, x6, x7, x8, x9, x10, x11, x12, x13, x14, x15, x16, x17, x18 = x
+    k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18 = k
+    return (x0 + h * k0, x1 + h * k1, x2 + h * k2, x3 + h * k3, x4 + h * k4, x5 + h * k5, x6 + h * k6,
+            x7 + h * k7, x8 + h * k8, x9 + h * k9, x10 + h * k10, x11 + h * k11, x12 + h * k12,
+            x13 + h * k13, x14 + h * k14, x15 + h * k15, x16 + h * k16, x17 + h * k17, x18 + h * k18)
+
+
+@jit
+def rk4(m: ModelConstants, x, inp: Inputs, dt: float):
+    """One classical RK4 step with inputs held: (new state, Aux at the start)."""
+    h = 0.5 * dt
+    k1, aux = derivative(m, x, inp)
+    k2 = derivative(m, _stage(x, h, k1), inp)[0]
+    k3 = derivative(m, _stage(x, h, k2), inp)[0]
+    k4 = derivative(m, _stage(x, dt, k3), inp)[0]
+    # x + dt/6 (k1 + k4) + dt/3 (k2 + k3), through _stage to keep the 19-fold spelling once
+    return _stage(_stage(x, dt / 6.0, _stage(k1, 1.0, k4)), dt / 3.0, _stage(k2, 1.0, k3)), aux
+
+
+@jit
+def _limits(m: ModelConstants, x):
+    """After a step: unit quaternion, servo travel and rate limits, a motor that does not reverse."""
+    q0, q1, q2, q3 = normalized(x[6], x[7], x[8], x[9])
+    left, left_rate = servo_clamp(m.servos, x[I_LEFT], x[I_LEFT + 1])
+    right, right_rate = servo_clamp(m.servos, x[I_RIGHT], x[I_RIGHT + 1])
+    omega = x[I_OMEGA] if x[I_OMEGA] > 0.0 else 0.0
+    return (x[0], x[1], x[2], x[3], x[4], x[5], q0, q1, q2, q3, x[10], x[11], x[12],
+            left, left_rate, right, right_rate, omega, x[I_CHARGE])
+
+
+@jit
+def integrate(m: ModelConstants, x, inp: Inputs, dt: float, n: int):
+    """Up to n RK4 steps of dt with inputs held, stopping after the first step that ends touching
+    the ground (the caller checks for a crash there).
+    Returns (state, Aux at the start of the last step, Aux at the end, steps taken, touching)."""
+    aux = derivative(m, x, inp)[1]
+    for i in range(n):
+        x, aux = rk4(m, x, inp, dt)
+        x = _limits(m, x)
+        if any_touching(m.ground, x):
+            return x, aux, derivative(m, x, inp)[1], i + 1, True
+    return x, aux, derivative(m, x, inp)[1], n, False
+
+
 class Model:
-    """The executive's derivative for one airframe. Each domain's model is built here once, with its
-    constants read from the airframe, so the four evaluations per RK4 step only do arithmetic."""
+    """One airframe's model for the analysis tools (trim, linearisation): the derivative of any
+    sequence of 19 numbers, with the constants gathered once."""
 
     def __init__(self, af: Airframe) -> None:
         self.af = af
-        self.inertia = Inertia(af, af.rotor_inertia)
-        self.aero = Aerodynamics(af)
-        self.propulsion = Propulsion(af)
-        self.ground = Ground(af)
-        self.servos = Servos(af)
-        self.mass = af.mass
-        self.weight = af.mass * G
+        self.constants = model_constants(af)
 
     def derivative(self, x, inp: Inputs, want_aux: bool = False):
-        r = quat_to_dcm(x[6], x[7], x[8], x[9])
-        r0, r1, r2, r3, r4, r5, r6, r7, r8 = r
-        left_cmd, right_cmd, throttle, v_battery, wn, we, wd, rho = inp
-        # Air-relative velocity in body axes: body velocity minus the wind rotated into the body.
-        ur = x[3] - (r0 * wn + r3 * we + r6 * wd)
-        vr = x[4] - (r1 * wn + r4 * we + r7 * wd)
-        wr = x[5] - (r2 * wn + r5 * we + r8 * wd)
-        left, right, omega = x[I_LEFT], x[I_RIGHT], x[I_OMEGA]
-        de, da = 0.5 * (left + right), 0.5 * (left - right)  # servos.unmix_elevons
-        fxa, fya, fza, la, ma, na, va, alpha, beta = self.aero.loads(
-            rho, ur, vr, wr, x[10], x[11], x[12], de, da)
-        omega_dot, thrust, motor_torque, _, motor_current, battery_current, _ = self.propulsion.state(
-            omega, throttle, v_battery, ur, rho)
-        gfx, gfy, gfz, glx, gly, glz, touching = self.ground.loads(x, r)
-        fx = fxa + thrust + gfx
-        fy = fya + gfy
-        fz = fza + gfz
-        mg = self.weight
-        dx = rigid_body_derivative(
-            self.inertia, x, r,
-            fx + mg * r6, fy + mg * r7, fz + mg * r8,
-            la - motor_torque + glx, ma + gly, na + glz, omega)
-        servo_accel = self.servos.accel
-        left_rate, right_rate = x[I_LEFT + 1], x[I_RIGHT + 1]
-        dx += (left_rate, servo_accel(left, left_rate, left_cmd),
-               right_rate, servo_accel(right, right_rate, right_cmd),
-               omega_dot, battery_current / 3600.0)
-        if not want_aux:
-            return dx
-        m = self.mass
-        aux = Aux((fx / m, fy / m, fz / m), va, alpha, beta, ur, thrust, motor_current,
-                  battery_current, de, da, touching)
-        return dx, aux
-
-
-def _stage(x: list[float], h: float, k: list[float]) -> list[float]:
-    """x + h k for the 19-float state, spelled out: a comprehension over zip(x, k) costs half as much
-    again, and this runs three times per physics step."""
-    x0, x1, x2, x3, x4, x5, x6, x7, x8, x9, x10, x11, x12, x13, x14, x15, x16, x17, x18 = x
-    k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18 = k
-    return [x0 + h * k0, x1 + h * k1, x2 + h * k2, x3 + h * k3, x4 + h * k4, x5 + h * k5, x6 + h * k6,
-            x7 + h * k7, x8 + h * k8, x9 + h * k9, x10 + h * k10, x11 + h * k11, x12 + h * k12,
-            x13 + h * k13, x14 + h * k14, x15 + h * k15, x16 + h * k16, x17 + h * k17, x18 + h * k18]
-
-
-def rk4(model: Model, x: list[float], inp: Inputs, dt: float) -> tuple[list[float], Aux]:
-    """One classical RK4 step with inputs held; also returns the derived quantities at the start."""
-    f = model.derivative
-    h = 0.5 * dt
-    k1, aux = f(x, inp, True)
-    k2 = f(_stage(x, h, k1), inp)
-    k3 = f(_stage(x, h, k2), inp)
-    k4 = f(_stage(x, dt, k3), inp)
-    h6 = dt / 6.0
-    return [a + h6 * (b + 2.0 * (c + d) + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4)], aux
+        dx, aux = derivative(self.constants, tuple(map(float, x)), Inputs(*map(float, inp)))
+        return (dx, aux) if want_aux else dx

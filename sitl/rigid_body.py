@@ -5,20 +5,33 @@ Rotational dynamics use the full inertia tensor: omega_dot = J^-1 (M - omega x J
 """
 from __future__ import annotations
 
+from typing import NamedTuple
+
+from uavmath.rotations import quat_normalize, quat_to_dcm
+
 from .airframe import Airframe
+from .jit import jit
+
+# The attitude conventions of uavmath, compiled for the kernels (the Python versions stay as they
+# are for everyone else: calling a compiled function from Python costs more than these do).
+dcm = jit(quat_to_dcm)
+normalized = jit(quat_normalize)
 
 
-class Inertia:
+class Inertia(NamedTuple):
     """The inertia tensor and its inverse, as 9 floats each (row major)."""
+    mass: float
+    j: tuple[float, ...]
+    j_inv: tuple[float, ...]
+    rotor_inertia: float
 
-    def __init__(self, af: Airframe, rotor_inertia: float = 0.0) -> None:
-        self.mass = af.mass
-        j = (af.Ixx, -af.Ixy, -af.Ixz,
-             -af.Ixy, af.Iyy, -af.Iyz,
-             -af.Ixz, -af.Iyz, af.Izz)
-        self.j = j
-        self.j_inv = _inverse3(j)
-        self.rotor_inertia = rotor_inertia
+
+def inertia_of(af: Airframe, rotor_inertia: float = 0.0) -> Inertia:
+    j = (af.Ixx, -af.Ixy, -af.Ixz,
+         -af.Ixy, af.Iyy, -af.Iyz,
+         -af.Ixz, -af.Iyz, af.Izz)
+    j = tuple(float(v) for v in j)
+    return Inertia(float(af.mass), j, _inverse3(j), float(rotor_inertia))
 
 
 def _inverse3(m: tuple[float, ...]) -> tuple[float, ...]:
@@ -33,9 +46,10 @@ def _inverse3(m: tuple[float, ...]) -> tuple[float, ...]:
             co[2] / det, co[5] / det, co[8] / det)
 
 
-def rigid_body_derivative(inertia: Inertia, x, r: tuple[float, ...], fx: float, fy: float, fz: float,
-                          mx: float, my: float, mz: float, rotor_omega: float = 0.0) -> list[float]:
-    """Time derivative of the 13-float state under body forces (N) and moments (N m).
+@jit
+def rigid_body_derivative(inertia: Inertia, x, r, fx: float, fy: float, fz: float,
+                          mx: float, my: float, mz: float, rotor_omega: float = 0.0):
+    """Time derivative of the 13-float state under body forces (N) and moments (N m), a tuple.
 
     r is the body->NED rotation of x's quaternion (passed in because the caller already has it).
     rotor_omega adds the propeller's angular momentum (spinning about +x) to the gyroscopic terms.
@@ -53,7 +67,7 @@ def rigid_body_derivative(inertia: Inertia, x, r: tuple[float, ...], fx: float, 
     ty = my - (rr * hx - p * hz)
     tz = mz - (p * hy - q * hx)
     i0, i1, i2, i3, i4, i5, i6, i7, i8 = inertia.j_inv
-    return [
+    return (
         r0 * u + r1 * v + r2 * w,
         r3 * u + r4 * v + r5 * w,
         r6 * u + r7 * v + r8 * w,
@@ -67,4 +81,4 @@ def rigid_body_derivative(inertia: Inertia, x, r: tuple[float, ...], fx: float, 
         i0 * tx + i1 * ty + i2 * tz,
         i3 * tx + i4 * ty + i5 * tz,
         i6 * tx + i7 * ty + i8 * tz,
-    ]
+    )

@@ -1,50 +1,61 @@
 """Elevon servos: second-order response with rate and travel limits (values assumed, see airframe).
 
-`Servos(af)` holds one airframe's servo constants, built once by the simulator; `servo_accel` is
-the same model as a one-off function.
+`servo_constants(af)` gathers one airframe's servo constants once; `accel` and `clamp` are the
+compiled kernels (see jit.py) the dynamics use; `servo_accel` and `clamp_servo` are one-offs.
 """
 from __future__ import annotations
 
+from typing import NamedTuple
+
 from .airframe import Airframe
+from .jit import jit
 
 
-class Servos:
-    def __init__(self, af: Airframe) -> None:
-        wn = af.servo_wn
-        self.stiffness = wn * wn                 # 1/s^2, per rad of position error
-        self.damping = 2.0 * af.servo_zeta * wn  # 1/s
-        self.rate_limit = af.servo_rate_limit
-        self.travel = af.servo_travel
+class ServoConstants(NamedTuple):
+    stiffness: float   # 1/s^2, per rad of position error
+    damping: float     # 1/s
+    rate_limit: float  # rad/s
+    travel: float      # rad
 
-    def accel(self, pos: float, rate: float, command: float) -> float:
-        """Angular acceleration of a surface towards its commanded angle (rad/s^2)."""
-        acc = self.stiffness * (command - pos) - self.damping * rate
-        lim = self.rate_limit
-        # At the rate limit the servo cannot go faster: it only decelerates.
-        if (rate >= lim and acc > 0.0) or (rate <= -lim and acc < 0.0):
-            return 0.0
-        return acc
 
-    def clamp(self, pos: float, rate: float) -> tuple[float, float]:
-        """Apply travel and rate limits after an integration step."""
-        lim = self.rate_limit
-        rate = -lim if rate <= -lim else (rate if rate < lim else lim)
-        t = self.travel
-        if pos > t:
-            return t, (0.0 if rate > 0.0 else rate)
-        if pos < -t:
-            return -t, (0.0 if rate < 0.0 else rate)
-        return pos, rate
+def servo_constants(af: Airframe) -> ServoConstants:
+    wn = af.servo_wn
+    return ServoConstants(wn * wn, 2.0 * af.servo_zeta * wn, float(af.servo_rate_limit),
+                          float(af.servo_travel))
+
+
+@jit
+def accel(k: ServoConstants, pos: float, rate: float, command: float) -> float:
+    """Angular acceleration of a surface towards its commanded angle (rad/s^2)."""
+    acc = k.stiffness * (command - pos) - k.damping * rate
+    lim = k.rate_limit
+    # At the rate limit the servo cannot go faster: it only decelerates.
+    if (rate >= lim and acc > 0.0) or (rate <= -lim and acc < 0.0):
+        return 0.0
+    return acc
+
+
+@jit
+def clamp(k: ServoConstants, pos: float, rate: float) -> tuple[float, float]:
+    """Apply travel and rate limits after an integration step."""
+    lim = k.rate_limit
+    rate = -lim if rate <= -lim else (rate if rate < lim else lim)
+    t = k.travel
+    if pos > t:
+        return t, (0.0 if rate > 0.0 else rate)
+    if pos < -t:
+        return -t, (0.0 if rate < 0.0 else rate)
+    return pos, rate
 
 
 def servo_accel(af: Airframe, pos: float, rate: float, command: float) -> float:
     """Angular acceleration of a surface towards its commanded angle (rad/s^2)."""
-    return Servos(af).accel(pos, rate, command)
+    return accel(servo_constants(af), pos, rate, command)
 
 
 def clamp_servo(af: Airframe, pos: float, rate: float) -> tuple[float, float]:
     """Apply travel and rate limits after an integration step."""
-    return Servos(af).clamp(pos, rate)
+    return clamp(servo_constants(af), pos, rate)
 
 
 def mix_elevons(elevator: float, aileron: float) -> tuple[float, float]:

@@ -1,9 +1,11 @@
 """The simulator executive: one fixed-step RK4 physics loop with the models called in a fixed order.
 
-Per physics step: atmosphere -> wind -> battery voltage -> RK4 of the 19-float state (actuators,
-propulsion, aerodynamics, ground and rigid body inside, see dynamics.py) -> limits -> ground and crash
-check. Time is a step counter times dt, so no clock is read and the same seed gives the same flight.
-The exchange with an autopilot (sample sensors, take commands) happens at any multiple of dt.
+Every wind step (50 Hz): atmosphere -> wind -> battery voltage, held over the wind step's physics
+steps; each physics step (200 Hz): RK4 of the 19-float state (actuators, propulsion, aerodynamics,
+ground and rigid body inside, see dynamics.py) -> limits -> ground and crash check. The physics
+steps between wind updates run as one compiled kernel call (dynamics.integrate). Time is a step
+counter times dt, so no clock is read and the same seed gives the same flight. The exchange with an
+autopilot (sample sensors, take commands) happens at any multiple of dt.
 """
 from __future__ import annotations
 
@@ -13,16 +15,20 @@ from dataclasses import dataclass
 
 from uavmath.atmosphere import isa
 from uavmath.geodesy import Home, ned_to_geodetic
-from uavmath.rotations import euler_to_quat, quat_normalize, quat_to_dcm, quat_to_euler
+from uavmath.rotations import euler_to_quat, quat_to_dcm, quat_to_euler
 
 from .airframe import Airframe, load_airframe
 from .battery import terminal_voltage
-from .dynamics import I_CHARGE, I_LEFT, I_OMEGA, I_RIGHT, N_STATE, Aux, Inputs, Model, rk4
+from .dynamics import I_CHARGE, I_LEFT, I_OMEGA, I_RIGHT, N_STATE, Aux, Inputs, derivative, integrate, model_constants
 from .ground import crash_reason, resting_depth
 from .sensors import SensorReadings, Sensors
 from .wind import WindModel
 
 DEFAULT_HOME = Home(23.1586, 113.3540, 20.0)  # South China Agricultural University, Guangzhou
+# The wind, air density and battery voltage are updated at this rate and held in between. The
+# turbulence's bandwidth at this airframe's speeds is a few rad/s even at 3 m above ground, far
+# below the 25 Hz this resolves, and the Dryden filters are discretised exactly for any step.
+WIND_RATE_HZ = 50.0
 
 
 @dataclass(frozen=True)
@@ -66,9 +72,10 @@ class Simulator:
         if not (math.isfinite(battery_charge) and 0.0 < battery_charge <= 1.0):
             raise ValueError(f"battery_charge {battery_charge!r} must be within (0, 1]")
         self.af = airframe or load_airframe()
-        self.model = Model(self.af)
+        self.model = model_constants(self.af)
         self.home = home
         self.dt = 1.0 / physics_rate_hz
+        self.wind_steps = max(1, round(physics_rate_hz / WIND_RATE_HZ))
         self.steps = 0
         # One rng per consumer, derived from the seed, so enabling turbulence does not change noise.
         self.sensors = Sensors(self.af, home, random.Random(f"{seed}/sensors"))
@@ -89,6 +96,7 @@ class Simulator:
         self._aux: Aux | None = None     # derived quantities at the present state, computed on demand
         self._start: Aux | None = None   # ... at the start of the last step (battery current, airspeed)
         self._start = self._evaluate()
+        self._env = self._environment()  # battery, wind and air held over each wind step
 
     # --- inputs -------------------------------------------------------------------------------
     @property
@@ -114,7 +122,7 @@ class Simulator:
             return False
         af, x = self.af, self.x
         _, _, psi = quat_to_euler(*x[6:10])
-        wn, we, _ = self._wind_ned
+        wn, we, _ = self.wind.steady_ned  # a thrower faces the mean wind, not the gust of the moment
         if math.hypot(wn, we) > 1.0:
             psi = math.atan2(-we, -wn)
         q = euler_to_quat(0.0, af.launch_pitch, psi)
@@ -133,6 +141,7 @@ class Simulator:
         self.held = False
         self._aux = None
         self._start = self._evaluate()
+        self._env = self._environment()
         return True
 
     def start_in_trim(self, airspeed: float, altitude_agl: float = 100.0, heading_rad: float = 0.0,
@@ -157,21 +166,27 @@ class Simulator:
         self.x = x
         self._aux = None
         self._start = self._evaluate()
+        self._env = self._environment()
         return result
 
     # --- stepping -----------------------------------------------------------------------------
-    def _inputs(self) -> Inputs:
+    def _environment(self) -> tuple[float, float, float, float, float]:
+        """(battery terminal voltage, wind N, E, D, air density) at the present state."""
         x = self.x
         _, _, rho = isa(self.home.alt_m - x[2])
         start = self._start
         v_batt = terminal_voltage(self.af, x[I_CHARGE], start.battery_current if start else 0.0)
         wn, we, wd = self._wind_ned
+        return float(v_batt), float(wn), float(we), float(wd), float(rho)
+
+    def _inputs(self, env=None) -> Inputs:
+        env = env or self._environment()
         # An empty pack delivers nothing: the throttle has no effect.
-        thr = self.throttle if v_batt > 0.0 else 0.0
-        return Inputs(self.left_cmd, self.right_cmd, thr, v_batt, wn, we, wd, rho)
+        thr = self.throttle if env[0] > 0.0 else 0.0
+        return Inputs(float(self.left_cmd), float(self.right_cmd), float(thr), *env)
 
     def _evaluate(self) -> Aux:
-        return self.model.derivative(self.x, self._inputs(), want_aux=True)[1]
+        return derivative(self.model, tuple(map(float, self.x)), self._inputs())[1]
 
     @property
     def aux(self) -> Aux:
@@ -181,30 +196,40 @@ class Simulator:
 
     def step(self) -> None:
         """One physics step of dt."""
-        dt = self.dt
-        if self.crashed or self.held:
-            if self.held:  # the air still moves: sensors see the wind
-                x = self.x
-                self._wind_ned = self.wind.step(self.steps * dt, dt, -x[2], self._start.airspeed, 0.0)
-                self._aux = None
-            self.steps += 1
-            return
+        self.advance_steps(1)
+
+    def advance(self, duration_s: float) -> None:
+        """Step the physics for duration_s (rounded to whole physics steps)."""
+        self.advance_steps(max(0, round(duration_s / self.dt)))
+
+    def advance_steps(self, n: int) -> None:
+        while n > 0:
+            phase = self.steps % self.wind_steps
+            if phase == 0:
+                self._update_wind()
+            n -= self._integrate(min(n, self.wind_steps - phase))
+
+    def _update_wind(self) -> None:
         x = self.x
-        _, _, psi = quat_to_euler(x[6], x[7], x[8], x[9])
-        self._wind_ned = self.wind.step(self.steps * dt, dt, -x[2], self._start.airspeed, psi)
-        model = self.model
-        x, self._start = rk4(model, x, self._inputs(), dt)
-        x[6:10] = quat_normalize(x[6], x[7], x[8], x[9])
-        clamp = model.servos.clamp
-        x[I_LEFT], x[I_LEFT + 1] = clamp(x[I_LEFT], x[I_LEFT + 1])
-        x[I_RIGHT], x[I_RIGHT + 1] = clamp(x[I_RIGHT], x[I_RIGHT + 1])
-        if x[I_OMEGA] < 0.0:
-            x[I_OMEGA] = 0.0
-        self.x = x
-        self.steps += 1
+        # Held, the aircraft points nowhere in particular; the air still moves (sensors see it).
+        psi = 0.0 if self.held else quat_to_euler(x[6], x[7], x[8], x[9])[2]
+        self._wind_ned = self.wind.step(self.steps * self.dt, self.wind_steps * self.dt, -x[2],
+                                        self._start.airspeed, psi)
         self._aux = None
-        if model.ground.touching(x):
+        self._env = self._environment()
+
+    def _integrate(self, n: int) -> int:
+        """Up to n physics steps with the held inputs; returns how many were taken."""
+        if self.crashed or self.held:
+            self.steps += n
+            return n
+        x, self._start, self._aux, done, touching = integrate(
+            self.model, tuple(map(float, self.x)), self._inputs(self._env), self.dt, n)
+        self.x = list(x)
+        self.steps += done
+        if touching:
             self._check_crash()
+        return done
 
     def _check_crash(self) -> None:
         x = self.x
@@ -218,11 +243,7 @@ class Simulator:
             for i in (3, 4, 5, 10, 11, 12, I_OMEGA, I_LEFT + 1, I_RIGHT + 1):
                 x[i] = 0.0
             self._start = self._evaluate()
-
-    def advance(self, duration_s: float) -> None:
-        """Step the physics for duration_s (rounded to whole physics steps)."""
-        for _ in range(max(0, round(duration_s / self.dt))):
-            self.step()
+            self._aux = None
 
     # --- outputs ------------------------------------------------------------------------------
     def groundspeed(self) -> float:

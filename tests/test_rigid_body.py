@@ -2,14 +2,14 @@
 import math
 
 from sitl.dynamics import G
-from sitl.rigid_body import Inertia, rigid_body_derivative
+from sitl.rigid_body import inertia_of, rigid_body_derivative
 from uavmath.rotations import body_to_ned, euler_to_quat, quat_normalize, quat_to_dcm
 
 
 def integrate(inertia, x, force_fn, dt, n):
     def f(x):
         r = quat_to_dcm(*x[6:10])
-        return rigid_body_derivative(inertia, x, r, *force_fn(x, r))
+        return rigid_body_derivative(inertia, tuple(x), r, *force_fn(x, r))
     for _ in range(n):
         k1 = f(x)
         k2 = f([a + 0.5 * dt * b for a, b in zip(x, k1)])
@@ -21,7 +21,7 @@ def integrate(inertia, x, force_fn, dt, n):
 
 
 def test_free_fall_from_a_tumbling_attitude(af):
-    inertia = Inertia(af)
+    inertia = inertia_of(af)
     m = af.mass
     x = [0.0] * 13
     x[6:10] = euler_to_quat(0.4, -0.3, 1.0)
@@ -37,7 +37,7 @@ def test_free_fall_from_a_tumbling_attitude(af):
 
 
 def test_torque_free_rotation_conserves_energy_and_angular_momentum(af):
-    inertia = Inertia(af, rotor_inertia=0.0)
+    inertia = inertia_of(af, rotor_inertia=0.0)
     j = inertia.j
     x = [0.0] * 13
     x[6:10] = euler_to_quat(0.1, 0.2, 0.3)
@@ -56,7 +56,7 @@ def test_torque_free_rotation_conserves_energy_and_angular_momentum(af):
 
 
 def test_inverse_inertia(af):
-    inertia = Inertia(af)
+    inertia = inertia_of(af)
     j, ji = inertia.j, inertia.j_inv
     for i in range(3):
         for k in range(3):

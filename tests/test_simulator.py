@@ -168,3 +168,38 @@ def test_bad_controls_are_refused_and_previous_kept(af):
 def test_physics_rate_floor():
     with pytest.raises(ValueError, match="physics_rate_hz"):
         Simulator(physics_rate_hz=100)
+
+
+_FLIGHT_SCRIPT = """
+import json, random
+from sitl import jit
+from sitl.simulator import Simulator
+from sitl.wind import WindModel
+wind = WindModel(random.Random(4), WindModel.steady_from(6.0, 45.0), w20_mps=7.7)
+sim = Simulator(wind=wind, seed=4)
+sim.start_in_trim(18.0)
+sim.set_controls(0.05, -0.02, 0.6)
+sim.advance(20.0)
+print(json.dumps({"jit": jit.ENABLED, "x": sim.x}))
+"""
+
+
+def test_compiled_and_python_physics_fly_the_same_flight():
+    """numba is an accelerator, not a second model: with UAV_SITL_JIT=0 the same functions run as
+    Python, and 20 s of turbulent, manoeuvring flight ends in the same state."""
+    import json
+    import os
+    import subprocess
+    import sys
+    runs = {}
+    for flag in ("1", "0"):
+        env = {**os.environ, "UAV_SITL_JIT": flag}
+        out = subprocess.run([sys.executable, "-c", _FLIGHT_SCRIPT], env=env, capture_output=True,
+                             text=True, check=True, timeout=300).stdout
+        runs[flag] = json.loads(out.splitlines()[-1])
+    assert runs["0"]["jit"] is False
+    import importlib.util
+    assert runs["1"]["jit"] is (importlib.util.find_spec("numba") is not None)
+    fast, slow = runs["1"]["x"], runs["0"]["x"]
+    for i, (a, b) in enumerate(zip(fast, slow)):
+        assert abs(a - b) <= 1e-9 * max(1.0, abs(b)), (i, a, b)
