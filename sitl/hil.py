@@ -14,7 +14,7 @@ asking the thrower to hand-launch.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -36,8 +36,7 @@ def _i16(x: float) -> int:
     return -32768 if v < -32768 else (32767 if v > 32767 else v)
 
 
-@dataclass(frozen=True)
-class ActuatorCommand:
+class ActuatorCommand(NamedTuple):
     time_usec: int       # the frame this answers
     left: float
     right: float

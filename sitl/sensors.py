@@ -10,6 +10,7 @@ import math
 import random
 from collections import deque
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from uavmath.atmosphere import isa, pressure_altitude
 from uavmath.geodesy import Home, ned_to_geodetic
@@ -50,8 +51,7 @@ class GpsFix:
     satellites: int = 12
 
 
-@dataclass(frozen=True)
-class SensorReadings:
+class SensorReadings(NamedTuple):
     time_s: float
     accel: tuple[float, float, float]   # body, m/s^2, specific force
     gyro: tuple[float, float, float]    # body, rad/s

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import random
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from uavmath.atmosphere import isa
 from uavmath.geodesy import Home, ned_to_geodetic
@@ -31,9 +31,8 @@ DEFAULT_HOME = Home(23.1586, 113.3540, 20.0)  # South China Agricultural Univers
 WIND_RATE_HZ = 50.0
 
 
-@dataclass(frozen=True)
-class Truth:
-    """Ground truth at one instant, SI units."""
+class Truth(NamedTuple):
+    """Ground truth at one instant, SI units (a NamedTuple: built 50 times a second, it is cheap)."""
     time_s: float
     pos_ned: tuple[float, float, float]
     lat_deg: float
@@ -106,9 +105,10 @@ class Simulator:
     def set_controls(self, left: float, right: float, throttle: float) -> None:
         """Normalised commands: elevons -1..1 of full travel (positive trailing edge down), throttle 0..1.
         Non-finite values are refused and the previous commands kept."""
-        for name, v in (("left", left), ("right", right), ("throttle", throttle)):
-            if not math.isfinite(v):
-                raise ValueError(f"control {name} = {v!r} is not finite")
+        if not math.isfinite(left + right + throttle):  # one test per exchange; name it only then
+            for name, v in (("left", left), ("right", right), ("throttle", throttle)):
+                if not math.isfinite(v):
+                    raise ValueError(f"control {name} = {v!r} is not finite")
         t = self.af.servo_travel
         self.left_cmd = max(-1.0, min(1.0, left)) * t
         self.right_cmd = max(-1.0, min(1.0, right)) * t

@@ -147,15 +147,19 @@ class PID:
         ff: float = 0.0,
         measurement_rate: float | None = None,
     ) -> float:
-        # Validate everything before touching state.
-        target = _finite("target", target)
-        measurement = _finite("measurement", measurement)
-        dt = _finite("dt", dt)
-        if dt <= 0.0:
-            raise ValueError(f"dt must be > 0, got {dt!r}")
-        ff = _finite("ff", ff)
-        if measurement_rate is not None:
-            measurement_rate = _finite("measurement_rate", measurement_rate)
+        # Validate everything before touching state. One sum catches any NaN or inf (this runs
+        # seven times per control step); only then is each input examined and the culprit named.
+        # A sum of huge finite inputs may overflow: the slow path then finds nothing and goes on.
+        rate_in = 0.0 if measurement_rate is None else measurement_rate
+        if not (math.isfinite(target + measurement + dt + ff + rate_in) and dt > 0.0):
+            target = _finite("target", target)
+            measurement = _finite("measurement", measurement)
+            dt = _finite("dt", dt)
+            if dt <= 0.0:
+                raise ValueError(f"dt must be > 0, got {dt!r}")
+            ff = _finite("ff", ff)
+            if measurement_rate is not None:
+                measurement_rate = _finite("measurement_rate", measurement_rate)
 
         error = target - measurement
         if self.wrap_error:
