@@ -126,7 +126,10 @@ def main(argv: list[str] | None = None) -> int:
         _print(result, args.json, lambda r: (
             f"in-process closed loop: {r['in_process_realtime_factor']:.1f}x real time (median of {r['repeats']}); "
             f"flight model alone: {r['physics_only_realtime_factor']:.1f}x; two processes over UDP in lockstep: "
-            f"{r['udp_realtime_factor']:.1f}x\nat 1x: control period p50 {r['realtime_1x']['control_period_p50_ms']:.2f} ms, "
+            f"{r['udp_realtime_factor']:.1f}x"
+            + (f"; JSBSim c172x (C++) alone: {r['jsbsim_c172x_realtime_factor']:.1f}x"
+               if r["jsbsim_c172x_realtime_factor"] else "")
+            + f"\nat 1x: control period p50 {r['realtime_1x']['control_period_p50_ms']:.2f} ms, "
             f"p99 {r['realtime_1x']['control_period_p99_ms']:.2f} ms; CPU autopilot "
             f"{r['realtime_1x']['autopilot_cpu_pct']:.1f} %, simulator {r['realtime_1x']['simulator_cpu_pct']:.1f} %"))
         return 0

@@ -5,6 +5,7 @@ from __future__ import annotations
 import statistics
 import time
 
+from sitl import jit
 from sitl.bench import bench as physics_bench
 from sitl.simulator import DEFAULT_HOME
 
@@ -21,9 +22,14 @@ def bench(seconds: float = 120.0, repeats: int = 3) -> dict:
     phys = physics_bench(seconds=min(seconds, 20.0), repeats=repeats)
     udp = [udp_factor(min(seconds, 60.0) / 6.0) for _ in range(repeats)]
     rt = realtime_report()
+    jsb = phys.get("jsbsim_c172x_realtime_factor")
     return {**rt, "in_process_realtime_factor": statistics.median(factors),
             "in_process_realtime_factor_all": factors,
             "physics_only_realtime_factor": phys["realtime_factor"],
+            "physics_compiled": jit.ENABLED,
+            # JSBSim's C++ model alone, timed in the same run (None unless pip install '.[bench]')
+            "jsbsim_c172x_realtime_factor": jsb,
+            "in_process_vs_jsbsim": None if jsb is None else statistics.median(factors) / jsb,
             "udp_realtime_factor": statistics.median(udp), "udp_realtime_factor_all": udp,
             "physics_rate_hz": phys["physics_rate_hz"], "exchange_rate_hz": 50.0,
             "simulated_s_per_repeat": seconds, "repeats": repeats,

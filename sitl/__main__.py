@@ -121,7 +121,10 @@ def main(argv: list[str] | None = None) -> int:
                 print(json.dumps(result, indent=2))
             else:
                 print(f"physics {result['physics_rate_hz']:.0f} Hz: {result['steps_per_s']:.0f} steps/s "
-                      f"(median of {result['repeats']}), {result['realtime_factor']:.1f}x real time")
+                      f"(median of {result['repeats']}), {result['realtime_factor']:.1f}x real time"
+                      + (f"; JSBSim c172x (C++) at 120 Hz in the same run: "
+                         f"{result['jsbsim_c172x_realtime_factor']:.1f}x" if "jsbsim_c172x_realtime_factor" in result
+                         else ""))
             return 0
     except (AirframeError, ValueError) as e:
         print(f"uav-sitl: error: {e}", file=sys.stderr)
