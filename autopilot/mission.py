@@ -191,6 +191,7 @@ class Problem:
 
 # --- what each command means -------------------------------------------------------------
 
+FLOAT32_MAX = 3.4028234663852886e38
 Rule = Callable[[float], "str | None"]  # None when the value is acceptable, else what it must be
 
 
@@ -361,6 +362,8 @@ def validate_item(item: MissionItem, kind: int) -> tuple[int, str] | None:
         label = f"param{i}" + (f" ({p.label})" if p else "")
         if math.isinf(v):
             return _PARAM_RESULT[i], f"{where}: {label} is {v}"
+        if abs(v) > FLOAT32_MAX:  # could never be sent back: the wire carries float32
+            return _PARAM_RESULT[i], f"{where}: {label} is {v:g}, beyond MAVLink's float32 range"
         if p is None:
             continue
         if math.isnan(v):
@@ -384,6 +387,8 @@ def validate_item(item: MissionItem, kind: int) -> tuple[int, str] | None:
         label = f"param{i}/{_POSITION_LABEL[i]}"
         if math.isinf(v):
             return _PARAM_RESULT[i], f"{where}: {label} is {v}"
+        if abs(v) > FLOAT32_MAX:
+            return _PARAM_RESULT[i], f"{where}: {label} is {v:g}, beyond MAVLink's float32 range"
         if used and not lo <= v <= hi:  # also catches NaN
             return _PARAM_RESULT[i], f"{where}: {label} is {v:g}, must be in [{lo:g}, {hi:g}]"
     return None

@@ -1,6 +1,15 @@
+import os
+
 import pytest
+from hypothesis import settings
 
 from sitl.airframe import load_airframe
+
+# Property tests draw the same examples on every run (a CI failure replays as it failed); set
+# HYPOTHESIS_PROFILE=explore for fresh random examples when hunting for new bugs.
+settings.register_profile("ci", derandomize=True)
+settings.register_profile("explore", derandomize=False, max_examples=2000)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 
 @pytest.fixture(scope="session")

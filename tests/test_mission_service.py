@@ -753,3 +753,15 @@ def test_any_owned_message_with_extreme_or_junk_fields_never_raises(type_, a, b,
     # junk in the target field itself is just not for us
     odd = mavlink.MAVLink_mission_count_message(junk, COMP, 3, MISSION)
     assert svc.handle(odd, 11.0) == []
+
+
+def test_a_param_beyond_float32_is_refused_not_stored_unsendable():
+    """Found by the property test: an in-process sender can put 3.4028235677973366e38 (just past
+    float32's largest) in a param; storing it would make the mission impossible to download."""
+    svc, store, _ = make_service()
+    svc.handle(count_msg(1, MISSION), 0.0)
+    m = mavlink.MAVLink_mission_item_int_message(SYS, COMP, 0, 0, 16, 0, 0, 0.0, 0.0, 0.0,
+                                                 3.4028235677973366e38, 0, 0, 0.0, MISSION)
+    svc.handle(m, 0.5)
+    assert not store.get(MISSION)
+    assert any("float32" in t for t in texts(svc))
