@@ -16,10 +16,12 @@ COPY uavmath ./uavmath
 COPY uavlink ./uavlink
 COPY missions ./missions
 COPY docker ./docker
+# The last step compiles the physics kernels (numba) into the image, so a container starts warm.
 RUN python3 -m venv /opt/venv \
  && if [ -s docker/extra-ca.pem ]; then export PIP_CERT=/opt/uav-sitl/docker/extra-ca.pem; fi \
  && /opt/venv/bin/pip install --no-cache-dir . \
  && rm -f docker/extra-ca.pem \
+ && /opt/venv/bin/python -c "from sitl.simulator import Simulator; s = Simulator(); s.start_in_trim(18.0); s.advance(0.1)" \
  && mkdir -p /data && chown uav /data
 
 USER uav
