@@ -46,6 +46,7 @@ def jsbsim_factor(seconds: float, rate_hz: float = 120.0) -> float | None:
     fdm = _quietly(lambda: jsbsim.FGFDMExec(None))  # its C++ banner would corrupt --json output
     fdm.set_debug_level(0)
     _quietly(lambda: fdm.load_model("c172x"))
+    fdm.disable_output()  # the c172x asks for a CSV log in the working directory
     fdm["ic/h-sl-ft"] = 3000.0
     fdm["ic/vc-kts"] = 100.0
     fdm.set_dt(1.0 / rate_hz)
