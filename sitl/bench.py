@@ -43,10 +43,13 @@ def jsbsim_factor(seconds: float, rate_hz: float = 120.0) -> float | None:
         import jsbsim
     except ImportError:
         return None
+    import tempfile
     fdm = _quietly(lambda: jsbsim.FGFDMExec(None))  # its C++ banner would corrupt --json output
     fdm.set_debug_level(0)
+    scratch = tempfile.TemporaryDirectory()  # the c172x asks for a CSV log: keep it out of the cwd
+    fdm.set_output_path(scratch.name)
     _quietly(lambda: fdm.load_model("c172x"))
-    fdm.disable_output()  # the c172x asks for a CSV log in the working directory
+    fdm.disable_output()
     fdm["ic/h-sl-ft"] = 3000.0
     fdm["ic/vc-kts"] = 100.0
     fdm.set_dt(1.0 / rate_hz)
@@ -57,7 +60,9 @@ def jsbsim_factor(seconds: float, rate_hz: float = 120.0) -> float | None:
     t0 = time.perf_counter()
     for _ in range(n):
         fdm.run()
-    return seconds / (time.perf_counter() - t0)
+    wall = time.perf_counter() - t0
+    scratch.cleanup()
+    return seconds / wall
 
 
 def _quietly(call):
