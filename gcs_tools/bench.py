@@ -16,6 +16,7 @@ from .plan import square
 def bench(seconds: float = 120.0, repeats: int = 3) -> dict:
     items = square(DEFAULT_HOME, laps=10, land=False)
     factors = []
+    fly(items, seed=0, max_s=2.0, record=False)  # loads the compiled kernels before anything is timed
     for k in range(repeats):
         f = fly(items, seed=k, max_s=seconds, record=False)
         factors.append(f.sim_s / f.wall_s)

@@ -21,6 +21,7 @@ def bench(seconds: float = 20.0, repeats: int = 5, physics_rate_hz: float = 200.
         wind = WindModel(random.Random(k), WindModel.steady_from(4.0, 270.0), w20_mps=turbulence_w20)
         sim = Simulator(wind=wind, physics_rate_hz=physics_rate_hz, seed=k)
         sim.start_in_trim(18.0)
+        sim.advance(EXCHANGE_S)  # the first call loads the compiled kernels: not part of the rate
         n = round(seconds / EXCHANGE_S)
         t0 = time.perf_counter()
         for _ in range(n):
