@@ -44,13 +44,14 @@ class StepRun:
     diverged: bool
 
 
-def metrics(run: StepRun) -> dict:
-    """Rise 10-90 %, peak time, overshoot, 2 % settling, steady-state error (% of the step)."""
+def metrics(run: StepRun, step_at: float = STEP_AT) -> dict:
+    """Rise 10-90 %, peak time, overshoot, 2 % settling, steady-state error (% of the step).
+    Times are from the step, which starts at `step_at` on the run's clock."""
     if run.diverged:
         return {"rise_time_s": None, "peak_time_s": None, "overshoot_pct": None, "settling_time_s": None,
                 "steady_state_error_pct": None, "diverged": True}
     amp = run.y1 - run.y0
-    pts = [(t - STEP_AT, (y - run.y0) / amp) for t, y in zip(run.t, run.y) if t >= STEP_AT]
+    pts = [(t - step_at, (y - run.y0) / amp) for t, y in zip(run.t, run.y) if t >= step_at]
 
     def crossing(level: float) -> float | None:
         for (ta, ya), (tb, yb) in zip(pts, pts[1:]):
@@ -75,20 +76,67 @@ def metrics(run: StepRun) -> dict:
     }
 
 
+@dataclass(frozen=True)
+class Measured:
+    """What the loops read: ground truth here; the Monte Carlo puts sensor errors in."""
+    airspeed: float
+    course: float
+    altitude: float
+    climb_rate: float
+    roll: float
+    pitch: float
+    p: float
+    q: float
+    r: float
+
+
+def measured_truth(tr) -> Measured:
+    phi, theta, _ = tr.euler
+    return Measured(tr.airspeed, math.atan2(tr.vel_ned[1], tr.vel_ned[0]), -tr.pos_ned[2], -tr.vel_ned[2],
+                    phi, theta, *tr.rates)
+
+
+def control(c: StabilityController, m: Measured, v_cmd: float, chi_cmd: float, h_cmd: float,
+            travel: float) -> tuple[float, float, float]:
+    """One 50 Hz step of the three outer loops and the attitude loops: (left, right, throttle)."""
+    roll_c = c.course_to_roll(CONTROL_DT, chi_cmd, m.course)
+    pitch_c = c.altitude_to_pitch(CONTROL_DT, h_cmd, m.altitude, m.climb_rate, m.airspeed)
+    thr = c.airspeed_to_throttle(CONTROL_DT, v_cmd, m.airspeed)
+    e, a = c.attitude(CONTROL_DT, m.roll, m.pitch, m.p, m.q, m.r, m.airspeed, roll_c, pitch_c)
+    return (*mix_elevons(e, a, travel), thr)
+
+
+def response(loop: str, tr, chi0: float) -> float:
+    """The stepped loop's output, from the truth (course unwrapped about its start)."""
+    if loop == "airspeed":
+        return tr.airspeed
+    if loop == "course":
+        return chi0 + math.remainder(math.atan2(tr.vel_ned[1], tr.vel_ned[0]) - chi0, 2 * math.pi)
+    return -tr.pos_ned[2]
+
+
+def diverged(tr, v0: float, h0: float) -> bool:
+    return tr.crashed or abs(tr.euler[0]) > math.radians(80) or abs(tr.airspeed - v0) > 8 or abs(-tr.pos_ned[2] - h0) > 50
+
+
+def controller_for(params: Params, trim_throttle: float) -> tuple[StabilityController, float]:
+    """The autopilot's loops from the parameter table, working about this trim's throttle; and the travel."""
+    p = Params(params.as_dict())
+    p.set("TRIM_THROTTLE", round(trim_throttle * 100.0, 1))
+    return StabilityController(gains_from(p), limits_from(p)), p.si("SERVO_TRAVEL")
+
+
 def fly_step(loop: str, params: Params, step: float | None = None) -> StepRun:
     step = STEPS[loop] if step is None else step
     sim = Simulator()
     sim.start_in_trim(18.0, altitude_agl=100.0)
-    p = Params(params.as_dict())
-    p.set("TRIM_THROTTLE", round(sim.throttle * 100.0, 1))
-    c = StabilityController(gains_from(p), limits_from(p))
-    travel = p.si("SERVO_TRAVEL")
+    c, travel = controller_for(params, sim.throttle)
     truth = sim.truth()
     v0, h0 = 18.0, -truth.pos_ned[2]
     chi0 = math.atan2(truth.vel_ned[1], truth.vel_ned[0])
     y0 = {"airspeed": v0, "course": chi0, "altitude": h0}[loop]
     ts, ys = [], []
-    diverged = False
+    failed = False
     for k in range(round(DURATION[loop] / CONTROL_DT)):
         t = k * CONTROL_DT
         tr = sim.truth()
@@ -96,22 +144,14 @@ def fly_step(loop: str, params: Params, step: float | None = None) -> StepRun:
         v_cmd = v0 + (step if on and loop == "airspeed" else 0.0)
         chi_cmd = chi0 + (step if on and loop == "course" else 0.0)
         h_cmd = h0 + (step if on and loop == "altitude" else 0.0)
-        phi, theta, _ = tr.euler
-        chi = math.atan2(tr.vel_ned[1], tr.vel_ned[0])
-        h = -tr.pos_ned[2]
-        roll_c = c.course_to_roll(CONTROL_DT, chi_cmd, chi)
-        pitch_c = c.altitude_to_pitch(CONTROL_DT, h_cmd, h, -tr.vel_ned[2], tr.airspeed)
-        thr = c.airspeed_to_throttle(CONTROL_DT, v_cmd, tr.airspeed)
-        e, a = c.attitude(CONTROL_DT, phi, theta, *tr.rates, tr.airspeed, roll_c, pitch_c)
-        sim.set_controls(*mix_elevons(e, a, travel), thr)
+        sim.set_controls(*control(c, measured_truth(tr), v_cmd, chi_cmd, h_cmd, travel))
         sim.advance(CONTROL_DT)
-        y = {"airspeed": tr.airspeed, "course": chi0 + math.remainder(chi - chi0, 2 * math.pi), "altitude": h}[loop]
         ts.append(t)
-        ys.append(y)
-        if tr.crashed or abs(phi) > math.radians(80) or abs(tr.airspeed - v0) > 8 or abs(h - h0) > 50:
-            diverged = True
+        ys.append(response(loop, tr, chi0))
+        if diverged(tr, v0, h0):
+            failed = True
             break
-    return StepRun(loop, ts, ys, y0, y0 + step, diverged)
+    return StepRun(loop, ts, ys, y0, y0 + step, failed)
 
 
 def step_responses(params: Params | None = None) -> dict:
