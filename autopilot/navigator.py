@@ -200,6 +200,11 @@ class TakeoffTask(Task):
                          done=done, status="takeoff: climbing")
 
 
+# A LAND item whose previous position is closer than this has no approach leg to line up on: the
+# landing then approaches from due south, wherever the aircraft is (a pre-flight check refuses it).
+MIN_APPROACH_M = 30.0
+
+
 class LandTask(Task):
     """Approach along the line from `start` to the touchdown point on the glide slope; below
     LAND_FLARE_ALT the flare sinks at TECS_LAND_SINK at the approach speed (a pitch-up flare
@@ -210,7 +215,7 @@ class LandTask(Task):
     def __init__(self, params: Params, start: Vec3, touchdown: Vec3) -> None:
         self.glide = math.tan(params.si("LAND_GLIDE_DEG"))
         dist = _dist2(start, touchdown)
-        if dist < 30.0:  # no usable previous leg: approach from due south
+        if dist < MIN_APPROACH_M:  # no usable previous leg: approach from due south
             start, dist = (touchdown[0] - 1.0, touchdown[1], start[2]), 1.0
         # The approach must be long enough to glide down from the start's height: if it is not,
         # fly out along the approach's extension first, descending, then turn back onto final.

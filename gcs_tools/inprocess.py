@@ -5,6 +5,8 @@ import math
 import time
 from dataclasses import dataclass
 
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
 from autopilot import modes as M
 from autopilot.params import Params
 from autopilot.mission import MISSION
@@ -32,9 +34,10 @@ class Flight:
 
 def fly(items, params: Params | None = None, seed: int = 0, wind: tuple[float, float, float] = (0.0, 0.0, 0.0),
         max_s: float = 1800.0, sim: Simulator | None = None, battery_charge: float = 1.0,
-        record: bool = True) -> Flight:
-    """Upload `items`, arm in AUTO and fly until disarmed, crashed or max_s of simulated time.
-    wind = (speed m/s, from deg, W20 turbulence m/s)."""
+        record: bool = True, stop_when=None, estimate=None) -> Flight:
+    """Upload `items`, arm in AUTO and fly until disarmed, crashed, `stop_when(lockstep)` is true or
+    max_s of simulated time. wind = (speed m/s, from deg, W20 turbulence m/s); `estimate` is
+    Lockstep.estimate (the state the autopilot is sent)."""
     import random
     if sim is None:
         speed, from_deg, w20 = wind
@@ -46,6 +49,7 @@ def fly(items, params: Params | None = None, seed: int = 0, wind: tuple[float, f
         raise ValueError("mission refused: " + "; ".join(str(p) for p in problems))
     ls = Lockstep(sim, ap)
     ls.record = record
+    ls.estimate = estimate
     ls.run(1.0)
     ok, why = ap.set_mode(M.AUTO)
     if not ok:
@@ -54,8 +58,81 @@ def fly(items, params: Params | None = None, seed: int = 0, wind: tuple[float, f
     if not ok:
         raise RuntimeError(why)
     t0 = time.perf_counter()
-    ls.run(max_s, until=lambda l: not l.ap.armed or l.sim.crashed)
+    ls.run(max_s, until=lambda l: not l.ap.armed or l.sim.crashed or (stop_when is not None and stop_when(l)))
     return Flight(ls, time.perf_counter() - t0, sim.time_s)
+
+
+FAILSAFE_EVENTS = {"Battery low": "battery low", "Battery critical": "battery critical",
+                   "Fence breach": "fence breach", "GCS heartbeat lost": "gcs lost"}
+
+
+class Watch:
+    """A `stop_when` for fly(): notes when and where each failsafe first acts and stops the flight
+    once the mission is complete (it would otherwise loiter until max_s). Needs record=True."""
+
+    def __init__(self) -> None:
+        self.failsafes: list[dict] = []
+        self.mission_complete = False
+        self._seen_events = 0
+
+    def __call__(self, ls: Lockstep) -> bool:
+        events = ls.ap.events
+        if len(events) == self._seen_events:
+            return False
+        new, self._seen_events = events[self._seen_events:], len(events)
+        for _, text in new:
+            kind = next((k for prefix, k in FAILSAFE_EVENTS.items() if text.startswith(prefix)), None)
+            if kind is not None and ls.log:
+                s = ls.log[-1]
+                self.failsafes.append({
+                    "kind": kind, "t_s": s.t, "item": s.current, "north_m": s.pos[0], "east_m": s.pos[1],
+                    "alt_m": -s.pos[2], "distance_home_m": math.hypot(s.pos[0], s.pos[1]),
+                    "battery_pct": 100.0 * s.battery_remaining, "text": text})
+            if text.startswith("Mission complete"):
+                self.mission_complete = True
+        return self.mission_complete
+
+
+def summarize(flight: Flight, items, watch: Watch | None = None) -> dict:
+    """What a pre-flight check or a campaign wants to know about a flown mission, SI and percent.
+
+    completed: not crashed, no failsafe, every NAV item reached, ended by landing (disarmed) or
+    mission complete. Cross-track and altitude errors are taken on waypoint legs, as `uav-gcs fly`
+    takes them. Duration is from arming to the end; energy is drawn from the pack in that time."""
+    from autopilot.navigator import NAV_COMMANDS
+    ap, sim, log = flight.ap, flight.sim, flight.lockstep.log
+    armed = [s for s in log if s.armed]
+    commands = {it.seq: it.command for it in items}
+    nav = {it.seq for it in items if it.command in NAV_COMMANDS and it.seq > 0}
+    legs = [s for s in armed if commands.get(s.current) == mavlink.MAV_CMD_NAV_WAYPOINT and s.mode == M.AUTO
+            and not s.on_ground]
+    xt = [abs(s.xtrack) for s in legs]
+    ae = [s.alt_target + s.pos[2] for s in legs]
+    dt = flight.lockstep.exchange_dt
+    energy_j = sum(s.battery_voltage * s.battery_current for s in armed) * dt
+    failsafes = watch.failsafes if watch is not None else []
+    reached = set(ap.reached)
+    crashed = sim.crashed
+    landed = not ap.armed and not crashed and any(t.startswith("Landed") for _, t in ap.events)
+    ended = "crashed" if crashed else ("landed" if landed else (
+        "mission complete" if watch is not None and watch.mission_complete else
+        ("disarmed" if not ap.armed else "time limit")))
+    last = log[-1] if log else None
+
+    def rms(v):
+        return math.sqrt(sum(x * x for x in v) / len(v)) if v else None
+    return {
+        "completed": (not crashed and not failsafes and nav <= reached and ended in ("landed", "mission complete")),
+        "crashed": crashed, "crash_reason": sim.crash_reason, "landed": landed, "end_reason": ended,
+        "waypoints_reached": len(nav & reached), "waypoints_total": len(nav),
+        "duration_s": (armed[-1].t - armed[0].t) if armed else 0.0,
+        "xtrack_rms_m": rms(xt), "xtrack_max_m": max(xt) if xt else None,
+        "alt_err_rms_m": rms(ae), "alt_err_max_m": max(map(abs, ae)) if ae else None,
+        "energy_wh": energy_j / 3600.0,
+        "battery_left_pct": 100.0 * last.battery_remaining if last else None,
+        "landed_distance_from_home_m": math.hypot(last.pos[0], last.pos[1]) if landed and last else None,
+        "failsafes": failsafes,
+    }
 
 
 def polygon_metrics(log, corners: list[tuple[float, float]], start_s: float = 0.0):

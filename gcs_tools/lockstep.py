@@ -27,6 +27,8 @@ class Sample:
     current: int
     battery_remaining: float
     on_ground: bool
+    battery_voltage: float = 0.0
+    battery_current: float = 0.0
 
 
 class Lockstep:
@@ -41,11 +43,16 @@ class Lockstep:
         self.exchange_dt = steps * sim.dt
         self.log: list[Sample] = []
         self.record = True
+        # Optional (truth, sensors) -> the truth sent as HIL_STATE_QUATERNION: a Monte Carlo run
+        # puts the sensors' errors into the state the autopilot flies on. The log keeps the truth.
+        self.estimate = None
 
     def step(self) -> None:
         sim, ap = self.sim, self.ap
         truth = sim.truth()
-        frames = self.sim_link.frames(truth, sim.sample_sensors())
+        sensors = sim.sample_sensors()
+        sent = truth if self.estimate is None else self.estimate(truth, sensors)
+        frames = self.sim_link.frames(sent, sensors)
         if self.ap_link.receive(frames):
             act = ap.step(truth.time_s)
             for cmd in self.sim_link.receive(self.ap_link.actuator_frame(act)):
@@ -54,7 +61,8 @@ class Lockstep:
             tel = ap.telemetry
             self.log.append(Sample(truth.time_s, truth.pos_ned, truth.airspeed, tel.target_altitude,
                                    tel.target_airspeed, tel.xtrack_error, ap.mode, ap.armed, ap.mission_current,
-                                   truth.battery_remaining, truth.on_ground))
+                                   truth.battery_remaining, truth.on_ground, truth.battery_voltage,
+                                   truth.battery_current))
         sim.advance(self.exchange_dt)
 
     def run(self, seconds: float, until=None) -> None:

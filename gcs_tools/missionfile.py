@@ -34,23 +34,32 @@ class Plan:
 
 
 def load(path: str | Path) -> Plan:
+    """Read, parse and validate as the vehicle would: refused with the first problems named."""
+    plan = parse(path)
+    for name, problems in plan_problems(plan).items():
+        if problems:
+            raise MissionFileError(f"{path}: {name}: " + "; ".join(str(p) for p in problems[:5]))
+    return plan
+
+
+def parse(path: str | Path) -> Plan:
+    """Read and parse, refusing only what is not a mission file; the plan is not validated."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError) as e:
         raise MissionFileError(f"{path}: cannot read: {e}") from None
     if text.lstrip().startswith("QGC WPL"):
-        plan = parse_waypoints(text, str(path))
-    elif text.lstrip().startswith("{"):
-        plan = parse_plan_json(text, str(path))
-    else:
-        raise MissionFileError(f"{path}: line 1: neither 'QGC WPL 110' nor a QGroundControl .plan (JSON)")
-    for kind, items, name in ((MISSION, plan.mission, "mission"), (FENCE, plan.fence, "fence"),
-                              (RALLY, plan.rally, "rally")):
-        problems = validate_plan(items, kind, 700)
-        if problems:
-            raise MissionFileError(f"{path}: {name}: " + "; ".join(str(p) for p in problems[:5]))
-    return plan
+        return parse_waypoints(text, str(path))
+    if text.lstrip().startswith("{"):
+        return parse_plan_json(text, str(path))
+    raise MissionFileError(f"{path}: line 1: neither 'QGC WPL 110' nor a QGroundControl .plan (JSON)")
+
+
+def plan_problems(plan: Plan) -> dict:
+    """validate_plan's problems for each of the three plans, by name."""
+    return {name: validate_plan(items, kind, 700) for kind, items, name in (
+        (MISSION, plan.mission, "mission"), (FENCE, plan.fence, "fence"), (RALLY, plan.rally, "rally"))}
 
 
 def parse_waypoints(text: str, source: str) -> Plan:

@@ -133,6 +133,13 @@ class PID:
         """Integral term, output units."""
         return self._integral
 
+    def set_integrator(self, value: float) -> None:
+        """Start the integral term at `value` (output units, within integrator_limit): engaging at a
+        known steady state without the transient of winding up to it."""
+        value = _finite("value", value)
+        lim = self.integrator_limit
+        self._integral = value if lim is None else min(lim, max(-lim, value))
+
     @property
     def info(self) -> PIDInfo:
         if self._info is None:

@@ -99,6 +99,16 @@ class StabilityController:
         for pid in self.loops().values():
             pid.reset()
 
+    def start_at_trim(self, pitch: float, roll: float, elevator: float, aileron: float, throttle: float) -> None:
+        """Integrators set so that, with every error zero, the loops hold this steady wings-level
+        trim (the outputs the integrators would otherwise wind up to over many seconds)."""
+        self.reset()
+        self.altitude.set_integrator(pitch)        # pitch command at zero altitude error
+        self.pitch_rate.set_integrator(-elevator)  # the rate loop's output is nose-up
+        self.course.set_integrator(roll)
+        self.roll_rate.set_integrator(aileron)
+        self.airspeed.set_integrator(throttle - self.limits.throttle_trim)
+
     # --- inner loops: attitude to surfaces --------------------------------------------------
     def attitude(self, dt: float, roll: float, pitch: float, p: float, q: float, r: float,
                  airspeed: float, roll_cmd: float, pitch_cmd: float) -> tuple[float, float]:
