@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
 
@@ -34,10 +35,34 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", action="store_true")
     p.add_argument("--plot", metavar="FILE.png")
     connect_default = "tcp:127.0.0.1:5760"
-    p = sub.add_parser("mission", help="upload, download or clear the mission, fence and rally points")
-    p.add_argument("action", choices=("upload", "download", "clear"))
+    p = sub.add_parser("montecarlo", help="robustness campaign over the seed's 95 %% bounds, wind, noise, battery")
+    p.add_argument("--runs", type=int, default=100)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--scenario", default="step-response", help="step-response, or a mission file to fly")
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="local processes (default: all cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask scheduler (tcp://HOST:8786)")
+    p.add_argument("--distribution", choices=("normal", "uniform"), default="normal",
+                   help="normal: the bounds are +-1.96 sigma; uniform: within the bounds")
+    p.add_argument("--replay", type=int, metavar="K", help="fly run K of the campaign alone and show it")
+    p.add_argument("--wind-max", type=float, metavar="M_S", help="steady wind drawn in [0, M_S]")
+    p.add_argument("--turbulence-max", type=float, metavar="W20", help="Dryden W20 drawn in [0, W20] m/s")
+    p.add_argument("--noise-scale", metavar="LO,HI", help="sensor error scale range (x the data file's)")
+    p.add_argument("--battery", metavar="LO,HI", help="initial charge range, percent")
+    p.add_argument("--time-margin", type=float, default=20.0, help="percent over the paper's times allowed")
+    p.add_argument("--pct-margin", type=float, default=5.0,
+                   help="percentage points over the paper's overshoot and steady-state error allowed")
+    p.add_argument("--max-sim-s", type=float, default=1800.0, help="mission scenario: simulated time limit")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--plot", metavar="DIR", help="histograms and tornado charts (a replay: its step responses)")
+    p = sub.add_parser("mission", help="upload, download or clear the mission, fence and rally points; "
+                       "check a mission file offline")
+    p.add_argument("action", choices=("upload", "download", "clear", "check"))
     p.add_argument("file", nargs="?", help=".waypoints or .plan")
     p.add_argument("--connect", default=connect_default)
+    p.add_argument("--wind", help="check: SPEED,FROM_DEG[,TURBULENCE_W20] as uav-gcs fly takes it")
+    p.add_argument("--battery", type=float, metavar="PCT", default=100.0, help="check: initial charge, percent")
+    p.add_argument("--seed", type=int, default=0, help="check: seed of the predicting flight")
+    p.add_argument("--json", action="store_true")
     p = sub.add_parser("param", help="list, get, set, save or load parameters")
     p.add_argument("action", choices=("list", "get", "set", "save", "load"))
     p.add_argument("args", nargs="*")
@@ -132,6 +157,10 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.command == "fly":
         return _fly(args)
+    if args.command == "montecarlo":
+        return _montecarlo(args)
+    if args.command == "mission" and args.action == "check":
+        return _mission_check(args)
     if args.command in ("mission", "param", "arm", "disarm", "mode", "rtl", "takeoff", "goto"):
         return _remote(args)
     if args.command in ("record", "plot", "watch"):
@@ -190,6 +219,115 @@ def _remote(args) -> int:
     except (ClientError, MissionFileError, ValueError, OSError) as e:
         print(f"uav-gcs {args.command}: error: {e}", file=sys.stderr)
         return 2
+
+
+def _pair(text: str | None, name: str, scale: float = 1.0) -> tuple[float, float] | None:
+    if text is None:
+        return None
+    try:
+        lo, hi = (float(v) * scale for v in text.split(","))
+    except ValueError:
+        raise ValueError(f"{name} {text!r}: expected LO,HI") from None
+    if not 0.0 <= lo <= hi:
+        raise ValueError(f"{name} {text!r}: expected 0 <= LO <= HI")
+    return lo, hi
+
+
+def _montecarlo(args) -> int:
+    import time
+    from dataclasses import replace
+    from pathlib import Path
+    from . import montecarlo as mc
+    from .missionfile import MissionFileError
+    try:
+        if args.runs < 1:
+            raise ValueError(f"--runs {args.runs}: at least 1 run")
+        if args.workers < 1:
+            raise ValueError(f"--workers {args.workers}: at least 1")
+        if args.replay is not None and args.replay < 0:
+            raise ValueError(f"--replay {args.replay}: run numbers start at 0")
+        campaign = mc.campaign_for(args.scenario, args.seed, args.distribution, args.max_sim_s)
+        env = campaign.env
+        if args.wind_max is not None:
+            env = replace(env, wind_max_mps=_nonnegative(args.wind_max, "--wind-max"))
+        if args.turbulence_max is not None:
+            env = replace(env, turbulence_max_w20_mps=_nonnegative(args.turbulence_max, "--turbulence-max"))
+        env = replace(env, noise_scale=_pair(args.noise_scale, "--noise-scale") or env.noise_scale,
+                      battery_charge=_pair(args.battery, "--battery", 0.01) or env.battery_charge)
+        if not (0.0 < env.battery_charge[0] and env.battery_charge[1] <= 1.0):
+            raise ValueError(f"--battery {args.battery}: charges within (0, 100] %")
+        campaign = replace(campaign, env=env)
+    except (MissionFileError, ValueError) as e:
+        print(f"uav-gcs montecarlo: error: {e}", file=sys.stderr)
+        return 2
+    if args.replay is not None:
+        record = mc.fly_run(campaign, args.replay, keep_series=bool(args.plot) and not campaign.is_mission)
+        if args.plot and "series" in record:
+            from .mc_plots import plot_replay
+            record["plots"] = plot_replay(record, args.plot)
+        record.pop("series", None)
+        _print(record, args.json, mc.replay_text)
+        return 0 if record["ok"] else 1
+    progress = mc.Progress(args.runs)
+    t0 = time.perf_counter()
+    try:
+        records = mc.run_campaign(campaign, args.runs, args.workers, args.scheduler, progress)
+    except (RuntimeError, OSError) as e:
+        print(f"uav-gcs montecarlo: error: {e}", file=sys.stderr)
+        return 2
+    wall = time.perf_counter() - t0
+    workers = "dask" if args.scheduler else args.workers
+    if campaign.is_mission:
+        report = mc.mission_report(campaign, records, wall, workers)
+        text = mc.mission_text
+    else:
+        report = mc.step_report(campaign, records, mc.fly_run(campaign, None), wall, workers,
+                                args.time_margin / 100.0, args.pct_margin)
+        text = mc.step_text
+    if args.plot:
+        from .mc_plots import plot_campaign
+        report["plots"] = plot_campaign(report, records, Path(args.plot))
+    if args.json:
+        report["records"] = records
+    _print(report, args.json, text)
+    return 0
+
+
+def _nonnegative(v: float, name: str) -> float:
+    import math
+    if not (math.isfinite(v) and v >= 0.0):
+        raise ValueError(f"{name} {v!r}: expected a finite number >= 0")
+    return v
+
+
+def _mission_check(args) -> int:
+    from .mission_check import check, text
+    from .missionfile import MissionFileError
+    try:
+        if not args.file:
+            raise ValueError("mission check needs a FILE (.waypoints or .plan)")
+        wind = _wind(args.wind)
+        if not 0.0 < args.battery <= 100.0:
+            raise ValueError(f"--battery {args.battery:g}: percent within (0, 100]")
+        result = check(args.file, wind=wind, battery_pct=args.battery, seed=args.seed)
+    except (MissionFileError, ValueError) as e:
+        print(f"uav-gcs mission check: error: {e}", file=sys.stderr)
+        return 2
+    _print(result, args.json, text)
+    return 0 if result["feasible"] else 1
+
+
+def _wind(text: str | None) -> tuple[float, float, float]:
+    """SPEED,FROM_DEG[,TURBULENCE_W20], as `uav-gcs fly --wind` takes it."""
+    if text is None:
+        return (0.0, 0.0, 0.0)
+    try:
+        parts = [float(v) for v in text.split(",")]
+    except ValueError:
+        parts = []
+    if len(parts) not in (2, 3) or parts[0] < 0 or (len(parts) == 3 and parts[2] < 0):
+        raise ValueError(f"--wind {text!r}: expected SPEED,FROM_DEG[,TURBULENCE_W20] (m/s, deg, m/s)")
+    return (parts[0], parts[1], parts[2] if len(parts) == 3 else 0.0)
 
 
 def _regress(args) -> int:

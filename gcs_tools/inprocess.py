@@ -9,7 +9,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot import modes as M
 from autopilot.params import Params
-from autopilot.mission import MISSION
+from autopilot.mission import FENCE, KIND_NAMES, MISSION, RALLY
 from autopilot.vehicle import Autopilot
 from sitl.simulator import Simulator
 from sitl.wind import WindModel
@@ -34,7 +34,7 @@ class Flight:
 
 def fly(items, params: Params | None = None, seed: int = 0, wind: tuple[float, float, float] = (0.0, 0.0, 0.0),
         max_s: float = 1800.0, sim: Simulator | None = None, battery_charge: float = 1.0,
-        record: bool = True, stop_when=None, estimate=None) -> Flight:
+        record: bool = True, stop_when=None, estimate=None, fence=(), rally=()) -> Flight:
     """Upload `items`, arm in AUTO and fly until disarmed, crashed, `stop_when(lockstep)` is true or
     max_s of simulated time. wind = (speed m/s, from deg, W20 turbulence m/s); `estimate` is
     Lockstep.estimate (the state the autopilot is sent)."""
@@ -44,9 +44,10 @@ def fly(items, params: Params | None = None, seed: int = 0, wind: tuple[float, f
         wm = WindModel(random.Random(f"{seed}/wind"), WindModel.steady_from(speed, from_deg), w20_mps=w20)
         sim = Simulator(seed=seed, wind=wm, battery_charge=battery_charge)
     ap = Autopilot(params or Params())
-    problems = ap.plans.replace(MISSION, items)
-    if problems:
-        raise ValueError("mission refused: " + "; ".join(str(p) for p in problems))
+    for kind, plan in ((MISSION, items), (FENCE, fence), (RALLY, rally)):
+        problems = ap.plans.replace(kind, plan) if plan or kind == MISSION else []
+        if problems:
+            raise ValueError(f"{KIND_NAMES[kind]} refused: " + "; ".join(str(p) for p in problems))
     ls = Lockstep(sim, ap)
     ls.record = record
     ls.estimate = estimate
