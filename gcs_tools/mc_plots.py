@@ -12,7 +12,7 @@ LABELS = {"rise_time_s": "rise time (s)", "peak_time_s": "peak time (s)", "overs
           "settling_time_s": "2 % settling (s)", "steady_state_error_pct": "steady-state error (%)",
           "xtrack_rms_m": "cross-track RMS (m)", "xtrack_max_m": "cross-track max (m)",
           "alt_err_rms_m": "altitude error RMS (m)", "battery_left_pct": "battery left (%)",
-          "duration_s": "duration (s)"}
+          "duration_s": "duration (s)", "completed": "completed (0/1)", "crashed": "crashed (0/1)"}
 
 
 def _pyplot():
@@ -45,6 +45,8 @@ def histograms(report: dict, records: list[dict], out: Path) -> str:
                              ("xtrack_rms_m", "xtrack_max_m", "alt_err_rms_m", "battery_left_pct", "duration_s")])]
     ncol = max(len(cells) for _, cells in rows)
     fig, axes = plt.subplots(len(rows), ncol, figsize=(3.0 * ncol, 2.5 * len(rows)), squeeze=False)
+    if report["scenario"] != "step-response":  # outcomes of the runs that did not crash
+        records = [r for r in records if r["ok"] and not r["outcome"]["crashed"]]
     for i, (name, cells) in enumerate(rows):
         for j, (key, metric, e) in enumerate(cells):
             ax = axes[i][j]
@@ -109,7 +111,8 @@ def plot_campaign(report: dict, records: list[dict], out_dir) -> list[str]:
                                  f"{loop} step: what moves each metric ({report['runs']} runs)"))
     else:
         files.append(tornado(report, list(report["sensitivity"]), out / "tornado.png",
-                             f"mission: what moves each outcome ({report['runs']} runs)"))
+                             f"mission: what moves each outcome ({report['runs']} runs; errors and battery "
+                             "over the runs that did not crash)"))
     return files
 
 

@@ -59,7 +59,7 @@ class Sensed:
             self._baro0, self._alt0 = sensors.pressure_alt_m, truth.alt_m
         rho = isa(truth.alt_m)[2]
         dp = sensors.diff_pressure_pa
-        airspeed = math.copysign(math.sqrt(2.0 * abs(dp) / rho), dp)
+        airspeed = math.sqrt(2.0 * max(dp, 0.0) / rho)  # a pitot reads no reverse flow
         return sensors.gyro, airspeed, self._alt0 + sensors.pressure_alt_m - self._baro0
 
     def measured(self, truth, sensors) -> Measured:
@@ -93,12 +93,21 @@ def _wind(x: dict) -> WindModel:
 
 def _start_in_air_mass(sim: Simulator) -> None:
     """start_in_trim places the aircraft trimmed in still air; in a steady wind its ground velocity
-    must carry the wind too, or it starts with an airspeed error of up to the wind speed."""
+    must carry the wind too, or it starts with an airspeed error of up to the wind speed.
+
+    The simulator has no public way to do this (start_in_trim could take the wind): this adds the
+    wind to the body velocity (state 3..5) and drops the cached derived quantities, as
+    start_in_trim itself ends. tests/test_montecarlo.py checks the airspeed it leaves."""
     wn, we, wd = sim.wind.steady_ned
-    r = quat_to_dcm(*sim.x[6:10])  # body to NED, row major
-    sim.x[3] += r[0] * wn + r[3] * we + r[6] * wd
-    sim.x[4] += r[1] * wn + r[4] * we + r[7] * wd
-    sim.x[5] += r[2] * wn + r[5] * we + r[8] * wd
+    if wn == we == wd == 0.0:
+        return
+    x = sim.x
+    r = quat_to_dcm(*x[6:10])  # body to NED, row major: body velocity += R^T wind
+    x[3] += r[0] * wn + r[3] * we + r[6] * wd
+    x[4] += r[1] * wn + r[4] * we + r[7] * wd
+    x[5] += r[2] * wn + r[5] * we + r[8] * wd
+    sim._aux = None
+    sim._start = sim._evaluate()
 
 
 def step_response_run(af: Airframe, x: dict, params: Params | None = None,

@@ -74,7 +74,7 @@ def sample(af: Airframe, seed: int, index: int, distribution: str = "normal",
         else:
             x[name] = float(rng.uniform(lo, hi))
     x["wind_mps"] = float(rng.uniform(0.0, env.wind_max_mps))
-    x["wind_from_deg"] = float(rng.uniform(0.0, 360.0))
+    x["wind_from_deg"] = float(rng.uniform(0.0, 360.0)) if env.wind_max_mps > 0.0 else 0.0
     x["turbulence_w20_mps"] = float(rng.uniform(0.0, env.turbulence_max_w20_mps))
     for key in ("gyro_noise_scale", "baro_noise_scale", "pitot_noise_scale"):
         x[key] = float(rng.uniform(*env.noise_scale))
@@ -232,7 +232,7 @@ def _values(records: list[dict], key: str) -> np.ndarray:
     for r in records:
         if r["ok"]:
             v = r["outcome"].get(key)
-            out.append(math.inf if v is None or v is False and key.endswith("diverged") else float(v))
+            out.append(math.inf if v is None else float(v))  # (a bool counts as 0 or 1)
     return np.array(out, dtype=float)
 
 
@@ -257,22 +257,23 @@ def _finite_or_none(x: float):
 
 def sensitivity(records: list[dict], inputs: list[str], outputs: list[str]) -> dict:
     """Spearman rank correlation of every input with every output over the runs that flew:
-    {output: [{"input", "rho", "p"} by |rho| descending]}. Constant columns (an input not varied,
-    an output the same in every run) have no rank correlation and are left out."""
+    {output: [{"input", "rho", "p", "n"} by |rho| descending]}. Constant columns (an input not
+    varied, an output the same in every run) have no rank correlation and are left out, and so is
+    an output with fewer than 5 runs."""
     from scipy.stats import spearmanr
     ok = [r for r in records if r["ok"]]
     result = {}
     for out in outputs:
         y = _values(ok, out)
         rows = []
-        if y.size >= 3 and np.unique(y).size > 1:
+        if y.size >= 5 and np.unique(y).size > 1:
             for name in inputs:
                 x = np.array([r["sample"][name] for r in ok], dtype=float)
                 if np.unique(x).size < 2:
                     continue
                 rho, p = spearmanr(x, y)
                 if math.isfinite(rho):
-                    rows.append({"input": name, "rho": float(rho), "p": float(p)})
+                    rows.append({"input": name, "rho": float(rho), "p": float(p), "n": int(y.size)})
         rows.sort(key=lambda d: -abs(d["rho"]))
         result[out] = rows
     return result
@@ -314,24 +315,31 @@ def step_report(campaign: Campaign, records: list[dict], nominal: dict | None, w
 
 
 def mission_report(campaign: Campaign, records: list[dict], wall_s: float, workers: int) -> dict:
+    """Completion and crash rates over the runs that flew; the other outcomes' percentiles and
+    sensitivities over the runs that did not crash (a crash's battery left says nothing)."""
     af = campaign.airframe or load_airframe()
     ok = [r for r in records if r["ok"]]
+    intact = [r for r in ok if not r["outcome"]["crashed"]]
     n = len(ok)
     outcomes = {}
     for key in ("xtrack_rms_m", "xtrack_max_m", "alt_err_rms_m", "alt_err_max_m", "battery_left_pct", "duration_s",
                 "energy_wh"):
-        v = np.array([r["outcome"][key] for r in ok if r["outcome"][key] is not None], dtype=float)
+        v = np.array([r["outcome"][key] for r in intact if r["outcome"][key] is not None], dtype=float)
         outcomes[key] = percentiles(v)
     failsafes: dict[str, int] = {}
     for r in ok:
         if r["outcome"]["failsafe"]:
             failsafes[r["outcome"]["failsafe"]] = failsafes.get(r["outcome"]["failsafe"], 0) + 1
-    outputs = ["xtrack_rms_m", "xtrack_max_m", "alt_err_rms_m", "battery_left_pct", "duration_s"]
+    inputs = sampled_inputs(af)
     return {**_common(campaign, records, wall_s, workers, af),
             "completion_rate_pct": 100.0 * sum(r["outcome"]["completed"] for r in ok) / n if n else None,
             "crash_rate_pct": 100.0 * sum(r["outcome"]["crashed"] for r in ok) / n if n else None,
-            "failsafes": failsafes, "outcomes": outcomes,
-            "sensitivity": sensitivity(records, sampled_inputs(af), outputs)}
+            "failsafes": failsafes, "outcomes": outcomes, "outcomes_over_runs": len(intact),
+            "sensitivity": {**sensitivity(ok, inputs, ["completed", "crashed"]),
+                            **sensitivity(intact, inputs, MISSION_SENSITIVITY)}}
+
+
+MISSION_SENSITIVITY = ["xtrack_rms_m", "xtrack_max_m", "alt_err_rms_m", "battery_left_pct", "duration_s"]
 
 
 def _common(campaign: Campaign, records: list[dict], wall_s: float, workers: int, af: Airframe) -> dict:
@@ -377,12 +385,12 @@ def _sampling_lines(r: dict) -> list[str]:
 
 
 def _tail_lines(r: dict, outputs: list[str], top: int = 3) -> list[str]:
-    lines = [f"sensitivity (Spearman rank correlation, top {top}; * p < 0.01):"]
+    lines = [f"sensitivity (Spearman rank correlation, top {top}; * p < 0.01 over at least 10 runs):"]
     placebo = []
     for out in outputs:
         rows = r["sensitivity"].get(out, [])
-        cells = [f"{d['input']} {d['rho']:+.2f}{'*' if d['p'] < 0.01 else ''}" for d in rows[:top]]
-        lines.append(f"  {out:<34} " + (", ".join(cells) if cells else "(constant: no ranking)"))
+        cells = [f"{d['input']} {d['rho']:+.2f}{'*' if d['p'] < 0.01 and d['n'] >= 10 else ''}" for d in rows[:top]]
+        lines.append(f"  {out:<34} " + (", ".join(cells) if cells else "(constant or under 5 runs: no ranking)"))
         placebo += [abs(d["rho"]) for d in rows if d["input"] == PLACEBO]
     if placebo:
         lines.append(f"  (KM, sampled but unused by the model, reaches |rho| {max(placebo):.2f}: "
@@ -428,6 +436,7 @@ def mission_text(r: dict) -> str:
              f"completed {r['completion_rate_pct']:.1f} %, crashed {r['crash_rate_pct']:.1f} %"
              + (", failsafes: " + ", ".join(f"{k} {v}" for k, v in r["failsafes"].items()) if r["failsafes"] else ""),
              f"{'outcome':<22}{'p5':>9}{'median':>9}{'p95':>9}"]
+    lines.append(f"(over the {r['outcomes_over_runs']} runs that did not crash)")
     for key, e in r["outcomes"].items():
         lines.append(f"{key:<22}{_cell(e['p5']):>9}{_cell(e['median']):>9}{_cell(e['p95']):>9}")
     return "\n".join(lines + _tail_lines(r, list(r["sensitivity"])))

@@ -1,0 +1,197 @@
+"""Monte Carlo campaigns: sampling, reproducibility (alone, pool, Dask), failures, sensitivity, CLI."""
+import io
+import json
+import math
+import subprocess
+import sys
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from gcs_tools import mc_scenarios as S
+from gcs_tools import montecarlo as mc
+from gcs_tools.plan import mission
+from gcs_tools.step_response import fly_step, metrics
+from autopilot.params import Params
+from sitl.simulator import DEFAULT_HOME, Simulator
+from sitl.wind import WindModel
+
+SHORT = {"airspeed": 2.0, "course": 3.0, "altitude": 4.0}  # s: enough for rise, peak and overshoot
+CALM = mc.Environment(wind_max_mps=0.0, turbulence_max_w20_mps=0.0, battery_charge=(1.0, 1.0), noise_scale=(0.0, 0.0))
+
+
+def outcomes(records):
+    return [(r["run"], r["sample"], r.get("outcome"), r.get("error")) for r in records]
+
+
+def test_run_k_draws_from_the_kth_child_of_the_campaign_seed(af):
+    child = np.random.SeedSequence(42).spawn(6)[5]
+    assert (mc.run_seed_sequence(42, 5).generate_state(4) == child.generate_state(4)).all()
+    assert mc.sample(af, 42, 5) == mc.sample(af, 42, 5)
+    assert mc.sample(af, 42, 5) != mc.sample(af, 42, 6) != mc.sample(af, 43, 5)
+
+
+@pytest.mark.parametrize("distribution", ["normal", "uniform"])
+def test_samples_follow_the_bounds(af, distribution):
+    xs = [mc.sample(af, 7, k, distribution) for k in range(3000)]
+    assert set(af.bounds) <= set(xs[0]) and len(af.bounds) >= 20
+    for name in ("CLa", "Cma", "Cmq", "KT"):
+        lo, hi = af.bounds[name]
+        v = np.array([x[name] for x in xs])
+        if distribution == "uniform":
+            assert lo <= v.min() and v.max() <= hi
+        else:  # the bounds are the 2.5 and 97.5 percentiles
+            assert np.mean(v < lo) == pytest.approx(0.025, abs=0.01)
+            assert np.mean(v > hi) == pytest.approx(0.025, abs=0.01)
+    charge = np.array([x["battery_charge"] for x in xs])
+    assert charge.min() >= mc.STEP_ENVIRONMENT.battery_charge[0] and charge.max() <= 1.0
+
+
+def test_calm_nominal_run_reproduces_the_reference_step_tests():
+    """Integrators started at the exact trim, 1 s lead and short windows measure the same response
+    as `uav-gcs step-response`'s 15 s settle (rise, peak and overshoot, which a short window keeps)."""
+    c = mc.Campaign("step-response", env=CALM)
+    got = mc.fly_run(c, None)["outcome"]
+    for loop in ("airspeed", "altitude"):
+        ref = metrics(fly_step(loop, Params()))
+        assert got[f"{loop}.rise_time_s"] == pytest.approx(ref["rise_time_s"], abs=0.03)
+        assert got[f"{loop}.peak_time_s"] == pytest.approx(ref["peak_time_s"], abs=0.05)
+        assert got[f"{loop}.overshoot_pct"] == pytest.approx(ref["overshoot_pct"], abs=1.5)
+
+
+def test_aircraft_starts_trimmed_in_the_air_mass():
+    wind = WindModel(__import__("random").Random(1), WindModel.steady_from(6.0, 30.0))
+    sim = Simulator(wind=wind)
+    sim.start_in_trim(18.0, 100.0)
+    assert abs(sim.truth().airspeed - 18.0) > 4.0  # still air's trim in a wind: the error to remove
+    S._start_in_air_mass(sim)
+    assert sim.truth().airspeed == pytest.approx(18.0, abs=0.02)
+
+
+def test_same_seed_same_campaign_serial_pool_and_replay_alike():
+    c = mc.Campaign("step-response", seed=11, windows=SHORT)
+    serial = mc.run_campaign(c, 4, workers=1)
+    pooled = mc.run_campaign(c, 4, workers=2)
+    assert all(r["ok"] for r in serial)
+    assert outcomes(serial) == outcomes(pooled)
+    assert outcomes([mc.fly_run(c, 2)]) == outcomes(serial[2:3])
+    other = mc.run_campaign(replace(c, seed=12), 1)
+    assert other[0]["outcome"] != serial[0]["outcome"]
+
+
+def test_a_run_that_cannot_trim_is_recorded_and_the_campaign_goes_on(af):
+    # Cm0 far outside the seed's bounds: some aircraft need more elevon than there is to trim.
+    wide = replace(af, bounds={**af.bounds, "Cm0": (-0.13, 0.0)})
+    c = mc.Campaign("step-response", seed=5, distribution="uniform", airframe=wide, windows=SHORT, env=CALM)
+    records = mc.run_campaign(c, 8, workers=2)
+    failed = [r for r in records if not r["ok"]]
+    assert len(records) == 8 and failed and len(failed) < 8
+    assert all("no trim" in r["error"] and r["seed"] == 5 for r in failed)
+    report = mc.step_report(c, records, None, 1.0, 1)
+    assert [f["run"] for f in report["failed"]] == [r["run"] for r in failed]
+    assert report["metrics"]["altitude"]["overshoot_pct"]["n"] == 8 - len(failed)
+    assert "failed runs: %d" % len(failed) in mc.step_text(report)
+
+
+def test_sensitivity_ranks_the_pitch_stiffness_first_for_the_altitude_overshoot(af):
+    # Only Cma and the unused KM vary (Cma's bounds widened so that 8 runs tell): Cma must lead
+    # the altitude overshoot's ranking, by far; the constant environment columns are skipped.
+    bounds = {"Cma": (-0.40, -0.15), "KM_seed": af.bounds["KM_seed"]}
+    c = mc.Campaign("step-response", seed=2, distribution="uniform", airframe=replace(af, bounds=bounds),
+                    windows=SHORT, env=CALM)
+    records = mc.run_campaign(c, 8, workers=2)
+    rows = mc.sensitivity(records, mc.sampled_inputs(c.airframe), ["altitude.overshoot_pct", "course.settling_time_s"])
+    ranking = rows["altitude.overshoot_pct"]
+    assert ranking[0]["input"] == "Cma" and abs(ranking[0]["rho"]) > 0.9
+    assert {d["input"] for d in ranking} == {"Cma", "KM_seed"}  # wind, noise, charge: constant
+    assert rows["course.settling_time_s"] == []  # never settles in 3 s: a constant output
+
+
+def test_sensitivity_and_percentiles_on_constant_and_unreached_columns():
+    records = [{"ok": True, "sample": {"a": float(k), "b": 1.0}, "outcome": {"y": float(k * k), "z": 3.0,
+                                                                           "w": None if k > 6 else float(k)}}
+               for k in range(10)]
+    rows = mc.sensitivity(records, ["a", "b"], ["y", "z", "w"])
+    assert [d["input"] for d in rows["y"]] == ["a"] and rows["y"][0]["rho"] == pytest.approx(1.0)
+    assert rows["z"] == []
+    assert rows["w"][0]["rho"] > 0.95  # unreached ranks as the largest (three tied)
+    p = mc.percentiles(mc._values(records, "w"))
+    assert p["p5"] == 0.0 and p["median"] == 4.0 and p["p95"] is None  # 30 % never reached
+
+
+def test_progress_shows_runs_rate_and_time_left():
+    clock = iter([0.0, 10.0, 20.0, 30.0, 40.0])
+    out = io.StringIO()
+    bar = mc.Progress(4, stream=out, now=lambda: next(clock))
+    bar.update({"ok": True})
+    bar.update({"ok": False})
+    lines = out.getvalue().splitlines()
+    assert "1/4 runs" in lines[0] and "0.1 runs/s" in lines[0] and "left 30s" in lines[0]
+    assert "2/4 runs" in lines[1] and "1 failed" in lines[1]
+
+
+def test_mission_campaign_reports_completion_and_errors():
+    items = mission(DEFAULT_HOME, (22, 0, 0, 40.0), (16, 300, 0, 50.0), (16, 300, 300, 50.0),
+                    (16, 0, 300, 50.0), (16, -150, 0, 30.0), (21, 0, 0, 0.0))
+    home = (DEFAULT_HOME.lat_deg, DEFAULT_HOME.lon_deg, DEFAULT_HOME.alt_m)
+    c = mc.Campaign("test-mission", seed=4, env=mc.MISSION_ENVIRONMENT, items=items, home=home, max_s=300.0)
+    records = mc.run_campaign(c, 3, workers=2)
+    assert all(r["ok"] for r in records), [r.get("error") for r in records]
+    done = [r["outcome"] for r in records]
+    report = mc.mission_report(c, records, 1.0, 2)
+    assert report["completion_rate_pct"] == pytest.approx(100.0 * sum(o["completed"] for o in done) / 3)
+    assert report["crash_rate_pct"] == pytest.approx(100.0 * sum(o["crashed"] for o in done) / 3)
+    flown = [o for o in done if o["completed"]]
+    assert flown, "no run completed the mission"
+    for o in flown:  # legs flown, pack drawn: figures a completed lap must have
+        assert 0.0 < o["xtrack_rms_m"] < 30.0 and o["duration_s"] > 100.0
+    for o, r in zip(done, records):
+        assert o["battery_left_pct"] < 100.0 * r["sample"]["battery_charge"]
+    assert f"completed {report['completion_rate_pct']:.1f} %" in mc.mission_text(report)
+
+
+def uav_gcs(*args):
+    return subprocess.run([sys.executable, "-m", "gcs_tools", *args], capture_output=True, text=True, timeout=120)
+
+
+def test_cli_campaign_json_and_replay_of_one_run_agree():
+    p = uav_gcs("montecarlo", "--runs", "2", "--seed", "9", "--workers", "2", "--json")
+    assert p.returncode == 0, p.stderr
+    report = json.loads(p.stdout)
+    assert "2/2 runs" in p.stderr and report["runs"] == 2 and report["timing"]["wall_s"] > 0
+    assert set(report["metrics"]) == {"airspeed", "course", "altitude"}
+    r = uav_gcs("montecarlo", "--seed", "9", "--replay", "1", "--json")
+    assert r.returncode == 0, r.stderr
+    alone = json.loads(r.stdout)
+    assert alone["sample"] == report["records"][1]["sample"]
+    assert alone["outcome"] == report["records"][1]["outcome"]
+
+
+@pytest.mark.parametrize("args, message", [
+    (("--runs", "0"), "--runs 0"),
+    (("--scenario", "/nonexistent/m.waypoints"), "/nonexistent/m.waypoints"),
+    (("--battery", "50"), "--battery"),
+    (("--workers", "0"), "--workers"),
+])
+def test_cli_bad_input_exits_2_naming_it(args, message):
+    p = uav_gcs("montecarlo", *args)
+    assert p.returncode == 2 and message in p.stderr and "Traceback" not in p.stderr
+
+
+def test_cli_malformed_mission_names_the_line(tmp_path):
+    bad = tmp_path / "bad.waypoints"
+    bad.write_text("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t23.1\t113.3\t20\t1\n1\t0\t3\t16\t0\t0\n")
+    p = uav_gcs("montecarlo", "--scenario", str(bad))
+    assert p.returncode == 2 and "line 3" in p.stderr and str(bad) in p.stderr
+
+
+def test_dask_cluster_on_loopback_gives_the_same_runs():
+    pytest.importorskip("distributed")
+    from distributed import LocalCluster
+    c = mc.Campaign("step-response", seed=11, windows=SHORT)
+    with LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1", dashboard_address=None,
+                      processes=True) as cluster:
+        assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
+        on_dask = mc.run_campaign(c, 4, scheduler=cluster.scheduler_address)
+    assert outcomes(on_dask) == outcomes(mc.run_campaign(c, 4, workers=1))
