@@ -62,6 +62,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--wind", help="check: SPEED,FROM_DEG[,TURBULENCE_W20] as uav-gcs fly takes it")
     p.add_argument("--battery", type=float, metavar="PCT", default=100.0, help="check: initial charge, percent")
     p.add_argument("--seed", type=int, default=0, help="check: seed of the predicting flight")
+    p.add_argument("--clearance", type=float, default=20.0, metavar="M",
+                   help="check: lowest altitude above home allowed (terrain clearance; the ground is level with home)")
     p.add_argument("--json", action="store_true")
     p = sub.add_parser("param", help="list, get, set, save or load parameters")
     p.add_argument("action", choices=("list", "get", "set", "save", "load"))
@@ -309,7 +311,9 @@ def _mission_check(args) -> int:
         wind = _wind(args.wind)
         if not 0.0 < args.battery <= 100.0:
             raise ValueError(f"--battery {args.battery:g}: percent within (0, 100]")
-        result = check(args.file, wind=wind, battery_pct=args.battery, seed=args.seed)
+        if not args.clearance >= 0.0:
+            raise ValueError(f"--clearance {args.clearance:g}: metres >= 0")
+        result = check(args.file, wind=wind, battery_pct=args.battery, seed=args.seed, clearance_m=args.clearance)
     except (MissionFileError, ValueError) as e:
         print(f"uav-gcs mission check: error: {e}", file=sys.stderr)
         return 2

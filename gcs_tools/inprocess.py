@@ -84,9 +84,10 @@ class Watch:
         for _, text in new:
             kind = next((k for prefix, k in FAILSAFE_EVENTS.items() if text.startswith(prefix)), None)
             if kind is not None and ls.log:
-                s = ls.log[-1]
-                self.failsafes.append({
-                    "kind": kind, "t_s": s.t, "item": s.current, "north_m": s.pos[0], "east_m": s.pos[1],
+                s = ls.log[-2] if len(ls.log) > 1 else ls.log[-1]  # the step before it acted: what was flown
+                self.failsafes.append({  # the mission item only while the mission is flown
+                    "kind": kind, "t_s": s.t, "item": s.current if s.mode == M.AUTO else None,
+                    "mode": M.mode_name(s.mode), "north_m": s.pos[0], "east_m": s.pos[1],
                     "alt_m": -s.pos[2], "distance_home_m": math.hypot(s.pos[0], s.pos[1]),
                     "battery_pct": 100.0 * s.battery_remaining, "text": text})
             if text.startswith("Mission complete"):

@@ -1,0 +1,243 @@
+"""`uav-gcs mission check FILE`: before anything flies, refuse what cannot be flown and predict the
+flight by flying it, in lockstep in-process, faster than real time.
+
+Refused (each problem names the item):
+- whatever the vehicle itself would refuse at upload (autopilot.mission.validate_plan: bad
+  parameters and frames, a DO_JUMP to an item that does not exist, to home or to itself, ...);
+- a leg shorter than the turns at its two ends need at the minimum turn radius (the fillet
+  tangents R tan(turn / 2)), when it is also shorter than the 3 R a Dubins path needs: the
+  navigator then has no way to make the turn and overshoots. The minimum turn radius is the
+  guidance's (Va + W)^2 / (g tan(bank)) at the fastest commanded airspeed, the bank the roll limit
+  or the stall protection, whichever is smaller; a loiter tighter than it, and NAV_TURN_RAD below
+  it, are refused too;
+- an altitude above the limit (FENCE_ALT_MAX) or below the terrain clearance (there is no terrain
+  model: the ground is taken level with home);
+- a LAND with no approach: no earlier position to line up from, or one closer than the
+  navigator's MIN_APPROACH_M (it would then approach from due south, wherever it is);
+- a speed change outside ARSPD_FBW_MIN..ARSPD_FBW_MAX.
+Predicted (when nothing is refused): duration, energy, battery left at the end, and where each
+failsafe would act. A flight that crashes, does not complete, or ends by a failsafe is a problem
+too: that mission does not come home on this battery in this wind.
+"""
+from __future__ import annotations
+
+import math
+import random
+import time
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from autopilot.control.stability import StabilityController
+from autopilot.guidance.follower import min_turn_radius
+from autopilot.mission import MissionItem, command_name
+from autopilot.navigator import MIN_APPROACH_M, NAV_COMMANDS
+from autopilot.params import Params
+from autopilot.vehicle import gains_from, limits_from
+from uavmath.geodesy import Home
+
+from . import missionfile
+
+C = mavlink
+TERRAIN_CLEARANCE_M = 20.0  # lowest waypoint above the ground: trees, masts and the thrower's field
+_LOITERS = {C.MAV_CMD_NAV_LOITER_UNLIM, C.MAV_CMD_NAV_LOITER_TURNS, C.MAV_CMD_NAV_LOITER_TIME,
+            C.MAV_CMD_NAV_LOITER_TO_ALT}
+_AT_ALTITUDE = {C.MAV_CMD_NAV_WAYPOINT, C.MAV_CMD_NAV_TAKEOFF} | _LOITERS
+
+
+def check(path, wind=(0.0, 0.0, 0.0), battery_pct: float = 100.0, seed: int = 0, params: Params | None = None,
+          clearance_m: float = TERRAIN_CLEARANCE_M, max_s: float = 3600.0) -> dict:
+    """The check's result as `--json` prints it. wind = (speed m/s, from deg, W20 turbulence m/s).
+    Raises MissionFileError for a file that is not a mission file at all."""
+    params = params or Params()
+    plan = missionfile.parse(path)
+    home = Home(*plan.home)
+    problems = []
+    for name, found in missionfile.plan_problems(plan).items():
+        problems += [{"item": p.seq, "plan": name, "reason": p.reason} for p in found]
+    radius = minimum_turn_radius(params, plan.mission, wind[0])
+    if not problems:
+        problems += flyability(plan.mission, home, params, radius, clearance_m)
+    result = {"file": str(path), "feasible": False, "problems": problems,
+              "conditions": {"wind_mps": wind[0], "wind_from_deg": wind[1], "turbulence_w20_mps": wind[2],
+                             "battery_pct": battery_pct, "seed": seed},
+              "limits": {"min_turn_radius_m": radius, "max_altitude_m": params["FENCE_ALT_MAX"],
+                         "terrain_clearance_m": clearance_m, "min_approach_m": MIN_APPROACH_M},
+              "predicted_duration_s": None, "predicted_energy_wh": None, "predicted_battery_left_pct": None,
+              "battery_failsafe": None, "failsafes": [], "flight": None}
+    if problems:
+        return result
+    prediction, flight_problems = predict(plan, home, params, wind, battery_pct / 100.0, seed, max_s)
+    result.update(prediction)
+    result["problems"] = flight_problems
+    result["feasible"] = not flight_problems
+    return result
+
+
+def minimum_turn_radius(params: Params, items, wind_speed: float) -> float:
+    """At the fastest airspeed the mission commands, in the steady wind."""
+    speeds = [params["AIRSPEED_CRUISE"]] + [it.param2 for it in items
+                                            if it.command == C.MAV_CMD_DO_CHANGE_SPEED and it.param2 > 0]
+    v = max(speeds)
+    bank = min(params.si("ROLL_LIMIT_DEG"), StabilityController(gains_from(params), limits_from(params)).bank_limit(v))
+    return min_turn_radius(v, wind_speed, bank)
+
+
+def flight_order(items) -> list[MissionItem]:
+    """NAV items in the order the mission flies them, each DO_JUMP taken once (repeating a loop
+    flies the same legs again, so once shows every leg)."""
+    order, jumped, k, budget = [], set(), 1, 4 * len(items)
+    while 0 < k < len(items) and budget > 0:
+        it, budget = items[k], budget - 1
+        if it.command in NAV_COMMANDS:
+            order.append(it)
+        elif it.command == C.MAV_CMD_DO_JUMP and it.param2 != 0 and it.seq not in jumped:
+            jumped.add(it.seq)
+            k = int(it.param1)
+            continue
+        k += 1
+    return order
+
+
+def _position(it: MissionItem, home: Home):
+    """Local (north, east) of a NAV item, or None where it has none ("here", RTL)."""
+    if it.command == C.MAV_CMD_NAV_RETURN_TO_LAUNCH or (it.lat_deg == 0.0 and it.lon_deg == 0.0):
+        return None
+    n, e, _ = it.position_ned(home)
+    return n, e
+
+
+def _height(it: MissionItem, home: Home) -> float:
+    return it.alt_m if it.frame == C.MAV_FRAME_GLOBAL_RELATIVE_ALT else it.alt_m - home.alt_m
+
+
+def _turn(p, w, n) -> float:
+    """Heading change at w flying p -> w -> n (rad, 0..pi)."""
+    a = math.atan2(w[1] - p[1], w[0] - p[0])
+    b = math.atan2(n[1] - w[1], n[0] - w[0])
+    return abs(math.remainder(b - a, 2.0 * math.pi))
+
+
+def flyability(items, home: Home, params: Params, radius: float, clearance_m: float) -> list[dict]:
+    problems: dict[tuple, dict] = {}
+
+    def add(item: int | None, reason: str, key=None) -> None:
+        problems.setdefault(key or (item, reason), {"item": item, "reason": reason})
+    if params["NAV_TURN_RAD"] < radius - 0.5:
+        add(None, f"NAV_TURN_RAD {params['NAV_TURN_RAD']:g} m is tighter than the minimum turn radius "
+                  f"{radius:.0f} m: the fillets cannot be flown")
+    for it in items[1:]:
+        if it.command in _AT_ALTITUDE:
+            h = _height(it, home)
+            if h > params["FENCE_ALT_MAX"]:
+                add(it.seq, f"item {it.seq} {command_name(it.command)}: altitude {h:.0f} m above home is above "
+                            f"the limit {params['FENCE_ALT_MAX']:g} m (FENCE_ALT_MAX)")
+            elif h < clearance_m:
+                add(it.seq, f"item {it.seq} {command_name(it.command)}: altitude {h:.0f} m above home is below the "
+                            f"terrain clearance {clearance_m:g} m (the ground taken level with home)")
+        if it.command in _LOITERS:
+            r = abs(it.param2 if it.command == C.MAV_CMD_NAV_LOITER_TO_ALT else it.param3) or params["WP_LOITER_RAD"]
+            if r < radius - 0.5:
+                add(it.seq, f"item {it.seq} {command_name(it.command)}: loiter radius {r:.0f} m is tighter than the "
+                            f"minimum turn radius {radius:.0f} m")
+        if it.command == C.MAV_CMD_DO_CHANGE_SPEED and it.param2 > 0 and not (
+                params["ARSPD_FBW_MIN"] <= it.param2 <= params["ARSPD_FBW_MAX"]):
+            add(it.seq, f"item {it.seq} DO_CHANGE_SPEED: {it.param2:g} m/s is outside ARSPD_FBW_MIN..MAX "
+                        f"({params['ARSPD_FBW_MIN']:g}..{params['ARSPD_FBW_MAX']:g} m/s)")
+    order = flight_order(items)
+    pos = [_position(it, home) for it in order]
+
+    def need(k: int) -> float:
+        """Tangent length the turn at order[k] takes from each of its legs: the navigator turns on a
+        fillet (or a Dubins path) at a waypoint followed by a waypoint; elsewhere it does not turn."""
+        if (not 0 < k < len(order) - 1 or order[k].command != C.MAV_CMD_NAV_WAYPOINT
+                or order[k + 1].command != C.MAV_CMD_NAV_WAYPOINT or None in pos[k - 1:k + 2]):
+            return 0.0
+        turn = _turn(pos[k - 1], pos[k], pos[k + 1])
+        return math.inf if turn > math.pi - 1e-3 else radius * math.tan(0.5 * turn)
+    for k in range(len(order) - 1):
+        a, b = order[k], order[k + 1]
+        if pos[k] is None or pos[k + 1] is None:
+            continue
+        length = math.hypot(pos[k + 1][0] - pos[k][0], pos[k + 1][1] - pos[k][1])
+        turns = need(k) + need(k + 1)
+        if length < min(turns, 3.0 * radius):
+            add(b.seq, f"item {b.seq}: the leg from item {a.seq} is {length:.0f} m; the turns at its ends need "
+                       f"{turns:.0f} m at the minimum turn radius {radius:.0f} m, and a Dubins path "
+                       f"{3 * radius:.0f} m", key=("leg", a.seq, b.seq))
+    for k, it in enumerate(order):
+        if it.command != C.MAV_CMD_NAV_LAND:
+            continue
+        prev = next((j for j in range(k - 1, -1, -1) if pos[j] is not None), None)
+        if pos[k] is None:
+            add(it.seq, f"item {it.seq} LAND: no touchdown point (latitude and longitude 0: 'here'), so no approach")
+        elif prev is None or order[prev].command == C.MAV_CMD_NAV_TAKEOFF:
+            add(it.seq, f"item {it.seq} LAND: no approach: no waypoint before it to line up from")
+        else:
+            d = math.hypot(pos[k][0] - pos[prev][0], pos[k][1] - pos[prev][1])
+            if d < MIN_APPROACH_M:
+                add(it.seq, f"item {it.seq} LAND: no approach: item {order[prev].seq} is {d:.0f} m from the "
+                            f"touchdown, at least {MIN_APPROACH_M:g} m are needed to line up")
+    return list(problems.values())
+
+
+def predict(plan, home: Home, params: Params, wind, charge: float, seed: int, max_s: float) -> tuple[dict, list]:
+    """Fly it in lockstep in-process; (prediction, problems the flight shows)."""
+    from sitl.simulator import Simulator
+    from sitl.wind import WindModel
+    from .inprocess import Watch, fly, summarize
+    speed, from_deg, w20 = wind
+    wm = WindModel(random.Random(f"{seed}/wind"), WindModel.steady_from(speed, from_deg), w20_mps=w20)
+    sim = Simulator(home=home, seed=seed, wind=wm, battery_charge=charge)
+    watch = Watch()
+    t0 = time.perf_counter()
+    try:
+        flight = fly(plan.mission, params, sim=sim, max_s=max_s, stop_when=watch, fence=plan.fence, rally=plan.rally)
+    except RuntimeError as e:  # arming or AUTO refused (a battery below BATT_ARM_VOLT)
+        return {"wall_time_s": time.perf_counter() - t0}, [{"item": None, "reason": f"not flown: {e}"}]
+    wall = time.perf_counter() - t0
+    s = summarize(flight, plan.mission, watch)
+    problems = []
+    for f in s["failsafes"]:
+        problems.append({"item": f["item"], "reason": (
+            f"{f['kind']} failsafe {_where(f)}, t = {f['t_s']:.0f} s, {f['distance_home_m']:.0f} m from home "
+            f"with {f['battery_pct']:.0f} % left")})
+    if s["crashed"]:
+        problems.append({"item": None, "reason": f"crashed: {s['crash_reason']}"})
+    elif not s["completed"] and not s["failsafes"]:
+        problems.append({"item": None, "reason": f"not completed: {s['end_reason']}, "
+                                                 f"{s['waypoints_reached']}/{s['waypoints_total']} NAV items reached"})
+    battery = next((f for f in s["failsafes"] if f["kind"].startswith("battery")), None)
+    return {"predicted_duration_s": s["duration_s"], "predicted_energy_wh": s["energy_wh"],
+            "predicted_battery_left_pct": s["battery_left_pct"], "battery_failsafe": battery,
+            "failsafes": s["failsafes"], "flight": s, "wall_time_s": wall,
+            "speedup": flight.sim_s / wall if wall > 0 else None}, problems
+
+
+def _where(f: dict) -> str:
+    return f"flying item {f['item']}" if f["item"] is not None else f"in {f['mode']}"
+
+
+def text(r: dict) -> str:
+    c, lim = r["conditions"], r["limits"]
+    lines = [f"{r['file']}: {'FEASIBLE' if r['feasible'] else 'NOT FEASIBLE'}",
+             f"conditions: wind {c['wind_mps']:g} m/s from {c['wind_from_deg']:g} deg, turbulence W20 "
+             f"{c['turbulence_w20_mps']:g} m/s, battery {c['battery_pct']:g} %; minimum turn radius "
+             f"{lim['min_turn_radius_m']:.0f} m"]
+    for p in r["problems"]:
+        lines.append(f"  problem{'' if p['item'] is None else ' (item %d)' % p['item']}: {p['reason']}")
+    if r["predicted_duration_s"] is not None:
+        f = r["flight"]
+        lines.append(f"predicted: {r['predicted_duration_s']:.0f} s ({r['predicted_duration_s'] / 60:.1f} min), "
+                     f"{r['predicted_energy_wh']:.1f} Wh, battery left {r['predicted_battery_left_pct']:.0f} % "
+                     f"at the end ({f['end_reason']})")
+        if f["xtrack_rms_m"] is not None:
+            lines.append(f"  cross-track RMS {f['xtrack_rms_m']:.1f} m, max {f['xtrack_max_m']:.1f} m; altitude error "
+                         f"RMS {f['alt_err_rms_m']:.1f} m")
+        b = r["battery_failsafe"]
+        lines.append("  battery failsafe: " + ("does not trigger" if b is None else
+                     f"{b['kind']} {_where(b)}, t = {b['t_s']:.0f} s, {b['north_m']:.0f} m N "
+                     f"{b['east_m']:.0f} m E of home, {b['alt_m']:.0f} m up, {b['battery_pct']:.0f} % left"))
+        lines.append(f"  predicted in {r['wall_time_s']:.1f} s wall ({r['speedup']:.0f}x real time)")
+    elif r["problems"]:
+        lines.append("not flown: the problems above come first")
+    return "\n".join(lines)

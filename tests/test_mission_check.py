@@ -1,0 +1,131 @@
+"""`uav-gcs mission check`: what cannot be flown is refused with its item; the rest is predicted."""
+import json
+import random
+import subprocess
+import sys
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mav
+
+from autopilot.params import Params
+from gcs_tools import missionfile
+from gcs_tools.inprocess import Watch, fly, summarize
+from gcs_tools.mission_check import check
+from gcs_tools.plan import mission
+from sitl.simulator import DEFAULT_HOME, Simulator
+from sitl.wind import WindModel
+from uavmath.geodesy import Home
+
+C = mav
+TAKEOFF = (C.MAV_CMD_NAV_TAKEOFF, 0, 0, 40.0)
+LANDING = ((C.MAV_CMD_NAV_WAYPOINT, -200, 0, 30.0), (C.MAV_CMD_NAV_LAND, 0, 0, 0.0))
+
+
+def write(tmp_path, *steps, name="m.waypoints"):
+    path = tmp_path / name
+    path.write_text(missionfile.format_waypoints(list(mission(DEFAULT_HOME, *steps))))
+    return path
+
+
+def problems_at(result, item):
+    return [p["reason"] for p in result["problems"] if p["item"] == item]
+
+
+@pytest.mark.parametrize("steps, item, words", [
+    # 40 m leg between two right angles: the fillets need 2 x 33 m, a Dubins path 99 m
+    ((TAKEOFF, (16, 300, 0, 50.0), (16, 300, 40, 50.0), (16, 0, 40, 50.0), *LANDING), 3, "leg from item 2"),
+    ((TAKEOFF, (16, 300, 0, 150.0), *LANDING), 2, "above the limit 120"),
+    ((TAKEOFF, (16, 300, 0, 10.0), *LANDING), 2, "below the terrain clearance"),
+    ((TAKEOFF, (16, 300, 0, 50.0), (16, 10, 0, 30.0), (21, 0, 0, 0.0)), 4, "LAND: no approach"),
+    ((TAKEOFF, (21, 0, 0, 0.0)), 2, "no waypoint before it"),
+    ((TAKEOFF, (16, 300, 0, 50.0), (C.MAV_CMD_DO_JUMP, 99, 1), *LANDING), 3, "not in this plan"),
+    ((TAKEOFF, (16, 300, 0, 50.0), (C.MAV_CMD_NAV_LOITER_TURNS, 300, 0, 50.0, 2, 0, 15), *LANDING), 3,
+     "loiter radius 15 m"),
+    ((TAKEOFF, (16, 300, 0, 50.0), (C.MAV_CMD_DO_CHANGE_SPEED, 0, 9), *LANDING), 3, "outside ARSPD_FBW_MIN"),
+])
+def test_unflyable_missions_are_refused_with_the_item(tmp_path, steps, item, words):
+    r = check(write(tmp_path, *steps))
+    assert not r["feasible"]
+    assert any(words in reason for reason in problems_at(r, item)), r["problems"]
+    assert r["predicted_duration_s"] is None  # refused before anything flies
+
+
+def test_strong_wind_widens_the_turn_beyond_the_fillet_radius(tmp_path):
+    path = write(tmp_path, TAKEOFF, (16, 400, 0, 50.0), (16, 400, 400, 50.0), *LANDING)
+    calm = check(path)
+    assert calm["feasible"], calm["problems"]
+    windy = check(path, wind=(14.0, 270.0, 0.0))
+    assert windy["limits"]["min_turn_radius_m"] == pytest.approx((18.0 + 14.0) ** 2 / (9.80665 * 1.0), rel=1e-3)
+    assert any("NAV_TURN_RAD 50 m is tighter" in reason for reason in problems_at(windy, None))
+
+
+def test_prediction_matches_a_flight_in_other_weather_of_the_same_wind():
+    """Predicted with seed 0 and no turbulence; flown with another seed in light turbulence."""
+    path = "missions/square.waypoints"
+    r = check(path, wind=(4.0, 250.0, 0.0))
+    assert r["feasible"], r["problems"]
+    plan = missionfile.load(path)
+    wind = WindModel(random.Random("9/wind"), WindModel.steady_from(4.0, 250.0), w20_mps=3.0)
+    watch = Watch()
+    flown = summarize(fly(plan.mission, sim=Simulator(home=Home(*plan.home), seed=9, wind=wind), stop_when=watch),
+                      plan.mission, watch)
+    assert flown["completed"] and flown["landed"]
+    assert r["predicted_duration_s"] == pytest.approx(flown["duration_s"], rel=0.05)
+    assert r["predicted_battery_left_pct"] == pytest.approx(flown["battery_left_pct"], abs=1.0)
+    assert r["battery_failsafe"] is None and r["flight"]["landed"]
+
+
+def test_battery_failsafe_is_located_and_makes_the_mission_infeasible(tmp_path):
+    # a square flown for ever: the low-battery failsafe (here at 45 % left, action: land) ends it
+    path = write(tmp_path, TAKEOFF, (16, 300, 0, 60.0), (16, 300, 300, 60.0), (16, 0, 300, 60.0),
+                 (16, 0, 0, 60.0), (C.MAV_CMD_DO_JUMP, 2, -1), *LANDING)
+    p = Params({"BATT_LOW_MAH": 1000, "BATT_FS_LOW_ACT": 2})
+    r = check(path, battery_pct=55.0, params=p)
+    b = r["battery_failsafe"]
+    assert not r["feasible"] and b["kind"] == "battery low" and b["item"] in (2, 3, 4, 5)
+    assert b["battery_pct"] == pytest.approx(100.0 * (1 - 1191 / 2191), abs=1.0)
+    assert any("battery low failsafe flying item" in reason for reason in problems_at(r, b["item"]))
+    assert r["flight"]["landed"] and r["predicted_battery_left_pct"] < b["battery_pct"]
+
+
+def test_low_charge_refused_at_arming():
+    r = check("missions/square.waypoints", battery_pct=30.0)
+    assert not r["feasible"] and "BATT_ARM_VOLT" in r["problems"][0]["reason"]
+
+
+def uav_gcs(*args):
+    return subprocess.run([sys.executable, "-m", "gcs_tools", *args], capture_output=True, text=True, timeout=120)
+
+
+def test_cli_json_offline():
+    p = uav_gcs("mission", "check", "missions/fenced_plan.plan", "--wind", "3,200", "--battery", "90", "--json")
+    assert p.returncode == 0, p.stderr
+    r = json.loads(p.stdout)
+    assert r["feasible"] is True and r["problems"] == []
+    assert 80.0 < r["predicted_battery_left_pct"] < 90.0 and 60.0 < r["predicted_duration_s"] < 300.0
+
+
+def test_cli_infeasible_exits_1_with_the_items(tmp_path):
+    path = write(tmp_path, TAKEOFF, (16, 300, 0, 150.0), *LANDING)
+    p = uav_gcs("mission", "check", str(path), "--json")
+    r = json.loads(p.stdout)
+    assert p.returncode == 1 and r["feasible"] is False and r["problems"][0]["item"] == 2
+    text = uav_gcs("mission", "check", str(path))
+    assert text.returncode == 1 and "NOT FEASIBLE" in text.stdout and "(item 2)" in text.stdout
+
+
+@pytest.mark.parametrize("args, message", [
+    (("/nonexistent/x.waypoints",), "/nonexistent/x.waypoints"),
+    (("missions/square.waypoints", "--wind", "fast"), "--wind"),
+    (("missions/square.waypoints", "--battery", "150"), "--battery"),
+])
+def test_cli_bad_input_exits_2(args, message):
+    p = uav_gcs("mission", "check", *args)
+    assert p.returncode == 2 and message in p.stderr and "Traceback" not in p.stderr
+
+
+def test_cli_malformed_file_names_the_line(tmp_path):
+    bad = tmp_path / "bad.waypoints"
+    bad.write_text("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t23.1\t113.3\t20\t1\n1\t0\t3\t16\t0\t0\t0\t0\tx\t113.3\t20\t1\n")
+    p = uav_gcs("mission", "check", str(bad))
+    assert p.returncode == 2 and "line 3" in p.stderr
