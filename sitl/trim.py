@@ -138,9 +138,18 @@ def trim(af: Airframe, cond: TrimCondition) -> TrimResult:
                 dx[I_OMEGA] * af.rotor_inertia / 0.01]
 
     omega0 = math.sqrt(0.05 * 0.5 * 1.225 * cond.airspeed ** 2 * af.S / af.KT)
-    z0 = [0.06, 0.0, 0.0, -0.05, 0.0, 0.4, omega0]
-    sol = least_squares(residual, z0, xtol=1e-14, ftol=1e-14, gtol=1e-14, max_nfev=2000,
-                        bounds=([-0.5, -0.5, -1.4, -1.0, -1.0, -0.5, 0.0], [0.8, 0.5, 1.4, 1.0, 1.0, 1.5, 1e4]))
+    bounds = ([-0.5, -0.5, -1.4, -1.0, -1.0, -0.5, 0.0], [0.8, 0.5, 1.4, 1.0, 1.0, 1.5, 1e4])
+    sol = None
+    # From a low throttle the solver can slide into the stopped-propeller corner (throttle at its
+    # bound, omega 0) and stop there: a few aircraft inside the seed's 95 % bounds do. Start again
+    # from more throttle before calling the condition untrimmable.
+    for throttle0 in (0.4, 0.6, 0.8):
+        z0 = [0.06, 0.0, 0.0, -0.05, 0.0, throttle0, omega0]
+        attempt = least_squares(residual, z0, xtol=1e-14, ftol=1e-14, gtol=1e-14, max_nfev=2000, bounds=bounds)
+        if sol is None or np.linalg.norm(attempt.fun) < np.linalg.norm(sol.fun):
+            sol = attempt
+        if np.linalg.norm(sol.fun) <= 1e-6:
+            break
     alpha, beta, phi, de, da, thr, omega = (float(v) for v in sol.x)
     x, inp = trim_state(af, cond, sol.x)
     inp = _with_voltage(af, model, x, inp)
