@@ -2,11 +2,13 @@
 
 Sampling. Every airframe number with 95 % bounds in the data file is drawn, either normal with
 the bounds as mean +- 1.96 sigma (so they are its 2.5 and 97.5 percentiles; the mean is the
-bounds' midpoint, which is the seed's value to within a few percent of the half-width) or uniform
-within them. With them: steady wind (speed uniform in [0, max], direction uniform), Dryden
-turbulence (W20 uniform in [0, max]), the gyro, baro and pitot noise and bias (each scaled by a
-factor uniform in [0.5, 2] of the data file's value), the battery's initial charge (uniform) and
-the seed of the sensor-noise and turbulence realisations.
+bounds' midpoint, from which the seed's value is at most a third of the half-width away: the
+paper rounds its bounds to four decimals) or uniform within them. KM is among them although the
+model does not use it (sitl/data): its rank correlations show what chance alone gives. With them,
+from the scenario's Environment: steady wind (speed uniform in [0, max], direction uniform),
+Dryden turbulence (W20 uniform in [0, max]), the gyro, baro and pitot noise and bias (each scaled
+by a factor uniform in the noise-scale range), the battery's initial charge (uniform) and the seed
+of the sensor-noise and turbulence realisations.
 
 Reproducibility. Run K draws from numpy's SeedSequence(campaign seed, spawn_key=(K,)), the K-th
 child `SeedSequence(seed).spawn()` would give, and the run is a pure function of its draws: run K
@@ -237,18 +239,12 @@ def _values(records: list[dict], key: str) -> np.ndarray:
 
 
 def percentiles(v: np.ndarray) -> dict:
+    """5th, 50th and 95th percentiles as order statistics (no interpolation, so an unreached
+    metric's +inf stays inf, reported as None: "not reached in that share of runs")."""
     if v.size == 0:
         return {"p5": None, "median": None, "p95": None, "n": 0}
-    p5, p50, p95 = np.percentile(v, [5, 50, 95], method="linear") if np.isfinite(v).all() else \
-        _percentiles_with_inf(v)
+    p5, p50, p95 = np.percentile(v, [5, 50, 95], method="inverted_cdf")
     return {"p5": _finite_or_none(p5), "median": _finite_or_none(p50), "p95": _finite_or_none(p95), "n": int(v.size)}
-
-
-def _percentiles_with_inf(v: np.ndarray):
-    # np.percentile interpolates inf with finite values to nan; order statistics stay honest.
-    s = np.sort(v)
-    idx = [min(len(s) - 1, max(0, int(math.ceil(q * len(s))) - 1)) for q in (0.05, 0.5, 0.95)]
-    return tuple(s[i] for i in idx)
 
 
 def _finite_or_none(x: float):
@@ -299,9 +295,9 @@ def step_report(campaign: Campaign, records: list[dict], nominal: dict | None, w
             meets_all &= within
             nominal_v = nominal["outcome"].get(f"{loop}.{m}") if nominal and nominal["ok"] else None
             metrics[loop][m] = {**percentiles(v), "paper": paper, "limit": limit, "nominal": nominal_v,
-                                "within_pct": 100.0 * within.mean() if v.size else None}
+                                "within_pct": float(100.0 * within.mean()) if v.size else None}
         diverged = sum(bool(r["outcome"].get(f"{loop}.diverged")) for r in ok)
-        metrics[loop]["all_within_pct"] = 100.0 * meets_all.mean() if ok else None
+        metrics[loop]["all_within_pct"] = float(100.0 * meets_all.mean()) if ok else None
         metrics[loop]["diverged"] = diverged
     outputs = [f"{loop}.{m}" for loop in S.LOOPS for m in S.METRICS]
     return {**_common(campaign, records, wall_s, workers, af),
