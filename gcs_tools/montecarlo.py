@@ -294,8 +294,13 @@ def step_report(campaign: Campaign, records: list[dict], nominal: dict | None, w
             within = v <= limit
             meets_all &= within
             nominal_v = nominal["outcome"].get(f"{loop}.{m}") if nominal and nominal["ok"] else None
+            # The same margins about this model's own nominal response: do the loops keep what
+            # they do on the seed's aircraft anywhere inside the bounds?
+            own = None if nominal_v is None or not v.size else float(
+                100.0 * (v <= spec_limit(m, nominal_v, time_margin, pct_margin)).mean())
             metrics[loop][m] = {**percentiles(v), "paper": paper, "limit": limit, "nominal": nominal_v,
-                                "within_pct": float(100.0 * within.mean()) if v.size else None}
+                                "within_pct": float(100.0 * within.mean()) if v.size else None,
+                                "within_nominal_pct": own}
         diverged = sum(bool(r["outcome"].get(f"{loop}.diverged")) for r in ok)
         metrics[loop]["all_within_pct"] = float(100.0 * meets_all.mean()) if ok else None
         metrics[loop]["diverged"] = diverged
@@ -409,10 +414,10 @@ def step_text(r: dict) -> str:
              f"airspeed {w['airspeed']:g} s, course {w['course']:g} s, altitude {w['altitude']:g} s "
              "(steady-state error: mean of the window's last 2 s)",
              f"within = share of runs within the paper's value + margin (times +{sp['time_margin_pct']:g} %, "
-             f"overshoot and error +{sp['pct_margin_points']:g} points); nominal = the seed's aircraft, calm, "
-             "perfect sensors",
+             f"overshoot and error +{sp['pct_margin_points']:g} points); vs nom. = the same margins about the "
+             "nominal, the seed's aircraft in calm air with perfect sensors",
              f"{'loop':<9}{'metric':<24}{'p5':>9}{'median':>9}{'p95':>9}{'nominal':>9}{'paper':>9}{'limit':>9}"
-             f"{'within':>9}"]
+             f"{'within':>9}{'vs nom.':>9}"]
     for loop in S.LOOPS:
         d = r["metrics"][loop]
         for m in S.METRICS:
@@ -420,7 +425,8 @@ def step_text(r: dict) -> str:
             win = w[loop] if m.endswith("_s") else None
             lines.append(f"{loop:<9}{m:<24}{_cell(e['p5'], win):>9}{_cell(e['median'], win):>9}"
                          f"{_cell(e['p95'], win):>9}{_cell(e['nominal'], win):>9}{e['paper']:>9.3f}{e['limit']:>9.3f}"
-                         f"{e['within_pct']:>8.1f}%")
+                         f"{e['within_pct']:>8.1f}%"
+                         + ("        -" if e["within_nominal_pct"] is None else f"{e['within_nominal_pct']:>8.1f}%"))
         lines.append(f"{loop:<9}{'all five within':<24}{d['all_within_pct']:>62.1f}%"
                      + (f"   diverged in {d['diverged']} runs" if d["diverged"] else ""))
     lines.append("(>Ns: not reached within the N s window in that share of runs)")
