@@ -110,8 +110,10 @@ def summarize(flight: Flight, items, watch: Watch | None = None) -> dict:
             and not s.on_ground]
     xt = [abs(s.xtrack) for s in legs]
     ae = [s.alt_target + s.pos[2] for s in legs]
-    dt = flight.lockstep.exchange_dt
-    energy_j = sum(s.battery_voltage * s.battery_current for s in armed) * dt
+    # Energy from the charge the pack's state lost (V dQ), not from V I: a held aircraft reports
+    # its motor's current but draws nothing until it is thrown.
+    energy_wh = sim.af.batt_C * sum(a.battery_voltage * (a.battery_remaining - b.battery_remaining)
+                                    for a, b in zip(armed, armed[1:]))
     failsafes = watch.failsafes if watch is not None else []
     reached = set(ap.reached)
     crashed = sim.crashed
@@ -130,7 +132,7 @@ def summarize(flight: Flight, items, watch: Watch | None = None) -> dict:
         "duration_s": (armed[-1].t - armed[0].t) if armed else 0.0,
         "xtrack_rms_m": rms(xt), "xtrack_max_m": max(xt) if xt else None,
         "alt_err_rms_m": rms(ae), "alt_err_max_m": max(map(abs, ae)) if ae else None,
-        "energy_wh": energy_j / 3600.0,
+        "energy_wh": energy_wh,
         "battery_left_pct": 100.0 * last.battery_remaining if last else None,
         "landed_distance_from_home_m": math.hypot(last.pos[0], last.pos[1]) if landed and last else None,
         "failsafes": failsafes,

@@ -328,14 +328,17 @@ def mission_report(campaign: Campaign, records: list[dict], wall_s: float, worke
         v = np.array([r["outcome"][key] for r in intact if r["outcome"][key] is not None], dtype=float)
         outcomes[key] = percentiles(v)
     failsafes: dict[str, int] = {}
+    endings: dict[str, int] = {}
     for r in ok:
-        if r["outcome"]["failsafe"]:
-            failsafes[r["outcome"]["failsafe"]] = failsafes.get(r["outcome"]["failsafe"], 0) + 1
+        o = r["outcome"]
+        if o["failsafe"]:
+            failsafes[o["failsafe"]] = failsafes.get(o["failsafe"], 0) + 1
+        endings[o["end_reason"]] = endings.get(o["end_reason"], 0) + 1
     inputs = sampled_inputs(af)
     return {**_common(campaign, records, wall_s, workers, af),
             "completion_rate_pct": 100.0 * sum(r["outcome"]["completed"] for r in ok) / n if n else None,
             "crash_rate_pct": 100.0 * sum(r["outcome"]["crashed"] for r in ok) / n if n else None,
-            "failsafes": failsafes, "outcomes": outcomes, "outcomes_over_runs": len(intact),
+            "failsafes": failsafes, "endings": endings, "outcomes": outcomes, "outcomes_over_runs": len(intact),
             "sensitivity": {**sensitivity(ok, inputs, ["completed", "crashed"]),
                             **sensitivity(intact, inputs, MISSION_SENSITIVITY)}}
 
@@ -436,7 +439,8 @@ def step_text(r: dict) -> str:
 def mission_text(r: dict) -> str:
     lines = [f"Monte Carlo, mission {r['scenario']}: {r['runs']} runs, seed {r['seed']}", *_sampling_lines(r),
              f"completed {r['completion_rate_pct']:.1f} %, crashed {r['crash_rate_pct']:.1f} %"
-             + (", failsafes: " + ", ".join(f"{k} {v}" for k, v in r["failsafes"].items()) if r["failsafes"] else ""),
+             + (", failsafes: " + ", ".join(f"{k} {v}" for k, v in r["failsafes"].items()) if r["failsafes"] else "")
+             + "; runs ended: " + ", ".join(f"{k} {v}" for k, v in sorted(r["endings"].items(), key=lambda kv: -kv[1])),
              f"{'outcome':<22}{'p5':>9}{'median':>9}{'p95':>9}"]
     lines.append(f"(over the {r['outcomes_over_runs']} runs that did not crash)")
     for key, e in r["outcomes"].items():
