@@ -8,8 +8,8 @@ Refused (each problem names the item):
   tangents R tan(turn / 2)), when it is also shorter than the 3 R a Dubins path needs: the
   navigator then has no way to make the turn and overshoots. The minimum turn radius is the
   guidance's (Va + W)^2 / (g tan(bank)) at the fastest commanded airspeed, the bank the roll limit
-  or the stall protection, whichever is smaller; a loiter tighter than it, and NAV_TURN_RAD below
-  it, are refused too;
+  or the stall protection, whichever is smaller; a loiter tighter than it in still air is refused
+  too (tighter than it in the wind, or NAV_TURN_RAD below it, is a warning: flown wide downwind);
 - an altitude above the limit (FENCE_ALT_MAX) or below the terrain clearance (there is no terrain
   model: the ground is taken level with home);
 - a LAND with no approach: no earlier position to line up from, or one closer than the
@@ -55,9 +55,12 @@ def check(path, wind=(0.0, 0.0, 0.0), battery_pct: float = 100.0, seed: int = 0,
     for name, found in missionfile.plan_problems(plan).items():
         problems += [{"item": p.seq, "plan": name, "reason": p.reason} for p in found]
     radius = minimum_turn_radius(params, plan.mission, wind[0])
+    warnings = []
     if not problems:
-        problems += flyability(plan.mission, home, params, radius, clearance_m)
-    result = {"file": str(path), "feasible": False, "problems": problems,
+        found, warnings = flyability(plan.mission, home, params, radius, clearance_m,
+                                     minimum_turn_radius(params, plan.mission, 0.0))
+        problems += found
+    result = {"file": str(path), "feasible": False, "problems": problems, "warnings": warnings,
               "conditions": {"wind_mps": wind[0], "wind_from_deg": wind[1], "turbulence_w20_mps": wind[2],
                              "battery_pct": battery_pct, "seed": seed},
               "limits": {"min_turn_radius_m": radius, "max_altitude_m": params["FENCE_ALT_MAX"],
@@ -117,14 +120,21 @@ def _turn(p, w, n) -> float:
     return abs(math.remainder(b - a, 2.0 * math.pi))
 
 
-def flyability(items, home: Home, params: Params, radius: float, clearance_m: float) -> list[dict]:
+def flyability(items, home: Home, params: Params, radius: float, clearance_m: float,
+               still_air_radius: float | None = None) -> tuple[list[dict], list[dict]]:
+    """(problems, warnings). `radius` is the minimum turn radius in the wind, at its worst
+    (downwind); `still_air_radius` the one no wind helps with. A loiter tighter than the still-air
+    radius cannot be flown; one tighter than the wind's, and NAV_TURN_RAD below it, are flown wide
+    downwind: warnings (uav-gcs fly completes missions/strong_wind in its 8 m/s wind so)."""
+    still_air_radius = radius if still_air_radius is None else still_air_radius
     problems: dict[tuple, dict] = {}
+    warnings: dict[tuple, dict] = {}
 
-    def add(item: int | None, reason: str, key=None) -> None:
-        problems.setdefault(key or (item, reason), {"item": item, "reason": reason})
+    def add(item: int | None, reason: str, key=None, to=problems) -> None:
+        to.setdefault(key or (item, reason), {"item": item, "reason": reason})
     if params["NAV_TURN_RAD"] < radius - 0.5:
         add(None, f"NAV_TURN_RAD {params['NAV_TURN_RAD']:g} m is tighter than the minimum turn radius "
-                  f"{radius:.0f} m: the fillets cannot be flown")
+                  f"{radius:.0f} m in this wind: fillets are flown wide downwind", to=warnings)
     for it in items[1:]:
         if it.command in _AT_ALTITUDE:
             h = _height(it, home)
@@ -136,9 +146,12 @@ def flyability(items, home: Home, params: Params, radius: float, clearance_m: fl
                             f"terrain clearance {clearance_m:g} m (the ground taken level with home)")
         if it.command in _LOITERS:
             r = abs(it.param2 if it.command == C.MAV_CMD_NAV_LOITER_TO_ALT else it.param3) or params["WP_LOITER_RAD"]
-            if r < radius - 0.5:
+            if r < still_air_radius - 0.5:
                 add(it.seq, f"item {it.seq} {command_name(it.command)}: loiter radius {r:.0f} m is tighter than the "
-                            f"minimum turn radius {radius:.0f} m")
+                            f"minimum turn radius {still_air_radius:.0f} m")
+            elif r < radius - 0.5:
+                add(it.seq, f"item {it.seq} {command_name(it.command)}: loiter radius {r:.0f} m is tighter than the "
+                            f"minimum turn radius {radius:.0f} m in this wind: flown wide downwind", to=warnings)
         if it.command == C.MAV_CMD_DO_CHANGE_SPEED and it.param2 > 0 and not (
                 params["ARSPD_FBW_MIN"] <= it.param2 <= params["ARSPD_FBW_MAX"]):
             add(it.seq, f"item {it.seq} DO_CHANGE_SPEED: {it.param2:g} m/s is outside ARSPD_FBW_MIN..MAX "
@@ -177,7 +190,7 @@ def flyability(items, home: Home, params: Params, radius: float, clearance_m: fl
             if d < MIN_APPROACH_M:
                 add(it.seq, f"item {it.seq} LAND: no approach: item {order[prev].seq} is {d:.0f} m from the "
                             f"touchdown, at least {MIN_APPROACH_M:g} m are needed to line up")
-    return list(problems.values())
+    return list(problems.values()), list(warnings.values())
 
 
 def predict(plan, home: Home, params: Params, wind, charge: float, seed: int, max_s: float) -> tuple[dict, list]:
@@ -223,8 +236,9 @@ def text(r: dict) -> str:
              f"conditions: wind {c['wind_mps']:g} m/s from {c['wind_from_deg']:g} deg, turbulence W20 "
              f"{c['turbulence_w20_mps']:g} m/s, battery {c['battery_pct']:g} %; minimum turn radius "
              f"{lim['min_turn_radius_m']:.0f} m"]
-    for p in r["problems"]:
-        lines.append(f"  problem{'' if p['item'] is None else ' (item %d)' % p['item']}: {p['reason']}")
+    for kind in ("problem", "warning"):
+        for p in r[kind + "s"]:
+            lines.append(f"  {kind}{'' if p['item'] is None else ' (item %d)' % p['item']}: {p['reason']}")
     if r["predicted_duration_s"] is not None:
         f = r["flight"]
         lines.append(f"predicted: {r['predicted_duration_s']:.0f} s ({r['predicted_duration_s'] / 60:.1f} min), "

@@ -50,13 +50,16 @@ def test_unflyable_missions_are_refused_with_the_item(tmp_path, steps, item, wor
     assert r["predicted_duration_s"] is None  # refused before anything flies
 
 
-def test_strong_wind_widens_the_turn_beyond_the_fillet_radius(tmp_path):
+def test_strong_wind_widens_the_minimum_turn_beyond_the_fillet_radius(tmp_path):
     path = write(tmp_path, TAKEOFF, (16, 400, 0, 50.0), (16, 400, 400, 50.0), *LANDING)
     calm = check(path)
     assert calm["feasible"], calm["problems"]
     windy = check(path, wind=(14.0, 270.0, 0.0))
     assert windy["limits"]["min_turn_radius_m"] == pytest.approx((18.0 + 14.0) ** 2 / (9.80665 * 1.0), rel=1e-3)
-    assert any("NAV_TURN_RAD 50 m is tighter" in reason for reason in problems_at(windy, None))
+    # flown wide downwind, not refused: missions/strong_wind completes in 8 m/s with a 69 m radius
+    assert any("NAV_TURN_RAD 50 m is tighter" in w["reason"] for w in windy["warnings"])
+    assert not any("NAV_TURN_RAD" in p["reason"] for p in windy["problems"])
+    assert windy["predicted_duration_s"] > calm["predicted_duration_s"]
 
 
 def test_prediction_matches_a_flight_in_other_weather_of_the_same_wind():
