@@ -18,7 +18,6 @@ import copy
 import math
 import random
 import time
-from dataclasses import replace
 
 from autopilot.params import Params
 from sitl.airframe import Airframe
@@ -27,7 +26,6 @@ from sitl.trim import TrimCondition, trim
 from sitl.wind import WindModel
 from uavmath.atmosphere import isa
 from uavmath.geodesy import Home
-from uavmath.rotations import quat_to_dcm
 
 from .step_response import (CONTROL_DT, STEPS, Measured, StepRun, control, controller_for, diverged, metrics,
                             response)
@@ -73,7 +71,7 @@ class Sensed:
     def truth_for_autopilot(self, truth, sensors):
         """For Lockstep.estimate: the truth frame with the sensed rates, airspeed and altitude."""
         rates, airspeed, alt = self.read(truth, sensors)
-        return replace(truth, rates=rates, airspeed=airspeed, alt_m=alt)
+        return truth._replace(rates=rates, airspeed=airspeed, alt_m=alt)
 
 
 def sampled_airframe(af: Airframe, x: dict) -> Airframe:
@@ -91,25 +89,6 @@ def _wind(x: dict) -> WindModel:
                      w20_mps=x["turbulence_w20_mps"])
 
 
-def _start_in_air_mass(sim: Simulator) -> None:
-    """start_in_trim places the aircraft trimmed in still air; in a steady wind its ground velocity
-    must carry the wind too, or it starts with an airspeed error of up to the wind speed.
-
-    The simulator has no public way to do this (start_in_trim could take the wind): this adds the
-    wind to the body velocity (state 3..5) and drops the cached derived quantities, as
-    start_in_trim itself ends. tests/test_montecarlo.py checks the airspeed it leaves."""
-    wn, we, wd = sim.wind.steady_ned
-    if wn == we == wd == 0.0:
-        return
-    x = sim.x
-    r = quat_to_dcm(*x[6:10])  # body to NED, row major: body velocity += R^T wind
-    x[3] += r[0] * wn + r[3] * we + r[6] * wd
-    x[4] += r[1] * wn + r[4] * we + r[7] * wd
-    x[5] += r[2] * wn + r[5] * we + r[8] * wd
-    sim._aux = None
-    sim._start = sim._evaluate()
-
-
 def step_response_run(af: Airframe, x: dict, params: Params | None = None,
                       windows: dict[str, float] | None = None, keep_series: bool = False) -> dict:
     """The paper's three step tests (+1 m/s, +10 deg, +1 m) from one trim of this aircraft.
@@ -124,7 +103,6 @@ def step_response_run(af: Airframe, x: dict, params: Params | None = None,
     sim = Simulator(af, seed=x["sim_seed"], wind=_wind(x), battery_charge=x["battery_charge"])
     trimmed = sim.start_in_trim(TRIM_AIRSPEED, altitude_agl=TRIM_ALTITUDE)  # ValueError: no trim
     t1 = time.thread_time()
-    _start_in_air_mass(sim)
     c, travel = controller_for(params, sim.throttle)
     d = math.radians
     c.start_at_trim(d(trimmed.pitch_deg), d(trimmed.roll_deg), d(trimmed.elevator_deg), d(trimmed.aileron_deg),

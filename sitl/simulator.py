@@ -146,7 +146,9 @@ class Simulator:
 
     def start_in_trim(self, airspeed: float, altitude_agl: float = 100.0, heading_rad: float = 0.0,
                       climb: float = 0.0, turn_radius: float = math.inf):
-        """Place the aircraft in steady trimmed flight (controls set to the trim) and return the trim."""
+        """Place the aircraft in steady trimmed flight (controls set to the trim) and return the trim.
+        Trim is flight relative to the air: in a steady wind the aircraft starts moving with the air
+        mass, so its airspeed is the trim's from the first step."""
         from .trim import TrimCondition, trim, trim_state
         cond = TrimCondition(airspeed, climb, turn_radius, self.home.alt_m + altitude_agl,
                              max(1e-6, 1.0 - self.x[I_CHARGE] / self.af.batt_C))
@@ -160,6 +162,11 @@ class Simulator:
             from uavmath.rotations import quat_to_euler as q2e
             phi, theta, _ = q2e(*x[6:10])
             x[6:10] = euler_to_quat(phi, theta, heading_rad)
+        wn, we, wd = self.wind.steady_ned
+        r = quat_to_dcm(*x[6:10])  # body velocity += R^T wind
+        x[3] += r[0] * wn + r[3] * we + r[6] * wd
+        x[4] += r[1] * wn + r[4] * we + r[7] * wd
+        x[5] += r[2] * wn + r[5] * we + r[8] * wd
         t = self.af.servo_travel
         self.set_controls(inp.left_cmd / t, inp.right_cmd / t, inp.throttle)
         self.held = False

@@ -61,12 +61,17 @@ def test_calm_nominal_run_reproduces_the_reference_step_tests():
 
 
 def test_aircraft_starts_trimmed_in_the_air_mass():
+    """Trim is relative to the air: in a steady wind start_in_trim gives the trim airspeed, and the
+    ground velocity carries the wind."""
     wind = WindModel(__import__("random").Random(1), WindModel.steady_from(6.0, 30.0))
     sim = Simulator(wind=wind)
     sim.start_in_trim(18.0, 100.0)
-    assert abs(sim.truth().airspeed - 18.0) > 4.0  # still air's trim in a wind: the error to remove
-    S._start_in_air_mass(sim)
-    assert sim.truth().airspeed == pytest.approx(18.0, abs=0.02)
+    t = sim.truth()
+    assert t.airspeed == pytest.approx(18.0, abs=0.02)
+    still = Simulator()
+    still.start_in_trim(18.0, 100.0)
+    for got, calm, w in zip(t.vel_ned, still.truth().vel_ned, wind.steady_ned):
+        assert got == pytest.approx(calm + w, abs=1e-9)
 
 
 def test_same_seed_same_campaign_serial_pool_and_replay_alike():
