@@ -55,6 +55,8 @@ import math
 import random
 from dataclasses import dataclass
 
+from .jit import jit
+
 FT_M = 0.3048
 # W20 (wind speed at 20 ft) for the MIL-F-8785C low-altitude intensity levels: 15, 30, 45 kt.
 TURBULENCE_W20 = {"light": 7.7, "moderate": 15.4, "severe": 23.1}
@@ -89,6 +91,7 @@ def _vec3(name: str, value: object) -> tuple[float, float, float]:
             _real(f"{name}[2]", items[2]))
 
 
+@jit  # twice per wind step, with a series loop: worth compiling (see jit.py)
 def _step_coeffs(theta: float) -> tuple[float, float, float, float]:
     """exp(-theta) and the Cholesky factor (c11, c21, c22) of one step's noise covariance.
 
