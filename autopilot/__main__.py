@@ -8,17 +8,26 @@ from pathlib import Path
 
 from uavlink.urls import parse_url
 
+# Native runs serve this machine only; other interfaces are opted in by URL (the Docker image does).
+DEFAULT_SIM = "udpin:127.0.0.1:14560"
+DEFAULT_GCS = ["udpout:127.0.0.1:14550", "tcpin:127.0.0.1:5760"]
+
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="uav-autopilot", description=__doc__)
-    ap.add_argument("--sim", default="udpin:127.0.0.1:14560", help="where the HIL link listens (udpin:ADDR:PORT)")
+    ap.add_argument("--sim", default=DEFAULT_SIM, help="where the HIL link listens (udpin:ADDR:PORT)")
     ap.add_argument("--gcs", action="append", default=None,
                     help="ground-station link, repeatable: udpout:HOST:PORT, udpin:ADDR:PORT, tcpin:ADDR:PORT "
                          "(default: udpout:127.0.0.1:14550 and tcpin:127.0.0.1:5760)")
     ap.add_argument("--state-dir", default=".uav-state", help="where parameters and plans persist")
     ap.add_argument("--params", help="parameter file (default STATE_DIR/params.parm)")
     ap.add_argument("--plans", help="mission/fence/rally file (default STATE_DIR/plans.json)")
-    ap.add_argument("--stats", help="on exit, write control-loop timing and CPU time (JSON) here")
+    ap.add_argument("--stats", help="on exit, write control-loop timing, missed deadlines, dropped input "
+                                    "and signing counters (JSON) here")
+    ap.add_argument("--signing-key", metavar="FILE",
+                    help="MAVLink 2 signing key: 32 raw bytes, 64 hex digits, or a passphrase (SHA-256, as "
+                         "MAVProxy's 'signing setup'). Unsigned writes are then refused. Without it, a key set "
+                         "by SETUP_SIGNING is kept in STATE_DIR/signing.key")
     ap.add_argument("-v", "--verbose", action="store_true")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
@@ -27,7 +36,7 @@ def main(argv: list[str] | None = None) -> int:
         sim = parse_url(args.sim)
         if sim.kind != "udpin":
             raise ValueError(f"--sim {args.sim}: the HIL link must be udpin:ADDR:PORT")
-        gcs = [parse_url(u) for u in (args.gcs or ["udpout:127.0.0.1:14550", "tcpin:127.0.0.1:5760"])]
+        gcs = [parse_url(u) for u in (args.gcs or DEFAULT_GCS)]
         for u in gcs:
             if u.kind == "tcp":
                 raise ValueError(f"--gcs {u}: use tcpin:ADDR:PORT to serve TCP ground stations")
@@ -38,9 +47,14 @@ def main(argv: list[str] | None = None) -> int:
     state.mkdir(parents=True, exist_ok=True)
     params = Path(args.params) if args.params else state / "params.parm"
     plans = Path(args.plans) if args.plans else state / "plans.json"
+    key = Path(args.signing_key) if args.signing_key else state / "signing.key"
+    from .persistence import StoreError
     from .process import run
     try:
-        return run(sim, gcs, params, plans, args.stats)
+        return run(sim, gcs, params, plans, args.stats, key, args.signing_key is not None)
+    except StoreError as e:
+        print(f"uav-autopilot: error: --signing-key: {e}", file=sys.stderr)
+        return 2
     except OSError as e:
         print(f"uav-autopilot: error: {e}", file=sys.stderr)
         return 1

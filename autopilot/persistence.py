@@ -49,15 +49,18 @@ class StoreError(ValueError):
 
 # --- files ---------------------------------------------------------------------------------
 
-def atomic_write(path: Path, text: str) -> None:
-    """Replace `path` with `text` (UTF-8) so that no crash can leave a partial file."""
+def atomic_write(path: Path, text: str, mode: int | None = None) -> None:
+    """Replace `path` with `text` (UTF-8) so that no crash can leave a partial file. `mode`:
+    the new file's permissions (default: the old file's, or 0644); the temporary file is 0600
+    from its creation, so a secret is never readable by others, even for a moment."""
     path = Path(path)
     directory = path.parent
     data = text.encode("utf-8")
-    try:
-        mode = stat.S_IMODE(os.stat(path).st_mode)
-    except FileNotFoundError:
-        mode = 0o644
+    if mode is None:
+        try:
+            mode = stat.S_IMODE(os.stat(path).st_mode)
+        except FileNotFoundError:
+            mode = 0o644
     fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as f:
@@ -236,6 +239,39 @@ def load_params(path) -> tuple[Params, list[str]]:
         else:
             first_line[pl.name] = pl.lineno
     return Params(values), warnings
+
+
+# --- signing key ---------------------------------------------------------------------------
+
+def load_signing_key(path) -> bytes | None:
+    """The key in a key file (32 raw bytes, 64 hex digits or a passphrase); None when there is no
+    file; StoreError naming the file when it cannot be used."""
+    from autopilot.services.signing import SigningKeyError, parse_key
+
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        return None
+    except OSError as e:
+        raise StoreError(f"{path}: cannot read: {e.strerror or e}") from None
+    try:
+        return parse_key(data, str(path))
+    except SigningKeyError as e:
+        raise StoreError(str(e)) from None
+
+
+def save_signing_key(path, key: bytes | None) -> None:
+    """Store a key as hex, readable by its owner only (0600), atomically; None removes the file."""
+    path = Path(path)
+    if key is None:
+        try:
+            path.unlink()
+        except FileNotFoundError:
+            pass
+        _fsync_dir(path.parent)
+        return
+    atomic_write(path, key.hex() + "\n", mode=0o600)
 
 
 # --- plans ---------------------------------------------------------------------------------

@@ -4,12 +4,19 @@ HIL link: a UDP server (`--sim udpin:...`) the simulator sends its frames to; ev
 one autopilot step on simulator time and answers with HIL_ACTUATOR_CONTROLS. Ground stations:
 any number of `--gcs` URLs; udpin and tcpin serve several clients, each with its own session.
 Wall time (time.monotonic) drives only heartbeats, streams, transfer retries and link timeouts.
+
+Edges that hostile traffic reaches: the HIL port listens to one simulator (the first peer whose
+frames parse; another is heard only once that one has been silent past FS_SIM_TIMEOUT); every
+ground-station datagram goes through its session, whose count is capped per endpoint
+(MAX_UDP_SESSIONS, idle ones expire); file paths come from the command line only.
 """
 from __future__ import annotations
 
 import asyncio
 import functools
+import ipaddress
 import logging
+import os
 import signal
 import time
 from collections import deque
@@ -23,24 +30,45 @@ from uavlink.urls import Url
 from .hil import HilLink
 from .mission import PlanStore
 from .params import Params
-from .persistence import StoreError, load_params, load_plans, save_params, save_plans
+from .persistence import (StoreError, load_params, load_plans, load_signing_key, save_params, save_plans,
+                          save_signing_key)
 from .services.gcs import GcsSession, VehicleHub
+from .services.signing import Signing
 from .vehicle import Autopilot
 
 log = logging.getLogger("uav-autopilot")
 TICK_S = 0.02
-UDP_CLIENT_EXPIRY_S = 30.0
+UDP_CLIENT_EXPIRY_S = 30.0   # a UDP ground station silent this long (or never heard) is forgotten
+MAX_UDP_SESSIONS = 32        # per udpin endpoint; beyond it the longest-silent one is dropped
+DEADLINE_FACTOR = 2.0        # a control period over this many times the median is a missed deadline
+
+
+def is_local(peer) -> bool:
+    """The peer (an (addr, port) tuple or a TCP StreamWriter) is on this machine."""
+    if hasattr(peer, "get_extra_info"):
+        peer = peer.get_extra_info("peername")
+    try:
+        return ipaddress.ip_address(peer[0]).is_loopback
+    except (TypeError, ValueError, IndexError):
+        return False
 
 
 class AutopilotProcess:
-    def __init__(self, sim_url: Url, gcs_urls: list[Url], params_path: Path | None, plans_path: Path | None) -> None:
-        self.params_path, self.plans_path = params_path, plans_path
+    def __init__(self, sim_url: Url, gcs_urls: list[Url], params_path: Path | None, plans_path: Path | None,
+                 key_path: Path | None = None, key_fixed: bool = False) -> None:
+        """`key_path`: the signing key file; `key_fixed`: it was given as --signing-key (it must be
+        good, and MAVLink cannot change it); otherwise it is where SETUP_SIGNING keeps a key."""
+        self.params_path, self.plans_path, self.key_path = params_path, plans_path, key_path
         params, plans, problems = self._load()
+        key, key_problem = self._load_key(key_fixed)
         self.ap = Autopilot(params, plans)
-        self.hub = VehicleHub(self.ap, time.monotonic(), on_param_set=self._save_params,
-                              on_plans_changed=lambda kind: self._save_plans())
-        for text in problems:
-            self.hub.say(mavlink.MAV_SEVERITY_ERROR, text[:50])
+        now = time.monotonic()
+        self.signing = Signing(key, time.time(), now, fixed=key_fixed or key_problem is not None)
+        self.hub = VehicleHub(self.ap, now, on_param_set=self._save_params,
+                              on_plans_changed=lambda kind: self._save_plans(), signing=self.signing,
+                              on_signing_key=self._save_key)
+        for short, text in problems + ([key_problem] if key_problem else []):
+            self.hub.problem_at_boot(mavlink.MAV_SEVERITY_ERROR, short)
             log.error(text)
         self.hil = HilLink(self.ap, int(params["SYSID_THISMAV"]))
         self.sim_url = sim_url
@@ -49,24 +77,61 @@ class AutopilotProcess:
         self.endpoints: list = []
         self.last_hil_wall: float | None = None
         self.hil_frames = 0
+        self.hil_peer = None          # the simulator's address, once its frames parse
+        self.hil_foreign = 0          # datagrams on the HIL port from anyone else, dropped
+        self.sessions_dropped = 0
         self.step_periods: deque[float] = deque(maxlen=5000)  # wall s between control steps
+        self.steps = 0
+        self.missed_deadlines = 0     # see DEADLINE_FACTOR, against the median of the last periods
+        self._median_period: float | None = None
 
     # --- persistence ----------------------------------------------------------------------------
     def _load(self):
+        """Parameters and plans; a file that cannot be used is refused whole and the vehicle
+        starts on defaults. Problems as (STATUSTEXT of at most 50 characters, full log line)."""
         problems = []
         params, plans = Params(), PlanStore()
         if self.params_path is not None:
             try:
                 params, warnings = load_params(self.params_path)
-                problems += warnings
+                problems += [(f"{self.params_path.name}: duplicate name"[:50], w) for w in warnings]
             except StoreError as e:
-                problems.append(f"{e}; starting on default parameters")
+                problems.append((f"{self.params_path.name} refused: default params"[:50],
+                                 f"{e}; starting on default parameters"))
         if self.plans_path is not None:
             try:
                 plans = load_plans(self.plans_path)
             except StoreError as e:
-                problems.append(f"{e}; starting with no stored plans")
+                problems.append((f"{self.plans_path.name} refused: no plans"[:50],
+                                 f"{e}; starting with no stored plans"))
         return params, plans, problems
+
+    def _load_key(self, fixed: bool):
+        """The signing key. One given with --signing-key that cannot be read is fatal (raised);
+        a stored one that cannot be read leaves signing on with a key nobody has, so nothing can
+        write until the file is fixed: failing open would let anyone in."""
+        if self.key_path is None:
+            return None, None
+        try:
+            key = load_signing_key(self.key_path)
+        except StoreError:
+            if fixed:
+                raise
+            key = None
+            problem = (f"{self.key_path.name} refused: writes locked"[:50],
+                       f"{self.key_path}: signing key unusable; every write refused until it is fixed")
+            return os.urandom(32), problem
+        if fixed and key is None:
+            raise StoreError(f"{self.key_path}: no such signing key file")
+        if key is not None and os.stat(self.key_path).st_mode & 0o077:
+            log.warning("%s: the signing key is readable by others (chmod 600)", self.key_path)
+        return key, None
+
+    def _save_key(self, key: bytes | None) -> None:
+        if self.key_path is None:
+            raise OSError("no place to keep a signing key")
+        save_signing_key(self.key_path, key)
+        log.warning("signing %s by SETUP_SIGNING (%s)", "key set" if key else "turned off", self.key_path)
 
     def _save_params(self, name: str, value: float) -> None:
         if self.params_path is not None:
@@ -78,14 +143,19 @@ class AutopilotProcess:
 
     # --- links -----------------------------------------------------------------------------------
     def _on_hil(self, data: bytes, peer) -> None:
+        if self.hil_peer is not None and peer != self.hil_peer:
+            self.hil_foreign += 1  # one simulator: the rest of the world cannot fly the aircraft
+            return
         if self.hil.receive(data):
+            self.hil_peer = peer
             self.hil_frames += 1
             now = time.monotonic()
             if self.last_hil_wall is not None:
-                self.step_periods.append(now - self.last_hil_wall)
+                self._period(now - self.last_hil_wall)
             if not self.hub.sim_link_ok:
                 self.hub.sim_link_ok = True
-                self.hub.say(mavlink.MAV_SEVERITY_INFO, "Simulator link up")
+                gap = "" if self.last_hil_wall is None else f" after {now - self.last_hil_wall:.1f} s"
+                self.hub.say(mavlink.MAV_SEVERITY_INFO, f"Simulator link up{gap}")
             self.last_hil_wall = now
             t = self.hil._t()
             act = self.ap.step(t)
@@ -95,19 +165,40 @@ class AutopilotProcess:
             for session, ep, gcs_peer in list(self.sessions.values()):
                 ep.send(session.stream(t), gcs_peer)
 
+    def _period(self, period: float) -> None:
+        self.steps += 1
+        self.step_periods.append(period)
+        if self.steps % 500 == 0 or self._median_period is None:
+            ordered = sorted(self.step_periods)
+            self._median_period = ordered[len(ordered) // 2]
+        if period > DEADLINE_FACTOR * self._median_period:
+            self.missed_deadlines += 1
+
     def _session(self, key, endpoint, peer, now: float) -> GcsSession:
         entry = self.sessions.get(key)
         if entry is None:
-            session = GcsSession(self.hub, now, name=str(key))
+            if endpoint.url.kind == "udpin":
+                self._make_room(str(endpoint.url))
+            session = GcsSession(self.hub, now, name=str(key), local=is_local(peer))
             self.sessions[key] = entry = (session, endpoint, peer)
             log.info("ground station connected: %s", key)
         return entry[0]
+
+    def _make_room(self, url: str) -> None:
+        mine = [(s.last_rx if s.last_rx is not None else s.created, k)
+                for k, (s, ep, _) in self.sessions.items() if k[0] == url]
+        if len(mine) >= MAX_UDP_SESSIONS:
+            del self.sessions[min(mine)[1]]
+            self.sessions_dropped += 1
 
     def _on_gcs(self, endpoint, data: bytes, peer) -> None:
         now = time.monotonic()
         key = (str(endpoint.url), peer if endpoint.url.kind != "tcpin" else id(peer))
         session = self._session(key, endpoint, peer, now)
+        refused = session.refused
         endpoint.send(session.receive(data, now), peer)
+        if refused == 0 and session.refused:
+            log.warning("%s: unsigned or wrongly signed frames refused (signing is on)", key)
 
     async def start(self) -> None:
         self.hil_endpoint = UdpEndpoint(self.sim_url, self._on_hil)
@@ -131,8 +222,8 @@ class AutopilotProcess:
             self._watchdogs(now)
             for key, (session, ep, peer) in list(self.sessions.items()):
                 ep.send(session.tick(now), peer)
-                if (ep.url.kind == "udpin" and session.last_rx is not None
-                        and now - session.last_rx > UDP_CLIENT_EXPIRY_S):
+                last = session.last_rx if session.last_rx is not None else session.created
+                if ep.url.kind == "udpin" and now - last > UDP_CLIENT_EXPIRY_S:
                     del self.sessions[key]
             try:
                 await asyncio.wait_for(stop.wait(), TICK_S)
@@ -143,32 +234,47 @@ class AutopilotProcess:
 
     def _watchdogs(self, now: float) -> None:
         self.hub.check_gcs_failsafe(now)
+        self.signing.advance(now)
         timeout = self.ap.params["FS_SIM_TIMEOUT"]
         if self.hub.sim_link_ok and self.last_hil_wall is not None and now - self.last_hil_wall > timeout:
             self.hub.sim_link_ok = False
+            self.hil_peer = None  # a simulator restarted on another port may take over
             self.hub.say(mavlink.MAV_SEVERITY_CRITICAL, "Simulator link lost")
+            log.warning("no HIL frames for %.1f s: simulator link lost", timeout)
+
+    def stats(self) -> dict:
+        """For --stats: loop timing, missed deadlines, dropped input, signing counters."""
+        out = loop_stats(self.step_periods)
+        sessions = [s for s, _, _ in self.sessions.values()]
+        out.update(steps=self.steps, missed_deadlines=self.missed_deadlines,
+                   deadline_factor=DEADLINE_FACTOR, hil_bad_frames=self.hil.bad_frames,
+                   hil_foreign_datagrams=self.hil_foreign, sessions=len(sessions),
+                   sessions_dropped=self.sessions_dropped,
+                   gcs_bad_frames_open_sessions=sum(s.bad_frames for s in sessions),
+                   signing=self.signing.summary())
+        return out
 
 
 def loop_stats(periods) -> dict:
-    """Control-loop period percentiles (ms) and this process's CPU time, for `uav-gcs bench`."""
-    import os
+    """Control-loop period percentiles (ms, of the last periods kept) and this process's CPU time."""
     ordered = sorted(periods)
     pct = (lambda q: 1000.0 * ordered[min(len(ordered) - 1, int(q * len(ordered)))]) if ordered else (lambda q: None)
     t = os.times()
     return {"steps": len(ordered), "period_p50_ms": pct(0.5), "period_p99_ms": pct(0.99),
-            "cpu_s": t.user + t.system}
+            "period_max_ms": pct(1.0), "cpu_s": t.user + t.system}
 
 
-def run(sim_url: Url, gcs_urls: list[Url], params_path, plans_path, stats_path=None) -> int:
+def run(sim_url: Url, gcs_urls: list[Url], params_path, plans_path, stats_path=None,
+        key_path=None, key_fixed: bool = False) -> int:
     async def main() -> None:
         stop = asyncio.Event()
         loop = asyncio.get_running_loop()
         for sig in (signal.SIGINT, signal.SIGTERM):
             loop.add_signal_handler(sig, stop.set)
-        proc = AutopilotProcess(sim_url, gcs_urls, params_path, plans_path)
+        proc = AutopilotProcess(sim_url, gcs_urls, params_path, plans_path, key_path, key_fixed)
         await proc.run(stop)
         if stats_path is not None:
             import json
-            Path(stats_path).write_text(json.dumps(loop_stats(proc.step_periods)))
+            Path(stats_path).write_text(json.dumps(proc.stats()))
     asyncio.run(main())
     return 0

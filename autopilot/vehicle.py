@@ -227,6 +227,9 @@ class Autopilot:
     def guided_goto(self, lat: float, lon: float, alt_rel: float) -> tuple[bool, str]:
         if self.state is None or self.home is None:
             return False, "no position estimate"
+        if not (math.isfinite(lat) and math.isfinite(lon) and math.isfinite(alt_rel)
+                and -90 <= lat <= 90 and -180 <= lon <= 180):
+            return False, f"guided point refused: {lat}, {lon}, {alt_rel}"
         point = geodetic_to_ned(self.home, lat, lon, self.home.alt_m + alt_rel)
         if math.hypot(point[0], point[1]) > 50_000:
             return False, "guided point more than 50 km from home"

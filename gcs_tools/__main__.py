@@ -12,6 +12,8 @@ def _print(result, as_json: bool, text) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="uav-gcs", description=__doc__)
+    parser.add_argument("--signing-key", metavar="FILE", help="sign what is sent to a vehicle with this MAVLink 2 "
+                        "key (32 raw bytes, 64 hex digits or a passphrase), as `uav-autopilot --signing-key`")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("step-response", help="the paper's step tests, in-process, beside the paper's table")
     p.add_argument("--json", action="store_true")
@@ -84,6 +86,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("sim_args", nargs=argparse.REMAINDER,
                    help="after --: uav-sitl options (--home LAT,LON,ALT --wind SPEED,FROM[,TURB] --seed N)")
     args = parser.parse_args(argv)
+    try:
+        from .client import load_key
+        args.key = load_key(args.signing_key) if args.signing_key else None
+    except ValueError as e:
+        print(f"uav-gcs: error: {e}", file=sys.stderr)
+        return 2
 
     if args.command == "step-response":
         from .step_response import plot, step_responses, table
@@ -139,10 +147,10 @@ def main(argv: list[str] | None = None) -> int:
         from .client import ClientError
         try:
             if args.command == "record":
-                return logs.record(args.connect, args.file, args.duration)
+                return logs.record(args.connect, args.file, args.duration, args.key)
             if args.command == "plot":
                 return logs.plot(args.log, args.out, args.mission)
-            return logs.watch(args.connect, args.once)
+            return logs.watch(args.connect, args.once, args.key)
         except (ClientError, ValueError, OSError) as e:
             print(f"uav-gcs {args.command}: error: {e}", file=sys.stderr)
             return 2
@@ -172,7 +180,7 @@ def _remote(args) -> int:
             if not args.file:
                 raise ValueError("mission upload needs a FILE")
             load(args.file)  # a malformed file is refused before connecting
-        c = Client(args.connect)
+        c = Client(args.connect, signing_key=args.key)
         if args.command == "mission":
             if args.action == "upload":
                 return commands.mission_upload(c, args.file)
@@ -234,7 +242,7 @@ def _fly(args) -> int:
         seed = args.seed if args.seed is not None else cond.get("seed")
         progress = None if args.json else (lambda line: print(line, flush=True))
         report = fly(mission, args.speedup, wind, seed, args.connect, cond.get("max_sim_s", 1800.0),
-                     progress=progress)
+                     progress=progress, signing_key=args.key)
     except (MissionFileError, ValueError, RuntimeError) as e:
         print(f"uav-gcs fly: error: {e}", file=sys.stderr)
         return 2

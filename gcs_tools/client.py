@@ -16,17 +16,30 @@ class ClientError(RuntimeError):
     pass
 
 
+def load_key(path: str) -> bytes:
+    """A signing key file as the autopilot reads it (32 raw bytes, 64 hex digits or a passphrase)."""
+    from autopilot.persistence import StoreError, load_signing_key
+    key = load_signing_key(path)
+    if key is None:
+        raise StoreError(f"{path}: no such signing key file")
+    return key
+
+
 class Client:
-    def __init__(self, url: str, timeout: float = 10.0) -> None:
-        url = url.replace("tcp:", "tcp:", 1)
+    def __init__(self, url: str, timeout: float = 10.0, signing_key: bytes | None = None) -> None:
+        """`signing_key`: sign everything sent (MAVLink 2 signing, pymavlink's own), and accept
+        only frames signed with the same key."""
         self.m = mavutil.mavlink_connection(url, source_system=GCS_SYSID, source_component=mavlink.MAV_COMP_ID_MISSIONPLANNER)
+        if signing_key is not None:
+            self.m.setup_signing(signing_key, sign_outgoing=True)
         self.timeout = timeout
         self._hb_next = 0.0
         self.statustexts: list[str] = []
         self.heartbeat()
         hb = self.wait("HEARTBEAT", timeout, cond=lambda m: m.get_srcComponent() == mavlink.MAV_COMP_ID_AUTOPILOT1)
         if hb is None:
-            raise ClientError(f"no heartbeat from an autopilot on {url} within {timeout:.0f} s")
+            hint = " (signed with another key?)" if signing_key is not None else ""
+            raise ClientError(f"no heartbeat from an autopilot on {url} within {timeout:.0f} s{hint}")
         self.target = (hb.get_srcSystem(), hb.get_srcComponent())
         self.last_heartbeat = hb
 

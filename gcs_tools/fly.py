@@ -70,7 +70,8 @@ def load_expectations(path: str | Path) -> dict:
 
 
 def fly(path: str | Path, speedup: str = "max", wind=None, seed: int | None = None, connect: str | None = None,
-        max_sim_s: float = 1800.0, max_wall_s: float = 900.0, progress=None) -> Report:
+        max_sim_s: float = 1800.0, max_wall_s: float = 900.0, progress=None,
+        signing_key: bytes | None = None) -> Report:
     plan = missionfile.load(path)  # refused before anything starts
     report = Report(mission=str(path))
     nav_seqs = [it.seq for it in plan.mission if it.command in NAV and it.seq > 0]
@@ -92,7 +93,7 @@ def fly(path: str | Path, speedup: str = "max", wind=None, seed: int | None = No
         time.sleep(0.5)
     t_wall0 = time.monotonic()
     try:
-        c = Client(connect)
+        c = Client(connect, signing_key=signing_key)
         if c.wait("GLOBAL_POSITION_INT", 20.0) is None:  # the autopilot has a state estimate
             raise RuntimeError("no position from the vehicle within 20 s")
         for kind, items in ((mavlink.MAV_MISSION_TYPE_FENCE, plan.fence), (mavlink.MAV_MISSION_TYPE_RALLY, plan.rally),

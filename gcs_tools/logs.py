@@ -19,8 +19,8 @@ from autopilot import modes as M
 from .client import Client
 
 
-def record(connect: str, path: str, duration: float | None = None) -> int:
-    c = Client(connect)
+def record(connect: str, path: str, duration: float | None = None, signing_key: bytes | None = None) -> int:
+    c = Client(connect, signing_key=signing_key)
     c.m.setup_logfile(path)
     c.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
     t0 = time.monotonic()
@@ -109,8 +109,8 @@ def plot(path: str, out_png: str, mission: str | None = None) -> int:
     return 0
 
 
-def watch(connect: str, once: bool = False) -> int:
-    c = Client(connect)
+def watch(connect: str, once: bool = False, signing_key: bytes | None = None) -> int:
+    c = Client(connect, signing_key=signing_key)
     state: dict = {}
     last = time.monotonic() + (2.0 if once else 0.0)  # --once: collect a moment of telemetry first
     try:

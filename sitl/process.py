@@ -23,6 +23,8 @@ log = logging.getLogger("uav-sitl")
 EXCHANGE_HZ = 50.0
 COMMAND_TIMEOUT_S = 1.0   # real time: no commands for this long -> receiver failsafe (idle, neutral)
 RESEND_S = 0.25           # lockstep: resend the frame if the autopilot has not answered
+MAX_LAG_S = 0.25          # real time: further behind the wall clock than this (the process was
+                          # stopped or starved), take up real time from now rather than race to catch up
 
 
 class SimProcess:
@@ -88,7 +90,11 @@ class SimProcess:
                 self.sim.advance(self.exchange_dt)
                 due = t_wall0 + (self.sim.time_s - t_sim0) / self.speedup
                 delay = due - time.monotonic()
-                if delay > 0:
+                if delay < -MAX_LAG_S:
+                    log.warning("%.1f s behind real time: resuming from now", -delay)
+                    t_wall0, t_sim0 = time.monotonic(), self.sim.time_s
+                    await asyncio.sleep(0)
+                elif delay > 0:
                     try:
                         await asyncio.wait_for(stop.wait(), delay)
                     except asyncio.TimeoutError:

@@ -25,7 +25,9 @@ class _Udp(asyncio.DatagramProtocol):
 
 
 class UdpEndpoint:
-    """udpin: bound to ADDR:PORT, replies to each sender; udpout: sends to HOST:PORT."""
+    """udpin: bound to ADDR:PORT, replies to each sender; udpout: sends to HOST:PORT from a socket
+    connected to it, so the kernel delivers datagrams from that peer only (and the socket is bound
+    to the interface that reaches it: loopback for a loopback peer, not every interface)."""
 
     def __init__(self, url: Url, on_data: OnData | None = None) -> None:
         self.url = url
@@ -38,12 +40,16 @@ class UdpEndpoint:
         if self.url.kind == "udpin":
             await loop.create_datagram_endpoint(lambda: self._proto, local_addr=(self.url.host, self.url.port))
         else:
-            await loop.create_datagram_endpoint(lambda: self._proto, local_addr=("0.0.0.0", 0))
+            await loop.create_datagram_endpoint(lambda: self._proto, remote_addr=(self.url.host, self.url.port))
 
     def send(self, data: bytes, peer=None) -> None:
-        peer = peer or self.default_peer
-        if data and peer is not None and self._proto.transport is not None:
-            self._proto.transport.sendto(data, peer)
+        transport = self._proto.transport
+        if not data or transport is None:
+            return
+        if self.url.kind == "udpout":
+            transport.sendto(data)  # connected: its one peer
+        elif peer is not None:
+            transport.sendto(data, peer)
 
     def close(self) -> None:
         if self._proto.transport is not None:

@@ -25,9 +25,11 @@ from ..params import Params
 from ..vehicle import Autopilot
 from .mission_service import MissionService, is_guided_request
 from .param_service import PARAM_CAPABILITIES, ParamService
+from .signing import Signing
 
 VERSION = (0, 1, 0)
 FORCE_MAGIC = 21196  # MAV_CMD_COMPONENT_ARM_DISARM param2 that forces arm or disarm
+INPUT_WARNING_S = 10.0  # at most one STATUSTEXT per session this often about refused or broken input
 
 # Default stream rates (Hz), as ArduPilot's SRx_ defaults give a ground station.
 DEFAULT_RATES = {
@@ -57,7 +59,9 @@ CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOC
 class VehicleHub:
     """What every session shares: the autopilot, its parameters and plans, the event log."""
 
-    def __init__(self, autopilot: Autopilot, boot_wall: float, on_param_set=None, on_plans_changed=None) -> None:
+    def __init__(self, autopilot: Autopilot, boot_wall: float, on_param_set=None, on_plans_changed=None,
+                 signing: Signing | None = None, on_signing_key=None) -> None:
+        """`on_signing_key(key or None)`: persist a key set by SETUP_SIGNING (raise to refuse it)."""
         self.ap = autopilot
         self.boot_wall = boot_wall
         self.statustexts: deque[tuple[int, int, str]] = deque(maxlen=200)  # (serial, severity, text)
@@ -68,6 +72,14 @@ class VehicleHub:
         self.last_gcs_heartbeat: float | None = None
         self.sim_link_ok = False
         self.actuators = None  # last Actuators sent to the simulator, for SERVO_OUTPUT_RAW
+        self.signing = signing or Signing(None, 0.0, boot_wall)
+        self.on_signing_key = on_signing_key or (lambda key: None)
+        self.boot_problems: list[tuple[int, str]] = []  # told to every session when it starts
+
+    def problem_at_boot(self, severity: int, text: str) -> None:
+        """A problem found at start-up (a refused file): every ground station that connects hears it."""
+        self.boot_problems.append((severity, text))
+        self.say(severity, text)
 
     @property
     def params(self) -> Params:
@@ -115,14 +127,17 @@ class VehicleHub:
 
 
 class GcsSession:
-    def __init__(self, hub: VehicleHub, now: float, name: str = "gcs") -> None:
+    def __init__(self, hub: VehicleHub, now: float, name: str = "gcs", local: bool = False) -> None:
+        """`local`: the peer is on this machine (loopback), which may set up signing when no key is set."""
         self.hub = hub
         self.name = name
+        self.local = local
         p = hub.params
         self.sysid = int(p["SYSID_THISMAV"])
         self.compid = mavlink.MAV_COMP_ID_AUTOPILOT1
         self.mav = mavlink.MAVLink(None, srcSystem=self.sysid, srcComponent=self.compid)
         self.mav.robust_parsing = True
+        hub.signing.attach(self.mav)
         self.params_svc = ParamService(p, self.sysid, self.compid, on_set=hub.on_param_set)
         self.mission_svc = MissionService(hub.ap.plans, self.sysid, self.compid, hub.home_item,
                                           on_changed=hub.plans_changed, set_current=hub.ap.set_current,
@@ -132,18 +147,26 @@ class GcsSession:
         self.next_heartbeat = now
         self.sent_serial = hub._serial  # events before the session started are not replayed
         self.bad_frames = 0
+        self.refused = 0  # frames refused by signing
         self.received = 0
+        self.created = now
         self.last_rx: float | None = None
         self.peer_sysid: int | None = None
+        self._next_input_warning = now
+        self._pending_notes: list = [mavlink.MAVLink_statustext_message(sev, text.encode()[:50])
+                                     for sev, text in hub.boot_problems]
 
     # --- receiving ----------------------------------------------------------------------------
     def receive(self, data: bytes, now: float) -> bytes:
+        counts = self.hub.signing.counts
+        refused_before = counts.refused
+        out: list = []
         try:
             msgs = self.mav.parse_buffer(data) or []
-        except Exception:
+        except Exception:  # pymavlink raises on some corrupt input even when robust
             self.bad_frames += 1
-            return b""
-        out: list = []
+            msgs = []
+        broken = None
         for msg in msgs:
             kind = msg.get_type()
             if kind == "BAD_DATA":
@@ -155,7 +178,16 @@ class GcsSession:
                 out += self._dispatch(msg, kind, now)
             except Exception as e:  # a message we cannot act on is dropped and counted, never fatal
                 self.bad_frames += 1
-                self.hub.say(mavlink.MAV_SEVERITY_WARNING, f"bad {kind}: {type(e).__name__}")
+                broken = f"{kind} dropped: {type(e).__name__}"
+        refused = counts.refused - refused_before
+        self.refused += refused
+        self.bad_frames -= refused  # pymavlink hands a refused frame over as BAD_DATA: not malformed
+        # Why input was dropped, to this ground station only and at most every INPUT_WARNING_S:
+        # a flood of bad frames must not become a flood of STATUSTEXT.
+        if (refused or broken) and now >= self._next_input_warning:
+            self._next_input_warning = now + INPUT_WARNING_S
+            text = f"Signing: {self.refused} unsigned/bad frames refused" if refused else broken
+            out.append(mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_WARNING, text.encode()[:50]))
         return self._pack(out)
 
     def _for_us(self, msg) -> bool:
@@ -167,9 +199,13 @@ class GcsSession:
         if kind == "HEARTBEAT":
             if msg.type == mavlink.MAV_TYPE_GCS:
                 self.peer_sysid = msg.get_srcSystem()
-                if msg.get_srcSystem() == int(hub.params["SYSID_MYGCS"]):
+                # with signing on, only a signed heartbeat says the ground station is there
+                trusted = msg._signed or not hub.signing.enabled
+                if msg.get_srcSystem() == int(hub.params["SYSID_MYGCS"]) and trusted:
                     hub.last_gcs_heartbeat = now
             return []
+        if kind == "SETUP_SIGNING":
+            return self._setup_signing(msg) if self._for_us(msg) else []
         if kind in self.params_svc.OWNED:
             return self.params_svc.handle(msg, now)
         if kind in ("MISSION_ITEM_INT", "MISSION_ITEM") and is_guided_request(msg) and self._for_us(msg):
@@ -208,10 +244,25 @@ class GcsSession:
             return []
         return []
 
+    def _setup_signing(self, msg) -> list:
+        hub = self.hub
+        r = hub.signing.setup_request(msg.secret_key, msg.initial_timestamp, msg._signed, self.local)
+        if r.ok:
+            try:
+                hub.on_signing_key(r.key)  # persisted first: a key we could not keep is not used
+            except Exception as e:
+                r.ok, r.reason = False, f"Signing setup failed: {type(e).__name__}"
+        if r.ok:
+            hub.signing.set_key(r.key, r.timestamp)
+        hub.say(mavlink.MAV_SEVERITY_INFO if r.ok else mavlink.MAV_SEVERITY_WARNING, r.reason)
+        return self._events()
+
     def _guided_item(self, msg) -> list:
         item = MissionItem.from_mavlink(msg)
         alt = item.alt_m if item.frame == mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT else item.alt_m - (self.hub.ap.home.alt_m if self.hub.ap.home else 0)
         ok, why = self.hub.ap.guided_goto(item.lat_deg, item.lon_deg, alt)
+        if not ok:
+            self.hub.say(mavlink.MAV_SEVERITY_WARNING, f"Guided: {why}")
         self.hub.collect()
         result = mavlink.MAV_MISSION_ACCEPTED if ok else mavlink.MAV_MISSION_ERROR
         return [mavlink.MAVLink_mission_ack_message(msg.get_srcSystem(), msg.get_srcComponent(), result,
@@ -260,10 +311,12 @@ class GcsSession:
             return ok(ap.set_mode(M.TAKEOFF))
         if cmd == C.MAV_CMD_DO_REPOSITION:
             if not (math.isfinite(x) and math.isfinite(y)) or (x == 0 and y == 0):
-                return C.MAV_RESULT_DENIED, []
+                return ok((False, f"Reposition refused: position {x}, {y}"))
+            if math.isinf(z):
+                return ok((False, f"Reposition refused: altitude {z}"))
             home_alt = ap.home.alt_m if ap.home else 0.0
             alt = z if frame in (C.MAV_FRAME_GLOBAL_RELATIVE_ALT, C.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT) else z - home_alt
-            if not math.isfinite(alt):
+            if math.isnan(alt):  # MAVLink's NaN: keep the present altitude
                 alt = ap.state.altitude if ap.state else 50.0
             return ok(ap.guided_goto(x, y, alt))
         if cmd == C.MAV_CMD_DO_CHANGE_SPEED:
@@ -276,6 +329,9 @@ class GcsSession:
                 lat, lon, alt = ned_to_geodetic(ap.home, *ap.state.pos)
                 ap.set_home(Home(lat, lon, alt))
             else:
+                if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)
+                        and -90 <= x <= 90 and -180 <= y <= 180) or (x == 0 and y == 0):
+                    return ok((False, f"Set home refused: {x}, {y}, {z}"))
                 ap.set_home(Home(x, y, z))
             return C.MAV_RESULT_ACCEPTED, []
         if cmd == C.MAV_CMD_DO_SET_MISSION_CURRENT:
@@ -292,6 +348,8 @@ class GcsSession:
             if name is None or name not in self.periods:
                 return C.MAV_RESULT_UNSUPPORTED, []
             us = p[1]
+            if not math.isfinite(us):
+                return ok((False, f"Message interval refused: {us}"))
             self.periods[name] = (math.inf if us < 0 else 1.0 / DEFAULT_RATES[name] if us == 0
                                   else max(us / 1e6, 0.01))
             return C.MAV_RESULT_ACCEPTED, []
@@ -300,9 +358,12 @@ class GcsSession:
     # --- sending ------------------------------------------------------------------------------
     def tick(self, now: float) -> bytes:
         """Wall-time duties: heartbeat, transfer retries, and events when no simulator runs."""
-        out = self._events()  # the reason first, then the heartbeat that shows its effect
+        out = self._pending_notes + self._events()  # the reason first, then the heartbeat showing it
+        self._pending_notes = []
         if now >= self.next_heartbeat:
             out.append(self._message("HEARTBEAT"))
+            if not self.hub.sim_link_ok:  # no simulator steps, no streams: say the sensors are out
+                out.append(self._message("SYS_STATUS"))
             self.next_heartbeat = now + 1.0
         out += self.params_svc.poll(now)
         out += self.mission_svc.poll(now)
@@ -369,7 +430,7 @@ class GcsSession:
                 base |= C.MAV_MODE_FLAG_AUTO_ENABLED
             if ap.mode in (M.MANUAL, M.STABILIZE, M.FBWA):
                 base |= C.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
-            status = (C.MAV_STATE_CRITICAL if ap.failsafe and ap.armed else
+            status = (C.MAV_STATE_CRITICAL if (ap.failsafe or not hub.sim_link_ok) and ap.armed else
                       C.MAV_STATE_ACTIVE if ap.armed else C.MAV_STATE_STANDBY)
             return C.MAVLink_heartbeat_message(C.MAV_TYPE_FIXED_WING, C.MAV_AUTOPILOT_ARDUPILOTMEGA, base,
                                                ap.mode, status, 3)
