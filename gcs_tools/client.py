@@ -2,6 +2,7 @@
 tests use to talk to a running autopilot, the way a user's script would."""
 from __future__ import annotations
 
+import os
 import time
 
 from pymavlink import mavutil
@@ -29,6 +30,11 @@ class Client:
     def __init__(self, url: str, timeout: float = 10.0, signing_key: bytes | None = None) -> None:
         """`signing_key`: sign everything sent (MAVLink 2 signing, pymavlink's own), and accept
         only frames signed with the same key."""
+        if signing_key is not None and "MAVLINK20" not in os.environ:
+            # mavutil starts in MAVLink 1 and, on the first MAVLink 2 frame, makes a new MAVLink
+            # object without the signing set up: start in MAVLink 2 (signing needs it anyway)
+            os.environ["MAVLINK20"] = "1"
+            mavutil.set_dialect("ardupilotmega")
         self.m = mavutil.mavlink_connection(url, source_system=GCS_SYSID, source_component=mavlink.MAV_COMP_ID_MISSIONPLANNER)
         if signing_key is not None:
             self.m.setup_signing(signing_key, sign_outgoing=True)

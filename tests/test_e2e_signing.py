@@ -1,0 +1,118 @@
+"""MAVLink 2 signing between the processes and pymavlink clients: a signed client flies a mission;
+an unsigned one, one with the wrong key and a replayed signed frame are refused and counted,
+while telemetry still reaches everyone."""
+import json
+import math
+import socket
+import time
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mav
+
+from autopilot import modes as M
+from autopilot.services.signing import key_from_passphrase
+from gcs_tools.client import Client, ClientError, load_key
+from gcs_tools.plan import square
+from gcs_tools.stack import Stack, free_port
+from sitl.simulator import DEFAULT_HOME
+
+PASSPHRASE = "a long and secret passphrase"
+
+
+@pytest.fixture(scope="module")
+def signed_stack(tmp_path_factory):
+    d = tmp_path_factory.mktemp("signing")
+    keyfile = d / "key.txt"
+    keyfile.write_text(PASSPHRASE + "\n")
+    keyfile.chmod(0o600)
+    udp, hil = free_port(), free_port()
+    stats = d / "stats.json"
+    st = Stack("max", [f"udpin:127.0.0.1:{udp}"], [], str(d / "state"), hil_port=hil, quiet=True,
+               autopilot_args=["--signing-key", str(keyfile), "--stats", str(stats)])
+    time.sleep(1.0)
+    info = {"udp": udp, "key": load_key(str(keyfile)), "stats": stats, "stack": st}
+    yield info
+    st.stop()
+
+
+def test_key_file_passphrase_is_mavproxys_hash(signed_stack):
+    assert signed_stack["key"] == key_from_passphrase(PASSPHRASE)
+
+
+def test_unsigned_and_wrong_key_clients_are_refused_but_see_telemetry(signed_stack):
+    url = f"udpout:127.0.0.1:{signed_stack['udp']}"
+    owner = Client(url, signing_key=signed_stack["key"])
+    before = owner.params()["WP_RADIUS"]
+    mission_before = owner.download()
+
+    for label, key in (("unsigned", None), ("wrong key", key_from_passphrase("guess"))):
+        c = Client(url)  # no key: it reads the vehicle's signed frames, its own are not signed
+        if key is not None:  # sign with a wrong key, still reading everything
+            c.m.mav.signing.secret_key = key
+            c.m.mav.signing.sign_outgoing = True
+            c.m.mav.signing.timestamp = owner.m.mav.signing.timestamp
+            c.m.mav.signing.allow_unsigned_callback = lambda *a: True
+        assert c.wait("GLOBAL_POSITION_INT", 10) is not None, label  # telemetry flows
+        c.m.mav.param_set_send(*c.target, b"WP_RADIUS", before + 7, mav.MAV_PARAM_TYPE_REAL32)
+        with pytest.raises(ClientError):
+            c.arm()                                   # no COMMAND_ACK: the command never got in
+        with pytest.raises(ClientError):
+            c.upload(list(square(DEFAULT_HOME)), timeout=4)  # no MISSION_REQUEST
+        assert any("Signing:" in t and "refused" in t for t in c.statustexts), (label, c.statustexts)
+        print(f"{label}: PARAM_SET, arm and mission upload refused; telemetry received")
+        c.close()
+    assert owner.params()["WP_RADIUS"] == before
+    assert not owner.latest("HEARTBEAT").base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED
+    assert owner.download() == mission_before
+    owner.close()
+
+
+def test_a_replayed_signed_frame_is_refused(signed_stack):
+    url = f"udpout:127.0.0.1:{signed_stack['udp']}"
+    owner = Client(url, signing_key=signed_stack["key"])
+    frame = mav.MAVLink_param_set_message(*owner.target, b"WP_LOITER_RAD", 77.0,
+                                          mav.MAV_PARAM_TYPE_REAL32).pack(owner.m.mav)
+    spy = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # a captured frame, re-sent from elsewhere
+    spy.sendto(frame, ("127.0.0.1", signed_stack["udp"]))
+    deadline = time.monotonic() + 5
+    while owner.params()["WP_LOITER_RAD"] != 77.0 and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert owner.params()["WP_LOITER_RAD"] == 77.0  # the frame itself is good: it got in once
+    assert owner.set_param("WP_LOITER_RAD", 60.0) == 60.0
+    for _ in range(3):
+        spy.sendto(frame, ("127.0.0.1", signed_stack["udp"]))
+    time.sleep(1.0)
+    assert owner.params()["WP_LOITER_RAD"] == 60.0
+    spy.close()
+    owner.close()
+
+
+def test_signed_client_flies_a_mission(signed_stack):
+    c = Client(f"udpout:127.0.0.1:{signed_stack['udp']}", signing_key=signed_stack["key"])
+    assert c.last_heartbeat._signed  # the vehicle signs what it sends
+    items = list(square(DEFAULT_HOME, side=250))
+    assert c.upload(items) == mav.MAV_MISSION_ACCEPTED
+    assert len(c.download()) == len(items)
+    assert c.set_mode(M.AUTO) == mav.MAV_RESULT_ACCEPTED and c.arm() == mav.MAV_RESULT_ACCEPTED
+    reached = set()
+    deadline = time.monotonic() + 90
+    while time.monotonic() < deadline and 3 not in reached:
+        msg = c.wait("MISSION_ITEM_REACHED", 5.0)
+        if msg is not None:
+            reached.add(msg.seq)
+    assert {1, 2, 3} <= reached, (sorted(reached), c.statustexts[-5:])
+    assert c.set_mode(M.RTL) == mav.MAV_RESULT_ACCEPTED
+    c.close()
+
+
+def test_refusals_are_counted_in_the_stats(signed_stack):
+    """Last in this module: stops the stack and reads the --stats it writes on exit."""
+    st = signed_stack["stack"]
+    st.stop()
+    stats = json.loads(signed_stack["stats"].read_text())
+    sig = stats["signing"]
+    print("signing counters:", sig)
+    assert sig["enabled"] and sig["signed"] > 20
+    assert sig["refused_unsigned"] >= 3 and sig["refused_bad_signature"] >= 3 and sig["refused_replay"] >= 3
+    assert {"PARAM_SET", "COMMAND_LONG", "MISSION_COUNT"} <= set(sig["refused_types"])
+    assert not math.isnan(stats["period_p50_ms"])
