@@ -12,6 +12,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from uavmath.rotations import quat_to_euler
 
+from .services.gcs import reset_parser
 from .vehicle import Actuators, Autopilot, Battery
 
 AUTOPILOT_COMPONENT = mavlink.MAV_COMP_ID_AUTOPILOT1
@@ -29,7 +30,8 @@ class HilLink:
         self.last_sensor = None
 
     def receive(self, data: bytes) -> bool:
-        """Apply the frames in `data`; True when a new state arrived (the autopilot should step)."""
+        """Apply the frames in `data` (one datagram); True when a new state arrived (step)."""
+        reset_parser(self.mav)
         try:
             msgs = self.mav.parse_buffer(data) or []
         except Exception:

@@ -80,6 +80,7 @@ class AutopilotProcess:
         self.hil_peer = None          # the simulator's address, once its frames parse
         self.hil_foreign = 0          # datagrams on the HIL port from anyone else, dropped
         self.sessions_dropped = 0
+        self.internal_errors = 0
         self.step_periods: deque[float] = deque(maxlen=5000)  # wall s between control steps
         self.steps = 0
         self.missed_deadlines = 0     # see DEADLINE_FACTOR, against the median of the last periods
@@ -165,6 +166,18 @@ class AutopilotProcess:
             for session, ep, gcs_peer in list(self.sessions.values()):
                 ep.send(session.stream(t), gcs_peer)
 
+    def _guarded(self, handler):
+        """A receive handler whose bugs are logged and counted; on TCP an exception would close the
+        client's connection, and the cores are meant never to raise on input."""
+        def run(data, peer):
+            try:
+                handler(data, peer)
+            except Exception:
+                self.internal_errors += 1
+                if self.internal_errors <= 10:
+                    log.exception("internal error handling a datagram (dropped)")
+        return run
+
     def _period(self, period: float) -> None:
         self.steps += 1
         self.step_periods.append(period)
@@ -179,7 +192,8 @@ class AutopilotProcess:
         if entry is None:
             if endpoint.url.kind == "udpin":
                 self._make_room(str(endpoint.url))
-            session = GcsSession(self.hub, now, name=str(key), local=is_local(peer))
+            session = GcsSession(self.hub, now, name=str(key), local=is_local(peer),
+                                 datagram=endpoint.url.kind != "tcpin")
             self.sessions[key] = entry = (session, endpoint, peer)
             log.info("ground station connected: %s", key)
         return entry[0]
@@ -201,11 +215,11 @@ class AutopilotProcess:
             log.warning("%s: unsigned or wrongly signed frames refused (signing is on)", key)
 
     async def start(self) -> None:
-        self.hil_endpoint = UdpEndpoint(self.sim_url, self._on_hil)
+        self.hil_endpoint = UdpEndpoint(self.sim_url, self._guarded(self._on_hil))
         await self.hil_endpoint.start()
         for url in self.gcs_urls:
             ep = UdpEndpoint(url) if url.kind in ("udpin", "udpout") else TcpServer(url)
-            ep.on_data = functools.partial(self._on_gcs, ep)
+            ep.on_data = self._guarded(functools.partial(self._on_gcs, ep))
             if url.kind == "tcpin":  # a TCP client gets heartbeats from the moment it connects
                 ep.on_close = lambda peer, u=str(url): self.sessions.pop((u, id(peer)), None)
                 ep.on_connect = lambda peer, e=ep, u=str(url): self._session((u, id(peer)), e, peer, time.monotonic())
@@ -249,7 +263,7 @@ class AutopilotProcess:
         out.update(steps=self.steps, missed_deadlines=self.missed_deadlines,
                    deadline_factor=DEADLINE_FACTOR, hil_bad_frames=self.hil.bad_frames,
                    hil_foreign_datagrams=self.hil_foreign, sessions=len(sessions),
-                   sessions_dropped=self.sessions_dropped,
+                   sessions_dropped=self.sessions_dropped, internal_errors=self.internal_errors,
                    gcs_bad_frames_open_sessions=sum(s.bad_frames for s in sessions),
                    signing=self.signing.summary())
         return out

@@ -108,7 +108,9 @@ class SimLink:
         return b"".join(out)
 
     def receive(self, data: bytes) -> list[ActuatorCommand]:
-        """Actuator commands in `data`; anything malformed is dropped and counted."""
+        """Actuator commands in `data` (one datagram); anything malformed is dropped and counted."""
+        m = self.mav  # a datagram is whole: no partial frame of an earlier one may swallow it
+        m.buf, m.buf_index, m.expected_length, m.have_prefix_error = bytearray(), 0, mavlink.HEADER_LEN_V1 + 2, False
         try:
             msgs = self.mav.parse_buffer(data) or []
         except Exception:  # pymavlink raises on some corrupt input even when robust

@@ -56,6 +56,15 @@ CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOC
                 | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY | PARAM_CAPABILITIES)
 
 
+def reset_parser(mav) -> None:
+    """Forget a partial frame: a datagram is whole, so a truncated or lying frame in one must not
+    swallow the good frames of the next (pymavlink parses a byte stream)."""
+    mav.buf = bytearray()
+    mav.buf_index = 0
+    mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+    mav.have_prefix_error = False
+
+
 class VehicleHub:
     """What every session shares: the autopilot, its parameters and plans, the event log."""
 
@@ -127,11 +136,14 @@ class VehicleHub:
 
 
 class GcsSession:
-    def __init__(self, hub: VehicleHub, now: float, name: str = "gcs", local: bool = False) -> None:
-        """`local`: the peer is on this machine (loopback), which may set up signing when no key is set."""
+    def __init__(self, hub: VehicleHub, now: float, name: str = "gcs", local: bool = False,
+                 datagram: bool = True) -> None:
+        """`local`: the peer is on this machine (loopback), which may set up signing when no key is set.
+        `datagram`: each receive() is one UDP datagram, parsed on its own (TCP: a byte stream)."""
         self.hub = hub
         self.name = name
         self.local = local
+        self.datagram = datagram
         p = hub.params
         self.sysid = int(p["SYSID_THISMAV"])
         self.compid = mavlink.MAV_COMP_ID_AUTOPILOT1
@@ -148,6 +160,7 @@ class GcsSession:
         self.sent_serial = hub._serial  # events before the session started are not replayed
         self.bad_frames = 0
         self.refused = 0  # frames refused by signing
+        self.handler_errors = 0  # messages that reached the last-resort catch-all
         self.received = 0
         self.created = now
         self.last_rx: float | None = None
@@ -161,6 +174,8 @@ class GcsSession:
         counts = self.hub.signing.counts
         refused_before = counts.refused
         out: list = []
+        if self.datagram:
+            reset_parser(self.mav)
         try:
             msgs = self.mav.parse_buffer(data) or []
         except Exception:  # pymavlink raises on some corrupt input even when robust
@@ -178,6 +193,7 @@ class GcsSession:
                 out += self._dispatch(msg, kind, now)
             except Exception as e:  # a message we cannot act on is dropped and counted, never fatal
                 self.bad_frames += 1
+                self.handler_errors += 1  # a bug to fix at the edge: validation should have caught it
                 broken = f"{kind} dropped: {type(e).__name__}"
         refused = counts.refused - refused_before
         self.refused += refused
@@ -265,8 +281,8 @@ class GcsSession:
             self.hub.say(mavlink.MAV_SEVERITY_WARNING, f"Guided: {why}")
         self.hub.collect()
         result = mavlink.MAV_MISSION_ACCEPTED if ok else mavlink.MAV_MISSION_ERROR
-        return [mavlink.MAVLink_mission_ack_message(msg.get_srcSystem(), msg.get_srcComponent(), result,
-                                                    mavlink.MAV_MISSION_TYPE_MISSION)]
+        return self._events() + [mavlink.MAVLink_mission_ack_message(
+            msg.get_srcSystem(), msg.get_srcComponent(), result, mavlink.MAV_MISSION_TYPE_MISSION)]
 
     # --- commands -----------------------------------------------------------------------------
     def _command(self, msg, kind: str) -> list:
