@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import asyncio
 import functools
-import ipaddress
 import logging
 import os
 import signal
@@ -43,14 +42,6 @@ MAX_UDP_SESSIONS = 32        # per udpin endpoint; beyond it the longest-silent 
 DEADLINE_FACTOR = 2.0        # a control period over this many times the median is a missed deadline
 
 
-def is_local(peer) -> bool:
-    """The peer (an (addr, port) tuple or a TCP StreamWriter) is on this machine."""
-    if hasattr(peer, "get_extra_info"):
-        peer = peer.get_extra_info("peername")
-    try:
-        return ipaddress.ip_address(peer[0]).is_loopback
-    except (TypeError, ValueError, IndexError):
-        return False
 
 
 class AutopilotProcess:
@@ -81,6 +72,7 @@ class AutopilotProcess:
         self.hil_foreign = 0          # datagrams on the HIL port from anyone else, dropped
         self.sessions_dropped = 0
         self.internal_errors = 0
+        self.gcs_datagrams = self.gcs_frames = self.gcs_bad_frames = 0  # (TCP: reads, not datagrams)
         self.step_periods: deque[float] = deque(maxlen=5000)  # wall s between control steps
         self.steps = 0
         self.missed_deadlines = 0     # see DEADLINE_FACTOR, against the median of the last periods
@@ -192,8 +184,7 @@ class AutopilotProcess:
         if entry is None:
             if endpoint.url.kind == "udpin":
                 self._make_room(str(endpoint.url))
-            session = GcsSession(self.hub, now, name=str(key), local=is_local(peer),
-                                 datagram=endpoint.url.kind != "tcpin")
+            session = GcsSession(self.hub, now, name=str(key), datagram=endpoint.url.kind != "tcpin")
             self.sessions[key] = entry = (session, endpoint, peer)
             log.info("ground station connected: %s", key)
         return entry[0]
@@ -209,8 +200,11 @@ class AutopilotProcess:
         now = time.monotonic()
         key = (str(endpoint.url), peer if endpoint.url.kind != "tcpin" else id(peer))
         session = self._session(key, endpoint, peer, now)
-        refused = session.refused
+        refused, bad, ok = session.refused, session.bad_frames, session.received
         endpoint.send(session.receive(data, now), peer)
+        self.gcs_datagrams += 1
+        self.gcs_bad_frames += session.bad_frames - bad
+        self.gcs_frames += session.received - ok
         if refused == 0 and session.refused:
             log.warning("%s: unsigned or wrongly signed frames refused (signing is on)", key)
 
@@ -264,7 +258,9 @@ class AutopilotProcess:
                    deadline_factor=DEADLINE_FACTOR, hil_bad_frames=self.hil.bad_frames,
                    hil_foreign_datagrams=self.hil_foreign, sessions=len(sessions),
                    sessions_dropped=self.sessions_dropped, internal_errors=self.internal_errors,
-                   gcs_bad_frames_open_sessions=sum(s.bad_frames for s in sessions),
+                   gcs_datagrams=self.gcs_datagrams, gcs_frames=self.gcs_frames,
+                   gcs_bad_frames=self.gcs_bad_frames,
+                   gcs_handler_errors_open_sessions=sum(s.handler_errors for s in sessions),
                    signing=self.signing.summary())
         return out
 

@@ -61,7 +61,7 @@ def catch_all_texts(hub, session):
 @pytest.mark.parametrize("seed", [1, 2])
 def test_session_survives_every_message_with_hostile_fields_while_flying(seed):
     ls, hub = flying_vehicle(seed)
-    session = GcsSession(hub, 0.0)  # not local: a random SETUP_SIGNING would set a key (by design)
+    session = GcsSession(hub, 0.0)
     h = Hostile(random.Random(seed))
     sent = dict.fromkeys(CATEGORIES + ("every_message_v1", "every_message_v2"), 0)
     batches = [("every_message_v2", f) for f in h.every_message(6, mavlink1=False)]
@@ -185,3 +185,20 @@ def test_non_finite_command_parameters_are_refused_or_harmless(cmd, params, as_i
         hub.ap.set_mode(10)
         hub.ap.arm(force=True)
     hub.ap.home = DEFAULT_HOME if hub.ap.home != DEFAULT_HOME else hub.ap.home
+
+
+@pytest.mark.parametrize("mode", [1, 11, 12, 15, 13, 10])  # CIRCLE RTL LOITER GUIDED TAKEOFF AUTO
+def test_any_mode_chosen_on_the_ground_steps(mode):
+    """Found by tests/test_fuzz.py: LOITER chosen on the ground, armed, raised in the orbit
+    guidance (airspeed 0) on every step, so the autopilot stopped answering the simulator."""
+    sim = Simulator(seed=1)
+    ap = Autopilot()
+    ls = Lockstep(sim, ap)
+    ls.run(1.0)
+    ap.plans.replace(MISSION, square(DEFAULT_HOME))
+    assert ap.arm()[0] and ap.set_mode(mode)[0]
+    if mode == 15:
+        assert ap.guided_goto(DEFAULT_HOME.lat_deg + 0.001, DEFAULT_HOME.lon_deg, 50.0)[0]
+    for _ in range(50):
+        ls.step()  # would raise
+    assert ls.sim_link.bad_frames == 0

@@ -161,38 +161,36 @@ def setup(m, key, ts=0):
     return mav.MAVLink_setup_signing_message(1, 1, list(key), ts).pack(m)
 
 
-def test_setup_signing_without_a_key_only_from_this_machine():
+def test_setup_signing_without_a_key_is_refused():
+    """The first key comes from the operator: any process on the machine can reach a loopback port."""
     saved = []
     hub = hub_with(None, saved=saved)
-    remote, local = GcsSession(hub, 0.0, local=False), GcsSession(hub, 0.0, local=True)
-    out = decoded(remote.receive(setup(client(), KEY), 0.0))
-    assert not hub.signing.enabled and saved == [] and "only from this machine" in out[-1].text
-    local.receive(setup(client(), KEY, signing_timestamp(T0 + 10)), 0.0)
-    assert hub.signing.enabled and saved == [KEY]
-    assert hub.signing.state.timestamp >= signing_timestamp(T0 + 10)
-    hub.params.set("WP_RADIUS", 20.0)
-    local.receive(param_set(client()), 1.0)  # now unsigned writes are refused, locally too
-    assert hub.params["WP_RADIUS"] == 20.0
+    out = decoded(GcsSession(hub, 0.0).receive(setup(client(), KEY), 0.0))
+    assert not hub.signing.enabled and saved == [] and "no key" in out[-1].text
 
 
 def test_setup_signing_with_a_key_only_signed_and_never_over_the_command_line_key():
     saved = []
     hub = hub_with(KEY, saved=saved)
-    s = GcsSession(hub, 0.0, local=True)
+    s = GcsSession(hub, 0.0)
     s.receive(setup(client(), OTHER), 0.0)          # unsigned: refused before it is even read
     assert hub.signing.state.secret_key == KEY and hub.signing.counts.refused_types == {"SETUP_SIGNING": 1}
-    s.receive(setup(client(KEY), OTHER), 0.0)       # signed: rotated
+    s.receive(setup(client(KEY), OTHER, signing_timestamp(T0 + 10)), 0.0)  # signed: rotated
     assert hub.signing.state.secret_key == OTHER and saved == [OTHER]
+    assert hub.signing.state.timestamp >= signing_timestamp(T0 + 10)
+    hub.params.set("WP_RADIUS", 20.0)
+    s.receive(param_set(client(KEY)), 1.0)  # the old key no longer writes
+    assert hub.params["WP_RADIUS"] == 20.0
     s.receive(setup(client(OTHER, link_id=3), bytes(32)), 0.0)  # signed all-zero key: signing off
     assert not hub.signing.enabled and saved == [OTHER, None]
     fixed = hub_with(KEY, fixed=True, saved=saved)
-    out = decoded(GcsSession(fixed, 0.0, local=True).receive(setup(client(KEY), OTHER), 0.0))
+    out = decoded(GcsSession(fixed, 0.0).receive(setup(client(KEY, link_id=5), OTHER), 0.0))
     assert fixed.signing.state.secret_key == KEY and "--signing-key" in out[-1].text
 
 
 def test_a_key_that_cannot_be_stored_is_not_used():
     def fail(key):
         raise OSError("disk full")
-    hub = VehicleHub(Autopilot(), 0.0, signing=Signing(None, T0, 0.0), on_signing_key=fail)
-    out = decoded(GcsSession(hub, 0.0, local=True).receive(setup(client(), KEY), 0.0))
-    assert not hub.signing.enabled and "failed" in out[-1].text
+    hub = VehicleHub(Autopilot(), 0.0, signing=Signing(KEY, T0, 0.0), on_signing_key=fail)
+    GcsSession(hub, 0.0).receive(setup(client(KEY), OTHER), 0.0)
+    assert hub.signing.state.secret_key == KEY and any("failed" in t for _, _, t in hub.statustexts)

@@ -218,6 +218,8 @@ class PathFollower:
         if isinstance(path, Line):
             return follow_line(path, position_ned, self.chi_inf_rad, self.k_path, course_rad)
         if isinstance(path, Orbit):
+            if airspeed is not None and not airspeed > 0.0:
+                airspeed = None  # at rest (an orbit mode chosen on the ground): crab from the ground velocity
             return follow_orbit(path, position_ned, self.k_orbit, groundspeed, course_rad,
                                 wind_ned, airspeed, self.g)
         raise TypeError(f"path must be a Line or an Orbit, got {type(path).__name__}")

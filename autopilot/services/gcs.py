@@ -136,13 +136,10 @@ class VehicleHub:
 
 
 class GcsSession:
-    def __init__(self, hub: VehicleHub, now: float, name: str = "gcs", local: bool = False,
-                 datagram: bool = True) -> None:
-        """`local`: the peer is on this machine (loopback), which may set up signing when no key is set.
-        `datagram`: each receive() is one UDP datagram, parsed on its own (TCP: a byte stream)."""
+    def __init__(self, hub: VehicleHub, now: float, name: str = "gcs", datagram: bool = True) -> None:
+        """`datagram`: each receive() is one UDP datagram, parsed on its own (TCP: a byte stream)."""
         self.hub = hub
         self.name = name
-        self.local = local
         self.datagram = datagram
         p = hub.params
         self.sysid = int(p["SYSID_THISMAV"])
@@ -262,7 +259,7 @@ class GcsSession:
 
     def _setup_signing(self, msg) -> list:
         hub = self.hub
-        r = hub.signing.setup_request(msg.secret_key, msg.initial_timestamp, msg._signed, self.local)
+        r = hub.signing.setup_request(msg.secret_key, msg.initial_timestamp, msg._signed)
         if r.ok:
             try:
                 hub.on_signing_key(r.key)  # persisted first: a key we could not keep is not used

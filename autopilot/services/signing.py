@@ -16,9 +16,11 @@ sessions pack and calls back for frames it cannot accept); this module decides:
   requests in ALLOWED_UNSIGNED (so a display without the key still gets heartbeats, telemetry,
   parameters and the mission) and RADIO_STATUS, as ArduPilot accepts it. An unsigned
   HEARTBEAT does not count for the ground-station failsafe (gcs.py).
-- SETUP_SIGNING (`setup_request`): with a key, only from a validly signed frame; without one,
-  only from a local (loopback) peer, our stand-in for ArduPilot's USB channel. A key given on
-  the command line is never changed over MAVLink.
+- SETUP_SIGNING (`setup_request`) only from a validly signed frame: it rotates the key or, with an
+  all-zero key, turns signing off. Without a key it is refused: ArduPilot takes the first key
+  only over USB (physical access), and a loopback port is open to every process on the machine,
+  so the first key comes from the operator (`--signing-key FILE`, or STATE_DIR/signing.key). A
+  key given on the command line is never changed over MAVLink.
 - Timestamps are 10 us units since 2015-01-01; ours follows the wall clock handed in (`advance`).
 """
 from __future__ import annotations
@@ -178,7 +180,7 @@ class Signing:
         return False
 
     # --- SETUP_SIGNING ---------------------------------------------------------------------------
-    def setup_request(self, secret_key, initial_timestamp: int, signed: bool, local: bool) -> SetupResult:
+    def setup_request(self, secret_key, initial_timestamp: int, signed: bool) -> SetupResult:
         """Whether a SETUP_SIGNING may change the key, and to what. Nothing changes here: the
         caller persists the key first and then calls set_key."""
         try:
@@ -189,13 +191,11 @@ class Signing:
             return SetupResult(False, "Signing setup refused: key is not 32 bytes")
         if self.fixed:
             return SetupResult(False, "Signing setup refused: key set by --signing-key")
-        if self.enabled and not signed:
+        if not self.enabled:
+            return SetupResult(False, "Signing setup refused: no key (use --signing-key)")
+        if not signed:
             return SetupResult(False, "Signing setup refused: not signed")
-        if not self.enabled and not local:
-            return SetupResult(False, "Signing setup refused: only from this machine")
         off = key == bytes(KEY_LEN)
-        if off and not self.enabled:
-            return SetupResult(False, "Signing setup refused: signing is already off")
         return SetupResult(True, "Signing off" if off else "Signing key set", None if off else key,
                            int(initial_timestamp) if not off else 0)
 
