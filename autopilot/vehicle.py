@@ -378,7 +378,7 @@ class Autopilot:
                 self.failsafe.discard("fence")
             elif "fence" not in self.failsafe:
                 self.failsafe.add("fence")
-                self._failsafe_action(int(p["FENCE_ACTION"]), f"Fence breach: {reason}")
+                self._failsafe_action(int(p["FENCE_ACTION"]), "Fence breach", reason)
         left_mah = p["BATT_CAPACITY"] - b.consumed_mah
         if self.battery_time is not None:
             if "batt_crit" not in self.failsafe and (b.voltage < p["BATT_CRT_VOLT"] or left_mah < p["BATT_CRT_MAH"]):
@@ -410,15 +410,17 @@ class Autopilot:
             self.failsafe.discard("gcs")
             self.say(mavlink.MAV_SEVERITY_INFO, "GCS heartbeat regained")
 
-    def _failsafe_action(self, action: int, reason: str) -> None:
-        if action == 0:
-            self.say(mavlink.MAV_SEVERITY_WARNING, f"{reason}: continuing")
-        elif action == 1:
-            self.say(mavlink.MAV_SEVERITY_CRITICAL, f"{reason}: RTL")
+    def _failsafe_action(self, action: int, reason: str, detail: str | None = None) -> None:
+        """Act, and say "REASON: ACTION" (short, so a 50-character STATUSTEXT keeps the action),
+        then the detail, if any, on its own."""
+        word = ("continuing", "RTL", "landing")[action if action in (0, 1) else 2]
+        self.say(mavlink.MAV_SEVERITY_WARNING if action == 0 else mavlink.MAV_SEVERITY_CRITICAL, f"{reason}: {word}")
+        if detail:
+            self.say(mavlink.MAV_SEVERITY_WARNING, detail)
+        if action == 1:
             if self.mode != M.RTL:
                 self._enter_mode(M.RTL)
-        else:
-            self.say(mavlink.MAV_SEVERITY_CRITICAL, f"{reason}: landing")
+        elif action != 0:
             self._land_now()
 
     def _land_now(self) -> None:
