@@ -76,6 +76,11 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("regress", help="fly every mission in a directory against its expectations; a table")
     p.add_argument("directory", nargs="?", default="missions")
     p.add_argument("--json", action="store_true")
+    p = sub.add_parser("soak", help="simulated hours of missions and mode changes in lockstep: memory, loop "
+                       "timing drift, waypoints (exit 1 on failure)")
+    p.add_argument("--hours", type=float, default=2.0, help="simulated hours")
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--json", action="store_true")
     p = sub.add_parser("params-doc", help="write docs/parameters.md from the parameter table")
     p.add_argument("--out", default="docs/parameters.md")
     p = sub.add_parser("up", help="start simulator and autopilot; ground stations connect")
@@ -156,6 +161,11 @@ def main(argv: list[str] | None = None) -> int:
             return 2
     if args.command == "regress":
         return _regress(args)
+    if args.command == "soak":
+        from .soak import soak, text
+        result = soak(args.hours, args.seed, progress=None if args.json else (lambda s: print(s, flush=True)))
+        _print(result, args.json, text)
+        return 0 if result["passed"] else 1
     if args.command == "params-doc":
         from autopilot.params import markdown_table
         with open(args.out, "w", encoding="utf-8") as f:

@@ -135,6 +135,19 @@ class Simulator:
         self._start = self._evaluate()
         return True
 
+    def swap_battery(self, charge: float = 1.0) -> bool:
+        """The ground crew fits a pack with this charge (0..1] and holds the aircraft for its next
+        throw. Returns False (and does nothing) unless it is resting intact on the ground."""
+        if not (math.isfinite(charge) and 0.0 < charge <= 1.0):
+            raise ValueError(f"battery charge {charge!r} must be within (0, 1]")
+        if self.crashed or not self.aux.touching or self.groundspeed() > 1.0:
+            return False
+        self.x[I_CHARGE] = (1.0 - charge) * self.af.batt_C
+        self.held = True
+        self._aux = None
+        self._start = self._evaluate()
+        return True
+
     def start_in_trim(self, airspeed: float, altitude_agl: float = 100.0, heading_rad: float = 0.0,
                       climb: float = 0.0, turn_radius: float = math.inf):
         """Place the aircraft in steady trimmed flight (controls set to the trim) and return the trim."""

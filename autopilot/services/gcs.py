@@ -127,8 +127,12 @@ class VehicleHub:
                            lon_deg=h.lon_deg, alt_m=h.alt_m)
 
     def plans_changed(self, kind: int) -> None:
+        """A mission changed in flight in AUTO goes on at the same seq; one changed on the ground
+        starts from the beginning (after a landing the old runner's seq is the landing's)."""
         ap = self.ap
-        if kind == MISSION and ap.mode == M.AUTO and ap.runner is not None and ap.plans.get(MISSION):
+        if kind == MISSION and not ap.armed:
+            ap.runner = None
+        elif kind == MISSION and ap.mode == M.AUTO and ap.runner is not None and ap.plans.get(MISSION):
             seq = min(ap.runner.current, len(ap.plans.get(MISSION)) - 1)
             ap.runner = None
             ap.set_current(max(1, seq))
