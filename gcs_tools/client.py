@@ -39,6 +39,7 @@ class Client:
         if signing_key is not None:
             self.m.setup_signing(signing_key, sign_outgoing=True)
         self.timeout = timeout
+        self.retry_s = 1.5  # how long a transfer waits for an answer before asking again
         self._hb_next = 0.0
         self.statustexts: list[str] = []
         self.heartbeat()
@@ -117,7 +118,7 @@ class Client:
         count = None
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline and (count is None or len(got) < count):
-            msg = self.wait("PARAM_VALUE", 2.0)
+            msg = self.wait("PARAM_VALUE", self.retry_s * 4 / 3)
             if msg is None:  # the spec's way: ask for the missing ones by index
                 if count is None:
                     self.m.mav.param_request_list_send(*self.target)
@@ -148,7 +149,7 @@ class Client:
         self.m.mav.send(count)
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            msg = self.wait(["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], 2.0,
+            msg = self.wait(["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], self.retry_s * 4 / 3,
                             cond=lambda m: m.mission_type == kind)
             if msg is None:
                 self.m.mav.send(last)
@@ -164,7 +165,7 @@ class Client:
     def download(self, kind: int = mavlink.MAV_MISSION_TYPE_MISSION, timeout: float = 30.0) -> list[MissionItem]:
         for _ in range(8):  # the request or its answer may be lost: ask again
             self.m.mav.mission_request_list_send(*self.target, kind)
-            msg = self.wait("MISSION_COUNT", 1.5, cond=lambda m: m.mission_type == kind)
+            msg = self.wait("MISSION_COUNT", self.retry_s, cond=lambda m: m.mission_type == kind)
             if msg is not None:
                 break
         else:
@@ -173,7 +174,7 @@ class Client:
         deadline = time.monotonic() + timeout
         while len(items) < msg.count and time.monotonic() < deadline:
             self.m.mav.mission_request_int_send(*self.target, len(items), kind)
-            it = self.wait("MISSION_ITEM_INT", 1.5, cond=lambda m, k=len(items): m.seq == k and m.mission_type == kind)
+            it = self.wait("MISSION_ITEM_INT", self.retry_s, cond=lambda m, k=len(items): m.seq == k and m.mission_type == kind)
             if it is not None:
                 items.append(MissionItem.from_mavlink(it))
         if len(items) < msg.count:

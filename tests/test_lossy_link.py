@@ -1,26 +1,35 @@
-"""Mission and parameter transfers through a loopback proxy that drops 30 % of datagrams each
-way, duplicates and reorders some: the spec's retries must deliver exactly what was sent."""
+"""Mission and parameter transfers through a loopback proxy that drops 30 % of datagrams each way,
+duplicates some, delays some (up to 150 ms, so they arrive out of order) and holds some back:
+the spec's retries must deliver exactly what was sent, every time, over several repetitions."""
+import heapq
+import itertools
 import random
 import socket
+import struct
 import threading
 import time
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
-from gcs_tools.client import Client
-from gcs_tools.plan import square
+from autopilot.mission import FENCE, MISSION, RALLY, MissionItem
+from autopilot.params import TABLE
+from gcs_tools.client import Client, ClientError
+from gcs_tools.plan import mission, square
 from gcs_tools.stack import Stack, free_port
 from sitl.simulator import DEFAULT_HOME
+from uavmath.geodesy import ned_to_geodetic
 
+LOSS, DUPLICATE, DELAY, MAX_DELAY_S = 0.30, 0.05, 0.25, 0.15
 
 
 class LossyProxy:
-    """Client <-> proxy port <-> vehicle udpin port, with loss, duplication and reordering."""
+    """Client <-> proxy port <-> vehicle udpin port. Every datagram, each way: dropped with LOSS;
+    else sent, twice with DUPLICATE, after a random delay (0..MAX_DELAY_S) with DELAY, so that
+    later datagrams overtake it."""
 
-    def __init__(self, listen: int, vehicle: int, loss: float, seed: int = 0) -> None:
+    def __init__(self, listen: int, vehicle: int, seed: int = 0) -> None:
         self.rng = random.Random(seed)
-        self.loss = loss
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", listen))
         self.up = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -28,26 +37,45 @@ class LossyProxy:
         self.vehicle = ("127.0.0.1", vehicle)
         self.client = None
         self.stop = False
-        self.dropped = self.passed = 0
-        self.held: list = []
-        for target in (self._from_client, self._from_vehicle):
+        self.counts = dict.fromkeys(("passed", "dropped", "duplicated", "delayed", "reordered"), 0)
+        self._queue: list = []  # (due, order, sock, data, addr)
+        self._order = itertools.count()
+        self._last_sent: dict[int, int] = {}  # per direction: arrival order of the last one delivered
+        self._lock = threading.Condition()
+        for target in (self._from_client, self._from_vehicle, self._deliver):
             threading.Thread(target=target, daemon=True).start()
 
     def _forward(self, sock, data, addr):
-        r = self.rng.random()
-        if r < self.loss:
-            self.dropped += 1
-            return
-        self.passed += 1
-        if r < self.loss + 0.05:  # duplicate
+        r = self.rng
+        with self._lock:
+            if r.random() < LOSS:
+                self.counts["dropped"] += 1
+                return
+            self.counts["passed"] += 1
+            copies = 2 if r.random() < DUPLICATE else 1
+            self.counts["duplicated"] += copies - 1
+            order = next(self._order)
+            for _ in range(copies):
+                delay = r.uniform(0.0, MAX_DELAY_S) if r.random() < DELAY else 0.0
+                self.counts["delayed"] += delay > 0
+                heapq.heappush(self._queue, (time.monotonic() + delay, order, id(sock), sock, data, addr))
+            self._lock.notify()
+
+    def _deliver(self):
+        while not self.stop:
+            with self._lock:
+                if not self._queue:
+                    self._lock.wait(0.1)
+                    continue
+                due = self._queue[0][0]
+                if due > time.monotonic():
+                    self._lock.wait(due - time.monotonic())
+                    continue
+                _, order, direction, sock, data, addr = heapq.heappop(self._queue)
+                if order < self._last_sent.get(direction, -1):
+                    self.counts["reordered"] += 1
+                self._last_sent[direction] = max(order, self._last_sent.get(direction, -1))
             sock.sendto(data, addr)
-        if r > 0.95 and not self.held:  # hold one back: it arrives after the next
-            self.held.append((sock, data, addr))
-            return
-        sock.sendto(data, addr)
-        while self.held:
-            s, d, a = self.held.pop()
-            s.sendto(d, a)
 
     def _from_client(self):
         self.sock.settimeout(0.2)
@@ -76,33 +104,87 @@ def lossy(tmp_path_factory):
     st = Stack("1", [f"udpin:127.0.0.1:{vehicle}"], [], str(tmp_path_factory.mktemp("state")), hil_port=hil,
                quiet=True)
     time.sleep(1.0)
-    proxy = LossyProxy(proxy_port, vehicle, loss=0.30, seed=3)
+    proxy = LossyProxy(proxy_port, vehicle, seed=3)
     yield proxy, proxy_port
+    print(f"\nproxy: {proxy.counts}")
     proxy.stop = True
     st.stop()
 
 
-def test_mission_round_trips_at_30_percent_loss(lossy):
+def wire(items):
+    """What a plan is on the wire: every field as MISSION_ITEM_INT carries it (float32 params)."""
+    f32 = lambda v: struct.unpack("<f", struct.pack("<f", v))[0]  # noqa: E731
+    return [(i.seq, i.command, i.frame, f32(i.param1), f32(i.param2), f32(i.param3), f32(i.param4),
+             round(i.lat_deg * 1e7), round(i.lon_deg * 1e7), f32(i.alt_m), i.autocontinue, i.mission_type)
+            for i in items]
+
+
+def upload(c, items, kind):
+    """Upload; a transfer the vehicle cancels after its retries is redone (at most twice)."""
+    for attempt in range(1, 4):
+        result = c.upload(items, kind, timeout=90)
+        if result == mav.MAV_MISSION_ACCEPTED:
+            return attempt
+    pytest.fail(f"upload of {len(items)} items not accepted in 3 attempts (last {result})")
+
+
+def plans():
+    c = mav
+    out = []
+    for k in range(3):
+        steps = [(c.MAV_CMD_NAV_TAKEOFF, 0, 0, 40.0 + k)]
+        steps += [(c.MAV_CMD_NAV_WAYPOINT, 100.0 * j + 7 * k, 50.0 * (j % 3) - k, 50.0 + j, 0, 5.0 + j, 0, 0)
+                  for j in range(1, 4 + 2 * k)]
+        steps += [(c.MAV_CMD_DO_JUMP, 2, k + 1), (c.MAV_CMD_NAV_LAND, 0, 0, 0.0)]
+        out.append(mission(DEFAULT_HOME, *steps))
+    return out
+
+
+def fence_and_rally():
+    fence = []
+    for k, (n, e) in enumerate([(-500, -500), (900, -500), (900, 500), (-500, 500)]):
+        lat, lon, _ = ned_to_geodetic(DEFAULT_HOME, n, e, 0.0)
+        fence.append(MissionItem(k, mav.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, mav.MAV_FRAME_GLOBAL,
+                                 param1=4, lat_deg=lat, lon_deg=lon, mission_type=FENCE))
+    lat, lon, _ = ned_to_geodetic(DEFAULT_HOME, 200, 100, 0.0)
+    rally = [MissionItem(0, mav.MAV_CMD_NAV_RALLY_POINT, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, lat_deg=lat,
+                         lon_deg=lon, alt_m=70.0, mission_type=RALLY)]
+    return fence, rally
+
+
+def test_missions_round_trip_exactly_every_time_at_30_percent_loss(lossy):
     proxy, port = lossy
     c = Client(f"udpout:127.0.0.1:{port}", timeout=30)
-    items = list(square(DEFAULT_HOME, laps=2))
-    for attempt in range(3):  # a transfer the vehicle cancels after its retries is simply redone
-        result = c.upload(items, timeout=60)
-        if result == mav.MAV_MISSION_ACCEPTED:
-            break
-    assert result == mav.MAV_MISSION_ACCEPTED
-    back = c.download(timeout=60)
-    key = lambda i: (i.seq, i.command, i.frame, i.param1, i.param2, round(i.lat_deg, 7), round(i.lon_deg, 7),
-                     round(i.alt_m, 3))
-    assert [key(i) for i in back] == [key(i) for i in items]
-    assert proxy.dropped > 10
+    c.retry_s = 0.4  # a GCS asking again sooner than the vehicle (1.5 s): both sides retry
+    for rep, items in enumerate(plans()):
+        attempts = upload(c, list(items), MISSION)
+        back = c.download(MISSION, timeout=90)
+        assert wire(back) == wire(items), f"repetition {rep}"
+        print(f"mission {rep}: {len(items)} items up ({attempts} attempt(s)) and down, identical")
+    fence, rally = fence_and_rally()
+    for kind, items in ((FENCE, fence), (RALLY, rally)):
+        upload(c, items, kind)
+        assert wire(c.download(kind, timeout=90)) == wire(items)
+    assert proxy.counts["dropped"] > 50 and proxy.counts["reordered"] > 5 and proxy.counts["duplicated"] > 5
     c.close()
 
 
-def test_full_parameter_download_at_30_percent_loss(lossy):
+def test_full_parameter_download_exactly_every_time_at_30_percent_loss(lossy):
     proxy, port = lossy
     c = Client(f"udpout:127.0.0.1:{port}", timeout=30)
-    params = c.params(timeout=90)
-    from autopilot.params import TABLE
-    assert set(params) == {p.name for p in TABLE}
+    c.retry_s = 0.4
+    f32 = lambda v: struct.unpack("<f", struct.pack("<f", v))[0]  # noqa: E731
+    expected = {p.name: f32(p.default) for p in TABLE}
+    for name, value in (("WP_RADIUS", 23.5), ("RTL_ALTITUDE", 120.0)):
+        for _ in range(5):  # the set or its answer may be lost: the client resends
+            try:
+                if c.set_param(name, value, timeout=3) == value:
+                    break
+            except ClientError:
+                continue
+        expected[name] = f32(value)
+    for rep in range(2):
+        got = c.params(timeout=90)
+        assert got == expected, f"repetition {rep}: {set(got.items()) ^ set(expected.items())}"
+        print(f"parameters {rep}: all {len(got)} names and values identical")
     c.close()
