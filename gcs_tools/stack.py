@@ -63,7 +63,9 @@ class Stack:
 
 
 def up(args) -> int:
-    stack = Stack(args.speedup, args.gcs or None, args.sim_args, args.state_dir)
+    key = getattr(args, "signing_key", None)  # `uav-gcs --signing-key FILE up`: a signed vehicle
+    stack = Stack(args.speedup, args.gcs or None, args.sim_args, args.state_dir,
+                  autopilot_args=["--signing-key", key] if key else None)
     print("uav-sitl stack up: the paper's flying wing, autopilot ArduPlane-compatible (MAVLink 2)")
     for url in stack.gcs:
         kind, host, port = url.split(":")

@@ -1,5 +1,7 @@
 import pytest
 
+collect_ignore = ["fuzz"]  # tests/fuzz/atheris_gcs.py is run by hand, with atheris installed
+
 from sitl.airframe import load_airframe
 
 
