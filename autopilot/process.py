@@ -42,8 +42,6 @@ MAX_UDP_SESSIONS = 32        # per udpin endpoint; beyond it the longest-silent 
 DEADLINE_FACTOR = 2.0        # a control period over this many times the median is a missed deadline
 
 
-
-
 class AutopilotProcess:
     def __init__(self, sim_url: Url, gcs_urls: list[Url], params_path: Path | None, plans_path: Path | None,
                  key_path: Path | None = None, key_fixed: bool = False) -> None:
@@ -110,7 +108,6 @@ class AutopilotProcess:
         except StoreError:
             if fixed:
                 raise
-            key = None
             problem = (f"{self.key_path.name} refused: writes locked"[:50],
                        f"{self.key_path}: signing key unusable; every write refused until it is fixed")
             return os.urandom(32), problem

@@ -1,6 +1,8 @@
 """The two processes over loopback, driven by MAVProxy as a user would from its console: load the
 square mission from a QGC WPL file, arm, switch to AUTO; a pymavlink listener on MAVProxy's
-`--out` watches the flight to the landing and the disarm.
+`--out` watches the flight to the landing and the disarm. Once unsigned, once with MAVLink 2 signing (the
+vehicle's --signing-key file holds the passphrase MAVProxy's `signing key` hashes); and an
+unsigned MAVProxy against a signed vehicle is refused.
 
 Skipped when MAVProxy is not installed (CI does not install it): `pip install mavproxy`.
 
@@ -95,15 +97,35 @@ def _wait(m, types, timeout, cond=lambda msg: True, reached=None):
     return None
 
 
-def test_mavproxy_loads_square_mission_arms_and_flies_it(tmp_path):
+PASSPHRASE = "mavproxy and uav-sitl"
+
+
+def _signed_stack(tmp_path, tcp, signed):
+    args = []
+    if signed:  # the vehicle's key file holds MAVProxy's passphrase: the same SHA-256 key
+        key = tmp_path / "key.txt"
+        key.write_text(PASSPHRASE + "\n")
+        key.chmod(0o600)
+        args = ["--signing-key", str(key)]
+    return Stack("max", [f"tcpin:127.0.0.1:{tcp}"], [], str(tmp_path / "state"),
+                 hil_port=free_port(), quiet=True, autopilot_args=args)
+
+
+@pytest.mark.parametrize("signed", [False, True], ids=["unsigned", "signed"])
+def test_mavproxy_loads_square_mission_arms_and_flies_it(tmp_path, signed):
+    """Unsigned, or signed: the vehicle started with --signing-key, MAVProxy given the key
+    with `signing key PASSPHRASE`."""
     tcp, watch = free_port(socket.SOCK_STREAM), free_port()
-    st = Stack("max", [f"tcpin:127.0.0.1:{tcp}"], [], str(tmp_path / "state"),
-               hil_port=free_port(), quiet=True)
+    st = _signed_stack(tmp_path, tcp, signed)
     tele = mavutil.mavlink_connection(f"udpin:127.0.0.1:{watch}")  # bound before MAVProxy sends
     mp = None
     try:
         time.sleep(1.0)
         mp = _MAVProxy(f"tcp:127.0.0.1:{tcp}", f"udpout:127.0.0.1:{watch}", str(tmp_path))
+        if signed:
+            mp.send("module load signing")
+            mp.send(f"signing key {PASSPHRASE}")
+            assert mp.wait_for("Setup signing key", 10), "\n".join(mp.lines)
         hb = _wait(tele, "HEARTBEAT", 30, lambda m: m.type == mav.MAV_TYPE_FIXED_WING)
         assert hb is not None, "no vehicle heartbeat through MAVProxy's --out:\n" + "\n".join(mp.lines)
         assert hb.autopilot == mav.MAV_AUTOPILOT_ARDUPILOTMEGA
@@ -149,3 +171,28 @@ def test_mavproxy_loads_square_mission_arms_and_flies_it(tmp_path):
         st.stop()
     assert mp.p.poll() is not None
     assert st.sim.poll() is not None and st.autopilot.poll() is not None
+
+
+def test_unsigned_mavproxy_is_refused_by_a_signed_vehicle(tmp_path):
+    tcp, watch = free_port(socket.SOCK_STREAM), free_port()
+    st = _signed_stack(tmp_path, tcp, True)
+    tele = mavutil.mavlink_connection(f"udpin:127.0.0.1:{watch}")
+    mp = None
+    try:
+        time.sleep(1.0)
+        mp = _MAVProxy(f"tcp:127.0.0.1:{tcp}", f"udpout:127.0.0.1:{watch}", str(tmp_path))
+        assert _wait(tele, "HEARTBEAT", 30, lambda m: m.type == mav.MAV_TYPE_FIXED_WING) is not None
+        time.sleep(3.0)
+        mp.send(f"wp load {MISSION}")
+        mp.send("arm throttle")
+        ack = _wait(tele, "MISSION_ACK", 8)
+        assert ack is None or ack.type != mav.MAV_MISSION_ACCEPTED
+        hb = _wait(tele, "HEARTBEAT", 5, lambda m: m.type == mav.MAV_TYPE_FIXED_WING)
+        assert hb is not None and not hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED
+        assert mp.wait_for("Signing:", 10), "\n".join(mp.lines)  # the vehicle's STATUSTEXT, shown
+    finally:
+        if mp is not None:
+            mp.stop()
+            print("\n".join(mp.lines))
+        tele.close()
+        st.stop()

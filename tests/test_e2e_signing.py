@@ -105,6 +105,26 @@ def test_signed_client_flies_a_mission(signed_stack):
     c.close()
 
 
+def test_ground_tools_sign_with_the_global_option(signed_stack, tmp_path):
+    import subprocess
+    import sys
+    keyfile = tmp_path / "k.hex"
+    keyfile.write_text(signed_stack["key"].hex() + "\n")  # the same key, as 64 hex digits
+    url = f"udpout:127.0.0.1:{signed_stack['udp']}"
+
+    def gcs(*args):
+        p = subprocess.run([sys.executable, "-m", "gcs_tools", *args], capture_output=True, text=True, timeout=60)
+        return p.returncode, p.stdout + p.stderr
+    rc, out = gcs("--signing-key", str(keyfile), "param", "set", "WP_LOITER_RAD", "65", "--connect", url)
+    assert rc == 0 and "WP_LOITER_RAD = 65" in out, out
+    rc, out = gcs("param", "set", "WP_LOITER_RAD", "70", "--connect", url)  # unsigned: no answer
+    assert rc != 0, out
+    rc, out = gcs("--signing-key", str(keyfile), "param", "get", "WP_LOITER_RAD", "--connect", url)
+    assert rc == 0 and "65" in out, out
+    rc, out = gcs("--signing-key", str(tmp_path / "missing"), "param", "list", "--connect", url)
+    assert rc == 2 and "missing" in out
+
+
 def test_refusals_are_counted_in_the_stats(signed_stack):
     """Last in this module: stops the stack and reads the --stats it writes on exit."""
     st = signed_stack["stack"]
