@@ -97,7 +97,7 @@ def _wait(m, types, timeout, cond=lambda msg: True, reached=None):
     return None
 
 
-PASSPHRASE = "mavproxy and uav-sitl"
+PASSPHRASE = "mavproxy-and-uav-sitl"  # one word: MAVProxy takes the first argument only
 
 
 def _signed_stack(tmp_path, tcp, signed):
@@ -122,14 +122,14 @@ def test_mavproxy_loads_square_mission_arms_and_flies_it(tmp_path, signed):
     try:
         time.sleep(1.0)
         mp = _MAVProxy(f"tcp:127.0.0.1:{tcp}", f"udpout:127.0.0.1:{watch}", str(tmp_path))
-        if signed:
-            mp.send("module load signing")
-            mp.send(f"signing key {PASSPHRASE}")
-            assert mp.wait_for("Setup signing key", 10), "\n".join(mp.lines)
         hb = _wait(tele, "HEARTBEAT", 30, lambda m: m.type == mav.MAV_TYPE_FIXED_WING)
         assert hb is not None, "no vehicle heartbeat through MAVProxy's --out:\n" + "\n".join(mp.lines)
         assert hb.autopilot == mav.MAV_AUTOPILOT_ARDUPILOTMEGA
         time.sleep(3.0)  # let MAVProxy finish its connect chatter (param fetch, streams)
+        if signed:  # once connected: mavutil replaces its MAVLink object when it first sees MAVLink 2
+            mp.send("module load signing")
+            mp.send(f"signing key {PASSPHRASE}")
+            assert mp.wait_for("Setup signing key", 10), "\n".join(mp.lines)
 
         mp.send(f"wp load {MISSION}")
         ack = _wait(tele, "MISSION_ACK", 30)
