@@ -268,7 +268,7 @@ def text(r: dict) -> str:
         f"memory: RSS {r['rss_after_first_sortie_mb']:.1f} MB after the first sortie, max {r['rss_max_mb']:.1f} MB "
         f"(growth {r['rss_growth_mb']:.2f} MB, bound {r['rss_bound_mb']:g})" if r["rss_growth_mb"] is not None
         else "memory: no samples",
-        f"loop time per simulated second in the air: last/first sortie of a mission "
+        "loop time per simulated second in the air: last/first sortie of a mission "
         + ", ".join(f"{k} x{v:.3f}" for k, v in r["drift_last_over_first_sortie"].items())
         + f" (bound x{r['drift_bound']}); first/last tenth of the run: CPU {c.get('first_ms', 0):.1f} -> "
         f"{c.get('last_ms', 0):.1f} ms, wall {w.get('first_ms', 0):.1f} -> {w.get('last_ms', 0):.1f} ms",

@@ -15,7 +15,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 from autopilot.mission import FENCE, MISSION, RALLY, MissionItem
 from autopilot.params import TABLE
 from gcs_tools.client import Client, ClientError
-from gcs_tools.plan import mission, square
+from gcs_tools.plan import mission
 from gcs_tools.stack import Stack, free_port
 from sitl.simulator import DEFAULT_HOME
 from uavmath.geodesy import ned_to_geodetic

@@ -3,7 +3,6 @@ judged like against like); `uav-gcs soak --hours 2` is the long run the README q
 import pytest
 
 from autopilot import modes as M
-from autopilot.mission import MISSION
 from autopilot.services.gcs import GcsSession, VehicleHub
 from autopilot.vehicle import Autopilot
 from gcs_tools.lockstep import Lockstep
@@ -49,4 +48,5 @@ def test_battery_swap_only_at_rest():
     assert not sim.swap_battery()
     with pytest.raises(ValueError):
         Simulator(seed=1).swap_battery(0.0)
-    assert len(square(DEFAULT_HOME)) and MISSION == 0
+    resting = Simulator(seed=1, battery_charge=0.5)
+    assert resting.swap_battery() and resting.truth().battery_used_ah == 0.0
