@@ -136,3 +136,42 @@ def test_refusals_are_counted_in_the_stats(signed_stack):
     assert sig["refused_unsigned"] >= 3 and sig["refused_bad_signature"] >= 3 and sig["refused_replay"] >= 3
     assert {"PARAM_SET", "COMMAND_LONG", "MISSION_COUNT"} <= set(sig["refused_types"])
     assert not math.isnan(stats["period_p50_ms"])
+
+
+def test_setup_signing_rotates_a_stored_key_which_survives_a_restart(tmp_path):
+    """A key kept in STATE_DIR/signing.key (not --signing-key) is rotated by a signed SETUP_SIGNING,
+    stored atomically with 0600, and is the key after a restart."""
+    import os
+    from autopilot.services.signing import signing_timestamp
+    state = tmp_path / "state"
+    state.mkdir()
+    old, new = key_from_passphrase("old"), key_from_passphrase("new")
+    (state / "signing.key").write_text(old.hex() + "\n")
+    os.chmod(state / "signing.key", 0o600)
+
+    def stack():
+        udp, hil = free_port(), free_port()
+        st = Stack("max", [f"udpin:127.0.0.1:{udp}"], [], str(state), hil_port=hil, quiet=True)
+        time.sleep(1.0)
+        return st, f"udpout:127.0.0.1:{udp}"
+    st, url = stack()
+    try:
+        c = Client(url, signing_key=old)
+        c.m.mav.setup_signing_send(*c.target, list(new), signing_timestamp(time.time()))
+        deadline = time.monotonic() + 5
+        while time.monotonic() < deadline and (state / "signing.key").read_text().strip() != new.hex():
+            time.sleep(0.1)
+        assert (state / "signing.key").read_text().strip() == new.hex()
+        assert os.stat(state / "signing.key").st_mode & 0o777 == 0o600
+        c.close()
+    finally:
+        st.stop()
+    st, url = stack()
+    try:
+        with pytest.raises(ClientError):
+            Client(url, signing_key=old, timeout=3)  # the vehicle's frames no longer verify
+        c = Client(url, signing_key=new)
+        assert c.set_param("WP_RADIUS", 27.0) == 27.0
+        c.close()
+    finally:
+        st.stop()
