@@ -2,6 +2,7 @@
 tests use to talk to a running autopilot, the way a user's script would."""
 from __future__ import annotations
 
+import os
 import time
 
 from pymavlink import mavutil
@@ -16,17 +17,36 @@ class ClientError(RuntimeError):
     pass
 
 
+def load_key(path: str) -> bytes:
+    """A signing key file as the autopilot reads it (32 raw bytes, 64 hex digits or a passphrase)."""
+    from autopilot.persistence import StoreError, load_signing_key
+    key = load_signing_key(path)
+    if key is None:
+        raise StoreError(f"{path}: no such signing key file")
+    return key
+
+
 class Client:
-    def __init__(self, url: str, timeout: float = 10.0) -> None:
-        url = url.replace("tcp:", "tcp:", 1)
+    def __init__(self, url: str, timeout: float = 10.0, signing_key: bytes | None = None) -> None:
+        """`signing_key`: sign everything sent (MAVLink 2 signing, pymavlink's own), and accept
+        only frames signed with the same key."""
+        if signing_key is not None and "MAVLINK20" not in os.environ:
+            # mavutil starts in MAVLink 1 and, on the first MAVLink 2 frame, makes a new MAVLink
+            # object without the signing set up: start in MAVLink 2 (signing needs it anyway)
+            os.environ["MAVLINK20"] = "1"
+            mavutil.set_dialect("ardupilotmega")
         self.m = mavutil.mavlink_connection(url, source_system=GCS_SYSID, source_component=mavlink.MAV_COMP_ID_MISSIONPLANNER)
+        if signing_key is not None:
+            self.m.setup_signing(signing_key, sign_outgoing=True)
         self.timeout = timeout
+        self.retry_s = 1.5  # how long a transfer waits for an answer before asking again
         self._hb_next = 0.0
         self.statustexts: list[str] = []
         self.heartbeat()
         hb = self.wait("HEARTBEAT", timeout, cond=lambda m: m.get_srcComponent() == mavlink.MAV_COMP_ID_AUTOPILOT1)
         if hb is None:
-            raise ClientError(f"no heartbeat from an autopilot on {url} within {timeout:.0f} s")
+            hint = " (signed with another key?)" if signing_key is not None else ""
+            raise ClientError(f"no heartbeat from an autopilot on {url} within {timeout:.0f} s{hint}")
         self.target = (hb.get_srcSystem(), hb.get_srcComponent())
         self.last_heartbeat = hb
 
@@ -98,7 +118,7 @@ class Client:
         count = None
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline and (count is None or len(got) < count):
-            msg = self.wait("PARAM_VALUE", 2.0)
+            msg = self.wait("PARAM_VALUE", self.retry_s * 4 / 3)
             if msg is None:  # the spec's way: ask for the missing ones by index
                 if count is None:
                     self.m.mav.param_request_list_send(*self.target)
@@ -129,7 +149,7 @@ class Client:
         self.m.mav.send(count)
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            msg = self.wait(["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], 2.0,
+            msg = self.wait(["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], self.retry_s * 4 / 3,
                             cond=lambda m: m.mission_type == kind)
             if msg is None:
                 self.m.mav.send(last)
@@ -145,7 +165,7 @@ class Client:
     def download(self, kind: int = mavlink.MAV_MISSION_TYPE_MISSION, timeout: float = 30.0) -> list[MissionItem]:
         for _ in range(8):  # the request or its answer may be lost: ask again
             self.m.mav.mission_request_list_send(*self.target, kind)
-            msg = self.wait("MISSION_COUNT", 1.5, cond=lambda m: m.mission_type == kind)
+            msg = self.wait("MISSION_COUNT", self.retry_s, cond=lambda m: m.mission_type == kind)
             if msg is not None:
                 break
         else:
@@ -154,7 +174,7 @@ class Client:
         deadline = time.monotonic() + timeout
         while len(items) < msg.count and time.monotonic() < deadline:
             self.m.mav.mission_request_int_send(*self.target, len(items), kind)
-            it = self.wait("MISSION_ITEM_INT", 1.5, cond=lambda m, k=len(items): m.seq == k and m.mission_type == kind)
+            it = self.wait("MISSION_ITEM_INT", self.retry_s, cond=lambda m, k=len(items): m.seq == k and m.mission_type == kind)
             if it is not None:
                 items.append(MissionItem.from_mavlink(it))
         if len(items) < msg.count:

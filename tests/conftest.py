@@ -3,6 +3,8 @@ import os
 import pytest
 from hypothesis import settings
 
+collect_ignore = ["fuzz"]  # tests/fuzz/atheris_gcs.py is run by hand, with atheris installed
+
 from sitl.airframe import load_airframe
 
 # Property tests draw the same examples on every run (a CI failure replays as it failed); set
