@@ -94,8 +94,7 @@ class Simulator:
         self.x = x
         self._aux: Aux | None = None     # derived quantities at the present state, computed on demand
         self._start: Aux | None = None   # ... at the start of the last step (battery current, airspeed)
-        self._start = self._evaluate()
-        self._env = self._environment()  # battery, wind and air held over each wind step
+        self._state_changed()  # also the battery, wind and air held over each wind step
 
     # --- inputs -------------------------------------------------------------------------------
     @property
@@ -139,9 +138,7 @@ class Simulator:
         x[6:10] = q
         x[10] = x[11] = x[12] = 0.0
         self.held = False
-        self._aux = None
-        self._start = self._evaluate()
-        self._env = self._environment()
+        self._state_changed()
         return True
 
     def swap_battery(self, charge: float = 1.0) -> bool:
@@ -153,8 +150,7 @@ class Simulator:
             return False
         self.x[I_CHARGE] = (1.0 - charge) * self.af.batt_C
         self.held = True
-        self._aux = None
-        self._start = self._evaluate()
+        self._state_changed()
         return True
 
     def start_in_trim(self, airspeed: float, altitude_agl: float = 100.0, heading_rad: float = 0.0,
@@ -184,12 +180,17 @@ class Simulator:
         self.set_controls(inp.left_cmd / t, inp.right_cmd / t, inp.throttle)
         self.held = False
         self.x = x
-        self._aux = None
-        self._start = self._evaluate()
-        self._env = self._environment()
+        self._state_changed()
         return result
 
     # --- stepping -----------------------------------------------------------------------------
+    def _state_changed(self) -> None:
+        """After the state is set from outside the integration: derived quantities and the held
+        environment (battery voltage, air density) follow the new state at once."""
+        self._aux = None
+        self._start = self._evaluate()
+        self._env = self._environment()
+
     def _environment(self) -> tuple[float, float, float, float, float]:
         """(battery terminal voltage, wind N, E, D, air density) at the present state."""
         x = self.x
@@ -262,8 +263,7 @@ class Simulator:
             self.crash_reason = f"t={self.time_s:.2f} s: {reason}"
             for i in (3, 4, 5, 10, 11, 12, I_OMEGA, I_LEFT + 1, I_RIGHT + 1):
                 x[i] = 0.0
-            self._start = self._evaluate()
-            self._aux = None
+            self._state_changed()
 
     # --- outputs ------------------------------------------------------------------------------
     def groundspeed(self) -> float:
