@@ -175,6 +175,9 @@ class LoiterTask(Task):
                          target=c, status=f"loiter {self.kind}")
 
 
+THROWN_AFTER_S = 0.2  # off the ground this long before the motor runs up, when not moving fast
+
+
 class TakeoffTask(Task):
     """Hand launch: ask for the throw with the motor still (it would slide the wing along the
     ground, and it protects the thrower's hand), run it up once flying, climb wings level at a set
@@ -187,10 +190,20 @@ class TakeoffTask(Task):
         self.pitch = params.si("TKOFF_LVL_PITCH")
         self.throttle = params.si("TKOFF_THR_MAX")
         self._airborne = False
+        self._off_ground_since: float | None = None
 
     def update(self, st: NavState) -> NavOutput:
         if not self._airborne:
-            if not on_ground(st) or st.groundspeed > 4.0:  # thrown (airspeed alone could be the wind)
+            # Thrown: moving over the ground (airspeed alone could be the wind), or off the ground
+            # for a while (into a headwind the ground speed stays low; a noisy baro's single
+            # sample above the threshold is not a throw).
+            if on_ground(st):
+                self._off_ground_since = None
+            elif self._off_ground_since is None:
+                self._off_ground_since = st.t
+            held_up = (self._off_ground_since is not None
+                       and st.t - self._off_ground_since >= THROWN_AFTER_S - 1e-6)  # (sample times)
+            if held_up or st.groundspeed > 4.0:
                 self._airborne = True
             else:
                 return NavOutput(roll=0.0, pitch=self.pitch, throttle=0.0, launch=True,

@@ -406,3 +406,29 @@ def test_dubins_tangent_points_lie_on_circles_and_path_is_shortest():
 def test_dubins_rejects_ends_closer_than_3r():
     with pytest.raises(ValueError, match="3 x radius"):
         dubins_path((0, 0, 0), 0.0, (100, 0, 0), 0.0, R)
+
+
+def test_takeoff_waits_for_a_throw_not_for_one_noisy_altitude_sample():
+    """Found by a Monte Carlo run (a noisy baro): one sample above the ground threshold used to
+    latch 'airborne', and the motor ran up in the thrower's hand. Now the aircraft must move over
+    the ground, or stay off it for THROWN_AFTER_S (a throw into a headwind)."""
+    from autopilot.navigator import THROWN_AFTER_S, NavState, TakeoffTask
+    from autopilot.params import Params
+
+    def state(t, alt, vn=0.0):
+        return NavState(t, (0.0, 0.0, -alt), (vn, 0.0, 0.0), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+    task = TakeoffTask(Params(), 50.0, 0.0)
+    dt = 0.02
+    for k in range(50):  # resting, with a 1.2 m baro spike every fifth sample
+        out = task.update(state(k * dt, 1.2 if k % 5 == 0 else 0.1))
+        assert out.launch and out.throttle == 0.0
+    t = 50 * dt
+    steps = round(THROWN_AFTER_S / dt)
+    for k in range(steps):  # held up into a headwind, barely moving over the ground
+        out = task.update(state(t + k * dt, 1.5, vn=1.0))
+        assert out.throttle == 0.0
+    out = task.update(state(t + steps * dt, 1.6, vn=1.0))
+    assert out.throttle > 0.0 and not out.launch
+    thrown = TakeoffTask(Params(), 50.0, 0.0)
+    assert thrown.update(state(0.0, 0.3, vn=9.0)).throttle > 0.0  # a throw with ground speed: at once
