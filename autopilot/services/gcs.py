@@ -23,6 +23,7 @@ from ..mission import MISSION, MissionItem
 from ..navigator import on_ground
 from ..params import Params
 from ..vehicle import Autopilot
+from . import ftp
 from .mission_service import MissionService, is_guided_request
 from .param_service import PARAM_CAPABILITIES, ParamService
 from .signing import Signing
@@ -233,6 +234,9 @@ class GcsSession:
             return []
         if kind in ("COMMAND_LONG", "COMMAND_INT"):
             return self._command(msg, kind)
+        if kind == "FILE_TRANSFER_PROTOCOL":
+            answer = ftp.reply(msg, (msg.get_srcSystem(), msg.get_srcComponent()))
+            return [answer] if answer is not None else []
         if kind == "SET_MODE":
             ok, why = ap.set_mode(int(msg.custom_mode))
             if not ok:
