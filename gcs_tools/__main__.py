@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 
@@ -251,8 +252,8 @@ def _pair(text: str | None, name: str, scale: float = 1.0) -> tuple[float, float
         lo, hi = (float(v) * scale for v in text.split(","))
     except ValueError:
         raise ValueError(f"{name} {text!r}: expected LO,HI") from None
-    if not 0.0 <= lo <= hi:
-        raise ValueError(f"{name} {text!r}: expected 0 <= LO <= HI")
+    if not (0.0 <= lo <= hi and math.isfinite(hi)):
+        raise ValueError(f"{name} {text!r}: expected finite 0 <= LO <= HI")
     return lo, hi
 
 
@@ -343,16 +344,9 @@ def _mission_check(args) -> int:
 
 
 def _wind(text: str | None) -> tuple[float, float, float]:
-    """SPEED,FROM_DEG[,TURBULENCE_W20], as `uav-gcs fly --wind` takes it."""
-    if text is None:
-        return (0.0, 0.0, 0.0)
-    try:
-        parts = [float(v) for v in text.split(",")]
-    except ValueError:
-        parts = []
-    if len(parts) not in (2, 3) or parts[0] < 0 or (len(parts) == 3 and parts[2] < 0):
-        raise ValueError(f"--wind {text!r}: expected SPEED,FROM_DEG[,TURBULENCE_W20] (m/s, deg, m/s)")
-    return (parts[0], parts[1], parts[2] if len(parts) == 3 else 0.0)
+    """--wind SPEED,FROM_DEG[,TURBULENCE_W20]; calm when not given."""
+    from sitl.wind import parse_wind
+    return (0.0, 0.0, 0.0) if text is None else parse_wind(text)
 
 
 def _regress(args) -> int:
@@ -393,7 +387,7 @@ def _fly(args) -> int:
                 raise ValueError(f"{mission}: no expectations file {mission.with_suffix('.expect.toml')}")
             doc = load_expectations(exp)
         cond = doc.get("conditions", {})
-        wind = tuple(float(x) for x in args.wind.split(",")) if args.wind else cond.get("wind")
+        wind = _wind(args.wind) if args.wind else cond.get("wind")
         seed = args.seed if args.seed is not None else cond.get("seed")
         progress = None if args.json else (lambda line: print(line, flush=True))
         report = fly(mission, args.speedup, wind, seed, args.connect, cond.get("max_sim_s", 1800.0),

@@ -428,17 +428,21 @@ def step_text(r: dict) -> str:
             win = w[loop] if m.endswith("_s") else None
             lines.append(f"{loop:<9}{m:<24}{_cell(e['p5'], win):>9}{_cell(e['median'], win):>9}"
                          f"{_cell(e['p95'], win):>9}{_cell(e['nominal'], win):>9}{e['paper']:>9.3f}{e['limit']:>9.3f}"
-                         f"{e['within_pct']:>8.1f}%"
-                         + ("        -" if e["within_nominal_pct"] is None else f"{e['within_nominal_pct']:>8.1f}%"))
-        lines.append(f"{loop:<9}{'all five within':<24}{d['all_within_pct']:>62.1f}%"
+                         f"{_pct(e['within_pct']):>9}{_pct(e['within_nominal_pct']):>9}")
+        lines.append(f"{loop:<9}{'all five within':<24}{_pct(d['all_within_pct']):>63}"
                      + (f"   diverged in {d['diverged']} runs" if d["diverged"] else ""))
     lines.append("(>Ns: not reached within the N s window in that share of runs)")
     return "\n".join(lines + _tail_lines(r, [f"{loop}.{m}" for loop in S.LOOPS for m in S.METRICS]))
 
 
+def _pct(v, unit: str = "%") -> str:
+    """A share for the text report; '-' when no run flew (every run failed)."""
+    return "-" if v is None else f"{v:.1f}{unit}"
+
+
 def mission_text(r: dict) -> str:
     lines = [f"Monte Carlo, mission {r['scenario']}: {r['runs']} runs, seed {r['seed']}", *_sampling_lines(r),
-             f"completed {r['completion_rate_pct']:.1f} %, crashed {r['crash_rate_pct']:.1f} %"
+             f"completed {_pct(r['completion_rate_pct'], ' %')}, crashed {_pct(r['crash_rate_pct'], ' %')}"
              + (", failsafes: " + ", ".join(f"{k} {v}" for k, v in r["failsafes"].items()) if r["failsafes"] else "")
              + "; runs ended: " + ", ".join(f"{k} {v}" for k, v in sorted(r["endings"].items(), key=lambda kv: -kv[1])),
              f"{'outcome':<22}{'p5':>9}{'median':>9}{'p95':>9}"]

@@ -67,13 +67,11 @@ def _home(text: str):
 
 
 def _wind(text: str):
+    from .wind import parse_wind
     try:
-        parts = [float(x) for x in text.split(",")]
-    except ValueError:
-        parts = []
-    if len(parts) not in (2, 3) or parts[0] < 0 or (len(parts) == 3 and parts[2] < 0):
-        raise argparse.ArgumentTypeError(f"wind {text!r}: SPEED,FROM_DEG[,TURBULENCE_W20] (m/s, deg, m/s)")
-    return (parts[0], parts[1], parts[2] if len(parts) == 3 else 0.0)
+        return parse_wind(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -15,7 +15,7 @@ from typing import NamedTuple
 
 from uavmath.atmosphere import isa
 from uavmath.geodesy import Home, ned_to_geodetic
-from uavmath.rotations import euler_to_quat, quat_to_dcm, quat_to_euler
+from uavmath.rotations import euler_to_quat, ned_to_body, quat_to_dcm, quat_to_euler
 
 from .airframe import Airframe, load_airframe
 from .battery import terminal_voltage
@@ -171,11 +171,10 @@ class Simulator:
             from uavmath.rotations import quat_to_euler as q2e
             phi, theta, _ = q2e(*x[6:10])
             x[6:10] = euler_to_quat(phi, theta, heading_rad)
-        wn, we, wd = self.wind.steady_ned
-        r = quat_to_dcm(*x[6:10])  # body velocity += R^T wind
-        x[3] += r[0] * wn + r[3] * we + r[6] * wd
-        x[4] += r[1] * wn + r[4] * we + r[7] * wd
-        x[5] += r[2] * wn + r[5] * we + r[8] * wd
+        wu, wv, ww = ned_to_body(quat_to_dcm(*x[6:10]), *self.wind.steady_ned)
+        x[3] += wu
+        x[4] += wv
+        x[5] += ww
         t = self.af.servo_travel
         self.set_controls(inp.left_cmd / t, inp.right_cmd / t, inp.throttle)
         self.held = False

@@ -91,6 +91,18 @@ def _vec3(name: str, value: object) -> tuple[float, float, float]:
             _real(f"{name}[2]", items[2]))
 
 
+def parse_wind(text: str) -> tuple[float, float, float]:
+    """SPEED,FROM_DEG[,TURBULENCE_W20] (m/s, deg, m/s), as every command line takes the wind."""
+    try:
+        parts = [float(v) for v in text.split(",")]
+    except ValueError:
+        parts = []
+    if (len(parts) not in (2, 3) or not all(math.isfinite(v) for v in parts) or parts[0] < 0
+            or (len(parts) == 3 and parts[2] < 0)):
+        raise ValueError(f"--wind {text!r}: expected SPEED,FROM_DEG[,TURBULENCE_W20] (m/s, deg, m/s)")
+    return (parts[0], parts[1], parts[2] if len(parts) == 3 else 0.0)
+
+
 @jit  # twice per wind step, with a series loop: worth compiling (see jit.py)
 def _step_coeffs(theta: float) -> tuple[float, float, float, float]:
     """exp(-theta) and the Cholesky factor (c11, c21, c22) of one step's noise covariance.

@@ -41,3 +41,12 @@ def test_other_requests_unknown_command_and_session_resets_acknowledged():
     (reply,) = exchange(s, FTP_OP(7, 0, OP_ResetSessions, 0, 0, 0, 0, None))
     assert header(reply)[2:5] == (OP_Ack, 0, OP_ResetSessions)
     assert exchange(s, FTP_OP(8, 0, OP_Nack, 1, OP_ReadFile, 0, 0, bytearray([1]))) == []  # a reply: no answer
+
+
+def test_requests_for_another_system_are_not_answered():
+    s = GcsSession(VehicleHub(Autopilot(), 0.0), 0.0)
+    gcs = mav.MAVLink(None, srcSystem=GCS[0], srcComponent=GCS[1])
+    op = FTP_OP(1, 0, OP_OpenFileRO, 4, 0, 0, 0, bytearray(b"@SYS"))
+    req = gcs.file_transfer_protocol_encode(0, 7, 1, list(op.pack().ljust(251, b"\0")))
+    out = mav.MAVLink(None).parse_buffer(s.receive(req.pack(gcs), 1.0)) or []
+    assert not [m for m in out if m.get_type() == "FILE_TRANSFER_PROTOCOL"]

@@ -5,6 +5,7 @@ import math
 import subprocess
 import sys
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -178,6 +179,7 @@ def test_cli_campaign_json_and_replay_of_one_run_agree():
     (("--scenario", "/nonexistent/m.waypoints"), "/nonexistent/m.waypoints"),
     (("--battery", "50"), "--battery"),
     (("--workers", "0"), "--workers"),
+    (("--noise-scale", "0,inf"), "--noise-scale"),
 ])
 def test_cli_bad_input_exits_2_naming_it(args, message):
     p = uav_gcs("montecarlo", *args)
@@ -200,3 +202,12 @@ def test_dask_cluster_on_loopback_gives_the_same_runs():
         assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
         on_dask = mc.run_campaign(c, 4, scheduler=cluster.scheduler_address)
     assert outcomes(on_dask) == outcomes(mc.run_campaign(c, 4, workers=1))
+
+
+def test_a_campaign_where_every_run_fails_still_reports():
+    """Found in review: with no run flown (arming refused at 1-2 % charge) the text report raised
+    on the missing shares instead of reporting the failures."""
+    square = Path(__file__).resolve().parent.parent / "missions" / "square.waypoints"
+    p = uav_gcs("montecarlo", "--runs", "2", "--battery", "1,2", "--scenario", str(square))
+    assert "Traceback" not in p.stderr, p.stderr
+    assert p.returncode == 0 and "completed -, crashed -" in p.stdout

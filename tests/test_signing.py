@@ -194,3 +194,17 @@ def test_a_key_that_cannot_be_stored_is_not_used():
     hub = VehicleHub(Autopilot(), 0.0, signing=Signing(KEY, T0, 0.0), on_signing_key=fail)
     GcsSession(hub, 0.0).receive(setup(client(KEY), OTHER), 0.0)
     assert hub.signing.state.secret_key == KEY and any("failed" in t for _, _, t in hub.statustexts)
+
+
+def test_setting_the_same_key_again_does_not_reopen_replays():
+    """Found in review: re-running MAVProxy's `signing setup` with the same passphrase cleared the
+    replay table, and a frame from the last minute was accepted once more."""
+    hub = hub_with(KEY)
+    s = GcsSession(hub, 0.0)
+    m = client(KEY)
+    first = param_set(m, value=40.0)
+    s.receive(first, 0.0)
+    s.receive(param_set(m, value=30.0), 0.1)
+    hub.signing.set_key(KEY, signing_timestamp(T0))
+    s.receive(first, 0.2)
+    assert hub.params["WP_RADIUS"] == 30.0 and hub.signing.counts.refused_replay == 1

@@ -203,3 +203,19 @@ def test_compiled_and_python_physics_fly_the_same_flight():
     fast, slow = runs["1"]["x"], runs["0"]["x"]
     for i, (a, b) in enumerate(zip(fast, slow)):
         assert abs(a - b) <= 1e-9 * max(1.0, abs(b)), (i, a, b)
+
+
+def test_steps_advance_and_uneven_chunks_give_the_same_state():
+    """The wind updates every 20 ms whatever the caller's step: single steps, one advance and
+    uneven chunks (crossing wind steps) fly the same flight."""
+    def flown(step_plan):
+        wind = WindModel(random.Random(7), WindModel.steady_from(5.0, 200.0), w20_mps=7.7)
+        sim = Simulator(wind=wind, seed=7)
+        sim.start_in_trim(18.0)
+        sim.set_controls(0.1, -0.05, 0.55)
+        step_plan(sim)
+        return sim.x, sim.steps
+    single = flown(lambda s: [s.step() for _ in range(400)])
+    whole = flown(lambda s: s.advance(2.0))
+    uneven = flown(lambda s: ([s.advance_steps(3) for _ in range(133)], s.advance_steps(1)))
+    assert single == whole == uneven

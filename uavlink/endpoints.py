@@ -56,6 +56,10 @@ class UdpEndpoint:
             self._proto.transport.close()
 
 
+MAX_TCP_PEERS = 32          # as the UDP endpoints cap their sessions
+MAX_TCP_BUFFERED = 1 << 20  # bytes queued for one TCP client before its frames are dropped
+
+
 class TcpServer:
     """tcpin: every client connection is a peer (its StreamWriter)."""
 
@@ -72,6 +76,9 @@ class TcpServer:
         self.server = await asyncio.start_server(self._client, self.url.host, self.url.port)
 
     async def _client(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+        if len(self.peers) >= MAX_TCP_PEERS:  # each peer costs a session and its streams
+            writer.close()
+            return
         self.peers.add(writer)
         self.on_connect(writer)
         try:
@@ -89,7 +96,10 @@ class TcpServer:
 
     def send(self, data: bytes, peer) -> None:
         if data and peer in self.peers and not peer.is_closing():
-            peer.write(data)
+            # A client that does not read would grow our write buffer without end: past the
+            # bound its frames are dropped (telemetry is periodic; it catches up when it reads).
+            if peer.transport.get_write_buffer_size() <= MAX_TCP_BUFFERED:
+                peer.write(data)
 
     def close(self) -> None:
         if self.server is not None:

@@ -234,7 +234,7 @@ class GcsSession:
             return []
         if kind in ("COMMAND_LONG", "COMMAND_INT"):
             return self._command(msg, kind)
-        if kind == "FILE_TRANSFER_PROTOCOL":
+        if kind == "FILE_TRANSFER_PROTOCOL":  # (after the _for_us check above: ours only)
             answer = ftp.reply(msg, (msg.get_srcSystem(), msg.get_srcComponent()))
             return [answer] if answer is not None else []
         if kind == "SET_MODE":

@@ -129,9 +129,10 @@ class Signing:
     def set_key(self, key: bytes | None, timestamp: int = 0) -> None:
         if key is not None and (len(key) != KEY_LEN or key == bytes(KEY_LEN)):
             raise SigningKeyError("a signing key is 32 bytes, not all zero")
+        if key != self.state.secret_key:  # the same key again must not forget what was seen:
+            self.state.stream_timestamps.clear()  # that would accept the last minute's frames again
         self.state.secret_key = bytes(key) if key is not None else None
         self.state.sign_outgoing = key is not None
-        self.state.stream_timestamps.clear()
         self.state.timestamp = max(self.state.timestamp, min(int(timestamp), MAX_TIMESTAMP))
 
     def attach(self, mav) -> None:
