@@ -10,9 +10,9 @@ import math
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from uavlink.datagrams import reset_parser
 from uavmath.rotations import quat_to_euler
 
-from .services.gcs import reset_parser
 from .vehicle import Actuators, Autopilot, Battery
 
 AUTOPILOT_COMPONENT = mavlink.MAV_COMP_ID_AUTOPILOT1

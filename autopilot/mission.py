@@ -131,9 +131,12 @@ class MissionItem:
         """This item's position in home's local NED frame (its altitude is read in its frame)."""
         if self.frame not in GLOBAL_FRAMES:
             raise ValueError(f"seq {self.seq}: frame {frame_name(self.frame)} carries no global position")
+        return geodetic_to_ned(home, self.lat_deg, self.lon_deg, home.alt_m + self.height_above(home))
+
+    def height_above(self, home: Home) -> float:
+        """This item's altitude above home (m), read in its frame (relative, else AMSL)."""
         relative = self.frame == mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT
-        alt_amsl = self.alt_m + home.alt_m if relative else self.alt_m
-        return geodetic_to_ned(home, self.lat_deg, self.lon_deg, alt_amsl)
+        return self.alt_m if relative else self.alt_m - home.alt_m
 
     # --- the MAVLink edge ------------------------------------------------------------------
 

@@ -109,10 +109,6 @@ def _position(it: MissionItem, home: Home):
     return n, e
 
 
-def _height(it: MissionItem, home: Home) -> float:
-    return it.alt_m if it.frame == C.MAV_FRAME_GLOBAL_RELATIVE_ALT else it.alt_m - home.alt_m
-
-
 def _turn(p, w, n) -> float:
     """Heading change at w flying p -> w -> n (rad, 0..pi)."""
     a = math.atan2(w[1] - p[1], w[0] - p[0])
@@ -137,7 +133,7 @@ def flyability(items, home: Home, params: Params, radius: float, clearance_m: fl
                   f"{radius:.0f} m in this wind: fillets are flown wide downwind", to=warnings)
     for it in items[1:]:
         if it.command in _AT_ALTITUDE:
-            h = _height(it, home)
+            h = it.height_above(home)
             if h > params["FENCE_ALT_MAX"]:
                 add(it.seq, f"item {it.seq} {command_name(it.command)}: altitude {h:.0f} m above home is above "
                             f"the limit {params['FENCE_ALT_MAX']:g} m (FENCE_ALT_MAX)")

@@ -18,6 +18,7 @@ from typing import NamedTuple
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from uavlink.datagrams import reset_parser
 from uavmath.atmosphere import RHO0, isa
 
 from .sensors import SensorReadings
@@ -108,8 +109,7 @@ class SimLink:
 
     def receive(self, data: bytes) -> list[ActuatorCommand]:
         """Actuator commands in `data` (one datagram); anything malformed is dropped and counted."""
-        m = self.mav  # a datagram is whole: no partial frame of an earlier one may swallow it
-        m.buf, m.buf_index, m.expected_length, m.have_prefix_error = bytearray(), 0, mavlink.HEADER_LEN_V1 + 2, False
+        reset_parser(self.mav)
         try:
             msgs = self.mav.parse_buffer(data) or []
         except Exception:  # pymavlink raises on some corrupt input even when robust

@@ -15,6 +15,7 @@ from collections import deque
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from uavlink.datagrams import reset_parser
 from uavmath.geodesy import ned_to_geodetic
 from uavmath.rotations import wrap_2pi
 
@@ -55,15 +56,6 @@ MSG_NAMES = {v: k for k, v in MSG_IDS.items()}
 CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
                 | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
                 | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY | PARAM_CAPABILITIES)
-
-
-def reset_parser(mav) -> None:
-    """Forget a partial frame: a datagram is whole, so a truncated or lying frame in one must not
-    swallow the good frames of the next (pymavlink parses a byte stream)."""
-    mav.buf = bytearray()
-    mav.buf_index = 0
-    mav.expected_length = mavlink.HEADER_LEN_V1 + 2
-    mav.have_prefix_error = False
 
 
 class VehicleHub:

@@ -1,0 +1,13 @@
+"""A datagram is a whole set of frames: parse it on its own."""
+from __future__ import annotations
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+
+def reset_parser(mav) -> None:
+    """Forget a partial frame: a truncated or lying frame in one datagram must not swallow the
+    good frames of the next (pymavlink's parser is built for a byte stream)."""
+    mav.buf = bytearray()
+    mav.buf_index = 0
+    mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+    mav.have_prefix_error = False
