@@ -91,14 +91,21 @@ def _fsync_dir(directory: Path) -> None:
         os.close(fd)
 
 
-def _read_text(path: Path) -> str | None:
-    """The file's text, None if it does not exist, StoreError if it cannot be read as UTF-8."""
+def _read_bytes(path: Path) -> bytes | None:
+    """The file's bytes, None if it does not exist, StoreError naming it if it cannot be read."""
     try:
-        data = path.read_bytes()
+        return path.read_bytes()
     except FileNotFoundError:
         return None
     except OSError as e:
         raise StoreError(f"{path}: cannot read: {e.strerror or e}") from None
+
+
+def _read_text(path: Path) -> str | None:
+    """The file's text, None if it does not exist, StoreError if it cannot be read as UTF-8."""
+    data = _read_bytes(path)
+    if data is None:
+        return None
     try:
         return data.decode("utf-8-sig")  # a BOM from a Windows editor is not part of the text
     except UnicodeDecodeError as e:
@@ -249,12 +256,9 @@ def load_signing_key(path) -> bytes | None:
     from autopilot.services.signing import SigningKeyError, parse_key
 
     path = Path(path)
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
+    data = _read_bytes(path)
+    if data is None:
         return None
-    except OSError as e:
-        raise StoreError(f"{path}: cannot read: {e.strerror or e}") from None
     try:
         return parse_key(data, str(path))
     except SigningKeyError as e:
