@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.mission import MissionItem
+from autopilot.mission import FENCE, RALLY, MissionItem
 from uavmath.geodesy import Home, ned_to_geodetic
 
 REL = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT
@@ -41,3 +41,20 @@ def square(home: Home, side: float = 300.0, alt: float = 60.0, laps: int = 1, la
     if land:
         steps += [(c.MAV_CMD_NAV_WAYPOINT, side, 0, 30.0), (c.MAV_CMD_NAV_LAND, 0, 0, 0.0)]
     return mission(home, *steps)
+
+
+def fence_box(home: Home, n0: float, e0: float, n1: float, e1: float) -> list[MissionItem]:
+    """An inclusion fence: the rectangle between two corners given as north/east offsets (m)."""
+    corners = [(n0, e0), (n1, e0), (n1, e1), (n0, e1)]
+    out = []
+    for k, (n, e) in enumerate(corners):
+        lat, lon, _ = ned_to_geodetic(home, n, e, 0.0)
+        out.append(MissionItem(k, mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, mavlink.MAV_FRAME_GLOBAL,
+                               param1=len(corners), lat_deg=lat, lon_deg=lon, mission_type=FENCE))
+    return out
+
+
+def rally_point(home: Home, n: float, e: float, alt_above_home: float, seq: int = 0) -> MissionItem:
+    lat, lon, _ = ned_to_geodetic(home, n, e, 0.0)
+    return MissionItem(seq, mavlink.MAV_CMD_NAV_RALLY_POINT, REL, lat_deg=lat, lon_deg=lon,
+                       alt_m=alt_above_home, mission_type=RALLY)

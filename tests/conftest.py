@@ -1,4 +1,6 @@
 import os
+import subprocess
+import sys
 
 import pytest
 from hypothesis import settings
@@ -17,3 +19,12 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 @pytest.fixture(scope="session")
 def af():
     return load_airframe()
+
+
+@pytest.fixture
+def uav_gcs():
+    """Run `uav-gcs ARGS...` as a user would (a subprocess); returns the CompletedProcess."""
+    def run(*args, timeout=120):
+        return subprocess.run([sys.executable, "-m", "gcs_tools", *args], capture_output=True, text=True,
+                              timeout=timeout)
+    return run

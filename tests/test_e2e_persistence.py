@@ -7,12 +7,11 @@ import time
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
-from autopilot.mission import FENCE, MISSION, RALLY, MissionItem
+from autopilot.mission import FENCE, MISSION, RALLY
 from gcs_tools.client import Client
-from gcs_tools.plan import square
+from gcs_tools.plan import fence_box, rally_point, square
 from gcs_tools.stack import Stack, free_port
 from sitl.simulator import DEFAULT_HOME
-from uavmath.geodesy import ned_to_geodetic
 
 
 def start(state, **kw):
@@ -23,14 +22,8 @@ def start(state, **kw):
 
 
 def plans():
-    fence = []
-    for k, (n, e) in enumerate([(-400, -400), (800, -400), (800, 400), (-400, 400)]):
-        lat, lon, _ = ned_to_geodetic(DEFAULT_HOME, n, e, 0.0)
-        fence.append(MissionItem(k, mav.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, mav.MAV_FRAME_GLOBAL,
-                                 param1=4, lat_deg=lat, lon_deg=lon, mission_type=FENCE))
-    lat, lon, _ = ned_to_geodetic(DEFAULT_HOME, 150, 50, 0.0)
-    rally = [MissionItem(0, mav.MAV_CMD_NAV_RALLY_POINT, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, lat_deg=lat,
-                         lon_deg=lon, alt_m=80.0, mission_type=RALLY)]
+    fence = fence_box(DEFAULT_HOME, -400, -400, 800, 400)
+    rally = [rally_point(DEFAULT_HOME, 150, 50, 80.0)]
     return {MISSION: list(square(DEFAULT_HOME, laps=3)), FENCE: fence, RALLY: rally}
 
 

@@ -6,12 +6,11 @@ import math
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from autopilot import modes as M
-from autopilot.mission import FENCE, MISSION, MissionItem
+from autopilot.mission import FENCE, MISSION
 from autopilot.params import Params
 from gcs_tools.lockstep import Lockstep
-from gcs_tools.plan import mission, square
+from gcs_tools.plan import fence_box, mission, square
 from sitl.simulator import DEFAULT_HOME, Simulator
-from uavmath.geodesy import ned_to_geodetic
 
 
 def fly(items, params, fence=(), max_s=900.0, seed=2):
@@ -65,13 +64,7 @@ def test_battery_low_returns_home_then_critical_lands_there():
 
 
 def fence_square(n0, e0, n1, e1):
-    corners = [(n0, e0), (n1, e0), (n1, e1), (n0, e1)]
-    out = []
-    for k, (n, e) in enumerate(corners):
-        lat, lon, _ = ned_to_geodetic(DEFAULT_HOME, n, e, 0.0)
-        out.append(MissionItem(k, mav.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, mav.MAV_FRAME_GLOBAL,
-                               param1=4, lat_deg=lat, lon_deg=lon, mission_type=FENCE))
-    return out
+    return fence_box(DEFAULT_HOME, n0, e0, n1, e1)
 
 
 def test_fence_breach_turns_back_inside_and_returns():

@@ -12,13 +12,12 @@ import time
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
-from autopilot.mission import FENCE, MISSION, RALLY, MissionItem
+from autopilot.mission import FENCE, MISSION, RALLY
 from autopilot.params import TABLE
 from gcs_tools.client import Client, ClientError
-from gcs_tools.plan import mission
+from gcs_tools.plan import fence_box, mission, rally_point
 from gcs_tools.stack import Stack, free_port
 from sitl.simulator import DEFAULT_HOME
-from uavmath.geodesy import ned_to_geodetic
 
 LOSS, DUPLICATE, DELAY, MAX_DELAY_S = 0.30, 0.05, 0.25, 0.15
 
@@ -141,14 +140,8 @@ def plans():
 
 
 def fence_and_rally():
-    fence = []
-    for k, (n, e) in enumerate([(-500, -500), (900, -500), (900, 500), (-500, 500)]):
-        lat, lon, _ = ned_to_geodetic(DEFAULT_HOME, n, e, 0.0)
-        fence.append(MissionItem(k, mav.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, mav.MAV_FRAME_GLOBAL,
-                                 param1=4, lat_deg=lat, lon_deg=lon, mission_type=FENCE))
-    lat, lon, _ = ned_to_geodetic(DEFAULT_HOME, 200, 100, 0.0)
-    rally = [MissionItem(0, mav.MAV_CMD_NAV_RALLY_POINT, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, lat_deg=lat,
-                         lon_deg=lon, alt_m=70.0, mission_type=RALLY)]
+    fence = fence_box(DEFAULT_HOME, -500, -500, 900, 500)
+    rally = [rally_point(DEFAULT_HOME, 200, 100, 70.0)]
     return fence, rally
 
 

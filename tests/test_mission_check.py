@@ -1,8 +1,6 @@
 """`uav-gcs mission check`: what cannot be flown is refused with its item; the rest is predicted."""
 import json
 import random
-import subprocess
-import sys
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mav
@@ -96,11 +94,7 @@ def test_low_charge_refused_at_arming():
     assert not r["feasible"] and "BATT_ARM_VOLT" in r["problems"][0]["reason"]
 
 
-def uav_gcs(*args):
-    return subprocess.run([sys.executable, "-m", "gcs_tools", *args], capture_output=True, text=True, timeout=120)
-
-
-def test_cli_json_offline():
+def test_cli_json_offline(uav_gcs):
     p = uav_gcs("mission", "check", "missions/fenced_plan.plan", "--wind", "3,200", "--battery", "90", "--json")
     assert p.returncode == 0, p.stderr
     r = json.loads(p.stdout)
@@ -108,7 +102,7 @@ def test_cli_json_offline():
     assert 80.0 < r["predicted_battery_left_pct"] < 90.0 and 60.0 < r["predicted_duration_s"] < 300.0
 
 
-def test_cli_infeasible_exits_1_with_the_items(tmp_path):
+def test_cli_infeasible_exits_1_with_the_items(tmp_path, uav_gcs):
     path = write(tmp_path, TAKEOFF, (16, 300, 0, 150.0), *LANDING)
     p = uav_gcs("mission", "check", str(path), "--json")
     r = json.loads(p.stdout)
@@ -122,12 +116,12 @@ def test_cli_infeasible_exits_1_with_the_items(tmp_path):
     (("missions/square.waypoints", "--wind", "fast"), "--wind"),
     (("missions/square.waypoints", "--battery", "150"), "--battery"),
 ])
-def test_cli_bad_input_exits_2(args, message):
+def test_cli_bad_input_exits_2(args, message, uav_gcs):
     p = uav_gcs("mission", "check", *args)
     assert p.returncode == 2 and message in p.stderr and "Traceback" not in p.stderr
 
 
-def test_cli_malformed_file_names_the_line(tmp_path):
+def test_cli_malformed_file_names_the_line(tmp_path, uav_gcs):
     bad = tmp_path / "bad.waypoints"
     bad.write_text("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t23.1\t113.3\t20\t1\n1\t0\t3\t16\t0\t0\t0\t0\tx\t113.3\t20\t1\n")
     p = uav_gcs("mission", "check", str(bad))

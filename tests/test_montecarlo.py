@@ -1,16 +1,12 @@
 """Monte Carlo campaigns: sampling, reproducibility (alone, pool, Dask), failures, sensitivity, CLI."""
 import io
 import json
-import math
-import subprocess
-import sys
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from gcs_tools import mc_scenarios as S
 from gcs_tools import montecarlo as mc
 from gcs_tools.plan import mission
 from gcs_tools.step_response import fly_step, metrics
@@ -157,11 +153,7 @@ def test_mission_campaign_reports_completion_and_errors():
     assert f"completed {report['completion_rate_pct']:.1f} %" in mc.mission_text(report)
 
 
-def uav_gcs(*args):
-    return subprocess.run([sys.executable, "-m", "gcs_tools", *args], capture_output=True, text=True, timeout=120)
-
-
-def test_cli_campaign_json_and_replay_of_one_run_agree():
+def test_cli_campaign_json_and_replay_of_one_run_agree(uav_gcs):
     p = uav_gcs("montecarlo", "--runs", "2", "--seed", "9", "--workers", "2", "--json")
     assert p.returncode == 0, p.stderr
     report = json.loads(p.stdout)
@@ -181,12 +173,12 @@ def test_cli_campaign_json_and_replay_of_one_run_agree():
     (("--workers", "0"), "--workers"),
     (("--noise-scale", "0,inf"), "--noise-scale"),
 ])
-def test_cli_bad_input_exits_2_naming_it(args, message):
+def test_cli_bad_input_exits_2_naming_it(args, message, uav_gcs):
     p = uav_gcs("montecarlo", *args)
     assert p.returncode == 2 and message in p.stderr and "Traceback" not in p.stderr
 
 
-def test_cli_malformed_mission_names_the_line(tmp_path):
+def test_cli_malformed_mission_names_the_line(tmp_path, uav_gcs):
     bad = tmp_path / "bad.waypoints"
     bad.write_text("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t23.1\t113.3\t20\t1\n1\t0\t3\t16\t0\t0\n")
     p = uav_gcs("montecarlo", "--scenario", str(bad))
@@ -204,7 +196,7 @@ def test_dask_cluster_on_loopback_gives_the_same_runs():
     assert outcomes(on_dask) == outcomes(mc.run_campaign(c, 4, workers=1))
 
 
-def test_a_campaign_where_every_run_fails_still_reports():
+def test_a_campaign_where_every_run_fails_still_reports(uav_gcs):
     """Found in review: with no run flown (arming refused at 1-2 % charge) the text report raised
     on the missing shares instead of reporting the failures."""
     square = Path(__file__).resolve().parent.parent / "missions" / "square.waypoints"

@@ -12,7 +12,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.mission import FENCE, MISSION, RALLY, MissionItem, PlanStore
-from autopilot.params import BY_NAME, TABLE, Params
+from autopilot.params import TABLE, Params
 from autopilot.persistence import (StoreError, atomic_write, format_param_file, load_params,
                                    load_plans, parse_param_file, parse_param_lines, save_params,
                                    save_plans)

@@ -254,7 +254,7 @@ class DubinsManager(_Progress):
 
     def __init__(self, poses, turn_radius: float) -> None:
         super().__init__()
-        self.turn_radius = radius = _positive("turn_radius", turn_radius)
+        self.turn_radius = _positive("turn_radius", turn_radius)
         parsed = []
         for i, pose in enumerate(poses):
             try:
