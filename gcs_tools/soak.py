@@ -114,8 +114,10 @@ class Sortie:
     why: str = ""
 
 
-def soak(sim_hours: float = 2.0, seed: int = 1, rss_bound_mb: float = 20.0, drift_bound: float = 1.3,
+def soak(sim_hours: float = 2.0, seed: int = 1, rss_bound_mb: float = 20.0, drift_bound: float | None = 1.3,
          progress=None) -> dict:
+    """drift_bound None reports the loop timing without judging it: a short run on a shared machine
+    has too few sorties for a CPU-time ratio to mean anything (the test suite's case)."""
     home = DEFAULT_HOME
     wind = WindModel(random.Random(f"{seed}/wind"), WindModel.steady_from(4.0, 250.0), w20_mps=0.0)
     sim = Simulator(seed=seed, wind=wind)
@@ -244,7 +246,7 @@ def _report(hours, seed, sorties, cpu, wall, rss, mode_changes, gcs, wall_s, sim
         failures.append(f"stopped at {sim_s:.0f} s of {hours * 3600:.0f}")
     if growth_mb is None or growth_mb > rss_bound_mb:
         failures.append(f"memory grew {growth_mb} MB (bound {rss_bound_mb} MB)")
-    if sortie_drift is None or sortie_drift > drift_bound:
+    if drift_bound is not None and (sortie_drift is None or sortie_drift > drift_bound):
         failures.append(f"loop time drifted: last/first sortie of a mission {repeats} (bound x{drift_bound})")
     return {
         "sim_hours": sim_s / 3600.0, "seed": seed, "wall_s": wall_s, "sorties": len(sorties),
@@ -270,7 +272,7 @@ def text(r: dict) -> str:
         else "memory: no samples",
         "loop time per simulated second in the air: last/first sortie of a mission "
         + ", ".join(f"{k} x{v:.3f}" for k, v in r["drift_last_over_first_sortie"].items())
-        + f" (bound x{r['drift_bound']}); first/last tenth of the run: CPU {c.get('first_ms', 0):.1f} -> "
+        + (f" (bound x{r['drift_bound']})" if r["drift_bound"] is not None else " (not judged)") + "; first/last tenth of the run: CPU {c.get('first_ms', 0):.1f} -> "
         f"{c.get('last_ms', 0):.1f} ms, wall {w.get('first_ms', 0):.1f} -> {w.get('last_ms', 0):.1f} ms",
         "PASSED" if r["passed"] else "FAILED: " + "; ".join(r["failures"]),
     ]
