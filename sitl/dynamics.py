@@ -14,7 +14,7 @@ from typing import NamedTuple
 from .aerodynamics import AeroConstants, aero_constants, loads as aero_loads
 from .airframe import Airframe
 from .ground import GroundConstants, any_touching, contact_loads, ground_constants
-from .jit import jit
+from .jit import jit, packed
 from .propulsion import PropulsionConstants, propulsion_constants, propulsion_state
 from .rigid_body import Inertia, dcm, inertia_of, normalized, rigid_body_derivative
 from .servos import ServoConstants, accel as servo_accel, clamp as servo_clamp, servo_constants
@@ -62,15 +62,17 @@ class ModelConstants(NamedTuple):
     weight: float
 
 
-def model_constants(af: Airframe) -> ModelConstants:
-    return ModelConstants(aero_constants(af), propulsion_constants(af), ground_constants(af),
+def model_constants(af: Airframe):
+    """The airframe's ModelConstants, packed for the kernels (jit.packed): read as mc[0]."""
+    return packed(ModelConstants(aero_constants(af), propulsion_constants(af), ground_constants(af),
                           servo_constants(af), inertia_of(af, af.rotor_inertia), float(af.mass),
-                          float(af.mass * G))
+                          float(af.mass * G)))
 
 
 @jit
-def derivative(m: ModelConstants, x, inp: Inputs):
-    """(dx/dt as a 19-tuple, Aux at x)."""
+def derivative(mc, x, inp: Inputs):
+    """(dx/dt as a 19-tuple, Aux at x); mc from model_constants."""
+    m = mc[0]
     r = dcm(x[6], x[7], x[8], x[9])
     r0, r1, r2, r3, r4, r5, r6, r7, r8 = r
     left_cmd, right_cmd, throttle, v_battery, wn, we, wd, rho = inp
@@ -115,13 +117,13 @@ def _stage(x, h: float, k):
 
 
 @jit
-def rk4(m: ModelConstants, x, inp: Inputs, dt: float):
+def rk4(mc, x, inp: Inputs, dt: float):
     """One classical RK4 step with inputs held: (new state, Aux at the start)."""
     h = 0.5 * dt
-    k1, aux = derivative(m, x, inp)
-    k2 = derivative(m, _stage(x, h, k1), inp)[0]
-    k3 = derivative(m, _stage(x, h, k2), inp)[0]
-    k4 = derivative(m, _stage(x, dt, k3), inp)[0]
+    k1, aux = derivative(mc, x, inp)
+    k2 = derivative(mc, _stage(x, h, k1), inp)[0]
+    k3 = derivative(mc, _stage(x, h, k2), inp)[0]
+    k4 = derivative(mc, _stage(x, dt, k3), inp)[0]
     # x + dt/6 (k1 + k4) + dt/3 (k2 + k3), through _stage to keep the 19-fold spelling once
     return _stage(_stage(x, dt / 6.0, _stage(k1, 1.0, k4)), dt / 3.0, _stage(k2, 1.0, k3)), aux
 
@@ -138,17 +140,18 @@ def _limits(m: ModelConstants, x):
 
 
 @jit
-def integrate(m: ModelConstants, x, inp: Inputs, dt: float, n: int):
+def integrate(mc, x, inp: Inputs, dt: float, n: int):
     """Up to n RK4 steps of dt with inputs held, stopping after the first step that ends touching
     the ground (the caller checks for a crash there).
     Returns (state, Aux at the start of the last step, Aux at the end, steps taken, touching)."""
-    aux = derivative(m, x, inp)[1]
+    m = mc[0]
+    aux = derivative(mc, x, inp)[1]
     for i in range(n):
-        x, aux = rk4(m, x, inp, dt)
+        x, aux = rk4(mc, x, inp, dt)
         x = _limits(m, x)
         if any_touching(m.ground, x):
-            return x, aux, derivative(m, x, inp)[1], i + 1, True
-    return x, aux, derivative(m, x, inp)[1], n, False
+            return x, aux, derivative(mc, x, inp)[1], i + 1, True
+    return x, aux, derivative(mc, x, inp)[1], n, False
 
 
 class Model:

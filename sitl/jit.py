@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import os
 
+import numpy as np
+
 ENABLED = os.environ.get("UAV_SITL_JIT", "1") != "0"
 try:
     if not ENABLED:
@@ -31,3 +33,40 @@ def jit(func):
     if _njit is None:
         return func
     return _njit(cache=True, nogil=True)(func)
+
+
+def packed(constants):
+    """A NamedTuple of constants (nested NamedTuples, floats, ints, bools, tuples of floats) as the
+    kernels take it: a kernel reads `mc[0].field` either way.
+
+    Compiled, it is a one-element read-only structured array. Handing numba a NamedTuple costs
+    unboxing every float in it on every call (about 6 us for the airframe's 85 numbers, more than
+    the four RK4 steps of an exchange); an array is one pointer. Uncompiled, it is `(constants,)`."""
+    if not ENABLED:
+        return (constants,)
+    arr = np.zeros(1, dtype=_dtype_of(constants))
+    _fill(arr[0], constants)
+    arr.setflags(write=False)
+    return arr
+
+
+def _dtype_of(nt) -> np.dtype:
+    fields = []
+    for name, v in zip(nt._fields, nt):
+        if hasattr(v, "_fields"):
+            fields.append((name, _dtype_of(v)))
+        elif isinstance(v, tuple):
+            fields.append((name, np.float64, np.shape(v)))
+        elif isinstance(v, (bool, int)):
+            fields.append((name, np.bool_ if isinstance(v, bool) else np.int64))
+        else:
+            fields.append((name, np.float64))
+    return np.dtype(fields)
+
+
+def _fill(record, nt) -> None:
+    for name, v in zip(nt._fields, nt):
+        if hasattr(v, "_fields"):
+            _fill(record[name], v)  # indexing a structured scalar gives a view: filled in place
+        else:
+            record[name] = v
