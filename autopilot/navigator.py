@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -24,9 +25,9 @@ from .params import Params
 Vec3 = tuple[float, float, float]
 
 
-@dataclass(frozen=True)
-class NavState:
-    """The autopilot's estimate of the vehicle, SI, NED about home."""
+class NavState(NamedTuple):
+    """The autopilot's estimate of the vehicle, SI, NED about home (a NamedTuple: one is built
+    every control step)."""
     t: float
     pos: Vec3
     vel: Vec3

@@ -50,7 +50,7 @@ class Lockstep:
     def step(self) -> None:
         sim, ap = self.sim, self.ap
         truth = sim.truth()
-        sensors = sim.sample_sensors()
+        sensors = sim.sample_sensors(truth)
         sent = truth if self.estimate is None else self.estimate(truth, sensors)
         frames = self.sim_link.frames(sent, sensors)
         if self.ap_link.receive(frames):

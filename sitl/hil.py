@@ -19,7 +19,7 @@ from typing import NamedTuple
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from uavlink.datagrams import reset_parser
-from uavmath.atmosphere import RHO0, isa
+from uavmath.atmosphere import RHO0
 
 from .sensors import SensorReadings
 from .simulator import Simulator, Truth
@@ -69,7 +69,7 @@ class SimLink:
         p, q, r = truth.rates
         ax, ay, az = truth.specific_force
         airspeed = truth.airspeed
-        sigma = isa(truth.alt_m)[2] / RHO0  # density ratio: indicated = true airspeed * sqrt(sigma)
+        sigma = truth.air_density / RHO0  # density ratio: indicated = true airspeed * sqrt(sigma)
         out = [
             m.hil_state_quaternion_encode(
                 t_us, list(truth.quat), p, q, r,

@@ -56,7 +56,7 @@ class SimProcess:
     def _frames(self) -> bytes:
         truth = self.sim.truth()
         self._frame_usec = int(round(truth.time_s * 1e6))
-        return self.link.frames(truth, self.sim.sample_sensors())
+        return self.link.frames(truth, self.sim.sample_sensors(truth))
 
     def _receiver_failsafe(self, now: float) -> None:
         if self._last_cmd_wall is not None and now - self._last_cmd_wall > COMMAND_TIMEOUT_S and not self._failsafe:

@@ -12,6 +12,8 @@ from collections import deque
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import numpy as np
+
 from uavmath.atmosphere import isa, pressure_altitude
 from uavmath.geodesy import Home, ned_to_geodetic
 
@@ -64,6 +66,23 @@ class SensorReadings(NamedTuple):
     gps_new: bool                       # a fix arrived since the previous sample
 
 
+class _NoiseRows:
+    """Rows of standard normal draws from one seeded stream, made a block at a time: one numpy call
+    per 256 samples instead of eleven Python gauss() calls per sample (a third of the sampling)."""
+
+    def __init__(self, rng: random.Random, width: int, block: int = 256) -> None:
+        self._gen = np.random.Generator(np.random.PCG64(rng.getrandbits(128)))
+        self._shape = (block, width)
+        self._rows = iter(())
+
+    def next(self) -> list[float]:
+        row = next(self._rows, None)
+        if row is None:
+            self._rows = iter(self._gen.standard_normal(self._shape).tolist())
+            row = next(self._rows)
+        return row
+
+
 class Sensors:
     def __init__(self, af: Airframe, home: Home, rng: random.Random) -> None:
         self.af = af
@@ -80,6 +99,7 @@ class Sensors:
         self._next_gps_t = 0.0
         self._pending: deque[tuple[float, GpsFix]] = deque()
         self._gps: GpsFix | None = None
+        self._noise = _NoiseRows(rng, 11)  # drawn after the biases, so these keep their values
 
     def _gps_sample(self, t: float, pos_ned, vel_ned) -> GpsFix:
         af, g = self.af, self.rng.gauss
@@ -96,23 +116,23 @@ class Sensors:
         return GpsFix(t, lat, lon, alt, vel, max(af.gps_h_sigma, 0.3), max(af.gps_v_sigma, 0.5))
 
     def sample(self, t: float, pos_ned, vel_ned, dcm, rates, specific_force, u_rel: float) -> SensorReadings:
-        af, g = self.af, self.rng.gauss
-        gn, an = af.gyro_noise, af.accel_noise
-        # Noise drawn in this order: gyro x y z, accel x y z, mag x y z, baro, airspeed (then GPS).
+        af = self.af
+        gn, an, mn = af.gyro_noise, af.accel_noise, af.mag_noise
+        # One row of unit draws per sample: gyro x y z, accel x y z, mag x y z, baro, airspeed.
+        n0, n1, n2, n3, n4, n5, n6, n7, n8, n9, n10 = self._noise.next()
         (wx, wy, wz), (gbx, gby, gbz) = rates, self.gyro_bias
-        gyro = (wx + gbx + g(0.0, gn), wy + gby + g(0.0, gn), wz + gbz + g(0.0, gn))
+        gyro = (wx + gbx + gn * n0, wy + gby + gn * n1, wz + gbz + gn * n2)
         (fx, fy, fz), (abx, aby, abz) = specific_force, self.accel_bias
-        accel = (fx + abx + g(0.0, an), fy + aby + g(0.0, an), fz + abz + g(0.0, an))
+        accel = (fx + abx + an * n3, fy + aby + an * n4, fz + abz + an * n5)
         fn, fe, fd = self.field_ned
         r = dcm
-        mn = af.mag_noise
-        mag = (r[0] * fn + r[3] * fe + r[6] * fd + g(0.0, mn),
-               r[1] * fn + r[4] * fe + r[7] * fd + g(0.0, mn),
-               r[2] * fn + r[5] * fe + r[8] * fd + g(0.0, mn))
+        mag = (r[0] * fn + r[3] * fe + r[6] * fd + mn * n6,
+               r[1] * fn + r[4] * fe + r[7] * fd + mn * n7,
+               r[2] * fn + r[5] * fe + r[8] * fd + mn * n8)
         temp, p_static, rho = isa(self.home.alt_m - pos_ned[2])
-        p_abs = p_static + self.baro_bias + g(0.0, af.baro_noise)
+        p_abs = p_static + self.baro_bias + af.baro_noise * n9
         q_pitot = 0.5 * rho * u_rel * abs(u_rel)
-        diff = q_pitot + self.airspeed_bias + g(0.0, af.airspeed_noise)
+        diff = q_pitot + self.airspeed_bias + af.airspeed_noise * n10
         # GPS: sample on its own schedule, deliver after the latency.
         while t + 1e-9 >= self._next_gps_t:
             fix = self._gps_sample(self._next_gps_t, pos_ned, vel_ned)

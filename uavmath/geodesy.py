@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 WGS84_A = 6378137.0
 WGS84_E2 = 6.69437999014e-3
@@ -27,7 +28,7 @@ class Home:
         if not (math.isfinite(self.alt_m) and -500.0 <= self.alt_m <= 9000.0):
             raise ValueError(f"home altitude {self.alt_m!r} m is outside [-500, 9000]")
 
-    @property
+    @cached_property  # every conversion needs them, 50 times a second (frozen: computed once)
     def radii(self) -> tuple[float, float]:
         """(meridian radius, prime-vertical radius * cos(lat)) in metres per radian."""
         lat = math.radians(self.lat_deg)
