@@ -28,10 +28,14 @@ class HilLink:
         self.last_time_usec: int | None = None   # of the newest HIL_STATE_QUATERNION
         self.gps_fixes = 0
         self.last_sensor = None
+        self.repeated = False    # the last datagram was the simulator resending the frame answered last
+        self.repeats = 0
+        self.last_answer = b""   # that answer, to send again
 
     def receive(self, data: bytes) -> bool:
         """Apply the frames in `data` (one datagram); True when a new state arrived (step)."""
         reset_parser(self.mav)
+        self.repeated = False
         try:
             msgs = self.mav.parse_buffer(data) or []
         except Exception:
@@ -70,8 +74,14 @@ class HilLink:
         if abs(norm - 1.0) > 0.01 or not (-90e7 <= m.lat <= 90e7 and -180e7 <= m.lon <= 180e7):
             self.bad_frames += 1
             return False
-        if self.last_time_usec is not None and m.time_usec < self.last_time_usec:
-            self.bad_frames += 1  # time runs forward on the HIL link: a stale or replayed frame
+        if self.last_time_usec is not None and m.time_usec <= self.last_time_usec:
+            if m.time_usec == self.last_time_usec:
+                # The simulator's resend of a frame whose answer it has not had: answer again,
+                # and do not step again (a second control step at the same time is a dt=0 step).
+                self.repeated = True
+                self.repeats += 1
+            else:
+                self.bad_frames += 1  # time runs forward on the HIL link: a stale or replayed frame
             return False
         self.last_time_usec = m.time_usec
         t = m.time_usec / 1e6
@@ -86,5 +96,6 @@ class HilLink:
         controls[0], controls[1], controls[3] = act.left, act.right, act.throttle
         controls[4] = 1.0 if act.launch else 0.0
         mode = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.ap.armed else 0)
-        return self.mav.hil_actuator_controls_encode(self.last_time_usec or 0, controls, mode,
-                                                     mavlink.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP).pack(self.mav)
+        self.last_answer = self.mav.hil_actuator_controls_encode(
+            self.last_time_usec or 0, controls, mode, mavlink.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP).pack(self.mav)
+        return self.last_answer

@@ -154,6 +154,8 @@ class AutopilotProcess:
             self.hil_endpoint.send(self.hil.actuator_frame(act), peer)
             for session, ep, gcs_peer in list(self.sessions.values()):
                 ep.send(session.stream(t), gcs_peer)
+        elif self.hil.repeated and peer == self.hil_peer:
+            self.hil_endpoint.send(self.hil.last_answer, peer)
 
     def _guarded(self, handler):
         """A receive handler whose bugs are logged and counted; on TCP an exception would close the
@@ -252,7 +254,7 @@ class AutopilotProcess:
         out = loop_stats(self.step_periods)
         sessions = [s for s, _, _ in self.sessions.values()]
         out.update(steps=self.steps, missed_deadlines=self.missed_deadlines,
-                   deadline_factor=DEADLINE_FACTOR, hil_bad_frames=self.hil.bad_frames,
+                   deadline_factor=DEADLINE_FACTOR, hil_bad_frames=self.hil.bad_frames, hil_repeats=self.hil.repeats,
                    hil_foreign_datagrams=self.hil_foreign, sessions=len(sessions),
                    sessions_dropped=self.sessions_dropped, internal_errors=self.internal_errors,
                    gcs_datagrams=self.gcs_datagrams, gcs_frames=self.gcs_frames,

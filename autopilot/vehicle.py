@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -32,8 +33,7 @@ class Battery:
     remaining: float = 1.0  # 0..1
 
 
-@dataclass(frozen=True)
-class Actuators:
+class Actuators(NamedTuple):
     left: float      # -1..1 of elevon travel
     right: float
     throttle: float  # 0..1
@@ -108,6 +108,7 @@ class Autopilot:
             for pid, lo, hi in self._pid_limits():
                 pid.set_limits(lo, hi, pid.integrator_limit)
         self.follower = PathFollower(p.si("NAV_CHI_INF_DEG"), p["NAV_K_PATH"], p["NAV_K_ORBIT"])
+        self._travel = p.si("SERVO_TRAVEL")  # read every step: looked up once per parameter change
         self._params_version = p.version
 
     def _pid_limits(self):
@@ -307,7 +308,7 @@ class Autopilot:
 
     def _fly(self, st: NavState, out: NavOutput, dt: float) -> Actuators:
         p, c = self.params, self.control
-        travel = p.si("SERVO_TRAVEL")
+        travel = self._travel
         if not self.armed or self.landed_time is not None:  # landed: motor off until disarmed
             return Actuators(0.0, 0.0, 0.0, False)
         if self.mode == M.MANUAL:

@@ -15,7 +15,7 @@ from typing import NamedTuple
 
 from uavmath.atmosphere import isa
 from uavmath.geodesy import Home, ned_to_geodetic
-from uavmath.rotations import euler_to_quat, ned_to_body, quat_to_dcm, quat_to_euler
+from uavmath.rotations import euler_to_quat, ned_to_body, quat_to_dcm, quat_to_euler, yaw_of
 
 from .airframe import Airframe, load_airframe
 from .battery import terminal_voltage
@@ -198,13 +198,13 @@ class Simulator:
         start = self._start
         v_batt = terminal_voltage(self.af, x[I_CHARGE], start.battery_current if start else 0.0)
         wn, we, wd = self._wind_ned
-        return float(v_batt), float(wn), float(we), float(wd), float(rho)
+        return v_batt, float(wn), float(we), float(wd), rho
 
     def _inputs(self, env=None) -> Inputs:
         env = env or self._environment()
         # An empty pack delivers nothing: the throttle has no effect.
         thr = self.throttle if env[0] > 0.0 else 0.0
-        return Inputs(float(self.left_cmd), float(self.right_cmd), float(thr), *env)
+        return Inputs(self.left_cmd, self.right_cmd, thr, *env)  # floats: set_controls makes them so
 
     def _evaluate(self) -> Aux:
         return derivative(self.model, tuple(map(float, self.x)), self._inputs())[1]
@@ -233,7 +233,7 @@ class Simulator:
     def _update_wind(self) -> None:
         x = self.x
         # Held, the aircraft points nowhere in particular; the air still moves (sensors see it).
-        psi = 0.0 if self.held else quat_to_euler(x[6], x[7], x[8], x[9])[2]
+        psi = 0.0 if self.held else yaw_of(x[6], x[7], x[8], x[9])
         self._wind_ned = self.wind.step(self.steps * self.dt, self.wind_steps * self.dt, -x[2],
                                         self._start.airspeed, psi)
         self._aux = None

@@ -38,8 +38,12 @@ def quat_to_euler(q0: float, q1: float, q2: float, q3: float) -> tuple[float, fl
     phi = math.atan2(2.0 * (q0 * q1 + q2 * q3), 1.0 - 2.0 * (q1 * q1 + q2 * q2))
     s = 2.0 * (q0 * q2 - q3 * q1)
     theta = math.asin(max(-1.0, min(1.0, s)))
-    psi = math.atan2(2.0 * (q0 * q3 + q1 * q2), 1.0 - 2.0 * (q2 * q2 + q3 * q3))
-    return phi, theta, psi
+    return phi, theta, yaw_of(q0, q1, q2, q3)
+
+
+def yaw_of(q0: float, q1: float, q2: float, q3: float) -> float:
+    """quat_to_euler's yaw alone."""
+    return math.atan2(2.0 * (q0 * q3 + q1 * q2), 1.0 - 2.0 * (q2 * q2 + q3 * q3))
 
 
 def quat_normalize(q0: float, q1: float, q2: float, q3: float) -> tuple[float, float, float, float]:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 Vec3 = tuple[float, float, float]
 
@@ -72,8 +73,7 @@ class Orbit:
 Path = Line | Orbit
 
 
-@dataclass(frozen=True)
-class GuidanceCommand:
+class GuidanceCommand(NamedTuple):
     """Commands for the course and altitude loops.
 
     course_rad is a ground-track course (wind-aware by construction); the course loop turns

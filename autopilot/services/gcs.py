@@ -152,6 +152,7 @@ class GcsSession:
         self.next_due = {name: 0.0 for name in self.periods}  # simulator time
         self.next_heartbeat = now
         self.sent_serial = hub._serial  # events before the session started are not replayed
+        self.sent_current = hub.ap.mission_current
         self.bad_frames = 0
         self.refused = 0  # frames refused by signing
         self.handler_errors = 0  # messages that reached the last-resort catch-all
@@ -388,7 +389,9 @@ class GcsSession:
 
     def stream(self, sim_t: float) -> bytes:
         """Telemetry due at simulator time sim_t (called after every autopilot step)."""
-        out: list = []
+        # This step's events first: telemetry after them already shows their consequence (a
+        # NAV_CONTROLLER_OUTPUT for the next leg must not arrive before that leg's MISSION_CURRENT).
+        out: list = self._events()
         if self.hub.ap.state is not None:
             for name, period in self.periods.items():
                 due = self.next_due[name]
@@ -397,20 +400,22 @@ class GcsSession:
                     if msg is not None:
                         out.append(msg)
                     self.next_due[name] = due + period if sim_t - due < period else sim_t + period
-        out += self._events()
         return self._pack(out) if out else b""
 
     def _events(self) -> list:
         out = []
-        if self.sent_serial == self.hub._serial:
-            return out
-        for serial, sev, text in self.hub.statustexts:
-            if serial > self.sent_serial:
-                out.append(mavlink.MAVLink_statustext_message(sev, text.encode()[:50]))
-        for serial, seq in self.hub.reached:
-            if serial > self.sent_serial:
-                out.append(mavlink.MAVLink_mission_item_reached_message(seq))
-        self.sent_serial = self.hub._serial
+        if self.sent_serial != self.hub._serial:
+            for serial, sev, text in self.hub.statustexts:
+                if serial > self.sent_serial:
+                    out.append(mavlink.MAVLink_statustext_message(sev, text.encode()[:50]))
+            for serial, seq in self.hub.reached:
+                if serial > self.sent_serial:
+                    out.append(mavlink.MAVLink_mission_item_reached_message(seq))
+            self.sent_serial = self.hub._serial
+        current = self.hub.ap.mission_current
+        if current != self.sent_current:  # as ArduPilot: MISSION_CURRENT at once when it changes
+            self.sent_current = current
+            out.append(self._message("MISSION_CURRENT"))
         return out
 
     def _pack(self, msgs: list) -> bytes:
