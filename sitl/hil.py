@@ -117,10 +117,10 @@ class SimLink:
             return []
         out = []
         for msg in msgs:
-            if msg.get_type() == "BAD_DATA":
-                self.bad_frames += 1
-                continue
-            if msg.get_type() != "HIL_ACTUATOR_CONTROLS":
+            kind = msg.get_type()
+            if kind != "HIL_ACTUATOR_CONTROLS":
+                if kind == "BAD_DATA":
+                    self.bad_frames += 1
                 continue
             c = msg.controls
             if not math.isfinite(c[0] + c[1] + c[3] + c[4]):  # float32 fields: the sum cannot overflow

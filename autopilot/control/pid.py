@@ -62,6 +62,7 @@ class PID:
         if self.d_filter_tau_s < 0.0:
             raise ValueError(f"d_filter_tau_s must be >= 0, got {d_filter_tau_s!r}")
         self.wrap_error = bool(wrap_error)
+        self._alpha_dt = self._alpha_tau = self._alpha = math.nan  # the filter's coefficient for one dt, tau
         # The last update's terms, in PIDInfo's field order; the PIDInfo itself is built only
         # when asked for (building one per update costs more than the update's arithmetic).
         self._terms = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, False)
@@ -183,9 +184,11 @@ class PID:
                 delta = wrap_pi(delta)  # crossing +-pi is not a 2 pi jump
             raw = delta / dt
             tau = self.d_filter_tau_s
-            # Exact discretisation of 1/(tau s + 1): stable for any dt.
-            alpha = 1.0 if tau == 0.0 else 1.0 - math.exp(-dt / tau)
-            rate = self._d_rate + alpha * (raw - self._d_rate)
+            if dt != self._alpha_dt or tau != self._alpha_tau:  # nearly always the same: one exp
+                # Exact discretisation of 1/(tau s + 1): stable for any dt.
+                self._alpha = 1.0 if tau == 0.0 else 1.0 - math.exp(-dt / tau)
+                self._alpha_dt, self._alpha_tau = dt, tau
+            rate = self._d_rate + self._alpha * (raw - self._d_rate)
         self._d_rate = rate
         self._prev_measurement = measurement
 
