@@ -51,7 +51,8 @@ def main(argv: list[str] | None = None) -> int:
     from .persistence import StoreError
     from .process import run
     try:
-        return run(sim, gcs, params, plans, args.stats, key, args.signing_key is not None)
+        return run(sim, gcs, params, plans, args.stats, key, args.signing_key is not None,
+                   state / "signing.state")
     except StoreError as e:
         print(f"uav-autopilot: error: --signing-key: {e}", file=sys.stderr)
         return 2

@@ -19,6 +19,7 @@
 """
 from __future__ import annotations
 
+import json
 import math
 import os
 import re
@@ -276,6 +277,23 @@ def save_signing_key(path, key: bytes | None) -> None:
         _fsync_dir(path.parent)
         return
     atomic_write(path, key.hex() + "\n", mode=0o600)
+
+
+def save_signing_state(path, snapshot: dict) -> None:
+    """The signing timestamp and replay table (Signing.snapshot), owner-only, atomically."""
+    atomic_write(Path(path), json.dumps(snapshot) + "\n", mode=0o600)
+
+
+def load_signing_state(path) -> dict | None:
+    """A saved Signing.snapshot; None when there is none; StoreError naming the file when it is not
+    JSON (its fields are Signing.restore's to judge)."""
+    text = _read_text(Path(path))
+    if text is None:
+        return None
+    try:
+        return json.loads(text)
+    except ValueError as e:
+        raise StoreError(f"{path}: not JSON ({e})") from None
 
 
 # --- plans ---------------------------------------------------------------------------------

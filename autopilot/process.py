@@ -29,8 +29,8 @@ from uavlink.urls import Url
 from .hil import HilLink
 from .mission import PlanStore
 from .params import Params
-from .persistence import (StoreError, load_params, load_plans, load_signing_key, save_params, save_plans,
-                          save_signing_key)
+from .persistence import (StoreError, load_params, load_plans, load_signing_key, load_signing_state, save_params,
+                          save_plans, save_signing_key, save_signing_state)
 from .services.gcs import GcsSession, VehicleHub
 from .services.signing import Signing
 from .vehicle import Autopilot
@@ -40,19 +40,25 @@ TICK_S = 0.02
 UDP_CLIENT_EXPIRY_S = 30.0   # a UDP ground station silent this long (or never heard) is forgotten
 MAX_UDP_SESSIONS = 32        # per udpin endpoint; beyond it the longest-silent one is dropped
 DEADLINE_FACTOR = 2.0        # a control period over this many times the median is a missed deadline
+SIGNING_SAVE_S = 10.0        # the replay table is saved this often (when it changed) and at shutdown
 
 
 class AutopilotProcess:
     def __init__(self, sim_url: Url, gcs_urls: list[Url], params_path: Path | None, plans_path: Path | None,
-                 key_path: Path | None = None, key_fixed: bool = False) -> None:
+                 key_path: Path | None = None, key_fixed: bool = False,
+                 signing_state_path: Path | None = None) -> None:
         """`key_path`: the signing key file; `key_fixed`: it was given as --signing-key (it must be
-        good, and MAVLink cannot change it); otherwise it is where SETUP_SIGNING keeps a key."""
+        good, and MAVLink cannot change it); otherwise it is where SETUP_SIGNING keeps a key.
+        `signing_state_path`: where the signing timestamp and replay table outlive a restart."""
         self.params_path, self.plans_path, self.key_path = params_path, plans_path, key_path
         params, plans, problems = self._load()
         key, key_problem = self._load_key(key_fixed)
         self.ap = Autopilot(params, plans)
         now = time.monotonic()
         self.signing = Signing(key, time.time(), now, fixed=key_fixed or key_problem is not None)
+        self.signing_state_path = signing_state_path
+        self._signing_saved = self._restore_signing()
+        self._next_signing_save = now + SIGNING_SAVE_S
         self.hub = VehicleHub(self.ap, now, on_param_set=self._save_params,
                               on_plans_changed=lambda kind: self._save_plans(), signing=self.signing,
                               on_signing_key=self._save_key)
@@ -116,6 +122,35 @@ class AutopilotProcess:
         if key is not None and os.stat(self.key_path).st_mode & 0o077:
             log.warning("%s: the signing key is readable by others (chmod 600)", self.key_path)
         return key, None
+
+    def _restore_signing(self) -> dict | None:
+        """The saved replay table, taken up when it was saved under the key in use."""
+        path = self.signing_state_path
+        if path is None or not self.signing.enabled:
+            return None
+        try:
+            snap = load_signing_state(path)
+        except StoreError as e:
+            log.warning("%s; replays from before the restart are judged by the clock alone", e)
+            return None
+        if snap is None:
+            return None
+        why = self.signing.restore(snap, str(path))
+        if why is not None:
+            log.warning("%s", why)
+            return None
+        return snap
+
+    def _save_signing(self) -> None:
+        if self.signing_state_path is None or not self.signing.enabled:
+            return
+        snap = self.signing.snapshot()
+        if snap != self._signing_saved:
+            try:
+                save_signing_state(self.signing_state_path, snap)
+                self._signing_saved = snap
+            except OSError as e:
+                log.warning("%s: cannot save the signing state: %s", self.signing_state_path, e)
 
     def _save_key(self, key: bytes | None) -> None:
         if self.key_path is None:
@@ -238,10 +273,14 @@ class AutopilotProcess:
                 pass
         for ep in self.endpoints + [self.hil_endpoint]:
             ep.close()
+        self._save_signing()
 
     def _watchdogs(self, now: float) -> None:
         self.hub.check_gcs_failsafe(now)
         self.signing.advance(now)
+        if now >= self._next_signing_save:
+            self._next_signing_save = now + SIGNING_SAVE_S
+            self._save_signing()
         timeout = self.ap.params["FS_SIM_TIMEOUT"]
         if self.hub.sim_link_ok and self.last_hil_wall is not None and now - self.last_hil_wall > timeout:
             self.hub.sim_link_ok = False
@@ -274,13 +313,14 @@ def loop_stats(periods) -> dict:
 
 
 def run(sim_url: Url, gcs_urls: list[Url], params_path, plans_path, stats_path=None,
-        key_path=None, key_fixed: bool = False) -> int:
+        key_path=None, key_fixed: bool = False, signing_state_path=None) -> int:
     async def main() -> None:
         stop = asyncio.Event()
         loop = asyncio.get_running_loop()
         for sig in (signal.SIGINT, signal.SIGTERM):
             loop.add_signal_handler(sig, stop.set)
-        proc = AutopilotProcess(sim_url, gcs_urls, params_path, plans_path, key_path, key_fixed)
+        proc = AutopilotProcess(sim_url, gcs_urls, params_path, plans_path, key_path, key_fixed,
+                                signing_state_path)
         await proc.run(stop)
         if stats_path is not None:
             import json

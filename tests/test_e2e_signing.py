@@ -175,3 +175,47 @@ def test_setup_signing_rotates_a_stored_key_which_survives_a_restart(tmp_path):
         c.close()
     finally:
         st.stop()
+
+
+def test_a_frame_captured_before_a_restart_is_refused_after_it(tmp_path):
+    """The replay table is saved at shutdown (and every 10 s) in STATE_DIR/signing.state: a signed
+    frame captured in the minute before a restart is not a new stream after it."""
+    state = tmp_path / "state"
+    key = key_from_passphrase("restart")
+    keyfile = tmp_path / "key.hex"
+    keyfile.write_text(key.hex() + "\n")
+    keyfile.chmod(0o600)
+
+    def stack():
+        udp, hil = free_port(), free_port()
+        st = Stack("max", [f"udpin:127.0.0.1:{udp}"], [], str(state), hil_port=hil, quiet=True,
+                   autopilot_args=["--signing-key", str(keyfile)])
+        time.sleep(1.0)
+        return st, udp
+    st, udp = stack()
+    try:
+        owner = Client(f"udpout:127.0.0.1:{udp}", signing_key=key)
+        captured = mav.MAVLink_param_set_message(*owner.target, b"WP_LOITER_RAD", 77.0,
+                                                 mav.MAV_PARAM_TYPE_REAL32).pack(owner.m.mav)
+        owner.m.write(captured)  # sent, and seen by whoever listens
+        deadline = time.monotonic() + 5
+        while owner.params()["WP_LOITER_RAD"] != 77.0 and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert owner.set_param("WP_LOITER_RAD", 60.0) == 60.0
+        owner.close()
+    finally:
+        st.stop()
+    saved = json.loads((state / "signing.state").read_text())
+    assert saved["streams"] and key.hex() not in json.dumps(saved)
+    st, udp = stack()
+    try:
+        spy = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        for _ in range(3):
+            spy.sendto(captured, ("127.0.0.1", udp))
+        time.sleep(1.0)
+        spy.close()
+        owner = Client(f"udpout:127.0.0.1:{udp}", signing_key=key)
+        assert owner.params()["WP_LOITER_RAD"] == 60.0
+        owner.close()
+    finally:
+        st.stop()

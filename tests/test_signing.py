@@ -208,3 +208,39 @@ def test_setting_the_same_key_again_does_not_reopen_replays():
     hub.signing.set_key(KEY, signing_timestamp(T0))
     s.receive(first, 0.2)
     assert hub.params["WP_RADIUS"] == 30.0 and hub.signing.counts.refused_replay == 1
+
+
+def test_the_replay_table_outlives_a_restart(tmp_path):
+    """A frame captured in the minute before a restart was a 'new stream' within the window after
+    it; the saved table (timestamp and each stream's last) closes that, for the same key only."""
+    from autopilot.persistence import load_signing_state, save_signing_state
+    hub = hub_with(KEY)
+    m = client(KEY)
+    captured = param_set(m, value=40.0)
+    GcsSession(hub, 0.0).receive(captured, 0.0)
+    GcsSession(hub, 0.0).receive(param_set(m, value=30.0), 0.1)
+    path = tmp_path / "signing.state"
+    save_signing_state(path, hub.signing.snapshot())
+    assert os.stat(path).st_mode & 0o777 == 0o600 and KEY.hex() not in path.read_text()
+
+    def restarted(snapshot):
+        h = hub_with(KEY)
+        why = h.signing.restore(snapshot, "signing.state") if snapshot is not None else None
+        GcsSession(h, 0.0).receive(captured, 0.0)
+        return h, why
+
+    fresh, _ = restarted(None)  # what it was: the replay is taken as a new stream
+    assert fresh.params["WP_RADIUS"] == 40.0
+    restored, why = restarted(load_signing_state(path))
+    assert why is None and restored.params["WP_RADIUS"] != 40.0 and restored.signing.counts.refused_replay == 1
+    # a table saved under another key, or malformed, is not used, and changes nothing
+    other = Signing(OTHER, T0, 0.0)
+    assert "another key" in other.restore(load_signing_state(path), "signing.state")
+    snap = load_signing_state(path)
+    snap["streams"][0][3] = "soon"
+    h = hub_with(KEY)
+    before = h.signing.snapshot()
+    assert "malformed" in h.signing.restore(snap, "signing.state") and h.signing.snapshot() == before
+    path.write_text("{not json")
+    with pytest.raises(StoreError, match="signing.state"):
+        load_signing_state(path)

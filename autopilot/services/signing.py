@@ -200,6 +200,39 @@ class Signing:
         return SetupResult(True, "Signing off" if off else "Signing key set", None if off else key,
                            int(initial_timestamp) if not off else 0)
 
+    # --- across restarts ---------------------------------------------------------------------
+    def _key_id(self) -> str | None:
+        """Names the key without revealing it: a saved replay table belongs to one key."""
+        key = self.state.secret_key
+        return None if key is None else hashlib.sha256(b"uav-sitl signing state\0" + key).hexdigest()[:16]
+
+    def snapshot(self) -> dict:
+        """What a restart must not forget: our timestamp, and each stream's last one. Without it a
+        frame captured in the minute before a restart is a 'new stream' within the window after it."""
+        st = self.state
+        return {"key_id": self._key_id(), "timestamp": int(st.timestamp),
+                "streams": [[*stream, int(t)] for stream, t in st.stream_timestamps.items()]}
+
+    def restore(self, snap: dict, source: str) -> str | None:
+        """Take up a snapshot saved under the same key; the reason when it is not taken up (nothing
+        changes then)."""
+        if not isinstance(snap, dict) or snap.get("key_id") != self._key_id() or self._key_id() is None:
+            return f"{source}: saved for another key (or none): not used"
+        ts, streams = snap.get("timestamp"), snap.get("streams")
+        ok = (type(ts) is int and 0 <= ts <= MAX_TIMESTAMP and isinstance(streams, list)
+              and len(streams) <= MAX_STREAMS
+              and all(isinstance(e, list) and len(e) == 4 and all(type(v) is int for v in e)
+                      and 0 <= e[0] <= 255 and 0 <= e[1] <= 255 and 0 <= e[2] <= 255
+                      and 0 <= e[3] <= MAX_TIMESTAMP for e in streams))
+        if not ok:
+            return f"{source}: malformed signing state: not used"
+        st = self.state
+        st.timestamp = max(st.timestamp, ts)
+        for link, sysid, comp, t in streams:
+            key = (link, sysid, comp)
+            st.stream_timestamps[key] = max(t, st.stream_timestamps.get(key, 0))
+        return None
+
     def summary(self) -> dict:
         c = self.counts
         return {"enabled": self.enabled, "signed": c.signed, "unsigned_accepted": c.unsigned_accepted,
