@@ -31,6 +31,11 @@ def signed_stack(tmp_path_factory):
                autopilot_args=["--signing-key", str(keyfile), "--stats", str(stats)])
     time.sleep(1.0)
     info = {"udp": udp, "key": load_key(str(keyfile)), "stats": stats, "stack": st}
+    # The tests compare the vehicle before and after: start once it has its state and home (a
+    # mission downloaded before the first HIL frame is empty, after it holds home as seq 0).
+    c = Client(f"udpout:127.0.0.1:{udp}", signing_key=info["key"])
+    assert c.wait("HOME_POSITION", 20) is not None
+    c.close()
     yield info
     st.stop()
 
