@@ -17,6 +17,7 @@ from .vehicle import Actuators, Autopilot, Battery
 
 AUTOPILOT_COMPONENT = mavlink.MAV_COMP_ID_AUTOPILOT1
 MG = 9.80665 / 1000.0
+EXCHANGE_US = 20_000  # a new simulator timeline starts this long after the old one's last frame
 
 
 class HilLink:
@@ -31,11 +32,17 @@ class HilLink:
         self.repeated = False    # the last datagram was the simulator resending the frame answered last
         self.repeats = 0
         self.last_answer = b""   # that answer, to send again
+        # The autopilot's clock is the simulator's plus an offset, so it runs on when a restarted
+        # simulator starts again from zero (see new_timeline).
+        self._offset_us = 0
+        self._timeline_open = False
+        self.restarted = False   # the last state began a new simulator timeline
+        self.restarts = 0
 
     def receive(self, data: bytes) -> bool:
         """Apply the frames in `data` (one datagram); True when a new state arrived (step)."""
         reset_parser(self.mav)
-        self.repeated = False
+        self.repeated = self.restarted = False
         try:
             msgs = self.mav.parse_buffer(data) or []
         except Exception:
@@ -63,7 +70,14 @@ class HilLink:
         return new_state
 
     def _t(self) -> float:
-        return (self.last_time_usec or 0) / 1e6
+        """The autopilot's time (s) of the newest state."""
+        return ((self.last_time_usec or 0) + self._offset_us) / 1e6
+
+    def new_timeline(self) -> None:
+        """The simulator link was lost: the next simulator may be a new one whose time starts
+        again. Its first frame then continues the autopilot's clock one exchange later, so the
+        flight logic, timers and telemetry never see time run backwards."""
+        self._timeline_open = True
 
     def _state(self, m) -> bool:
         q = m.attitude_quaternion
@@ -74,6 +88,12 @@ class HilLink:
         if abs(norm - 1.0) > 0.01 or not (-90e7 <= m.lat <= 90e7 and -180e7 <= m.lon <= 180e7):
             self.bad_frames += 1
             return False
+        if self._timeline_open and self.last_time_usec is not None and m.time_usec < self.last_time_usec:
+            self._offset_us += self.last_time_usec + EXCHANGE_US - m.time_usec
+            self.last_time_usec = None
+            self.restarted = True
+            self.restarts += 1
+        self._timeline_open = False
         if self.last_time_usec is not None and m.time_usec <= self.last_time_usec:
             if m.time_usec == self.last_time_usec:
                 # The simulator's resend of a frame whose answer it has not had: answer again,
@@ -84,7 +104,7 @@ class HilLink:
                 self.bad_frames += 1  # time runs forward on the HIL link: a stale or replayed frame
             return False
         self.last_time_usec = m.time_usec
-        t = m.time_usec / 1e6
+        t = self._t()
         self.ap.set_state_geodetic(t, m.lat / 1e7, m.lon / 1e7, m.alt / 1000.0,
                                    (m.vx / 100.0, m.vy / 100.0, m.vz / 100.0),
                                    quat_to_euler(*q), (m.rollspeed, m.pitchspeed, m.yawspeed),

@@ -181,6 +181,9 @@ class AutopilotProcess:
                 self.hub.sim_link_ok = True
                 gap = "" if self.last_hil_wall is None else f" after {now - self.last_hil_wall:.1f} s"
                 self.hub.say(mavlink.MAV_SEVERITY_INFO, f"Simulator link up{gap}")
+            if self.hil.restarted:
+                self.hub.say(mavlink.MAV_SEVERITY_WARNING, "Simulator restarted: its time starts again")
+                log.warning("the simulator restarted (its time went back): the autopilot's clock runs on")
             self.last_hil_wall = now
             t = self.hil._t()
             act = self.ap.step(t)
@@ -285,6 +288,7 @@ class AutopilotProcess:
         if self.hub.sim_link_ok and self.last_hil_wall is not None and now - self.last_hil_wall > timeout:
             self.hub.sim_link_ok = False
             self.hil_peer = None  # a simulator restarted on another port may take over
+            self.hil.new_timeline()  # ... with its time starting again
             self.hub.say(mavlink.MAV_SEVERITY_CRITICAL, "Simulator link lost")
             log.warning("no HIL frames for %.1f s: simulator link lost", timeout)
 
@@ -293,7 +297,7 @@ class AutopilotProcess:
         out = loop_stats(self.step_periods)
         sessions = [s for s, _, _ in self.sessions.values()]
         out.update(steps=self.steps, missed_deadlines=self.missed_deadlines,
-                   deadline_factor=DEADLINE_FACTOR, hil_bad_frames=self.hil.bad_frames, hil_repeats=self.hil.repeats,
+                   deadline_factor=DEADLINE_FACTOR, hil_bad_frames=self.hil.bad_frames, hil_repeats=self.hil.repeats, hil_restarts=self.hil.restarts,
                    hil_foreign_datagrams=self.hil_foreign, sessions=len(sessions),
                    sessions_dropped=self.sessions_dropped, internal_errors=self.internal_errors,
                    gcs_datagrams=self.gcs_datagrams, gcs_frames=self.gcs_frames,

@@ -28,3 +28,35 @@ def test_a_resent_frame_is_answered_again_without_a_second_control_step():
     truth2 = sim.truth()
     assert ap_link.receive(sim_link.frames(truth2, sim.sample_sensors(truth2))) and not ap_link.repeated
     assert not ap_link.receive(frame) and not ap_link.repeated and ap_link.bad_frames == 1
+
+
+def frame_at(sim_link, sim):
+    truth = sim.truth()
+    return sim_link.frames(truth, sim.sample_sensors(truth))
+
+
+def test_a_restarted_simulator_continues_the_autopilots_clock_after_the_link_was_lost():
+    ap = Autopilot()
+    ap_link = HilLink(ap)
+    first, first_link = Simulator(seed=1), SimLink()
+    for _ in range(250):  # 5 s
+        assert ap_link.receive(frame_at(first_link, first))
+        ap_link.actuator_frame(ap.step(ap_link._t()))
+        first.advance(0.02)
+    t_before = ap.state.t
+    second, second_link = Simulator(seed=2), SimLink()  # a new process: its time starts at 0
+    assert not ap_link.receive(frame_at(second_link, second))  # while the link is up: stale, refused
+    assert ap_link.bad_frames == 1 and ap.state.t == t_before
+    ap_link.new_timeline()  # the process saw the link lost
+    assert ap_link.receive(frame_at(second_link, second)) and ap_link.restarted and ap_link.restarts == 1
+    assert abs(ap.state.t - (t_before + 0.02)) < 1e-9
+    (cmd,) = second_link.receive(ap_link.actuator_frame(ap.step(ap_link._t())))
+    assert cmd.time_usec == 0  # the echo is in the simulator's own time
+    second.advance(0.02)
+    assert ap_link.receive(frame_at(second_link, second)) and not ap_link.restarted
+    assert abs(ap.state.t - (t_before + 0.04)) < 1e-9
+    # a simulator that was only paused goes on in its own time: no offset
+    ap_link.new_timeline()
+    second.advance(1.0)
+    assert ap_link.receive(frame_at(second_link, second)) and not ap_link.restarted
+    assert abs(ap.state.t - (t_before + 1.04)) < 1e-9
