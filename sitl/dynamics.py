@@ -65,8 +65,8 @@ class ModelConstants(NamedTuple):
 def model_constants(af: Airframe):
     """The airframe's ModelConstants, packed for the kernels (jit.packed): read as mc[0]."""
     return packed(ModelConstants(aero_constants(af), propulsion_constants(af), ground_constants(af),
-                          servo_constants(af), inertia_of(af, af.rotor_inertia), float(af.mass),
-                          float(af.mass * G)))
+                                 servo_constants(af), inertia_of(af, af.rotor_inertia), float(af.mass),
+                                 float(af.mass * G)))
 
 
 @jit
