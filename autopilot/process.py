@@ -297,7 +297,8 @@ class AutopilotProcess:
         out = loop_stats(self.step_periods)
         sessions = [s for s, _, _ in self.sessions.values()]
         out.update(steps=self.steps, missed_deadlines=self.missed_deadlines,
-                   deadline_factor=DEADLINE_FACTOR, hil_bad_frames=self.hil.bad_frames, hil_repeats=self.hil.repeats, hil_restarts=self.hil.restarts,
+                   deadline_factor=DEADLINE_FACTOR, hil_bad_frames=self.hil.bad_frames,
+                   hil_repeats=self.hil.repeats, hil_restarts=self.hil.restarts,
                    hil_foreign_datagrams=self.hil_foreign, sessions=len(sessions),
                    sessions_dropped=self.sessions_dropped, internal_errors=self.internal_errors,
                    gcs_datagrams=self.gcs_datagrams, gcs_frames=self.gcs_frames,

@@ -272,8 +272,9 @@ def text(r: dict) -> str:
         else "memory: no samples",
         "loop time per simulated second in the air: last/first sortie of a mission "
         + ", ".join(f"{k} x{v:.3f}" for k, v in r["drift_last_over_first_sortie"].items())
-        + (f" (bound x{r['drift_bound']})" if r["drift_bound"] is not None else " (not judged)") + "; first/last tenth of the run: CPU {c.get('first_ms', 0):.1f} -> "
-        f"{c.get('last_ms', 0):.1f} ms, wall {w.get('first_ms', 0):.1f} -> {w.get('last_ms', 0):.1f} ms",
+        + (f" (bound x{r['drift_bound']})" if r["drift_bound"] is not None else " (not judged)")
+        + f"; first/last tenth of the run: CPU {c.get('first_ms', 0):.1f} -> {c.get('last_ms', 0):.1f} ms, "
+        f"wall {w.get('first_ms', 0):.1f} -> {w.get('last_ms', 0):.1f} ms",
         "PASSED" if r["passed"] else "FAILED: " + "; ".join(r["failures"]),
     ]
     return "\n".join(lines)

@@ -38,7 +38,18 @@ class Stack:
         # own process groups, so a Ctrl-C in the terminal reaches us once and we stop them in order
         self.autopilot = subprocess.Popen(ap_cmd, stdout=out, stderr=out, start_new_session=True)
         time.sleep(0.3)  # let the HIL server bind before the simulator starts streaming
-        self.sim = subprocess.Popen(sim_cmd, stdout=out, stderr=out, start_new_session=True)
+        self._start_sim = lambda: subprocess.Popen(sim_cmd, stdout=out, stderr=out, start_new_session=True)
+        self.sim = self._start_sim()
+
+    def restart_sim(self, timeout: float = 5.0) -> None:
+        """Replace the simulator with a new process (its time starts again); the autopilot runs on."""
+        self.sim.terminate()
+        try:
+            self.sim.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self.sim.kill()
+            self.sim.wait()
+        self.sim = self._start_sim()
 
     def alive(self) -> bool:
         return self.autopilot.poll() is None and self.sim.poll() is None

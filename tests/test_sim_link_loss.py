@@ -71,21 +71,15 @@ def test_simulator_link_loss_is_reported_and_recovered(tmp_path):
 def test_a_restarted_simulator_is_flown_without_restarting_the_autopilot(tmp_path):
     """The simulator process is replaced (its time starts again at zero, from another port): the
     autopilot says so, its clock runs on (telemetry time never goes back), and it flies a mission."""
-    import subprocess
-    import sys
     udp, hil = free_port(), free_port()
     st = Stack("max", [f"udpin:127.0.0.1:{udp}"], [], str(tmp_path), hil_port=hil, quiet=True)
-    new_sim = None
     try:
         time.sleep(1.0)
         c = Client(f"udpout:127.0.0.1:{udp}")
         before = c.wait("GLOBAL_POSITION_INT", 10)
         assert before is not None
-        st.sim.terminate()
-        st.sim.wait(5)
+        st.restart_sim()  # the new one streams at once, from another port: refused until the link is lost
         assert c.wait("STATUSTEXT", 10, cond=lambda m: "Simulator link lost" in m.text) is not None
-        new_sim = subprocess.Popen([sys.executable, "-m", "sitl", "--autopilot", f"udpout:127.0.0.1:{hil}",
-                                    "--speedup", "max"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         assert c.wait("STATUSTEXT", 20, cond=lambda m: "Simulator restarted" in m.text) is not None
         after = c.wait("GLOBAL_POSITION_INT", 10)
         # lockstep ran tens of simulated seconds before the kill; the new simulator's are few
@@ -95,7 +89,4 @@ def test_a_restarted_simulator_is_flown_without_restarting_the_autopilot(tmp_pat
         assert c.wait("MISSION_ITEM_REACHED", 60, cond=lambda m: m.seq == 2) is not None, c.statustexts[-5:]
         c.close()
     finally:
-        if new_sim is not None:
-            new_sim.terminate()
-            new_sim.wait(5)
         st.stop()
