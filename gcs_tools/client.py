@@ -163,24 +163,41 @@ class Client:
         raise ClientError("mission upload timed out")
 
     def download(self, kind: int = mavlink.MAV_MISSION_TYPE_MISSION, timeout: float = 30.0) -> list[MissionItem]:
-        for _ in range(8):  # the request or its answer may be lost: ask again
+        """Download a plan, asking again whenever the link goes quiet, until `timeout`. The vehicle
+        refuses downloads of a type while an upload of it is in progress: if that upload is our
+        own stale one (a delayed duplicate of our MISSION_COUNT restarted it after it finished),
+        we cancel it and ask again."""
+        deadline = time.monotonic() + timeout
+        count = None
+        while count is None and time.monotonic() < deadline:
             self.m.mav.mission_request_list_send(*self.target, kind)
-            msg = self.wait("MISSION_COUNT", self.retry_s, cond=lambda m: m.mission_type == kind)
+            msg = self._download_answer("MISSION_COUNT", kind, lambda m: True)
             if msg is not None:
-                break
-        else:
+                count = msg.count
+        if count is None:
             raise ClientError("mission download: no MISSION_COUNT")
         items: list[MissionItem] = []
-        deadline = time.monotonic() + timeout
-        while len(items) < msg.count and time.monotonic() < deadline:
+        while len(items) < count and time.monotonic() < deadline:
             self.m.mav.mission_request_int_send(*self.target, len(items), kind)
-            it = self.wait("MISSION_ITEM_INT", self.retry_s, cond=lambda m, k=len(items): m.seq == k and m.mission_type == kind)
+            it = self._download_answer("MISSION_ITEM_INT", kind, lambda m, k=len(items): m.seq == k)
             if it is not None:
                 items.append(MissionItem.from_mavlink(it))
-        if len(items) < msg.count:
-            raise ClientError(f"mission download incomplete: {len(items)} of {msg.count}")
+        if len(items) < count:
+            raise ClientError(f"mission download incomplete: {len(items)} of {count}")
         self.m.mav.mission_ack_send(*self.target, mavlink.MAV_MISSION_ACCEPTED, kind)
         return items
+
+    def _download_answer(self, wanted: str, kind: int, cond):
+        """The answer to one download request, or None after `retry_s`. A DENIED ack or a request
+        for an item (the vehicle thinks we are uploading) is answered with the spec's cancel."""
+        msg = self.wait([wanted, "MISSION_ACK", "MISSION_REQUEST_INT", "MISSION_REQUEST"], self.retry_s,
+                        cond=lambda m: m.mission_type == kind and (m.get_type() != wanted or cond(m)))
+        if msg is None or msg.get_type() == wanted:
+            return msg
+        if msg.get_type() != "MISSION_ACK" or msg.type == mavlink.MAV_MISSION_DENIED:
+            self.m.mav.mission_ack_send(*self.target, mavlink.MAV_MISSION_OPERATION_CANCELLED, kind)
+            time.sleep(0.1)  # another GCS's upload is not ours to cancel: do not spin on its refusals
+        return None
 
     def clear(self, kind: int = mavlink.MAV_MISSION_TYPE_MISSION) -> int:
         self.m.mav.mission_clear_all_send(*self.target, kind)

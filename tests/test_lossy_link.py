@@ -162,6 +162,21 @@ def test_missions_round_trip_exactly_every_time_at_30_percent_loss(lossy):
     c.close()
 
 
+def test_download_after_a_late_duplicate_count_restarted_our_upload(lossy):
+    """What a lossy link did once in CI: a delayed copy of our MISSION_COUNT arrives after the
+    upload finished and starts a new one, and the vehicle refuses downloads of that type while an
+    upload is in progress (as ArduPilot does). The client cancels its own stale upload and reads
+    back what was stored."""
+    proxy, _ = lossy
+    c = Client(f"udpout:127.0.0.1:{proxy.vehicle[1]}", timeout=30)  # direct: the loss is staged here
+    _, rally = fence_and_rally()
+    assert c.upload(rally, RALLY) == mav.MAV_MISSION_ACCEPTED
+    c.m.mav.mission_count_send(*c.target, len(rally), RALLY)  # the late duplicate
+    assert c.wait("MISSION_REQUEST_INT", 5, cond=lambda m: m.mission_type == RALLY) is not None
+    assert wire(c.download(RALLY, timeout=20)) == wire(rally)
+    c.close()
+
+
 def test_full_parameter_download_exactly_every_time_at_30_percent_loss(lossy):
     proxy, port = lossy
     c = Client(f"udpout:127.0.0.1:{port}", timeout=30)
