@@ -15,7 +15,8 @@ child `SeedSequence(seed).spawn()` would give, and the run is a pure function of
 is the same whether it is replayed alone, flown in a process pool or on a Dask cluster.
 
 A run that raises (no trim for that aircraft, an airframe the validation refuses, a mission the
-autopilot refuses) is recorded with its index, seed and error; the campaign carries on.
+autopilot refuses) is recorded with its index, seed and error; the campaign carries on. So is a
+run whose worker process dies under it (see _in_pool).
 """
 from __future__ import annotations
 
@@ -119,17 +120,15 @@ class Campaign:
 def fly_run(campaign: Campaign, index: int | None, keep_series: bool = False) -> dict:
     """Run `index` of the campaign (None: the nominal aircraft), never raising: an error is recorded.
     keep_series keeps a step-response run's time series (for plotting a replay)."""
-    af = campaign.airframe or load_airframe()
-    x = nominal_sample(af) if index is None else sample(af, campaign.seed, index, campaign.distribution, campaign.env)
-    record = {"run": index, "seed": campaign.seed, "sample": x, "ok": False}
+    record = _record(campaign, index)
     try:
-        aircraft = S.sampled_airframe(af, x)
+        aircraft = S.sampled_airframe(campaign.airframe or load_airframe(), record["sample"])
         params = Params(campaign.params)
         if campaign.is_mission:
-            out = S.mission_run(aircraft, x, campaign.items, campaign.home, params, campaign.max_s,
-                                campaign.fence, campaign.rally)
+            out = S.mission_run(aircraft, record["sample"], campaign.items, campaign.home, params,
+                                campaign.max_s, campaign.fence, campaign.rally)
         else:
-            out = S.step_response_run(aircraft, x, params, campaign.windows, keep_series)
+            out = S.step_response_run(aircraft, record["sample"], params, campaign.windows, keep_series)
     except Exception as e:  # noqa: BLE001 - a run's failure is data, the campaign goes on
         record["error"] = f"{type(e).__name__}: {e}"
         return record
@@ -138,6 +137,16 @@ def fly_run(campaign: Campaign, index: int | None, keep_series: bool = False) ->
         record["series"] = out.pop("series")
     record["outcome"] = out
     record["ok"] = True
+    return record
+
+
+def _record(campaign: Campaign, index: int | None, error: str | None = None) -> dict:
+    """A run's record before it flies (or, with `error`, the record of a run that could not)."""
+    af = campaign.airframe or load_airframe()
+    x = nominal_sample(af) if index is None else sample(af, campaign.seed, index, campaign.distribution, campaign.env)
+    record = {"run": index, "seed": campaign.seed, "sample": x, "ok": False}
+    if error is not None:
+        record["error"] = error
     return record
 
 
@@ -178,9 +187,10 @@ def _duration(s: float) -> str:
 
 
 def run_campaign(campaign: Campaign, runs: int, workers: int = 1, scheduler: str | None = None,
-                 progress: Progress | None = None) -> list[dict]:
+                 progress: Progress | None = None, fly=fly_run) -> list[dict]:
     """Runs 0..runs-1, in index order whatever order they finished in: serially (workers = 1), in a
-    process pool, or on the Dask cluster at `scheduler`."""
+    process pool, or on the Dask cluster at `scheduler`. `fly(campaign, index) -> record` flies
+    one run (a module-level function: it is sent to the workers by name)."""
     indices = list(range(runs))
     done: dict[int, dict] = {}
 
@@ -189,29 +199,74 @@ def run_campaign(campaign: Campaign, runs: int, workers: int = 1, scheduler: str
         if progress is not None:
             progress.update(rec)
     if scheduler:
-        _on_dask(campaign, indices, scheduler, note)
+        _on_dask(campaign, indices, scheduler, note, fly)
     elif workers <= 1:
         for k in indices:
-            note(fly_run(campaign, k))
+            note(fly(campaign, k))
     else:
-        from concurrent.futures import ProcessPoolExecutor, as_completed
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            futures = [pool.submit(fly_run, campaign, k) for k in indices]
-            for f in as_completed(futures):
-                note(f.result())
+        _in_pool(campaign, indices, workers, note, fly)
     return [done[k] for k in indices]
 
 
-def _on_dask(campaign: Campaign, indices: list[int], scheduler: str, note) -> None:
+WORKER_DIED = "worker process died flying this run"
+
+
+def _in_pool(campaign: Campaign, indices: list[int], workers: int, note, fly) -> None:
+    """A process pool holding one run per worker, so that when a worker dies (killed, out of
+    memory, a crash in compiled code) the runs it may have been flying are known. Those are flown
+    again one at a time in a fresh pool; one that kills its worker even alone is recorded as
+    failed, and the campaign goes on."""
+    from collections import deque
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
+    todo, suspects = deque(indices), deque()
+    while todo or suspects:
+        alone = bool(suspects)
+        queue, width = (suspects, 1) if alone else (todo, workers)
+        running: dict = {}
+        pool = ProcessPoolExecutor(max_workers=width)
+        try:
+            while queue or running:
+                while queue and len(running) < width:
+                    k = queue.popleft()
+                    running[pool.submit(fly, campaign, k)] = k
+                finished, _ = wait(running, return_when=FIRST_COMPLETED)
+                for f in finished:
+                    rec = f.result()  # raises BrokenProcessPool if a worker died
+                    del running[f]
+                    note(rec)
+        except BrokenProcessPool as e:
+            if alone:
+                (k,) = running.values()
+                note(_record(campaign, k, f"{WORKER_DIED} ({e})"))
+            else:
+                suspects.extend(sorted(running.values()))
+        finally:
+            pool.shutdown(wait=False, cancel_futures=True)
+
+
+def _on_dask(campaign: Campaign, indices: list[int], scheduler: str, note, fly) -> None:
     try:
         from distributed import Client, as_completed
     except ImportError:
         raise RuntimeError("--scheduler needs Dask: pip install '.[cluster]'") from None
     with Client(scheduler, timeout="20s") as client:
         shared = client.scatter(campaign, broadcast=True)  # sent once, not with every run
-        futures = client.map(fly_run, [shared] * len(indices), indices, pure=False)
+        futures = client.map(fly, [shared] * len(indices), indices, pure=False)
+        run_of = {f.key: k for f, k in zip(futures, indices)}
+        lost = []
         for f in as_completed(futures):
-            note(f.result())
+            try:
+                note(f.result())
+            except Exception:  # noqa: BLE001 - a worker died under it, or under a run beside it
+                lost.append(run_of[f.key])
+        # Flown again one at a time, with the campaign sent along (the scattered copy dies with
+        # the workers that held it): only a run that kills its worker alone fails.
+        for k in sorted(lost):
+            try:
+                note(client.submit(fly, campaign, k, pure=False).result())
+            except Exception as e:  # noqa: BLE001 - Dask gave up on it (KilledWorker): recorded
+                note(_record(campaign, k, f"{WORKER_DIED}: {type(e).__name__}: {e}"))
 
 
 # --- the report ---------------------------------------------------------------------------

@@ -1,6 +1,7 @@
 """Monte Carlo campaigns: sampling, reproducibility (alone, pool, Dask), failures, sensitivity, CLI."""
 import io
 import json
+import os
 from dataclasses import replace
 from pathlib import Path
 
@@ -80,6 +81,26 @@ def test_same_seed_same_campaign_serial_pool_and_replay_alike():
     assert outcomes([mc.fly_run(c, 2)]) == outcomes(serial[2:3])
     other = mc.run_campaign(replace(c, seed=12), 1)
     assert other[0]["outcome"] != serial[0]["outcome"]
+
+
+def dies_on_run_2(campaign, index):
+    """A run that takes its worker process down with it (as an out-of-memory kill would)."""
+    if index == 2:
+        os._exit(7)
+    return mc.fly_run(campaign, index)
+
+
+def test_a_run_that_kills_its_worker_is_recorded_and_the_campaign_goes_on():
+    c = mc.Campaign("step-response", seed=11, windows=SHORT)
+    records = mc.run_campaign(c, 5, workers=2, fly=dies_on_run_2)
+    assert [r["run"] for r in records] == [0, 1, 2, 3, 4]
+    assert not records[2]["ok"] and mc.WORKER_DIED in records[2]["error"] and records[2]["seed"] == 11
+    assert records[2]["sample"] == mc.fly_run(c, 2)["sample"]  # the draws of run 2, for --replay
+    others = [r for r in records if r["run"] != 2]
+    assert all(r["ok"] for r in others)
+    # The runs that shared the pool with it were flown again, alone, to the same result.
+    serial = mc.run_campaign(c, 5)
+    assert outcomes(others) == outcomes(serial[:2] + serial[3:])
 
 
 def test_a_run_that_cannot_trim_is_recorded_and_the_campaign_goes_on(af):
@@ -193,7 +214,12 @@ def test_dask_cluster_on_loopback_gives_the_same_runs():
                       processes=True) as cluster:
         assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
         on_dask = mc.run_campaign(c, 4, scheduler=cluster.scheduler_address)
-    assert outcomes(on_dask) == outcomes(mc.run_campaign(c, 4, workers=1))
+        # Dask retries a run whose worker died on other workers, then gives up on it: recorded.
+        with_death = mc.run_campaign(c, 4, scheduler=cluster.scheduler_address, fly=dies_on_run_2)
+    serial = mc.run_campaign(c, 4, workers=1)
+    assert outcomes(on_dask) == outcomes(serial)
+    assert not with_death[2]["ok"] and mc.WORKER_DIED in with_death[2]["error"]
+    assert outcomes(with_death[:2] + with_death[3:]) == outcomes(serial[:2] + serial[3:])
 
 
 def test_a_campaign_where_every_run_fails_still_reports(uav_gcs):
