@@ -24,6 +24,7 @@ from pathlib import Path
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from uavlink.endpoints import TcpServer, UdpEndpoint
+from uavlink.lifetime import watch_parent
 from uavlink.urls import Url
 
 from .hil import HilLink
@@ -324,6 +325,7 @@ def run(sim_url: Url, gcs_urls: list[Url], params_path, plans_path, stats_path=N
         loop = asyncio.get_running_loop()
         for sig in (signal.SIGINT, signal.SIGTERM):
             loop.add_signal_handler(sig, stop.set)
+        watcher = watch_parent(stop)  # noqa: F841 - kept: a task nobody holds may be collected
         proc = AutopilotProcess(sim_url, gcs_urls, params_path, plans_path, key_path, key_fixed,
                                 signing_state_path)
         await proc.run(stop)

@@ -7,10 +7,22 @@ import math
 import os
 import sys
 
+from .stack import HIL_PORT
+
 
 def _print(result, as_json: bool, text) -> None:
     print(json.dumps(result, indent=2) if as_json else text(result))
 
+
+
+def _port(text: str) -> int:
+    try:
+        port = int(text)
+    except ValueError:
+        port = -1
+    if not 1 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a port number (1-65535)")
+    return port
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="uav-gcs", description=__doc__)
@@ -116,6 +128,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--gcs", action="append", help="ground-station URL for the autopilot, repeatable "
                    "(default udpout:127.0.0.1:14550 and tcpin:127.0.0.1:5760)")
     p.add_argument("--state-dir", default=".uav-state", help="where the autopilot keeps parameters and plans")
+    p.add_argument("--hil-port", type=_port, default=HIL_PORT, metavar="PORT",
+                   help="UDP port on loopback for the simulator-autopilot link (another stack beside "
+                        f"this one needs another; default {HIL_PORT})")
     p.add_argument("sim_args", nargs=argparse.REMAINDER,
                    help="after --: uav-sitl options (--home LAT,LON,ALT --wind SPEED,FROM[,TURB] --seed N)")
     args = parser.parse_args(argv)

@@ -7,6 +7,8 @@ import subprocess
 import sys
 import time
 
+from uavlink.lifetime import child_environment
+
 DEFAULT_GCS = ["udpout:127.0.0.1:14550", "tcpin:127.0.0.1:5760"]
 HIL_PORT = 14560
 
@@ -35,10 +37,13 @@ class Stack:
         ap_cmd += autopilot_args or []
         sim_cmd = [py, "-m", "sitl", "--autopilot", f"udpout:127.0.0.1:{hil_port}", "--speedup", str(speedup)]
         sim_cmd += sim_args or []
-        # own process groups, so a Ctrl-C in the terminal reaches us once and we stop them in order
-        self.autopilot = subprocess.Popen(ap_cmd, stdout=out, stderr=out, start_new_session=True)
+        # Own process groups, so a Ctrl-C in the terminal reaches us once and we stop them in
+        # order; and they stop themselves if we are killed outright (uavlink.lifetime).
+        env = child_environment()
+        self.autopilot = subprocess.Popen(ap_cmd, stdout=out, stderr=out, start_new_session=True, env=env)
         time.sleep(0.3)  # let the HIL server bind before the simulator starts streaming
-        self._start_sim = lambda: subprocess.Popen(sim_cmd, stdout=out, stderr=out, start_new_session=True)
+        self._start_sim = lambda: subprocess.Popen(sim_cmd, stdout=out, stderr=out, start_new_session=True,
+                                                   env=env)
         self.sim = self._start_sim()
 
     def restart_sim(self, timeout: float = 5.0) -> None:
@@ -75,7 +80,7 @@ class Stack:
 
 def up(args) -> int:
     key = getattr(args, "signing_key", None)  # `uav-gcs --signing-key FILE up`: a signed vehicle
-    stack = Stack(args.speedup, args.gcs or None, args.sim_args, args.state_dir,
+    stack = Stack(args.speedup, args.gcs or None, args.sim_args, args.state_dir, hil_port=args.hil_port,
                   autopilot_args=["--signing-key", key] if key else None)
     print("uav-sitl stack up: the paper's flying wing, autopilot ArduPlane-compatible (MAVLink 2)")
     for url in stack.gcs:
@@ -84,6 +89,8 @@ def up(args) -> int:
                 "udpin": f"connect with udpout:{host}:{port} (e.g. mavproxy.py --master=udpout:{host}:{port})",
                 "tcpin": f"connect with tcp:{host}:{port} (e.g. mavproxy.py --master=tcp:{host}:{port})"}[kind]
         print(f"  {url:<26} {hint}")
+    print(f"  (HIL link on udp 127.0.0.1:{args.hil_port}; simulator pid {stack.sim.pid}, "
+          f"autopilot pid {stack.autopilot.pid})")
     print("Ctrl-C stops both.", flush=True)
     stopping = False
 

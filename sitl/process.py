@@ -14,6 +14,7 @@ import signal
 import time
 
 from uavlink.endpoints import UdpEndpoint
+from uavlink.lifetime import watch_parent
 from uavlink.urls import Url
 
 from .hil import SimLink
@@ -110,6 +111,7 @@ def run(sim: Simulator, autopilot: Url, speedup: float | None, duration_s: float
         loop = asyncio.get_running_loop()
         for sig in (signal.SIGINT, signal.SIGTERM):
             loop.add_signal_handler(sig, stop.set)
+        watcher = watch_parent(stop)  # noqa: F841 - kept: a task nobody holds may be collected
         await SimProcess(sim, autopilot, speedup).run(stop, duration_s)
     asyncio.run(main())
     return 0

@@ -124,7 +124,7 @@ def test_only_the_file_modules_touch_files():
                 name = f.id if isinstance(f, ast.Name) else f.attr if isinstance(f, ast.Attribute) else ""
                 base = f.value.id if isinstance(f, ast.Attribute) and isinstance(f.value, ast.Name) else ""
                 touches = ((isinstance(f, ast.Name) and name == "open") or name in PATH_METHODS
-                           or (base in FILE_MODULE_NAMES and name not in ("fspath", "times", "urandom", "getpid")))
+                           or (base in FILE_MODULE_NAMES and name not in ("fspath", "times", "urandom", "getpid", "getppid")))
                 assert not touches, f"{rel}:{node.lineno}: {base + '.' if base else ''}{name}()"
 
 

@@ -1,0 +1,81 @@
+"""`uav-gcs up` leaves no process behind: SIGTERM stops both children in order, and if it is
+killed outright (SIGKILL, no chance to clean up) the children notice and stop themselves."""
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from gcs_tools.stack import free_port
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for name in os.listdir("/proc"):
+        if name.isdigit():
+            try:
+                with open(f"/proc/{name}/stat") as f:
+                    fields = f.read().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                out.append(int(name))
+    return out
+
+
+def _running(pid: int) -> bool:
+    """Alive and not a zombie (an orphan's zombie may wait for a reaper that never comes)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.fixture
+def up(tmp_path):
+    gcs = free_port()
+    p = subprocess.Popen([sys.executable, "-m", "gcs_tools", "up", "--hil-port", str(free_port()),
+                          "--gcs", f"udpin:127.0.0.1:{gcs}", "--state-dir", str(tmp_path / "state")],
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    banner = []
+    for line in p.stdout:
+        banner.append(line)
+        if "Ctrl-C stops both" in line:
+            break
+    assert p.poll() is None, "".join(banner)
+    kids = _children(p.pid)
+    assert len(kids) == 2, (kids, banner)
+    yield p, kids
+    for pid in [p.pid, *kids]:
+        if _running(pid):
+            os.kill(pid, signal.SIGKILL)
+    p.wait(5)
+
+
+def _wait_gone(pids, timeout):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and any(_running(k) for k in pids):
+        time.sleep(0.1)
+    return [k for k in pids if _running(k)]
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_sigterm_stops_both_and_exits_cleanly(up):
+    p, kids = up
+    time.sleep(1.0)
+    p.send_signal(signal.SIGTERM)
+    assert p.wait(10) == 0
+    assert _wait_gone(kids, 2) == []
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_killed_outright_its_children_stop_themselves(up):
+    p, kids = up
+    time.sleep(1.0)
+    p.kill()
+    p.wait(5)
+    left = _wait_gone(kids, 5)
+    assert left == [], f"still running after the parent was SIGKILLed: {left}"
