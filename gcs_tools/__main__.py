@@ -187,7 +187,10 @@ def main(argv: list[str] | None = None) -> int:
                if r["jsbsim_c172x_realtime_factor"] else "")
             + f"\nat 1x: control period p50 {r['realtime_1x']['control_period_p50_ms']:.2f} ms, "
             f"p99 {r['realtime_1x']['control_period_p99_ms']:.2f} ms; CPU autopilot "
-            f"{r['realtime_1x']['autopilot_cpu_pct']:.1f} %, simulator {r['realtime_1x']['simulator_cpu_pct']:.1f} %"))
+            f"{r['realtime_1x']['autopilot_cpu_pct']:.1f} %, simulator {r['realtime_1x']['simulator_cpu_pct']:.1f} %"
+            + f"\nan in-process exchange takes {r['in_process_exchange_us']:.0f} us, of which pymavlink alone "
+            f"(parsing and packing this mission's frames again) {r['mavlink_us_per_exchange']['total']:.0f} us "
+            f"({100 * r['mavlink_share_of_exchange']:.0f} %)"))
         return 0
     if args.command == "fly":
         return _fly(args)

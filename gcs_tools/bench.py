@@ -12,6 +12,8 @@ from sitl.simulator import DEFAULT_HOME
 from .inprocess import fly
 from .plan import square
 
+EXCHANGE_S = 0.02  # the lockstep exchange step (Lockstep's default 50 Hz)
+
 
 def bench(seconds: float = 120.0, repeats: int = 3) -> dict:
     items = square(DEFAULT_HOME, laps=10, land=False)
@@ -24,7 +26,12 @@ def bench(seconds: float = 120.0, repeats: int = 3) -> dict:
     udp = [udp_factor(min(seconds, 60.0) / 6.0) for _ in range(repeats)]
     rt = realtime_report()
     jsb = phys.get("jsbsim_c172x_realtime_factor")
+    exchange_us = 1e6 * EXCHANGE_S / statistics.median(factors)
+    codec = mavlink_cost()
     return {**rt, "in_process_realtime_factor": statistics.median(factors),
+            # Where an exchange's time goes: pymavlink alone, on the frames this mission exchanges.
+            "in_process_exchange_us": exchange_us, "mavlink_us_per_exchange": codec,
+            "mavlink_share_of_exchange": codec["total"] / exchange_us,
             "in_process_realtime_factor_all": factors,
             "physics_only_realtime_factor": phys["realtime_factor"],
             "physics_compiled": jit.ENABLED,
@@ -32,9 +39,68 @@ def bench(seconds: float = 120.0, repeats: int = 3) -> dict:
             "jsbsim_c172x_realtime_factor": jsb,
             "in_process_vs_jsbsim": None if jsb is None else statistics.median(factors) / jsb,
             "udp_realtime_factor": statistics.median(udp), "udp_realtime_factor_all": udp,
-            "physics_rate_hz": phys["physics_rate_hz"], "exchange_rate_hz": 50.0,
+            "physics_rate_hz": phys["physics_rate_hz"], "exchange_rate_hz": 1.0 / EXCHANGE_S,
             "simulated_s_per_repeat": seconds, "repeats": repeats,
             "scenario": "hand launch, then laps of a 300 m square (DO_JUMP), calm air"}
+
+
+def mavlink_cost(seconds: float = 30.0, passes: int = 5) -> dict:
+    """pymavlink's share of an exchange, measured on the real traffic: fly the bench mission in
+    lockstep recording every datagram both ways, then time parsing them again (`decode`) and
+    packing their messages again (`pack`, the larger part of encoding), per exchange, median of
+    `passes`. Hot caches and no flight logic in between: a lower bound of what the loop pays."""
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+    from uavlink.datagrams import reset_parser
+
+    datagrams: list[bytes] = []
+    answers: list[bytes] = []
+
+    def recording(link, name, into):
+        original = getattr(link, name)
+
+        def record(*args):
+            out = original(*args)
+            into.append(out)
+            return out
+        setattr(link, name, record)  # on this instance only
+
+    def install(ls) -> bool:  # fly()'s stop_when, called after each step: wrap the links once
+        if not hasattr(ls, "_recording"):
+            ls._recording = True
+            recording(ls.sim_link, "frames", datagrams)
+            recording(ls.ap_link, "actuator_frame", answers)
+        return False
+    fly(square(DEFAULT_HOME, laps=10, land=False), seed=0, max_s=seconds, record=False, stop_when=install)
+    exchanges = len(answers)
+    datagrams += answers
+    parser = mavlink.MAVLink(None)
+    parser.robust_parsing = True
+    packer = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    messages = []
+    for d in datagrams:
+        reset_parser(parser)
+        messages += parser.parse_buffer(d) or []
+
+    def timed(work) -> float:
+        runs = []
+        for _ in range(passes):
+            t0 = time.perf_counter()
+            work()
+            runs.append(time.perf_counter() - t0)
+        return 1e6 * statistics.median(runs) / exchanges
+
+    def decode_all():
+        for d in datagrams:
+            reset_parser(parser)
+            parser.parse_buffer(d)
+
+    def pack_all():
+        for m in messages:
+            m.pack(packer)
+    decode, pack = timed(decode_all), timed(pack_all)
+    return {"decode": decode, "pack": pack, "total": decode + pack,
+            "messages_per_exchange": len(messages) / exchanges}
 
 
 def udp_factor(wall_s: float = 10.0) -> float:
