@@ -23,6 +23,10 @@ from .mission import FENCE, MISSION, RALLY, MissionItem, PlanStore
 from .navigator import GotoTask, LoiterTask, MissionRunner, NavOutput, NavState, TakeoffTask, at_rest, on_ground
 from .params import Params
 
+# Navigation (the mission, the task, path following) and the failsafe checks run at 10 Hz, the
+# stabilising loops every step (50 Hz): ArduPlane's schedule (navigate and the failsafe checks at
+# 10 Hz, stabilize in its 50 Hz fast loop). A command that changes what is flown re-plans at once.
+NAV_PERIOD_S = 0.1
 
 
 @dataclass(frozen=True)
@@ -95,6 +99,8 @@ class Autopilot:
         self.landed_time: float | None = None
         self._params_version = -1
         self._last_t: float | None = None
+        self._nav: tuple[NavOutput, object] | None = None  # the last navigation: (output, guidance)
+        self._nav_due = -math.inf                          # sim time of the next navigation
         self._configure()
 
     # --- configuration ---------------------------------------------------------------------
@@ -169,6 +175,7 @@ class Autopilot:
         self.armed = True
         self.landed_time = None
         self.failsafe.clear()
+        self._replan()
         self.say(mavlink.MAV_SEVERITY_INFO, "Throttle armed")
         if self.mode == M.AUTO:
             self._enter_mode(M.AUTO)
@@ -182,6 +189,7 @@ class Autopilot:
             self.say(mavlink.MAV_SEVERITY_WARNING, reason)
             return False, reason
         self.armed = False
+        self._replan()
         self.say(mavlink.MAV_SEVERITY_INFO, "Throttle disarmed")
         return True, "disarmed"
 
@@ -199,6 +207,7 @@ class Autopilot:
         changed = mode != self.mode
         self.mode = mode
         self.control.reset()
+        self._replan()
         st = self.state
         p = self.params
         self.task = None
@@ -252,6 +261,7 @@ class Autopilot:
             lat, lon, alt = ned_to_geodetic(old, *self.state.pos)
             self.state = NavState(self.state.t, geodetic_to_ned(home, lat, lon, alt), *[
                 getattr(self.state, f) for f in ("vel", "roll", "pitch", "yaw", "p", "q", "r", "airspeed")])
+        self._replan()
         self.say(mavlink.MAV_SEVERITY_INFO, "Home changed")
 
     def set_current(self, seq: int) -> tuple[bool, str]:
@@ -262,6 +272,7 @@ class Autopilot:
             self.runner = MissionRunner(self.params, items, self.home) if self.home else None
         if self.runner is not None:
             self.runner.set_current(seq)
+        self._replan()
         return True, f"current {seq}"
 
     @property
@@ -278,11 +289,30 @@ class Autopilot:
         st = self.state
         if st is None:
             return Actuators(0.0, 0.0, 0.0, False)
-        self._failsafes(t)
-        out = self._navigate(st)
-        act = self._fly(st, out, dt)
+        if t >= self._nav_due or self._nav is None:
+            self._nav_due = t + NAV_PERIOD_S - 1e-9  # (a float sum of 0.02 s steps lands a hair short)
+            self._failsafes(t)
+            out = self._navigate(st)
+            self._nav = (out, self._guide(st, out))
+        out, guidance = self._nav
+        act = self._fly(st, out, guidance, dt)
         self._landing_bookkeeping(st, out, t)
         return act
+
+    def _replan(self) -> None:
+        """What is flown changed (mode, task, mission item, home): navigate at the next step."""
+        self._nav_due = -math.inf
+
+    def _guide(self, st: NavState, out: NavOutput):
+        """The path follower's command for the task's path (None without a path)."""
+        if out.roll is not None or out.path is None:
+            return None
+        cmd = self.follower.update(out.path, st.pos, st.course, st.groundspeed, st.wind, st.airspeed)
+        self.telemetry.nav_bearing = cmd.course_rad
+        self.telemetry.xtrack_error = cross_track_error(out.path, st.pos)
+        if out.altitude is None:
+            out.altitude = cmd.altitude_m
+        return cmd
 
     def _navigate(self, st: NavState) -> NavOutput:
         if self.mode == M.AUTO and self.runner is not None and self.armed:
@@ -306,7 +336,7 @@ class Autopilot:
             return self.task.update(st)
         return NavOutput(altitude=st.altitude)
 
-    def _fly(self, st: NavState, out: NavOutput, dt: float) -> Actuators:
+    def _fly(self, st: NavState, out: NavOutput, guidance, dt: float) -> Actuators:
         p, c = self.params, self.control
         travel = self._travel
         if not self.armed or self.landed_time is not None:  # landed: motor off until disarmed
@@ -326,13 +356,8 @@ class Autopilot:
             airspeed_cmd = out.airspeed or cruise
             if out.roll is not None:
                 roll_cmd = out.roll
-            elif out.path is not None:
-                cmd = self.follower.update(out.path, st.pos, st.course, st.groundspeed, st.wind, st.airspeed)
-                roll_cmd = c.course_to_roll(dt, cmd.course_rad, st.course, cmd.roll_ff_rad)
-                self.telemetry.nav_bearing = cmd.course_rad
-                self.telemetry.xtrack_error = cross_track_error(out.path, st.pos)
-                if out.altitude is None:
-                    out.altitude = cmd.altitude_m
+            elif guidance is not None:
+                roll_cmd = c.course_to_roll(dt, guidance.course_rad, st.course, guidance.roll_ff_rad)
             else:
                 roll_cmd = 0.0
             if out.altitude is None:
@@ -439,3 +464,4 @@ class Autopilot:
         self.mode = M.AUTO
         self.task = None
         self.control.reset()
+        self._replan()

@@ -140,3 +140,30 @@ def test_fbwa_stick_banks_and_manual_moves_the_surfaces():
     ap.set_stick(0.0, 0.0, -1.0, 0.5)  # full nose-down pitch stick
     ls.run(0.5)
     assert sim.truth().elevator > 0.3  # trailing edges down
+
+
+def test_navigation_at_10_hz_and_a_mode_change_acts_at_the_next_step():
+    """ArduPlane's schedule: the mission and path following at 10 Hz, the stabilising loops at
+    every 50 Hz exchange; a command re-plans at once rather than up to 0.1 s later."""
+    f = fly(square(DEFAULT_HOME, laps=5, land=False), seed=1, max_s=60)
+    ls, ap = f.lockstep, f.ap
+    calls = {"nav": 0, "roll_rate": 0}
+
+    def counting(obj, name, key):
+        original = getattr(obj, name)
+
+        def counted(*a, **k):
+            calls[key] += 1
+            return original(*a, **k)
+        setattr(obj, name, counted)
+    counting(ap.runner, "update", "nav")
+    counting(ap.control.roll_rate, "update", "roll_rate")
+    ls.run(5.0)
+    assert calls == {"nav": 50, "roll_rate": 250}
+    assert ap.mode == M.AUTO
+    ok, _ = ap.set_mode(M.RTL)
+    assert ok
+    counting(ap.task, "update", "rtl")  # the RTL task, made by the mode change
+    calls["rtl"] = 0
+    ls.step()
+    assert calls["rtl"] == 1
