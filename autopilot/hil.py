@@ -10,7 +10,7 @@ import math
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from uavlink.datagrams import reset_parser
+from uavlink.datagrams import pack_frame, reset_parser
 from uavmath.rotations import quat_to_euler
 
 from .vehicle import Actuators, Autopilot, Battery
@@ -18,6 +18,9 @@ from .vehicle import Actuators, Autopilot, Battery
 AUTOPILOT_COMPONENT = mavlink.MAV_COMP_ID_AUTOPILOT1
 MG = 9.80665 / 1000.0
 EXCHANGE_US = 20_000  # a new simulator timeline starts this long after the old one's last frame
+_UNUSED_CONTROLS = (0.0,) * 11  # controls[5:16]
+_DISARMED_MODE = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+_ARMED_MODE = _DISARMED_MODE | mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 
 
 class HilLink:
@@ -32,6 +35,8 @@ class HilLink:
         self.repeated = False    # the last datagram was the simulator resending the frame answered last
         self.repeats = 0
         self.last_answer = b""   # that answer, to send again
+        self._actuator_msg = mavlink.MAVLink_hil_actuator_controls_message(
+            0, [0.0] * 16, _DISARMED_MODE, mavlink.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP)
         # The autopilot's clock is the simulator's plus an offset, so it runs on when a restarted
         # simulator starts again from zero (see new_timeline).
         self._offset_us = 0
@@ -112,10 +117,9 @@ class HilLink:
         return True
 
     def actuator_frame(self, act: Actuators) -> bytes:
-        controls = [0.0] * 16
-        controls[0], controls[1], controls[3] = act.left, act.right, act.throttle
-        controls[4] = 1.0 if act.launch else 0.0
-        mode = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.ap.armed else 0)
-        self.last_answer = self.mav.hil_actuator_controls_encode(
-            self.last_time_usec or 0, controls, mode, mavlink.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP).pack(self.mav)
+        msg = self._actuator_msg  # refilled every exchange (building a pymavlink message costs)
+        msg.time_usec = self.last_time_usec or 0
+        msg.controls = (act.left, act.right, 0.0, act.throttle, 1.0 if act.launch else 0.0) + _UNUSED_CONTROLS
+        msg.mode = _ARMED_MODE if self.ap.armed else _DISARMED_MODE
+        self.last_answer = pack_frame(self.mav, msg)
         return self.last_answer

@@ -143,15 +143,17 @@ def _limits(m: ModelConstants, x):
 def integrate(mc, x, inp: Inputs, dt: float, n: int):
     """Up to n RK4 steps of dt with inputs held, stopping after the first step that ends touching
     the ground (the caller checks for a crash there).
-    Returns (state, Aux at the start of the last step, Aux at the end, steps taken, touching)."""
+    Returns (state, (battery current, airspeed) at the start of the last step, Aux at the end,
+    steps taken, touching). Of the start only those two: each NamedTuple handed back to Python
+    costs about a microsecond."""
     m = mc[0]
     aux = derivative(mc, x, inp)[1]
     for i in range(n):
         x, aux = rk4(mc, x, inp, dt)
         x = _limits(m, x)
         if any_touching(m.ground, x):
-            return x, aux, derivative(mc, x, inp)[1], i + 1, True
-    return x, aux, derivative(mc, x, inp)[1], n, False
+            return x, (aux.battery_current, aux.airspeed), derivative(mc, x, inp)[1], i + 1, True
+    return x, (aux.battery_current, aux.airspeed), derivative(mc, x, inp)[1], n, False
 
 
 class Model:

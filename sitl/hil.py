@@ -18,7 +18,7 @@ from typing import NamedTuple
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from uavlink.datagrams import reset_parser
+from uavlink.datagrams import pack_frame, reset_parser
 from uavmath.atmosphere import RHO0
 
 from .sensors import SensorReadings
@@ -61,50 +61,58 @@ class SimLink:
         self.received = 0
         self._crash_reported = False
         self._next_battery_us: int | None = None  # when BATTERY_STATUS is next due
+        # The two frames of every exchange are refilled message objects: building a pymavlink
+        # message costs about a third of packing it, and these go out 50 times a second.
+        self._state_msg = mavlink.MAVLink_hil_state_quaternion_message(0, [1.0, 0.0, 0.0, 0.0], *[0] * 14)
+        self._sensor_msg = mavlink.MAVLink_hil_sensor_message(*[0] * 14, fields_updated=_ALL_SENSOR_FIELDS)
 
     def frames(self, truth: Truth, sensors: SensorReadings) -> bytes:
         t_us = int(round(truth.time_s * 1e6))
         m = self.mav
         vn, ve, vd = truth.vel_ned
-        p, q, r = truth.rates
         ax, ay, az = truth.specific_force
         airspeed = truth.airspeed
         sigma = truth.air_density / RHO0  # density ratio: indicated = true airspeed * sqrt(sigma)
-        out = [
-            m.hil_state_quaternion_encode(
-                t_us, list(truth.quat), p, q, r,
-                int(round(truth.lat_deg * 1e7)), int(round(truth.lon_deg * 1e7)), int(round(truth.alt_m * 1000)),
-                _i16(vn * 100), _i16(ve * 100), _i16(vd * 100),
-                int(min(65535, airspeed * 100 * math.sqrt(max(sigma, 0.0)))),
-                int(min(65535, airspeed * 100)),
-                _i16(ax / MG), _i16(ay / MG), _i16(az / MG)).pack(m),
-            m.hil_sensor_encode(
-                t_us, *sensors.accel, *sensors.gyro,
-                sensors.mag[0] * T_TO_GAUSS, sensors.mag[1] * T_TO_GAUSS, sensors.mag[2] * T_TO_GAUSS,
-                sensors.abs_pressure_pa / 100.0, sensors.diff_pressure_pa / 100.0, sensors.pressure_alt_m,
-                sensors.temperature_k - 273.15, _ALL_SENSOR_FIELDS).pack(m),
-        ]
+        st = self._state_msg
+        st.time_usec = t_us
+        st.attitude_quaternion = truth.quat
+        st.rollspeed, st.pitchspeed, st.yawspeed = truth.rates
+        st.lat, st.lon = int(round(truth.lat_deg * 1e7)), int(round(truth.lon_deg * 1e7))
+        st.alt = int(round(truth.alt_m * 1000))
+        st.vx, st.vy, st.vz = _i16(vn * 100), _i16(ve * 100), _i16(vd * 100)
+        st.ind_airspeed = int(min(65535, airspeed * 100 * math.sqrt(max(sigma, 0.0))))
+        st.true_airspeed = int(min(65535, airspeed * 100))
+        st.xacc, st.yacc, st.zacc = _i16(ax / MG), _i16(ay / MG), _i16(az / MG)
+        se = self._sensor_msg
+        se.time_usec = t_us
+        se.xacc, se.yacc, se.zacc = sensors.accel
+        se.xgyro, se.ygyro, se.zgyro = sensors.gyro
+        mx, my, mz = sensors.mag
+        se.xmag, se.ymag, se.zmag = mx * T_TO_GAUSS, my * T_TO_GAUSS, mz * T_TO_GAUSS
+        se.abs_pressure, se.diff_pressure = sensors.abs_pressure_pa / 100.0, sensors.diff_pressure_pa / 100.0
+        se.pressure_alt, se.temperature = sensors.pressure_alt_m, sensors.temperature_k - 273.15
+        out = [pack_frame(m, st), pack_frame(m, se)]
         due = self._next_battery_us
         if due is None or t_us >= due or t_us < due - BATTERY_PERIOD_US:  # (or time went back)
             self._next_battery_us = (t_us // BATTERY_PERIOD_US + 1) * BATTERY_PERIOD_US
-            out.append(m.battery_status_encode(
+            out.append(pack_frame(m, m.battery_status_encode(
                 0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, 32767,
                 [min(65534, int(truth.battery_voltage * 1000))] + _NO_CELLS,
                 _i16(truth.battery_current * 100), int(round(truth.battery_used_ah * 1000)), -1,
-                int(round(truth.battery_remaining * 100))).pack(m))
+                int(round(truth.battery_remaining * 100)))))
         if sensors.gps_new and sensors.gps is not None:
             g = sensors.gps
             gvn, gve, gvd = g.vel_ned
             cog = math.degrees(math.atan2(gve, gvn)) % 360.0
-            out.append(m.hil_gps_encode(
+            out.append(pack_frame(m, m.hil_gps_encode(
                 int(round(g.time_s * 1e6)), g.fix_type, int(round(g.lat_deg * 1e7)), int(round(g.lon_deg * 1e7)),
                 int(round(g.alt_m * 1000)), int(g.eph_m * 100), int(g.epv_m * 100),
                 int(math.hypot(gvn, gve) * 100), _i16(gvn * 100), _i16(gve * 100), _i16(gvd * 100),
-                int(cog * 100) % 36000, g.satellites).pack(m))
+                int(cog * 100) % 36000, g.satellites)))
         if truth.crashed and not self._crash_reported:  # once, for the autopilot to relay
             self._crash_reported = True
-            out.append(m.statustext_encode(mavlink.MAV_SEVERITY_CRITICAL,
-                                           f"crash {truth.crash_reason}".encode()[:50]).pack(m))
+            out.append(pack_frame(m, m.statustext_encode(mavlink.MAV_SEVERITY_CRITICAL,
+                                                         f"crash {truth.crash_reason}".encode()[:50])))
         return b"".join(out)
 
     def receive(self, data: bytes) -> list[ActuatorCommand]:

@@ -94,7 +94,7 @@ class Simulator:
         x[I_CHARGE] = (1.0 - battery_charge) * self.af.batt_C
         self.x = x
         self._aux: Aux | None = None     # derived quantities at the present state, computed on demand
-        self._start: Aux | None = None   # ... at the start of the last step (battery current, airspeed)
+        self._start: tuple[float, float] | None = None  # (battery current, airspeed) at the start of the last step
         self._state_changed()  # also the battery, wind and air held over each wind step
 
     # --- inputs -------------------------------------------------------------------------------
@@ -188,7 +188,8 @@ class Simulator:
         """After the state is set from outside the integration: derived quantities and the held
         environment (battery voltage, air density) follow the new state at once."""
         self._aux = None
-        self._start = self._evaluate()
+        a = self._evaluate()
+        self._start = (a.battery_current, a.airspeed)
         self._env = self._environment()
 
     def _environment(self) -> tuple[float, float, float, float, float]:
@@ -196,7 +197,7 @@ class Simulator:
         x = self.x
         _, _, rho = isa(self.home.alt_m - x[2])
         start = self._start
-        v_batt = terminal_voltage(self.af, x[I_CHARGE], start.battery_current if start else 0.0)
+        v_batt = terminal_voltage(self.af, x[I_CHARGE], start[0] if start else 0.0)
         wn, we, wd = self._wind_ned
         return v_batt, float(wn), float(we), float(wd), rho
 
@@ -235,7 +236,7 @@ class Simulator:
         # Held, the aircraft points nowhere in particular; the air still moves (sensors see it).
         psi = 0.0 if self.held else yaw_of(x[6], x[7], x[8], x[9])
         self._wind_ned = self.wind.step(self.steps * self.dt, self.wind_steps * self.dt, -x[2],
-                                        self._start.airspeed, psi)
+                                        self._start[1], psi)
         self._aux = None
         self._env = self._environment()
 

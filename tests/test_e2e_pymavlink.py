@@ -26,6 +26,19 @@ def stack(tmp_path_factory):
     assert st.sim.poll() is not None and st.autopilot.poll() is not None
 
 
+def test_link_quality_as_mavutil_and_mavproxy_count_it(stack):
+    """Each frame carries the next sequence number, so mavutil (MAVProxy's link statistics, as
+    QGC's) sees no loss on loopback. Found in review: every frame carried 0, which mavutil counts
+    as 255 frames lost per frame, 99.6 % loss."""
+    st, udp, tcp = stack
+    c = Client(f"tcp:127.0.0.1:{tcp}")
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 3.0:
+        c.wait("HEARTBEAT", 0.5)
+    assert c.m.mav_count > 50 and c.m.packet_loss() < 1.0, (c.m.mav_count, c.m.mav_loss)
+    c.close()
+
+
 def test_qgroundcontrol_connect_sequence(stack):
     """What QGroundControl does on connect: capabilities, the full parameter list, then the
     mission, fence and rally downloads, each answered completely."""

@@ -30,6 +30,23 @@ def test_a_resent_frame_is_answered_again_without_a_second_control_step():
     assert not ap_link.receive(frame) and not ap_link.repeated and ap_link.bad_frames == 1
 
 
+def test_every_hil_frame_carries_the_next_sequence_number():
+    sim = Simulator(seed=3)
+    sim.start_in_trim(18.0)
+    sim_link, ap = SimLink(), Autopilot()
+    ap_link = HilLink(ap)
+    seqs, answers = [], []
+    for _ in range(12):  # BATTERY_STATUS and HIL_GPS frames join the stream on their schedules
+        truth = sim.truth()
+        data = sim_link.frames(truth, sim.sample_sensors(truth))
+        seqs += [m.get_seq() for m in ap_link.mav.parse_buffer(data)]
+        ap_link.receive(data)
+        answers += [m.get_seq() for m in sim_link.mav.parse_buffer(ap_link.actuator_frame(ap.step(truth.time_s)))]
+        sim.advance(0.02)
+    assert seqs == [k % 256 for k in range(len(seqs))] and len(seqs) > 24
+    assert answers == list(range(12))
+
+
 def frame_at(sim_link, sim):
     truth = sim.truth()
     return sim_link.frames(truth, sim.sample_sensors(truth))

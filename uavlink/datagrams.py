@@ -11,3 +11,12 @@ def reset_parser(mav) -> None:
     mav.buf_index = 0
     mav.expected_length = mavlink.HEADER_LEN_V1 + 2
     mav.have_prefix_error = False
+
+
+def pack_frame(mav, msg) -> bytes:
+    """One frame as MAVLink.send would write it: packed by pymavlink, then the link's sequence
+    number advanced. pymavlink's pack() alone leaves the sequence where it is, and a stream whose
+    every frame carries the same number reads as 99 % loss to mavutil, MAVProxy and QGC."""
+    frame = msg.pack(mav)
+    mav.seq = (mav.seq + 1) % 256
+    return frame

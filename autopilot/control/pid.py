@@ -198,21 +198,25 @@ class PID:
 
         # Conditional integration: integrate freely inside the limits, but never push the
         # output further into saturation; stop exactly at the boundary.
+        # (Conditionals rather than min/max: this runs seven times a step, and calls cost.)
         integral = self._integral
         step = self._ki * error * dt
         trial = integral + step
         held = False  # integration cut short by the output limit: the loop is saturated
-        if step > 0.0 and base + trial > self.out_max:
-            trial, held = max(integral, self.out_max - base), True
-        elif step < 0.0 and base + trial < self.out_min:
-            trial, held = min(integral, self.out_min - base), True
+        out_min, out_max = self.out_min, self.out_max
+        if step > 0.0 and base + trial > out_max:
+            room = out_max - base
+            trial, held = (room if room > integral else integral), True
+        elif step < 0.0 and base + trial < out_min:
+            room = out_min - base
+            trial, held = (room if room < integral else integral), True
         lim = self.integrator_limit
         if lim is not None:
-            trial = min(lim, max(-lim, trial))
+            trial = lim if trial > lim else (-lim if trial < -lim else trial)
         self._integral = trial
 
         unclamped = p + trial + d + ff  # same order as PIDInfo documents
-        output = min(self.out_max, max(self.out_min, unclamped))
+        output = out_max if unclamped > out_max else (out_min if unclamped < out_min else unclamped)
         self._terms = (target, measurement, p, trial, d, ff, output, held or unclamped != output)
         self._info = None
         return output

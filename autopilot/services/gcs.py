@@ -15,7 +15,7 @@ from collections import deque
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from uavlink.datagrams import reset_parser
+from uavlink.datagrams import pack_frame, reset_parser
 from uavmath.geodesy import ned_to_geodetic
 from uavmath.rotations import wrap_2pi
 
@@ -419,7 +419,7 @@ class GcsSession:
         return out
 
     def _pack(self, msgs: list) -> bytes:
-        return b"".join(m.pack(self.mav) for m in msgs if m is not None)
+        return b"".join(pack_frame(self.mav, m) for m in msgs if m is not None)
 
     def _mission_state(self) -> int:
         ap = self.hub.ap
