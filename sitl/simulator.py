@@ -61,6 +61,7 @@ class Truth(NamedTuple):
     crashed: bool
     crash_reason: str | None
     air_density: float                 # kg/m^3, as held over the present wind step
+    dcm: tuple[float, ...]             # body to NED rotation, row-major (what the sensors rotate by)
 
 
 class Simulator:
@@ -284,18 +285,18 @@ class Simulator:
             (x[10], x[11], x[12]), aux.specific_force, aux.airspeed, aux.alpha, aux.beta, self._wind_ned,
             aux.elevator, aux.aileron, self.throttle, x[I_OMEGA], aux.thrust, v_batt, aux.battery_current,
             x[I_CHARGE], max(0.0, 1.0 - x[I_CHARGE] / self.af.batt_C), aux.touching, self.crashed,
-            self.crash_reason, self._env[4])
+            self.crash_reason, self._env[4], r)
 
     def sample_sensors(self, truth: Truth | None = None) -> SensorReadings:
         """The sensors at the present state; `truth`, when the caller already has it for this
         state, saves computing the kinematics twice."""
         x, aux = self.x, self.aux
-        r = quat_to_dcm(x[6], x[7], x[8], x[9])
         if truth is None:
+            r = quat_to_dcm(x[6], x[7], x[8], x[9])
             u, v, w = x[3], x[4], x[5]
             vel_ned = (r[0] * u + r[1] * v + r[2] * w, r[3] * u + r[4] * v + r[5] * w,
                        r[6] * u + r[7] * v + r[8] * w)
         else:
-            vel_ned = truth.vel_ned
+            r, vel_ned = truth.dcm, truth.vel_ned
         return self.sensors.sample(self.time_s, (x[0], x[1], x[2]), vel_ned, r, (x[10], x[11], x[12]),
                                    aux.specific_force, aux.u_rel)
