@@ -203,10 +203,13 @@ class Simulator:
         return v_batt, float(wn), float(we), float(wd), rho
 
     def _inputs(self, env=None) -> Inputs:
-        env = env or self._environment()
+        return Inputs._make(self._input_fields(env or self._environment()))
+
+    def _input_fields(self, env) -> tuple:
+        """Inputs' fields as a plain tuple (what the compiled integrator takes)."""
         # An empty pack delivers nothing: the throttle has no effect.
         thr = self.throttle if env[0] > 0.0 else 0.0
-        return Inputs(self.left_cmd, self.right_cmd, thr, *env)  # floats: set_controls makes them so
+        return (self.left_cmd, self.right_cmd, thr, *env)  # floats: set_controls makes them so
 
     def _evaluate(self) -> Aux:
         return derivative(self.model, tuple(map(float, self.x)), self._inputs())[1]
@@ -246,8 +249,9 @@ class Simulator:
         if self.crashed or self.held:
             self.steps += n
             return n
-        x, self._start, self._aux, done, touching = integrate(
-            self.model, tuple(map(float, self.x)), self._inputs(self._env), self.dt, n)
+        x, self._start, aux, done, touching = integrate(
+            self.model, tuple(map(float, self.x)), self._input_fields(self._env), self.dt, n)
+        self._aux = Aux._make(aux)
         self.x = list(x)
         self.steps += done
         if touching:
