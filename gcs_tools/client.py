@@ -3,6 +3,7 @@ tests use to talk to a running autopilot, the way a user's script would."""
 from __future__ import annotations
 
 import os
+import socket
 import time
 
 from pymavlink import mavutil
@@ -11,6 +12,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from autopilot.mission import MissionItem
 
 GCS_SYSID = 255
+# A receive buffer for seconds of telemetry at --speedup max, not a fraction of one: a client
+# descheduled on a loaded machine otherwise loses frames (the kernel caps it at net.core.rmem_max).
+RECV_BUFFER_BYTES = 4 << 20
 
 
 class ClientError(RuntimeError):
@@ -38,6 +42,12 @@ class Client:
         self.m = mavutil.mavlink_connection(url, source_system=GCS_SYSID, source_component=mavlink.MAV_COMP_ID_MISSIONPLANNER)
         if signing_key is not None:
             self.m.setup_signing(signing_key, sign_outgoing=True)
+        sock = getattr(self.m, "port", None)
+        if isinstance(sock, socket.socket):
+            try:
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECV_BUFFER_BYTES)
+            except OSError:
+                pass  # the default buffer, then
         self.timeout = timeout
         self.retry_s = 1.5  # how long a transfer waits for an answer before asking again
         self._hb_next = 0.0

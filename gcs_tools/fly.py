@@ -48,6 +48,7 @@ class Report:
     battery_remaining_pct: float = math.nan
     landed_distance_from_home_m: float | None = None
     end_reason: str = ""
+    telemetry_lost_frames: int = 0   # sequence gaps seen on the link (none on a healthy loopback)
     statustext: list[str] = field(default_factory=list)
     track: list[tuple[float, float, float, float]] = field(default_factory=list, repr=False)  # t, n, e, alt
 
@@ -105,6 +106,10 @@ def fly(path: str | Path, speedup: str = "max", wind=None, seed: int | None = No
         for msg_id in (mavlink.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT, mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
                        mavlink.MAVLINK_MSG_ID_VFR_HUD, mavlink.MAVLINK_MSG_ID_MISSION_CURRENT):
             c.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 100_000)  # 10 Hz of simulator time
+        # Off on this connection, what the report does not read: at --speedup max the streams run
+        # hundreds of times faster than at 1x, and these would be most of them.
+        for name in UNREAD_STREAMS:
+            c.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, getattr(mavlink, f"MAVLINK_MSG_ID_{name}"), -1)
         if c.set_mode(M.AUTO) != mavlink.MAV_RESULT_ACCEPTED:
             raise RuntimeError("AUTO refused: " + "; ".join(c.statustexts[-3:]))
         if c.arm() != mavlink.MAV_RESULT_ACCEPTED:
@@ -119,18 +124,30 @@ def fly(path: str | Path, speedup: str = "max", wind=None, seed: int | None = No
     return report
 
 
+UNREAD_STREAMS = ("ATTITUDE", "LOCAL_POSITION_NED", "GPS_RAW_INT", "SERVO_OUTPUT_RAW", "WIND",
+                  "EXTENDED_SYS_STATE", "SYSTEM_TIME", "SYS_STATUS", "HOME_POSITION")
+
+
 def _follow(c: Client, r: Report, home: Home, plan, max_sim_s: float, wall_deadline: float, progress) -> None:
     xt, ae, se = [], [], []
-    armed_seen = False
+    # (the HEARTBEAT that showed the arming may have been read while waiting for the arm's ACK)
+    armed_seen = bool(c.last_heartbeat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
     current = 0
     item_cmd = {it.seq: it.command for it in plan.mission}
     last_pos = None
     t0_sim = None
     last_print = 0.0
     seen_text = 0
+    lost = c.m.mav_loss
     while time.monotonic() < wall_deadline:
         msg = c.wait(["HEARTBEAT", "NAV_CONTROLLER_OUTPUT", "GLOBAL_POSITION_INT", "MISSION_ITEM_REACHED",
                       "MISSION_CURRENT", "BATTERY_STATUS", "STATUSTEXT", "VFR_HUD"], 5.0)
+        if c.m.mav_loss != lost:
+            # Frames were lost (a sequence gap): a MISSION_CURRENT may have been among them, so
+            # which leg the samples belong to is unknown until the next one.
+            r.telemetry_lost_frames += c.m.mav_loss - lost
+            lost = c.m.mav_loss
+            current = None
         for text in c.statustexts[seen_text:]:
             r.statustext.append(text)
             if "crash" in text.lower():
@@ -231,7 +248,8 @@ def check(report: Report, expect_doc: dict) -> list[str]:
     if "reached_sequence" in exp:
         need(report.reached_sequence == exp["reached_sequence"],
              f"reached sequence {report.reached_sequence}, expected {exp['reached_sequence']}")
-    for key, metric in (("xtrack_max_m", "xtrack_max_m"), ("alt_err_rms_m", "alt_err_rms_m"),
+    for key, metric in (("xtrack_max_m", "xtrack_max_m"), ("xtrack_rms_m", "xtrack_rms_m"),
+                        ("alt_err_rms_m", "alt_err_rms_m"),
                         ("sim_time_max_s", "sim_time_s"), ("battery_remaining_max_pct", "battery_remaining_pct"),
                         ("landed_within_m_of_home", "landed_distance_from_home_m")):
         if key in exp:

@@ -39,6 +39,19 @@ def test_link_quality_as_mavutil_and_mavproxy_count_it(stack):
     c.close()
 
 
+def test_a_mode_change_is_in_a_heartbeat_at_once(stack):
+    """Not at the next 1 Hz (wall-time) heartbeat: at --speedup max that is minutes of flight
+    later, and a ground station (or `uav-gcs fly`) would see the old mode or arming meanwhile."""
+    st, udp, tcp = stack
+    c = Client(f"tcp:127.0.0.1:{tcp}")
+    for mode in (M.FBWA, M.MANUAL, M.FBWA):
+        c.wait("HEARTBEAT", 1.5)  # just after a periodic one: the next is about a second away
+        assert c.set_mode(mode) == mav.MAV_RESULT_ACCEPTED
+        # the HEARTBEAT showing it came with the COMMAND_ACK (the client keeps the newest)
+        assert c.last_heartbeat.custom_mode == mode
+    c.close()
+
+
 def test_qgroundcontrol_connect_sequence(stack):
     """What QGroundControl does on connect: capabilities, the full parameter list, then the
     mission, fence and rally downloads, each answered completely."""

@@ -153,6 +153,7 @@ class GcsSession:
         self.next_heartbeat = now
         self.sent_serial = hub._serial  # events before the session started are not replayed
         self.sent_current = hub.ap.mission_current
+        self.sent_mode = (hub.ap.armed, hub.ap.mode)  # as the last HEARTBEAT on this link said
         self.bad_frames = 0
         self.refused = 0  # frames refused by signing
         self.handler_errors = 0  # messages that reached the last-resort catch-all
@@ -376,6 +377,7 @@ class GcsSession:
         self._pending_notes = []
         if now >= self.next_heartbeat:
             out.append(self._message("HEARTBEAT"))
+            self.sent_mode = (self.hub.ap.armed, self.hub.ap.mode)
             if not self.hub.sim_link_ok:  # no simulator steps, no streams: say the sensors are out
                 out.append(self._message("SYS_STATUS"))
             self.next_heartbeat = now + 1.0
@@ -416,6 +418,12 @@ class GcsSession:
         if current != self.sent_current:  # as ArduPilot: MISSION_CURRENT at once when it changes
             self.sent_current = current
             out.append(self._message("MISSION_CURRENT"))
+        mode = (self.hub.ap.armed, self.hub.ap.mode)
+        if mode != self.sent_mode:
+            # Armed, disarmed or a new mode: a HEARTBEAT at once, not at the next 1 Hz one (of wall
+            # time: at --speedup max that is minutes of flight later).
+            self.sent_mode = mode
+            out.append(self._message("HEARTBEAT"))
         return out
 
     def _pack(self, msgs: list) -> bytes:
