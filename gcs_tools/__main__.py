@@ -7,6 +7,8 @@ import math
 import os
 import sys
 
+from uavlink.urls import parse_port
+
 from .stack import HIL_PORT
 
 
@@ -17,12 +19,10 @@ def _print(result, as_json: bool, text) -> None:
 
 def _port(text: str) -> int:
     try:
-        port = int(text)
-    except ValueError:
-        port = -1
-    if not 1 <= port <= 65535:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a port number (1-65535)")
-    return port
+        return parse_port(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="uav-gcs", description=__doc__)

@@ -144,7 +144,7 @@ def integrate(mc, x, inputs: tuple, dt: float, n: int):
     """Up to n RK4 steps of dt with `inputs` (the fields of Inputs, as a plain tuple) held,
     stopping after the first step that ends touching the ground (the caller checks for a crash).
     Returns (state, (battery current, airspeed) at the start of the last step, the fields of Aux
-    at the end, steps taken, touching). Plain tuples across the call: each NamedTuple that crosses
+    at the end (`[:]` of it), steps taken, touching). Plain tuples across the call: each NamedTuple that crosses
     between Python and the compiled code costs about a microsecond, more than a physics step."""
     m = mc[0]
     inp = Inputs(*inputs)
@@ -153,14 +153,9 @@ def integrate(mc, x, inputs: tuple, dt: float, n: int):
         x, aux = rk4(mc, x, inp, dt)
         x = _limits(m, x)
         if any_touching(m.ground, x):
-            return x, (aux.battery_current, aux.airspeed), _fields(derivative(mc, x, inp)[1]), i + 1, True
-    return x, (aux.battery_current, aux.airspeed), _fields(derivative(mc, x, inp)[1]), n, False
+            return x, (aux.battery_current, aux.airspeed), derivative(mc, x, inp)[1][:], i + 1, True
+    return x, (aux.battery_current, aux.airspeed), derivative(mc, x, inp)[1][:], n, False
 
-
-@jit
-def _fields(a: Aux):
-    return (a.specific_force, a.airspeed, a.alpha, a.beta, a.u_rel, a.thrust, a.motor_current,
-            a.battery_current, a.elevator, a.aileron, a.touching)
 
 
 class Model:
