@@ -12,6 +12,8 @@ COPY pyproject.toml README.md ./
 COPY sitl ./sitl
 COPY autopilot ./autopilot
 COPY gcs_tools ./gcs_tools
+COPY harness ./harness
+COPY analysis ./analysis
 COPY uavmath ./uavmath
 COPY uavlink ./uavlink
 COPY missions ./missions

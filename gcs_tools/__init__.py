@@ -1,1 +1,1 @@
-"""Ground tools: one CLI (`uav-gcs`) to start the stack, fly missions, and analyse flights."""
+"""Ground tools users run against a vehicle: the `uav-gcs` CLI, the client, commands, logs, fly, mission files."""

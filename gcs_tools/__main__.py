@@ -9,7 +9,7 @@ import sys
 
 from uavlink.urls import parse_port
 
-from .stack import HIL_PORT
+from harness.stack import HIL_PORT
 
 
 def _print(result, as_json: bool, text) -> None:
@@ -142,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
     if args.command == "step-response":
-        from .step_response import plot, step_responses, table
+        from analysis.step_response import plot, step_responses, table
         result, runs = step_responses()
         if args.plot:
             result["plots"] = plot(runs, args.plot)
@@ -151,7 +151,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "tune":
         from dataclasses import asdict
         from sitl.airframe import load_airframe
-        from .tune import design, inner_loop_margins, rounded
+        from analysis.tune import design, inner_loop_margins, rounded
         af = load_airframe()
         gains, report = design(af)
         gains = rounded(gains)
@@ -167,7 +167,7 @@ def main(argv: list[str] | None = None) -> int:
         _print(result, args.json, text)
         return 0
     if args.command == "compare-paths":
-        from .compare import compare_path_managers
+        from analysis.compare import compare_path_managers
         result = compare_path_managers()
         def text(r):
             return "\n".join([r["mission"]] + [
@@ -177,7 +177,7 @@ def main(argv: list[str] | None = None) -> int:
         _print(result, args.json, text)
         return 0
     if args.command == "bench":
-        from .bench import bench
+        from analysis.bench import bench
         result = bench(args.seconds, args.repeats)
         _print(result, args.json, lambda r: (
             f"in-process closed loop: {r['in_process_realtime_factor']:.1f}x real time (median of {r['repeats']}); "
@@ -215,7 +215,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "regress":
         return _regress(args)
     if args.command == "soak":
-        from .soak import soak, text
+        from analysis.soak import soak, text
         result = soak(args.hours, args.seed, progress=None if args.json else (lambda s: print(s, flush=True)))
         _print(result, args.json, text)
         return 0 if result["passed"] else 1
@@ -226,7 +226,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"wrote {args.out}")
         return 0
     if args.command == "up":
-        from .stack import up
+        from harness.stack import up
         if args.sim_args and args.sim_args[0] == "--":
             args.sim_args = args.sim_args[1:]
         return up(args)
@@ -279,7 +279,7 @@ def _montecarlo(args) -> int:
     import time
     from dataclasses import replace
     from pathlib import Path
-    from . import montecarlo as mc
+    from analysis import montecarlo as mc
     from .missionfile import MissionFileError
     try:
         if args.runs < 1:
@@ -305,7 +305,7 @@ def _montecarlo(args) -> int:
     if args.replay is not None:
         record = mc.fly_run(campaign, args.replay, keep_series=bool(args.plot) and not campaign.is_mission)
         if args.plot and "series" in record:
-            from .mc_plots import plot_replay
+            from analysis.mc_plots import plot_replay
             record["plots"] = plot_replay(record, args.plot)
         record.pop("series", None)
         _print(record, args.json, mc.replay_text)
@@ -327,7 +327,7 @@ def _montecarlo(args) -> int:
                                 args.time_margin / 100.0, args.pct_margin)
         text = mc.step_text
     if args.plot:
-        from .mc_plots import plot_campaign
+        from analysis.mc_plots import plot_campaign
         report["plots"] = plot_campaign(report, records, Path(args.plot))
     if args.json:
         report["records"] = records
@@ -343,7 +343,7 @@ def _nonnegative(v: float, name: str) -> float:
 
 
 def _mission_check(args) -> int:
-    from .mission_check import check, text
+    from analysis.mission_check import check, text
     from .missionfile import MissionFileError
     try:
         if not args.file:

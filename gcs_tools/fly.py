@@ -21,7 +21,7 @@ from uavmath.geodesy import Home, geodetic_to_ned
 
 from . import missionfile
 from .client import Client
-from .stack import Stack, free_port
+from harness.stack import Stack, free_port
 
 NAV = NAV_COMMANDS
 

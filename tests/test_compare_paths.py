@@ -1,5 +1,5 @@
 """The default path manager removes the paper's named shortcoming: no readjusting at each corner."""
-from gcs_tools.compare import compare_path_managers
+from analysis.compare import compare_path_managers
 
 
 def test_fillets_cut_corner_overshoot_and_cross_track_error():

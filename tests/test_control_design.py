@@ -5,8 +5,8 @@ import pytest
 from autopilot.control.stability import PAPER_GAINS
 from autopilot.params import Params
 from autopilot.vehicle import gains_from
-from gcs_tools.step_response import fly_step, metrics
-from gcs_tools.tune import design, inner_loop_margins, rounded
+from analysis.step_response import fly_step, metrics
+from analysis.tune import design, inner_loop_margins, rounded
 
 
 def test_default_gains_are_reproduced_by_the_design(af):

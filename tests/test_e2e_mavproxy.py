@@ -27,7 +27,7 @@ if MAVPROXY is None:
 from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
 
-from gcs_tools.stack import Stack, free_port  # noqa: E402
+from harness.stack import Stack, free_port  # noqa: E402
 
 MISSION = Path(__file__).resolve().parent.parent / "missions" / "square.waypoints"
 AUTO = 10  # ArduPlane

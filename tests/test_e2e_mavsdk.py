@@ -14,8 +14,8 @@ mavsdk = pytest.importorskip("mavsdk")
 
 from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
 
-from gcs_tools.plan import square  # noqa: E402
-from gcs_tools.stack import Stack, free_port  # noqa: E402
+from harness.plan import square  # noqa: E402
+from harness.stack import Stack, free_port  # noqa: E402
 from sitl.simulator import DEFAULT_HOME  # noqa: E402
 from uavmath.geodesy import geodetic_to_ned  # noqa: E402
 

@@ -9,8 +9,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from autopilot.mission import FENCE, MISSION, RALLY
 from gcs_tools.client import Client
-from gcs_tools.plan import fence_box, rally_point, square
-from gcs_tools.stack import Stack, free_port
+from harness.plan import fence_box, rally_point, square
+from harness.stack import Stack, free_port
 from sitl.simulator import DEFAULT_HOME
 
 

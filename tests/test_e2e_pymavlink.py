@@ -8,8 +8,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from autopilot import modes as M
 from gcs_tools.client import Client
-from gcs_tools.plan import square
-from gcs_tools.stack import Stack, free_port
+from harness.plan import square
+from harness.stack import Stack, free_port
 from sitl.simulator import DEFAULT_HOME
 from uavmath.geodesy import geodetic_to_ned
 

@@ -12,8 +12,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 from autopilot import modes as M
 from autopilot.services.signing import key_from_passphrase
 from gcs_tools.client import Client, ClientError, load_key
-from gcs_tools.plan import square
-from gcs_tools.stack import Stack, free_port
+from harness.plan import square
+from harness.stack import Stack, free_port
 from sitl.simulator import DEFAULT_HOME
 
 PASSPHRASE = "a long and secret passphrase"

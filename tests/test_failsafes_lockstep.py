@@ -8,8 +8,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 from autopilot import modes as M
 from autopilot.mission import FENCE, MISSION
 from autopilot.params import Params
-from gcs_tools.lockstep import Lockstep
-from gcs_tools.plan import fence_box, mission, square
+from harness.lockstep import Lockstep
+from harness.plan import fence_box, mission, square
 from sitl.simulator import DEFAULT_HOME, Simulator
 
 

@@ -17,9 +17,9 @@ from autopilot.params import BY_NAME
 from autopilot.services.gcs import GcsSession, VehicleHub
 from autopilot.services.signing import Signing
 from autopilot.vehicle import Autopilot
-from gcs_tools.hostile import CATEGORIES, Hostile
-from gcs_tools.lockstep import Lockstep
-from gcs_tools.plan import square
+from harness.hostile import CATEGORIES, Hostile
+from harness.lockstep import Lockstep
+from harness.plan import square
 from sitl.hil import SimLink
 from sitl.simulator import DEFAULT_HOME, Simulator
 

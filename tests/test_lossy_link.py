@@ -15,8 +15,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 from autopilot.mission import FENCE, MISSION, RALLY
 from autopilot.params import TABLE
 from gcs_tools.client import Client, ClientError
-from gcs_tools.plan import fence_box, mission, rally_point
-from gcs_tools.stack import Stack, free_port
+from harness.plan import fence_box, mission, rally_point
+from harness.stack import Stack, free_port
 from sitl.simulator import DEFAULT_HOME
 
 LOSS, DUPLICATE, DELAY, MAX_DELAY_S = 0.30, 0.05, 0.25, 0.15

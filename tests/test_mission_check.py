@@ -7,9 +7,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from autopilot.params import Params
 from gcs_tools import missionfile
-from gcs_tools.inprocess import Watch, fly, summarize
-from gcs_tools.mission_check import check
-from gcs_tools.plan import mission
+from harness.inprocess import Watch, fly, summarize
+from analysis.mission_check import check
+from harness.plan import mission
 from sitl.simulator import DEFAULT_HOME, Simulator
 from sitl.wind import WindModel
 from uavmath.geodesy import Home

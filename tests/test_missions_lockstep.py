@@ -6,8 +6,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from autopilot import modes as M
 from autopilot.params import Params
-from gcs_tools.inprocess import fly
-from gcs_tools.plan import mission, square
+from harness.inprocess import fly
+from harness.plan import mission, square
 from sitl.simulator import DEFAULT_HOME
 
 C = mav
@@ -124,7 +124,7 @@ def test_narrow_lawnmower_turns_on_dubins_paths_where_fillets_do_not_fit():
 def test_fbwa_stick_banks_and_manual_moves_the_surfaces():
     """MANUAL_CONTROL-style stick input: FBWA holds the commanded bank, MANUAL drives the elevons."""
     from autopilot.vehicle import Autopilot
-    from gcs_tools.lockstep import Lockstep
+    from harness.lockstep import Lockstep
     from sitl.simulator import Simulator
     sim = Simulator(seed=3)
     sim.start_in_trim(18.0, altitude_agl=100.0)

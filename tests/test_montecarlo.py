@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gcs_tools import montecarlo as mc
-from gcs_tools.plan import mission
-from gcs_tools.step_response import fly_step, metrics
+from analysis import montecarlo as mc
+from harness.plan import mission
+from analysis.step_response import fly_step, metrics
 from autopilot.params import Params
 from sitl.simulator import DEFAULT_HOME, Simulator
 from sitl.wind import WindModel

@@ -16,8 +16,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from autopilot.__main__ import DEFAULT_GCS, DEFAULT_SIM
 from autopilot.process import AutopilotProcess
-from gcs_tools import stack
-from gcs_tools.hostile import CATEGORIES, Hostile
+from harness import stack
+from harness.hostile import CATEGORIES, Hostile
 from uavlink.urls import Url, parse_url
 
 ROOT = Path(__file__).resolve().parent.parent

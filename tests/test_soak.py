@@ -7,9 +7,9 @@ import pytest
 from autopilot import modes as M
 from autopilot.services.gcs import GcsSession, VehicleHub
 from autopilot.vehicle import Autopilot
-from gcs_tools.lockstep import Lockstep
-from gcs_tools.plan import square
-from gcs_tools.soak import Gcs, soak, text
+from harness.lockstep import Lockstep
+from harness.plan import square
+from analysis.soak import Gcs, soak, text
 from sitl.simulator import DEFAULT_HOME, Simulator
 
 

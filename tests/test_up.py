@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from gcs_tools.stack import free_port
+from harness.stack import free_port
 
 
 def _children(pid: int) -> list[int]:

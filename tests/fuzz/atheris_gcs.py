@@ -23,8 +23,8 @@ with atheris.instrument_imports():
     from autopilot.params import BY_NAME
     from autopilot.services.gcs import GcsSession, VehicleHub
     from autopilot.vehicle import Autopilot
-    from gcs_tools.lockstep import Lockstep
-    from gcs_tools.plan import square
+    from harness.lockstep import Lockstep
+    from harness.plan import square
     from sitl.simulator import DEFAULT_HOME, Simulator
 
 CLASSES = [mav.mavlink_map[k] for k in sorted(mav.mavlink_map)]

@@ -9,8 +9,8 @@ from __future__ import annotations
 from autopilot.params import Params
 from sitl.simulator import DEFAULT_HOME
 
-from .inprocess import fly, polygon_metrics
-from .plan import square
+from harness.inprocess import fly, polygon_metrics
+from harness.plan import square
 
 SIDE = 300.0
 

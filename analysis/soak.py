@@ -30,8 +30,8 @@ from sitl.simulator import DEFAULT_HOME, Simulator
 from sitl.wind import WindModel
 from uavmath.geodesy import ned_to_geodetic
 
-from .lockstep import Lockstep
-from .plan import mission, square
+from harness.lockstep import Lockstep
+from harness.plan import mission, square
 
 MAX_SORTIE_S = 1200.0
 

@@ -35,7 +35,7 @@ from autopilot.params import Params
 from autopilot.vehicle import gains_from, limits_from
 from uavmath.geodesy import Home
 
-from . import missionfile
+from gcs_tools import missionfile
 
 C = mavlink
 TERRAIN_CLEARANCE_M = 20.0  # lowest waypoint above the ground: trees, masts and the thrower's field
@@ -193,7 +193,7 @@ def predict(plan, home: Home, params: Params, wind, charge: float, seed: int, ma
     """Fly it in lockstep in-process; (prediction, problems the flight shows)."""
     from sitl.simulator import Simulator
     from sitl.wind import WindModel
-    from .inprocess import Watch, fly, summarize
+    from harness.inprocess import Watch, fly, summarize
     speed, from_deg, w20 = wind
     wm = WindModel(random.Random(f"{seed}/wind"), WindModel.steady_from(speed, from_deg), w20_mps=w20)
     sim = Simulator(home=home, seed=seed, wind=wm, battery_charge=charge)

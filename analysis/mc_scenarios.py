@@ -161,7 +161,7 @@ def mission_run(af: Airframe, x: dict, items, home: tuple[float, float, float], 
     nominal parameters (it does not know the sampled aircraft). The aircraft must trim at the
     cruise speed (ValueError otherwise), since a campaign aircraft that cannot fly level is no
     aircraft."""
-    from .inprocess import Watch, fly, summarize
+    from harness.inprocess import Watch, fly, summarize
     params = params or Params()
     t0 = time.thread_time()
     cruise = trim(af, TrimCondition(params["AIRSPEED_CRUISE"], battery_charge=x["battery_charge"]))

@@ -9,8 +9,8 @@ from sitl import jit
 from sitl.bench import bench as physics_bench
 from sitl.simulator import DEFAULT_HOME
 
-from .inprocess import fly
-from .plan import square
+from harness.inprocess import fly
+from harness.plan import square
 
 EXCHANGE_S = 0.02  # the lockstep exchange step (Lockstep's default 50 Hz)
 
@@ -108,8 +108,8 @@ def udp_factor(wall_s: float = 10.0) -> float:
     import tempfile
 
     from autopilot import modes as M
-    from .client import Client
-    from .stack import Stack, free_port
+    from gcs_tools.client import Client
+    from harness.stack import Stack, free_port
 
     gcs, hil = free_port(), free_port()
     with tempfile.TemporaryDirectory() as state, Stack("max", [f"udpin:127.0.0.1:{gcs}"], [], state,
@@ -136,8 +136,8 @@ def realtime_report(wall_s: float = 20.0) -> dict:
     import tempfile
 
     from autopilot import modes as M
-    from .client import Client
-    from .stack import Stack, free_port
+    from gcs_tools.client import Client
+    from harness.stack import Stack, free_port
 
     gcs, hil = free_port(), free_port()
     with tempfile.TemporaryDirectory() as state:

@@ -513,7 +513,7 @@ def campaign_for(scenario: str, seed: int = 0, distribution: str = "normal", max
     if scenario == "step-response":
         return Campaign(scenario, seed, distribution, STEP_ENVIRONMENT)
     from pathlib import Path
-    from . import missionfile
+    from gcs_tools import missionfile
     if not Path(scenario).is_file():
         raise ValueError(f"--scenario {scenario!r}: neither 'step-response' nor a mission file that exists")
     plan = missionfile.load(scenario)

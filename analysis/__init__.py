@@ -1,0 +1,1 @@
+"""Analysis: control design, step responses, Monte Carlo, path-manager comparison, benchmarks, soak, mission check."""
