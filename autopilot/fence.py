@@ -22,28 +22,12 @@ from typing import Iterable, Sequence
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from uavmath.geodesy import Home
+from uavmath.vectors import Vec3, as_vec3
 
 from .mission import (CIRCLE_COMMANDS, FENCE, INCLUSION_COMMANDS, POLYGON_COMMANDS, RALLY, MissionItem,
                       validate_plan)
 
-Vec3 = tuple[float, float, float]
-
 BOUNDARY_TOL_M = 1e-6
-
-
-def _vec3(name: str, v) -> Vec3:
-    try:
-        values = tuple(v)
-    except TypeError:
-        raise TypeError(f"{name} must be a sequence (n, e, d), got {v!r}") from None
-    if len(values) != 3:
-        raise ValueError(f"{name} must have 3 components (n, e, d), got {len(values)}")
-    out = []
-    for c, x in zip("ned", values):
-        if isinstance(x, bool) or not isinstance(x, numbers.Real) or not math.isfinite(x):
-            raise ValueError(f"{name}.{c} must be a finite number of metres, got {x!r}")
-        out.append(float(x))
-    return out[0], out[1], out[2]
 
 
 def _snap(sd: float) -> float:
@@ -130,7 +114,7 @@ class Fence:
         if self.alt_max_m is not None and self.alt_min_m is not None and self.alt_min_m >= self.alt_max_m:
             raise ValueError(f"alt_min_m {self.alt_min_m:g} must be below alt_max_m {self.alt_max_m:g}")
         if self.return_point is not None:
-            object.__setattr__(self, "return_point", _vec3("return_point", self.return_point))
+            object.__setattr__(self, "return_point", as_vec3("return_point", self.return_point))
         groups: dict[int, list[Zone]] = {}
         for z in self.zones:
             if z.inclusion:
@@ -186,7 +170,7 @@ class Fence:
 
     def breach(self, pos_ned: Sequence[float]) -> str | None:
         """Why `pos_ned` is outside the fence, or None when it is inside (or on a boundary)."""
-        pn, pe, pd = _vec3("pos_ned", pos_ned)
+        pn, pe, pd = as_vec3("pos_ned", pos_ned)
         reasons: list[str] = []
         margin, failures = self._inclusion_margin(pn, pe)
         if margin < 0.0:
@@ -211,7 +195,7 @@ class Fence:
         intersection of zones; where unions are involved (several groups, or leaving an exclusion
         near another one) it is the max/min composition of the zone distances: always the right
         sign, its magnitude a lower bound."""
-        pn, pe, pd = _vec3("pos_ned", pos_ned)
+        pn, pe, pd = as_vec3("pos_ned", pos_ned)
         d, _ = self._inclusion_margin(pn, pe)
         for z in self.zones:
             if not z.inclusion:
@@ -237,11 +221,11 @@ def nearest_rally(pos_ned: Sequence[float], points: Iterable[Sequence[float]],
                   home_ned: Sequence[float] = (0.0, 0.0, 0.0)) -> Vec3:
     """Where RTL goes: the rally point or home nearest `pos_ned`, horizontally (as ArduPilot
     measures it). Home wins a tie."""
-    pn, pe, _ = _vec3("pos_ned", pos_ned)
-    best = _vec3("home_ned", home_ned)
+    pn, pe, _ = as_vec3("pos_ned", pos_ned)
+    best = as_vec3("home_ned", home_ned)
     best_d = math.hypot(best[0] - pn, best[1] - pe)
     for k, p in enumerate(points):
-        p = _vec3(f"rally point {k}", p)
+        p = as_vec3(f"rally point {k}", p)
         d = math.hypot(p[0] - pn, p[1] - pe)
         if d < best_d:
             best, best_d = p, d

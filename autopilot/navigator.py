@@ -16,13 +16,12 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from uavmath.geodesy import Home
 from uavmath.rotations import wrap_pi
+from uavmath.vectors import Vec3
 
 from .guidance.manager import DubinsManager, FilletManager, RadiusSwitchManager
 from .guidance.paths import Line, Orbit
 from .mission import MissionItem
 from .params import Params
-
-Vec3 = tuple[float, float, float]
 
 
 class NavState(NamedTuple):

@@ -8,21 +8,10 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
-Vec3 = tuple[float, float, float]
+from uavmath.vectors import Vec3, as_vec3
 
 # Below this horizontal length a direction has no usable course.
 _MIN_HORIZONTAL = 1e-9
-
-
-def as_vec3(name: str, v) -> Vec3:
-    """Three finite floats (north, east, down), or ValueError naming `name`."""
-    try:
-        n, e, d = (float(x) for x in v)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be three numbers (north, east, down), got {v!r}") from None
-    if not (math.isfinite(n) and math.isfinite(e) and math.isfinite(d)):
-        raise ValueError(f"{name} must be finite, got {v!r}")
-    return (n, e, d)
 
 
 @dataclass(frozen=True)
