@@ -67,6 +67,12 @@ def load_expectations(path: str | Path) -> dict:
     for key in doc:
         if key not in ("description", "conditions", "expect"):
             raise ValueError(f"{path}: unknown table or key {key!r} (expected description, [conditions], [expect])")
+    for key in doc.get("expect", {}):
+        if key not in EXPECT_KEYS:
+            raise ValueError(f"{path}: [expect] {key!r} is not an expectation (known: {', '.join(EXPECT_KEYS)})")
+    for key in doc.get("conditions", {}):
+        if key not in CONDITION_KEYS:
+            raise ValueError(f"{path}: [conditions] {key!r} is not a condition (known: {', '.join(CONDITION_KEYS)})")
     return doc
 
 
@@ -128,140 +134,187 @@ UNREAD_STREAMS = ("ATTITUDE", "LOCAL_POSITION_NED", "GPS_RAW_INT", "SERVO_OUTPUT
                   "EXTENDED_SYS_STATE", "SYSTEM_TIME", "SYS_STATUS", "HOME_POSITION")
 
 
-def _follow(c: Client, r: Report, home: Home, plan, max_sim_s: float, wall_deadline: float, progress) -> None:
-    xt, ae, se = [], [], []
-    # (the HEARTBEAT that showed the arming may have been read while waiting for the arm's ACK)
-    armed_seen = bool(c.last_heartbeat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
-    current = 0
-    item_cmd = {it.seq: it.command for it in plan.mission}
-    last_pos = None
-    t0_sim = None
-    last_print = 0.0
-    seen_text = 0
-    lost = c.m.mav_loss
-    while time.monotonic() < wall_deadline:
-        msg = c.wait(["HEARTBEAT", "NAV_CONTROLLER_OUTPUT", "GLOBAL_POSITION_INT", "MISSION_ITEM_REACHED",
-                      "MISSION_CURRENT", "BATTERY_STATUS", "STATUSTEXT", "VFR_HUD"], 5.0)
-        if c.m.mav_loss != lost:
-            # Frames were lost (a sequence gap): a MISSION_CURRENT may have been among them, so
-            # which leg the samples belong to is unknown until the next one.
-            r.telemetry_lost_frames += c.m.mav_loss - lost
-            lost = c.m.mav_loss
-            current = None
-        for text in c.statustexts[seen_text:]:
-            r.statustext.append(text)
+FOLLOWED = ("HEARTBEAT", "NAV_CONTROLLER_OUTPUT", "GLOBAL_POSITION_INT", "MISSION_ITEM_REACHED", "MISSION_CURRENT",
+            "BATTERY_STATUS", "STATUSTEXT", "VFR_HUD")
+
+
+class _Follower:
+    """Builds the report from telemetry, one handler per message type; `done` says why it ended."""
+
+    def __init__(self, r: Report, home: Home, plan, max_sim_s: float, armed: bool, progress) -> None:
+        self.r, self.home, self.max_sim_s, self.progress = r, home, max_sim_s, progress
+        self.armed_seen = armed  # (the HEARTBEAT showing the arming may have come with the arm's ACK)
+        self.current: int | None = 0
+        self.item_cmd = {it.seq: it.command for it in plan.mission}
+        self.xt: list[float] = []
+        self.ae: list[float] = []
+        self.se: list[float] = []
+        self.last_pos = None
+        self.t0_sim = None
+        self.last_print = 0.0
+        self.done = ""
+
+    def frames_lost(self, n: int) -> None:
+        # A MISSION_CURRENT may have been among them: which leg the samples belong to is unknown
+        # until the next one.
+        self.r.telemetry_lost_frames += n
+        self.current = None
+
+    def texts(self, new: list[str]) -> None:
+        for text in new:
+            self.r.statustext.append(text)
             if "crash" in text.lower():
-                r.crashed = True
+                self.r.crashed = True
+        if any(t.startswith("Mission complete") for t in new):
+            self.done = "mission complete"
+        if self.r.crashed:
+            self.done = "crashed"
+
+    def on_HEARTBEAT(self, msg) -> None:
+        if msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
+            self.armed_seen = True
+        elif self.armed_seen:
+            self.r.landed = any(t.startswith("Landed") for t in self.r.statustext)
+            self.done = "disarmed"
+
+    def on_MISSION_ITEM_REACHED(self, msg) -> None:
+        self.r.reached_sequence.append(msg.seq)
+        self.current = None  # the next item is unknown until MISSION_CURRENT says: no samples meanwhile
+
+    def on_MISSION_CURRENT(self, msg) -> None:
+        self.current = msg.seq
+
+    def on_NAV_CONTROLLER_OUTPUT(self, msg) -> None:
+        if self.item_cmd.get(self.current) == mavlink.MAV_CMD_NAV_WAYPOINT and self.armed_seen:
+            self.xt.append(abs(msg.xtrack_error))
+            self.ae.append(msg.alt_error)
+            self.se.append(msg.aspd_error)
+
+    def on_BATTERY_STATUS(self, msg) -> None:
+        self.r.battery_used_mAh = float(msg.current_consumed)
+        self.r.battery_remaining_pct = float(msg.battery_remaining)
+
+    def on_GLOBAL_POSITION_INT(self, msg) -> None:
+        r = self.r
+        t = msg.time_boot_ms / 1000.0
+        self.t0_sim = t if self.t0_sim is None else self.t0_sim
+        r.sim_time_s = t - self.t0_sim
+        n, e, _ = geodetic_to_ned(self.home, msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0)
+        self.last_pos = (n, e)
+        r.track.append((t, n, e, msg.relative_alt / 1000.0))
+        if self.progress is not None and time.monotonic() - self.last_print > 1.0:
+            self.last_print = time.monotonic()
+            self.progress(f"t={r.sim_time_s:6.0f} s  item {self.current!s:>4}  reached {len(set(r.reached_sequence))}/"
+                          f"{r.waypoints_total}  alt {msg.relative_alt / 1000.0:5.1f} m  "
+                          f"battery {r.battery_remaining_pct:.0f} %")
+        if r.sim_time_s > self.max_sim_s:
+            self.done = f"simulated time limit {self.max_sim_s:.0f} s"
+
+    def finish(self) -> None:
+        r = self.r
+        nav_seqs = set(s for s, cmd in self.item_cmd.items() if cmd in NAV and s > 0)
+        r.waypoints_reached = len(set(r.reached_sequence) & nav_seqs)
+        failsafe = any(t.startswith(FAILSAFE_TEXTS) for t in r.statustext)
+        r.completed = (not r.crashed and not failsafe and r.waypoints_reached == r.waypoints_total
+                       and r.end_reason in ("disarmed", "mission complete"))
+        if self.xt:
+            r.xtrack_rms_m = _rms(self.xt)
+            r.xtrack_max_m = max(self.xt)
+            r.alt_err_rms_m = _rms(self.ae)
+            r.airspeed_err_rms_mps = _rms(self.se)
+        if r.landed and self.last_pos is not None:
+            r.landed_distance_from_home_m = math.hypot(*self.last_pos)
+
+
+def _rms(values: list[float]) -> float:
+    return math.sqrt(sum(v * v for v in values) / len(values))
+
+
+def _follow(c: Client, r: Report, home: Home, plan, max_sim_s: float, wall_deadline: float, progress) -> None:
+    f = _Follower(r, home, plan, max_sim_s, bool(c.last_heartbeat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED),
+                  progress)
+    seen_text, lost = 0, c.m.mav_loss
+    while not f.done and time.monotonic() < wall_deadline:
+        msg = c.wait(list(FOLLOWED), 5.0)
+        if c.m.mav_loss != lost:
+            f.frames_lost(c.m.mav_loss - lost)
+            lost = c.m.mav_loss
+        f.texts(c.statustexts[seen_text:])
         seen_text = len(c.statustexts)
         if msg is None:
             r.end_reason = "telemetry stopped"
             return
-        kind = msg.get_type()
-        if kind == "HEARTBEAT":
-            armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
-            if armed:
-                armed_seen = True
-            elif armed_seen:
-                r.landed = any(t.startswith("Landed") for t in r.statustext)
-                r.end_reason = "disarmed"
-                break
-        elif kind == "MISSION_ITEM_REACHED":
-            r.reached_sequence.append(msg.seq)
-            current = None  # the next item is unknown until MISSION_CURRENT says: no samples meanwhile
-        elif kind == "MISSION_CURRENT":
-            current = msg.seq
-        elif kind == "NAV_CONTROLLER_OUTPUT":
-            if item_cmd.get(current) == mavlink.MAV_CMD_NAV_WAYPOINT and armed_seen:
-                xt.append(abs(msg.xtrack_error))
-                ae.append(msg.alt_error)
-                se.append(msg.aspd_error)
-        elif kind == "BATTERY_STATUS":
-            r.battery_used_mAh = float(msg.current_consumed)
-            r.battery_remaining_pct = float(msg.battery_remaining)
-        elif kind == "GLOBAL_POSITION_INT":
-            t = msg.time_boot_ms / 1000.0
-            t0_sim = t if t0_sim is None else t0_sim
-            r.sim_time_s = t - t0_sim
-            n, e, _ = geodetic_to_ned(home, msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0)
-            last_pos = (n, e)
-            r.track.append((t, n, e, msg.relative_alt / 1000.0))
-            if progress is not None and time.monotonic() - last_print > 1.0:
-                last_print = time.monotonic()
-                progress(f"t={r.sim_time_s:6.0f} s  item {current:>2}  reached {len(set(r.reached_sequence))}/"
-                         f"{r.waypoints_total}  alt {msg.relative_alt / 1000.0:5.1f} m  "
-                         f"battery {r.battery_remaining_pct:.0f} %")
-            if r.sim_time_s > max_sim_s:
-                r.end_reason = f"simulated time limit {max_sim_s:.0f} s"
-                break
-        if any(t.startswith("Mission complete") for t in r.statustext):
-            r.end_reason = "mission complete"
-            break
-        if r.crashed:
-            r.end_reason = "crashed"
-            break
-    else:
-        r.end_reason = r.end_reason or "wall-time limit"
+        handler = getattr(f, "on_" + msg.get_type(), None)
+        if handler is not None:
+            handler(msg)
+    r.end_reason = f.done or "wall-time limit"
     # what was already sent when the flight ended (MISSION_ITEM_REACHED follows its STATUSTEXT)
     drain_until = time.monotonic() + 1.0
     while time.monotonic() < drain_until:
         msg = c.wait(["MISSION_ITEM_REACHED", "BATTERY_STATUS"], 0.3)
         if msg is None:
             break
-        if msg.get_type() == "MISSION_ITEM_REACHED":
-            r.reached_sequence.append(msg.seq)
-        else:
-            r.battery_used_mAh = float(msg.current_consumed)
-            r.battery_remaining_pct = float(msg.battery_remaining)
-    reached = set(r.reached_sequence)
-    r.waypoints_reached = len(reached & set(s for s, cmd in item_cmd.items() if cmd in NAV and s > 0))
-    failsafe = any(t.startswith(FAILSAFE_TEXTS) for t in r.statustext)
-    r.completed = (not r.crashed and not failsafe and r.waypoints_reached == r.waypoints_total
-                   and r.end_reason in ("disarmed", "mission complete"))
-    if xt:
-        r.xtrack_rms_m = math.sqrt(sum(v * v for v in xt) / len(xt))
-        r.xtrack_max_m = max(xt)
-        r.alt_err_rms_m = math.sqrt(sum(v * v for v in ae) / len(ae))
-        r.airspeed_err_rms_mps = math.sqrt(sum(v * v for v in se) / len(se))
-    if r.landed and last_pos is not None:
-        r.landed_distance_from_home_m = math.hypot(*last_pos)
+        getattr(f, "on_" + msg.get_type())(msg)
+    f.finish()
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """One expectation judged against a report: what was expected, what was measured."""
+    key: str
+    passed: bool
+    text: str   # the failure, or what was measured when it passed
+
+
+_AT_MOST = {"xtrack_max_m": "xtrack_max_m", "xtrack_rms_m": "xtrack_rms_m", "alt_err_rms_m": "alt_err_rms_m",
+            "sim_time_max_s": "sim_time_s", "battery_remaining_max_pct": "battery_remaining_pct",
+            "landed_within_m_of_home": "landed_distance_from_home_m"}
+_AT_LEAST = {"battery_remaining_min_pct": "battery_remaining_pct"}
+_EQUAL = ("completed", "landed", "crashed")
+EXPECT_KEYS = (*_EQUAL, "waypoints", "reached_sequence", *_AT_MOST, *_AT_LEAST, "statustext")
+
+
+def evaluate(report: Report, expect_doc: dict) -> list[Outcome]:
+    """Every expectation of the [expect] table, in the file's order (an aircraft that is not
+    expected to crash must not: `crashed = false` is implied)."""
+    exp = dict(expect_doc.get("expect", {}))
+    exp.setdefault("crashed", False)
+    d = report.as_dict()
+    out = []
+    for key, want in exp.items():
+        if key in _EQUAL:
+            out.append(Outcome(key, d[key] == want, f"{key}: expected {want}, got {d[key]}"))
+        elif key == "waypoints" and want == "all":
+            out.append(Outcome(key, report.waypoints_reached == report.waypoints_total,
+                               f"waypoints: reached {report.waypoints_reached} of {report.waypoints_total}"))
+        elif key == "waypoints":
+            missing = sorted(set(want) - set(report.reached_sequence))
+            out.append(Outcome(key, not missing, f"waypoints not reached: {missing}" if missing
+                               else f"waypoints {sorted(want)} all reached"))
+        elif key == "reached_sequence":
+            out.append(Outcome(key, report.reached_sequence == want,
+                               f"reached sequence {report.reached_sequence}, expected {want}"))
+        elif key in _AT_MOST:
+            v = d[_AT_MOST[key]]
+            ok = v is not None and v <= want
+            out.append(Outcome(key, ok, f"{_AT_MOST[key]} = {v} {'within' if ok else 'exceeds'} {want}"))
+        elif key in _AT_LEAST:
+            v = d[_AT_LEAST[key]]
+            ok = v is not None and v >= want
+            out.append(Outcome(key, ok, f"{_AT_LEAST[key]} = {v} {'at least' if ok else 'below'} {want}"))
+        elif key == "statustext":
+            missing = [t for t in want if not any(t in seen for seen in report.statustext)]
+            out.append(Outcome(key, not missing, f"no STATUSTEXT containing {missing[0]!r}" if missing
+                               else f"STATUSTEXTs seen: {want}"))
+    return out
 
 
 def check(report: Report, expect_doc: dict) -> list[str]:
     """Failures of the report against the [expect] table (empty: it passed)."""
-    exp = expect_doc.get("expect", {})
-    fails = []
-    d = report.as_dict()
-    def need(cond: bool, text: str) -> None:
-        if not cond:
-            fails.append(text)
-    for key in ("completed", "landed", "crashed"):
-        if key in exp:
-            need(d[key] == exp[key], f"{key}: expected {exp[key]}, got {d[key]}")
-    if "crashed" not in exp:
-        need(not report.crashed, "crashed")
-    if exp.get("waypoints") == "all":
-        need(report.waypoints_reached == report.waypoints_total,
-             f"waypoints: reached {report.waypoints_reached} of {report.waypoints_total}")
-    elif isinstance(exp.get("waypoints"), list):
-        missing = set(exp["waypoints"]) - set(report.reached_sequence)
-        need(not missing, f"waypoints not reached: {sorted(missing)}")
-    if "reached_sequence" in exp:
-        need(report.reached_sequence == exp["reached_sequence"],
-             f"reached sequence {report.reached_sequence}, expected {exp['reached_sequence']}")
-    for key, metric in (("xtrack_max_m", "xtrack_max_m"), ("xtrack_rms_m", "xtrack_rms_m"),
-                        ("alt_err_rms_m", "alt_err_rms_m"),
-                        ("sim_time_max_s", "sim_time_s"), ("battery_remaining_max_pct", "battery_remaining_pct"),
-                        ("landed_within_m_of_home", "landed_distance_from_home_m")):
-        if key in exp:
-            v = d[metric]
-            need(v is not None and v <= exp[key], f"{metric} = {v} exceeds {exp[key]}")
-    if "battery_remaining_min_pct" in exp:
-        v = d["battery_remaining_pct"]
-        need(v is not None and v >= exp["battery_remaining_min_pct"],
-             f"battery_remaining_pct = {v} below {exp['battery_remaining_min_pct']}")
-    for text in exp.get("statustext", []):
-        need(any(text in t for t in report.statustext), f"no STATUSTEXT containing {text!r}")
-    return fails
+    return [o.text for o in evaluate(report, expect_doc) if not o.passed]
+
+
+CONDITION_KEYS = ("wind", "seed", "max_sim_s")
 
 
 def fly_with_expectations(mission: Path, expect: Path | None = None, speedup: str = "max", progress=None):

@@ -163,3 +163,14 @@ def polygon_metrics(log, corners: list[tuple[float, float]], start_s: float = 0.
             outside = max(outside, d)
     rms = math.sqrt(sum(d * d for d in dists) / len(dists)) if dists else float("nan")
     return {"xtrack_rms_m": rms, "xtrack_max_m": max(dists, default=float("nan")), "max_outside_m": outside}
+
+
+def lockstep(seed: int = 0, wind: tuple[float, float, float] = (0.0, 0.0, 0.0), params: Params | None = None,
+             home=None) -> Lockstep:
+    """A Lockstep with the aircraft at rest at `home` (default: the simulator's), nothing uploaded,
+    disarmed: for tests that script the flight themselves (the pytest fixture uav_lockstep)."""
+    import random
+    speed, from_deg, w20 = wind
+    wm = WindModel(random.Random(f"{seed}/wind"), WindModel.steady_from(speed, from_deg), w20_mps=w20)
+    sim = Simulator(seed=seed, wind=wm) if home is None else Simulator(seed=seed, wind=wm, home=home)
+    return Lockstep(sim, Autopilot(params or Params()))

@@ -1,0 +1,151 @@
+"""pytest plugin (registered as `uav_sitl` through the `pytest11` entry point when the project is
+installed): mission files as regression tests, and fixtures for users' own tests.
+
+- Every mission file (`.waypoints`, `.plan`, `.txt` in QGC WPL form) with a `NAME.expect.toml`
+  beside it is collected: the file is one test node, each expectation of its `[expect]` table one
+  item. The mission is flown once per file, by the two programs in lockstep over UDP
+  (`uav-gcs fly FILE --speedup max`), and each item reports its measured figure.
+- `uav_stack`: a running simulator and autopilot, serving one TCP ground-station link.
+- `uav_lockstep`: a factory of in-process lockstep flights (no sockets, no clock).
+
+This module sits above gcs_tools (it flies through `uav-gcs fly`'s report); the rest of the harness
+sits below it.
+"""
+from __future__ import annotations
+
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+MISSION_SUFFIXES = (".waypoints", ".plan", ".txt")
+
+
+def pytest_addoption(parser) -> None:
+    group = parser.getgroup("uav_sitl", "uav-sitl mission regression")
+    group.addoption("--uav-speedup", default="max",
+                    help="speedup of the stacks that fly mission files and of uav_stack: N or 'max' (lockstep)")
+
+
+def pytest_configure(config) -> None:
+    config.addinivalue_line("markers", "uav_stack(speedup=..., sim_args=[...], autopilot_args=[...]): "
+                                       "how the uav_stack fixture starts the simulator and the autopilot")
+
+
+def expectations_beside(path: Path) -> Path | None:
+    expect = path.with_name(path.name[: -len(path.suffix)] + ".expect.toml")
+    return expect if expect.is_file() else None
+
+
+def pytest_collect_file(file_path: Path, parent):
+    if file_path.suffix in MISSION_SUFFIXES and expectations_beside(file_path) is not None:
+        return MissionFile.from_parent(parent, path=file_path)
+    return None
+
+
+class MissionFile(pytest.File):
+    """A mission file and its expectations: flown once, judged item by item."""
+
+    def collect(self):
+        from gcs_tools.fly import load_expectations
+        try:
+            self.doc = load_expectations(expectations_beside(self.path))
+        except ValueError as e:
+            raise self.CollectError(str(e)) from None
+        keys = list(self.doc.get("expect", {}))
+        if "crashed" not in keys:
+            keys.append("crashed")  # implied: an aircraft not expected to crash must not
+        for key in keys:
+            yield Expectation.from_parent(self, name=key)
+
+    def flown(self):
+        """The report of the one flight of this file (flown by the first item that asks)."""
+        if not hasattr(self, "_flight"):
+            from gcs_tools.fly import evaluate, fly
+            cond = self.doc.get("conditions", {})
+            try:
+                report = fly(self.path, self.config.getoption("uav_speedup"), wind=cond.get("wind"),
+                             seed=cond.get("seed"), max_sim_s=cond.get("max_sim_s", 1800.0))
+                self._flight = (report, {o.key: o for o in evaluate(report, self.doc)}, None)
+            except Exception as e:  # the flight could not be flown: every item says why
+                self._flight = (None, {}, f"{type(e).__name__}: {e}")
+        return self._flight
+
+
+class ExpectationFailed(AssertionError):
+    pass
+
+
+class Expectation(pytest.Item):
+    def runtest(self) -> None:
+        report, outcomes, error = self.parent.flown()
+        if error is not None:
+            raise ExpectationFailed(f"{self.parent.path.name}: not flown: {error}")
+        o = outcomes[self.name]
+        self.user_properties.append(("measured", o.text))
+        if not o.passed:
+            raise ExpectationFailed(f"{self.parent.path.name}: {o.text} (end: {report.end_reason}; "
+                                    f"last STATUSTEXTs {report.statustext[-4:]})")
+
+    def repr_failure(self, excinfo):
+        if isinstance(excinfo.value, ExpectationFailed):
+            return str(excinfo.value)
+        return super().repr_failure(excinfo)
+
+    def reportinfo(self):
+        return self.path, None, f"{self.path.name}::{self.name}"
+
+
+@dataclass
+class RunningStack:
+    """A stack started for one test: `url` is what a pymavlink/MAVProxy client connects to."""
+    url: str
+    stack: object
+
+    def client(self, **kwargs):
+        """A gcs_tools Client on this stack's link (waits for nothing; see Client.wait)."""
+        from gcs_tools.client import Client
+        return Client(self.url, **kwargs)
+
+
+@pytest.fixture
+def uav_stack(request):
+    """The simulator and the autopilot as two processes, with a TCP ground-station link on a free
+    port (as ArduPilot SITL's 5760); stopped after the test. Configure with
+    `@pytest.mark.uav_stack(speedup="1", sim_args=["--wind=5,270"], autopilot_args=[...])`."""
+    from .stack import Stack, free_port
+    import socket
+    mark = request.node.get_closest_marker("uav_stack")
+    opts = dict(mark.kwargs) if mark else {}
+    port = free_port(socket.SOCK_STREAM)
+    with tempfile.TemporaryDirectory() as state_dir:
+        stack = Stack(str(opts.get("speedup", request.config.getoption("uav_speedup"))),
+                      [f"tcpin:127.0.0.1:{port}"], list(opts.get("sim_args", [])), state_dir,
+                      hil_port=free_port(), quiet=True, autopilot_args=list(opts.get("autopilot_args", [])))
+        try:
+            yield RunningStack(f"tcp:127.0.0.1:{port}", stack)
+        finally:
+            stack.stop()
+
+
+class LockstepFactory:
+    """`uav_lockstep(seed=0, wind=(speed, from_deg, w20), params=None, home=None)` builds a harness
+    Lockstep (`.sim`, `.ap`, `.run(seconds, until)`) with the aircraft at rest at home;
+    `uav_lockstep.fly(items, ...)` uploads a mission, arms in AUTO and flies it to the end
+    (harness.inprocess.fly)."""
+
+    def __call__(self, seed: int = 0, wind=(0.0, 0.0, 0.0), params=None, home=None):
+        from .inprocess import lockstep
+        return lockstep(seed=seed, wind=wind, params=params, home=home)
+
+    @staticmethod
+    def fly(items, **kwargs):
+        from .inprocess import fly
+        return fly(items, **kwargs)
+
+
+@pytest.fixture
+def uav_lockstep() -> LockstepFactory:
+    """In-process lockstep flights for a user's test: see LockstepFactory."""
+    return LockstepFactory()
