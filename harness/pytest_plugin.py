@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-MISSION_SUFFIXES = (".waypoints", ".plan", ".txt")
+MISSION_SUFFIXES = (".waypoints", ".plan", ".txt")  # the files `uav-gcs fly` reads (by content)
 
 
 def pytest_addoption(parser) -> None:
@@ -33,14 +33,11 @@ def pytest_configure(config) -> None:
                                        "how the uav_stack fixture starts the simulator and the autopilot")
 
 
-def expectations_beside(path: Path) -> Path | None:
-    expect = path.with_name(path.name[: -len(path.suffix)] + ".expect.toml")
-    return expect if expect.is_file() else None
-
-
 def pytest_collect_file(file_path: Path, parent):
-    if file_path.suffix in MISSION_SUFFIXES and expectations_beside(file_path) is not None:
-        return MissionFile.from_parent(parent, path=file_path)
+    if file_path.suffix in MISSION_SUFFIXES:
+        from gcs_tools.fly import expectations_for
+        if expectations_for(file_path) is not None:
+            return MissionFile.from_parent(parent, path=file_path)
     return None
 
 
@@ -48,9 +45,9 @@ class MissionFile(pytest.File):
     """A mission file and its expectations: flown once, judged item by item."""
 
     def collect(self):
-        from gcs_tools.fly import load_expectations
+        from gcs_tools.fly import expectations_for, load_expectations
         try:
-            self.doc = load_expectations(expectations_beside(self.path))
+            self.doc = load_expectations(expectations_for(self.path))
         except ValueError as e:
             raise self.CollectError(str(e)) from None
         keys = list(self.doc.get("expect", {}))

@@ -1,10 +1,12 @@
-"""Every mission in missions/ is a regression test: flown by the two processes in lockstep over
-UDP with `uav-gcs fly`, its report checked against the mission's expectations file."""
+"""Mission files: reading, writing and refusing them. Every mission in missions/ is also a
+regression test, collected by the project's pytest plugin (harness/pytest_plugin.py, tested in
+tests/test_pytest_plugin.py): flown by the two processes in lockstep over UDP with `uav-gcs fly`,
+each expectation of its .expect.toml an item."""
 from pathlib import Path
 
 import pytest
 
-from gcs_tools.fly import expectations_for, fly_with_expectations
+from gcs_tools.fly import expectations_for
 from gcs_tools.missionfile import MissionFileError, format_waypoints, load, parse_plan_json
 
 MISSIONS = sorted(p for p in (Path(__file__).resolve().parent.parent / "missions").iterdir()
@@ -15,12 +17,6 @@ def test_there_are_at_least_eight_missions_each_with_expectations():
     assert len(MISSIONS) >= 8
     for m in MISSIONS:
         assert expectations_for(m) is not None, m.name
-
-
-@pytest.mark.parametrize("mission", MISSIONS, ids=[m.stem for m in MISSIONS])
-def test_mission_meets_its_expectations(mission):
-    report, failures = fly_with_expectations(mission, expectations_for(mission))
-    assert not failures, f"{mission.name}: {failures}; end: {report.end_reason}; last texts {report.statustext[-4:]}"
 
 
 def test_waypoints_file_round_trip(tmp_path):

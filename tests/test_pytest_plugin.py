@@ -1,0 +1,64 @@
+"""The pytest plugin as a user's CI meets it: a folder of mission files with expectations beside
+them is collected, flown and judged item by item; the fixtures start a stack and a lockstep."""
+from pathlib import Path
+
+import pytest
+
+pytest_plugins = ["pytester"]
+
+MISSIONS = Path(__file__).resolve().parent.parent / "missions"
+
+
+def test_collects_one_item_per_expectation_and_skips_files_without_one(pytester):
+    (pytester.path / "square.waypoints").write_text((MISSIONS / "square.waypoints").read_text())
+    (pytester.path / "square.expect.toml").write_text((MISSIONS / "square.expect.toml").read_text())
+    (pytester.path / "lonely.waypoints").write_text((MISSIONS / "square.waypoints").read_text())
+    result = pytester.runpytest_subprocess("--collect-only", "-q")
+    out = result.stdout.str()
+    for key in ("completed", "landed", "waypoints", "xtrack_max_m", "alt_err_rms_m", "battery_remaining_min_pct",
+                "sim_time_max_s", "crashed"):
+        assert f"square.waypoints::{key}" in out
+    assert "lonely" not in out
+    assert "8 tests collected" in out
+
+
+def test_a_bad_expectations_file_is_a_collection_error_naming_the_key(pytester):
+    (pytester.path / "m.waypoints").write_text((MISSIONS / "square.waypoints").read_text())
+    (pytester.path / "m.expect.toml").write_text("[expect]\nxtrack_maxx_m = 3.0\n")
+    result = pytester.runpytest_subprocess("-q")
+    assert result.ret != 0
+    result.stdout.fnmatch_lines(["*'xtrack_maxx_m' is not an expectation*"])
+
+
+def test_flies_once_and_reports_each_expectation_with_its_measured_figure(pytester):
+    # A short flight: the square's first leg, cut by the time limit, so one expectation passes,
+    # two fail, each saying what was measured.
+    (pytester.path / "short.waypoints").write_text((MISSIONS / "square.waypoints").read_text())
+    (pytester.path / "short.expect.toml").write_text(
+        "[conditions]\nseed = 1\nmax_sim_s = 40\n"
+        "[expect]\ncompleted = true\nsim_time_max_s = 10.0\nbattery_remaining_min_pct = 50.0\n")
+    result = pytester.runpytest_subprocess("-q", "-rA")
+    result.assert_outcomes(passed=2, failed=2)  # battery and not crashed pass
+    out = result.stdout.str()
+    assert "completed: expected True, got False" in out
+    assert "sim_time_s = 4" in out and "exceeds 10.0" in out  # the measured figure, 40-41 s
+    assert out.count("simulated time limit 40 s") == 2  # why the flight ended, on each failure
+
+
+def test_uav_stack_and_uav_lockstep_fixtures(pytester):
+    pytester.makepyfile(test_user="""
+        from pymavlink import mavutil
+
+        def test_stack_serves_a_fixed_wing_ardupilot(uav_stack):
+            m = mavutil.mavlink_connection(uav_stack.url)
+            hb = m.recv_match(type="HEARTBEAT", blocking=True, timeout=30)
+            assert hb is not None and hb.type == mavutil.mavlink.MAV_TYPE_FIXED_WING
+            assert hb.autopilot == mavutil.mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
+
+        def test_lockstep_rests_at_home_disarmed(uav_lockstep):
+            ls = uav_lockstep(seed=3)
+            ls.run(2.0)
+            assert not ls.ap.armed and ls.sim.truth().on_ground and ls.ap.home is not None
+    """)
+    result = pytester.runpytest_subprocess("-q")
+    result.assert_outcomes(passed=2)
