@@ -1,0 +1,360 @@
+"""The corpus (missions/corpus/, described file by file in its SOURCES.md): real mission, fence and
+rally files from ArduPilot, QGroundControl, MAVSDK, PX4, MAVProxy and DroneKit, each read into what
+its own tool reads from it; the malformed ones, real or broken here on purpose, refused naming the
+file, the line or key, and what was expected.
+
+The counts, homes and item values below were read off each file by hand, not computed from it.
+`parse` is used throughout: many files use commands or frames the vehicle does not accept yet,
+which is `load`'s question (tested below only for files whose commands it accepts today)."""
+import json
+import math
+from pathlib import Path
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as C
+
+from gcs_tools.missionfile import MissionFileError, load, parse
+
+CORPUS = Path(__file__).resolve().parent.parent / "missions" / "corpus"
+
+CMAC = (-35.363262, 149.165237, 584.090027)
+
+# file: (mission items including home, fence items, rally points, home as row 0 or plannedHomePosition says)
+EXPECTED = {
+    "ardupilot/Circuit_ap-circuit.txt": (8, 0, 0, CMAC),
+    "ardupilot/DO_CHANGE_SPEED_mission.txt": (9, 0, 0, (-35.363262, 149.165237, 584.089966)),
+    "ardupilot/DeepStall_plane-deepstall-mission.txt": (5, 0, 0, CMAC),
+    "ardupilot/FenceAltCeilFloor_flaps.txt": (12, 0, 0, CMAC),
+    "ardupilot/Landing-Drift_ap-circuit.txt": (10, 0, 0, (-35.363257, 149.165237, 584.099976)),
+    "ardupilot/MAV_CMD_DO_GO_AROUND_mission.txt": (7, 0, 0, (-35.363262, 149.165238, 584.089966)),
+    "ardupilot/MISSION_CHECKSUM_empty.txt": (0, 0, 0, None),
+    "ardupilot/MainFlight_ap1.txt": (8, 0, 0, (-35.362881, 149.165222, 582.0)),
+    "ardupilot/MissionItemTypes_items.txt": (28, 0, 0, (-35.362938, 149.165085, 585.0)),
+    "ardupilot/MissionOpaqueID_jumpcount.txt": (8, 0, 0, (-35.363262, 149.165238, 584.090027)),
+    "ardupilot/MissionOpaqueID_justhome.txt": (1, 0, 0, (-35.362938, 149.165085, 650.0)),
+    "ardupilot/Mission_CMAC-soar.txt": (8, 0, 0, (-35.362938, 149.165085, 584.409973)),
+    "ardupilot/TakeoffAuto4_catapult.txt": (12, 0, 0, (-35.363262, 149.165237, 584.390015)),
+    "ardupilot/TerrainAvoidAppletPitching_TopOfTheWorldShort.waypoints":
+        (24, 0, 0, (64.1624777, -139.8402246, 1108.84)),
+    "ardupilot/TerrainMission_ap-terrain.txt": (8, 0, 0, CMAC),
+    "ardupilot/ThrottleFailsafeFence_CMAC-fence.txt": (0, 5, 0, None),
+    "quadplane/FlyEachFrame_basic-quadplane.txt": (12, 0, 0, (-35.363262, 149.165237, 584.390015)),
+    "quadplane/ICEngineMission_mission.txt": (6, 0, 0, (-27.274439, 151.290064, 343.089996)),
+    "quadplane/KalaupapaCanyonRun_mission.txt": (25, 0, 0, (21.16564233, -156.88680160, 165.25)),
+    "quadplane/Mission_Dalby-OBC2016.txt": (35, 0, 0, (-27.274440, 151.290064, 343.100006)),
+    "qgc/ArduPilotSITL-ArduPlane.plan": (11, 0, 0, (-35.363261, 149.16523, 584.0)),
+    "qgc/MissionPlanner.waypoints": (6, 0, 0, (47.660459, -122.103167, 5.21)),
+    "qgc/OldFileFormat.mission": (7, 0, 0, (47.660137763851573, -122.29411931627152, 0.0)),
+    "qgc/SectionTest.plan": (6, 0, 0, (47.633389756176875, -122.09076300000001, 20.0)),
+    "qgc/TerrainTest-ArduPlane.plan": (11, 0, 0, (47.6305111, -122.0863806, 9.26)),
+    "qgc/simple_square.plan": (6, 0, 0, (47.397742, 8.545594, 488.0)),
+    "mavsdk/fly_qgc_mission_qgroundcontrol_sample.plan": (10, 0, 0, (47.3977416, 8.5455959, 488.111)),
+    "mavsdk/qgroundcontrol_sample_with_survey.plan":
+        (14, 0, 0, (47.39801775617688, 8.545149580000002, 483.4261075265049)),
+    "mavsdk/mission_planner_sample.txt": (4, 0, 0, (47.3978101, 8.5455380, 15.0)),
+    "px4/FW_mission_1.plan": (6, 0, 0, (47.397742, 8.545594, 488.0)),
+    "mavproxy/cmac-foamy-mission-cw.txt": (12, 0, 0, (-35.363262, 149.165237, 584.039978)),
+    "mavproxy/cmac-foamy-rally.txt": (0, 0, 1, None),
+    "mavproxy/plane-mission-geometry.txt": (16, 0, 0, (-35.3632610, 149.1652300, 584.0)),
+    "mavproxy/springvalley-foamy-fence.txt": (0, 5, 0, None),
+    "dronekit/mpmission.txt": (8, 0, 0, (-35.360500, 149.172363, 747.0)),
+}
+
+# file: what its refusal says (a regular expression), naming the line or key and what was expected
+REFUSED = {
+    "ardupilot/locations.txt":
+        r"locations\.txt: line 2: expected 'QGC WPL 110', a QGroundControl \.plan .* got 'OSRF0=37",
+    "mavsdk/qgroundcontrol_sample_with_structured_scan.plan":
+        r"with_structured_scan\.plan: key mission\.items\[1\]\.complexItemType: 'StructureScan': a structure scan "
+        r"is not stored as mission items .* expected \"survey\" or \"CorridorScan\"",
+    "mavsdk/qgroundcontrol_sample_with_survey_missing_items.plan":
+        r"missing_items\.plan: key mission\.items\[1\]\.TransectStyleComplexItem\.Items: missing, expected the "
+        r"survey's mission items",
+    "mavsdk/qgroundcontrol_sample_with_survey_wrong_version.plan":
+        r"wrong_version\.plan: key mission\.items\[1\]\.version: 9: expected 4 or 5",
+    "mavsdk/qgroundcontrol_sample_without_mission.plan":
+        r"without_mission\.plan: key mission: missing, expected the mission object",
+    "mavsdk/qgroundcontrol_sample_wrong_mission_version.plan":
+        r"wrong_mission_version\.plan: key mission\.version: 7: expected 2",
+}
+
+# Stored CRLF, as their originals: the reader must not be thrown by the carriage returns.
+CRLF = {
+    "ardupilot/DeepStall_plane-deepstall-mission.txt", "ardupilot/FenceAltCeilFloor_flaps.txt",
+    "ardupilot/Landing-Drift_ap-circuit.txt", "ardupilot/MAV_CMD_DO_GO_AROUND_mission.txt",
+    "ardupilot/Mission_CMAC-soar.txt", "ardupilot/TerrainAvoidAppletPitching_TopOfTheWorldShort.waypoints",
+    "ardupilot/ThrottleFailsafeFence_CMAC-fence.txt", "quadplane/FlyEachFrame_basic-quadplane.txt",
+    "quadplane/ICEngineMission_mission.txt", "qgc/MissionPlanner.waypoints", "qgc/OldFileFormat.mission",
+}
+
+# Files whose commands and frames the vehicle accepts today (autopilot/mission.py): load() takes them.
+LOADS_TODAY = [
+    "ardupilot/Circuit_ap-circuit.txt", "ardupilot/DO_CHANGE_SPEED_mission.txt",
+    "ardupilot/DeepStall_plane-deepstall-mission.txt", "ardupilot/FenceAltCeilFloor_flaps.txt",
+    "ardupilot/Landing-Drift_ap-circuit.txt", "ardupilot/MAV_CMD_DO_GO_AROUND_mission.txt",
+    "ardupilot/MainFlight_ap1.txt", "ardupilot/MissionOpaqueID_jumpcount.txt", "ardupilot/Mission_CMAC-soar.txt",
+    "ardupilot/TakeoffAuto4_catapult.txt", "ardupilot/ThrottleFailsafeFence_CMAC-fence.txt",
+    "qgc/MissionPlanner.waypoints", "qgc/simple_square.plan", "mavsdk/mission_planner_sample.txt",
+    "px4/FW_mission_1.plan", "mavproxy/cmac-foamy-mission-cw.txt", "mavproxy/cmac-foamy-rally.txt",
+    "mavproxy/springvalley-foamy-fence.txt",
+]
+
+
+def corpus_files() -> list[str]:
+    return sorted(str(p.relative_to(CORPUS)) for p in CORPUS.rglob("*")
+                  if p.is_file() and p.name not in ("SOURCES.md", ".gitattributes"))
+
+
+def test_every_corpus_file_is_in_a_table_here_and_in_sources():
+    assert corpus_files() == sorted([*EXPECTED, *REFUSED])
+    sources = (CORPUS / "SOURCES.md").read_text()
+    for name in corpus_files():
+        assert f"`{Path(name).name}`" in sources, name
+
+
+def test_no_corpus_file_is_a_flown_test():
+    # An .expect.toml beside a mission file makes the regression plugin fly it.
+    assert not list(CORPUS.rglob("*.expect.toml"))
+
+
+@pytest.mark.parametrize("name", sorted(CRLF))
+def test_crlf_files_are_stored_crlf(name):
+    data = (CORPUS / name).read_bytes()
+    assert data.count(b"\r\n") == data.count(b"\n") > 0
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED))
+def test_corpus_file_parses_to_its_items(name):
+    n_mission, n_fence, n_rally, home = EXPECTED[name]
+    plan = parse(CORPUS / name)
+    assert (len(plan.mission), len(plan.fence), len(plan.rally)) == (n_mission, n_fence, n_rally)
+    assert plan.home == (pytest.approx(home, abs=1e-9) if home else None)
+    if plan.mission:
+        home_item = plan.mission[0]
+        assert (home_item.seq, home_item.command, home_item.frame) == (0, C.MAV_CMD_NAV_WAYPOINT, C.MAV_FRAME_GLOBAL)
+    assert [it.seq for it in plan.mission] == list(range(n_mission))
+    assert [it.seq for it in plan.fence] == list(range(n_fence))
+    assert [it.seq for it in plan.rally] == list(range(n_rally))
+
+
+@pytest.mark.parametrize("name", sorted(REFUSED))
+def test_malformed_corpus_file_is_refused_naming_the_key_or_line(name):
+    with pytest.raises(MissionFileError, match=REFUSED[name]):
+        parse(CORPUS / name)
+
+
+@pytest.mark.parametrize("name", LOADS_TODAY)
+def test_load_takes_the_files_whose_commands_the_vehicle_accepts(name):
+    has_mission = EXPECTED[name][0] > 0
+    plan = load(CORPUS / name, require_mission=has_mission)
+    assert (len(plan.mission), len(plan.fence), len(plan.rally)) == EXPECTED[name][:3]
+    if not has_mission:  # a fence or rally file is not a mission to fly
+        with pytest.raises(MissionFileError, match=r": no mission in this file \(\d (fence|rally) items\): "
+                                                   r"expected a mission, home first"):
+            load(CORPUS / name)
+
+
+def commands(plan) -> list[int]:
+    return [it.command for it in plan.mission]
+
+
+# --- what particular files hold, read by hand -----------------------------------------------------
+
+def test_survey_is_the_items_qgroundcontrol_stored_with_it():
+    plan = parse(CORPUS / "mavsdk/qgroundcontrol_sample_with_survey.plan")
+    wp, trig = C.MAV_CMD_NAV_WAYPOINT, C.MAV_CMD_DO_SET_CAM_TRIGG_DIST
+    assert commands(plan) == [wp, C.MAV_CMD_SET_CAMERA_MODE, wp, trig, wp, trig, wp, wp, wp, wp, trig, wp, wp, trig]
+    mode = plan.mission[1]
+    assert (mode.frame, mode.param1, mode.param2) == (C.MAV_FRAME_MISSION, 0.0, 2.0)
+    assert all(math.isnan(mode.param(i)) for i in (3, 4, 5, 6, 7))  # null params
+    first = plan.mission[2]
+    assert (first.frame, first.lat_deg, first.lon_deg, first.alt_m) == (3, 47.397705960554916, 8.546339694155481, 50)
+    assert math.isnan(first.param4)
+    assert (plan.mission[3].param1, plan.mission[3].param3) == (25.0, 1.0)  # trigger every 25 m
+    assert plan.mission[13].param1 == 0.0  # the last: stop triggering
+    assert (plan.mission[12].lat_deg, plan.mission[12].lon_deg) == (47.39748113014056, 8.546342098220613)
+
+
+def test_calculated_above_terrain_item_is_amsl_over_the_ground_and_keeps_its_frame():
+    # LOITER_TURNS with AltitudeMode 3, frame 0, params[6] null, Altitude 150: the ground is level
+    # with home here (the simulator's), so QGroundControl would put 584 + 150 in param7.
+    plan = parse(CORPUS / "qgc/ArduPilotSITL-ArduPlane.plan")
+    loiter = plan.mission[4]
+    assert (loiter.command, loiter.frame, loiter.alt_m) == (C.MAV_CMD_NAV_LOITER_TURNS, C.MAV_FRAME_GLOBAL, 734.0)
+    assert (loiter.param1, loiter.param3, loiter.param4) == (2.0, 250.0, 1.0)
+    terrain_wp = plan.mission[5]
+    assert (terrain_wp.frame, terrain_wp.alt_m) == (C.MAV_FRAME_GLOBAL_TERRAIN_ALT, 100.0)
+    amsl_wp = plan.mission[3]
+    assert (amsl_wp.frame, amsl_wp.alt_m) == (C.MAV_FRAME_GLOBAL, 784.0)
+    seattle = parse(CORPUS / "qgc/TerrainTest-ArduPlane.plan").mission[4]
+    assert seattle.alt_m == pytest.approx(9.26 + 150.0)
+
+
+def test_older_item_form_coordinate_and_four_params():
+    mission = parse(CORPUS / "qgc/OldFileFormat.mission").mission
+    assert commands(parse(CORPUS / "qgc/OldFileFormat.mission")) == [16, 22, 18, 18, 16, 16, 21]
+    takeoff = mission[1]
+    assert (takeoff.frame, takeoff.lat_deg, takeoff.lon_deg, takeoff.alt_m) == (
+        2, 47.660137763851573, -122.29411931627152, 50)
+    assert mission[3].param1 == 3.0  # LOITER_TURNS: 3 turns
+    section = parse(CORPUS / "qgc/SectionTest.plan").mission
+    assert math.isnan(section[1].param4)  # null
+    mount = section[4]
+    assert (mount.command, mount.frame, mount.lat_deg, mount.lon_deg, mount.alt_m) == (205, 2, 0.0, 0.0, 2.0)
+
+
+def test_mission_planner_row_0_is_home_whatever_it_holds():
+    plan = parse(CORPUS / "mavsdk/mission_planner_sample.txt")  # row 0 is a NAV_TAKEOFF, frame 5
+    assert commands(plan) == [C.MAV_CMD_NAV_WAYPOINT, C.MAV_CMD_NAV_WAYPOINT, C.MAV_CMD_NAV_WAYPOINT,
+                              C.MAV_CMD_NAV_RETURN_TO_LAUNCH]
+    assert plan.mission[1].frame == C.MAV_FRAME_GLOBAL  # frame 5, GLOBAL_INT, is stored as GLOBAL
+    assert plan.mission[3].alt_m == 0.0
+
+
+def test_comment_lines_are_skipped():
+    plan = parse(CORPUS / "ardupilot/MissionItemTypes_items.txt")
+    arc = plan.mission[6]
+    assert (arc.command, arc.param1, arc.alt_m) == (36, 90.0, 100.0)  # NAV_ARC_WAYPOINT
+    assert (plan.mission[23].command, plan.mission[23].param1, plan.mission[23].param2) == (177, 20.0, 1.0)
+    assert plan.mission[27].command == C.MAV_CMD_NAV_LAND
+    geometry = parse(CORPUS / "mavproxy/plane-mission-geometry.txt")
+    assert (geometry.mission[12].frame, geometry.mission[15].command) == (10, C.MAV_CMD_NAV_LOITER_UNLIM)
+
+
+def test_crlf_file_reads_its_last_column():
+    plan = parse(CORPUS / "ardupilot/TerrainAvoidAppletPitching_TopOfTheWorldShort.waypoints")
+    assert all(it.autocontinue for it in plan.mission)
+    assert [it.frame for it in plan.mission[2:5]] == [10, 0, 10]
+    assert plan.mission[23].command == C.MAV_CMD_NAV_LAND
+
+
+def test_mavproxy_fence_files_give_the_return_point_and_the_polygon():
+    fence = parse(CORPUS / "mavproxy/springvalley-foamy-fence.txt").fence
+    ret, *vertices = fence
+    assert (ret.command, ret.lat_deg, ret.lon_deg) == (C.MAV_CMD_NAV_FENCE_RETURN_POINT, -35.281086, 149.007370)
+    assert [(v.lat_deg, v.lon_deg) for v in vertices] == [
+        (-35.282536, 149.005096), (-35.280277, 149.004623), (-35.279636, 149.009476), (-35.281803, 149.010056)]
+    assert {(v.command, v.param1, v.mission_type) for v in vertices} == {
+        (C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, 4.0, C.MAV_MISSION_TYPE_FENCE)}
+    cmac = parse(CORPUS / "ardupilot/ThrottleFailsafeFence_CMAC-fence.txt").fence
+    assert (cmac[0].lat_deg, cmac[1].lat_deg, cmac[4].lon_deg) == (-35.363720, -35.358738, 149.166809)
+
+
+def test_mavproxy_rally_file_gives_its_point():
+    (point,) = parse(CORPUS / "mavproxy/cmac-foamy-rally.txt").rally
+    assert (point.command, point.frame, point.lat_deg, point.lon_deg, point.alt_m) == (
+        C.MAV_CMD_NAV_RALLY_POINT, C.MAV_FRAME_GLOBAL_RELATIVE_ALT, -35.363160, 149.164101, 60.0)
+
+
+# --- corpus files broken on purpose ---------------------------------------------------------------
+
+def broken(tmp_path, name: str, edit) -> Path:
+    """A copy of a corpus file, bytes edited by `edit`, under its own name."""
+    out = tmp_path / Path(name).name
+    out.write_bytes(edit((CORPUS / name).read_bytes()))
+    return out
+
+
+def edit_line(lineno: int, change):
+    def edit(data: bytes) -> bytes:
+        lines = data.split(b"\n")
+        lines[lineno - 1] = change(lines[lineno - 1])
+        return b"\n".join(lines)
+    return edit
+
+
+def test_truncated_row_is_refused_naming_the_line(tmp_path):
+    f = broken(tmp_path, "ardupilot/Circuit_ap-circuit.txt",
+               edit_line(9, lambda line: b"\t".join(line.split(b"\t")[:10])))
+    with pytest.raises(MissionFileError, match=r"Circuit_ap-circuit\.txt: line 9: expected 12 columns "
+                                               r"\(seq current frame .* autocontinue\), found 10"):
+        parse(f)
+
+
+def test_non_number_in_a_crlf_file_is_refused_naming_line_and_column(tmp_path):
+    f = broken(tmp_path, "ardupilot/FenceAltCeilFloor_flaps.txt",
+               edit_line(4, lambda line: line.replace(b"-35.361229", b"-35.36l229")))
+    with pytest.raises(MissionFileError, match=r"flaps\.txt: line 4: column 9 \(latitude\): expected a number, "
+                                               r"got '-35\.36l229'$"):
+        parse(f)
+
+
+def test_line_numbers_count_comment_lines(tmp_path):
+    # Line 10 is row 3 (a comment line before every row).
+    f = broken(tmp_path, "ardupilot/MissionItemTypes_items.txt",
+               edit_line(10, lambda line: line.replace(b"3\t0\t3\t16", b"3\t0\tthree\t16", 1)))
+    with pytest.raises(MissionFileError, match=r"line 10: column 3 \(frame\): expected an integer, got 'three'"):
+        parse(f)
+
+
+def test_rows_out_of_order_are_refused(tmp_path):
+    f = broken(tmp_path, "qgc/MissionPlanner.waypoints", edit_line(4, lambda line: b"7" + line[1:]))
+    with pytest.raises(MissionFileError, match=r"MissionPlanner\.waypoints: line 4: seq 7, expected 2 "
+                                               r"\(rows are numbered 0, 1, 2\.\.\. in order\)"):
+        parse(f)
+
+
+def test_unknown_wpl_version_is_refused(tmp_path):
+    f = broken(tmp_path, "dronekit/mpmission.txt", lambda data: data.replace(b"QGC WPL 110", b"QGC WPL 120", 1))
+    with pytest.raises(MissionFileError, match=r"mpmission\.txt: line 1: 'QGC WPL 120': only 'QGC WPL 110' is read"):
+        parse(f)
+
+
+def json_edit(change):
+    def edit(data: bytes) -> bytes:
+        doc = json.loads(data)
+        change(doc)
+        return json.dumps(doc, indent=4).encode()
+    return edit
+
+
+def test_params_of_the_wrong_length_are_refused_naming_the_key(tmp_path):
+    f = broken(tmp_path, "qgc/ArduPilotSITL-ArduPlane.plan",
+               json_edit(lambda d: d["mission"]["items"][2]["params"].__delitem__(slice(5, None))))
+    with pytest.raises(MissionFileError, match=r"ArduPilotSITL-ArduPlane\.plan: key mission\.items\[2\]\.params: "
+                                               r"expected 7 numbers \(or 4 and a 'coordinate' \[lat, lon, alt\]\), "
+                                               r"found 5"):
+        parse(f)
+
+
+def test_a_string_for_a_number_is_refused_naming_the_key(tmp_path):
+    def change(doc):
+        doc["mission"]["items"][0]["params"][4] = "47.39"
+    f = broken(tmp_path, "qgc/simple_square.plan", json_edit(change))
+    with pytest.raises(MissionFileError, match=r"key mission\.items\[0\]\.params\[4\]: expected a number or null, "
+                                               r"got the string '47\.39'"):
+        parse(f)
+
+
+def test_a_missing_key_is_refused_naming_it(tmp_path):
+    f = broken(tmp_path, "px4/FW_mission_1.plan", json_edit(lambda d: d["mission"]["items"][3].pop("command")))
+    with pytest.raises(MissionFileError, match=r"FW_mission_1\.plan: key mission\.items\[3\]\.command: missing, "
+                                               r"expected an integer \(MAV_CMD\)"):
+        parse(f)
+
+
+def test_older_form_coordinate_without_altitude_is_refused(tmp_path):
+    f = broken(tmp_path, "qgc/OldFileFormat.mission", json_edit(lambda d: d["items"][1]["coordinate"].pop()))
+    with pytest.raises(MissionFileError, match=r"OldFileFormat\.mission: key items\[1\]\.coordinate: "
+                                               r"expected \[lat, lon, alt\], found 2 values"):
+        parse(f)
+
+
+def test_truncated_json_is_refused_naming_the_line(tmp_path):
+    f = broken(tmp_path, "qgc/SectionTest.plan", lambda data: data[:len(data) // 2])
+    with pytest.raises(MissionFileError, match=r"SectionTest\.plan: line \d+: not valid JSON"):
+        parse(f)
+
+
+def test_fence_file_not_closed_is_refused(tmp_path):
+    f = broken(tmp_path, "mavproxy/springvalley-foamy-fence.txt", lambda data: data.rsplit(b"\n", 2)[0] + b"\n")
+    with pytest.raises(MissionFileError, match=r"springvalley-foamy-fence\.txt: line 5: -35\.2818 149\.01: expected "
+                                               r"the first vertex -35\.2825 149\.005 \(line 2\) again"):
+        parse(f)
+
+
+def test_rally_line_short_of_a_field_is_refused(tmp_path):
+    f = broken(tmp_path, "mavproxy/cmac-foamy-rally.txt", lambda data: data.replace(b"\t0\n", b"\n"))
+    with pytest.raises(MissionFileError, match=r"cmac-foamy-rally\.txt: line 1: expected 'RALLY lat lon alt "
+                                               r"break_alt land_dir flags' \(7 fields\)"):
+        parse(f)
