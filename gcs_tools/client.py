@@ -31,9 +31,12 @@ def load_key(path: str) -> bytes:
 
 
 class Client:
-    def __init__(self, url: str, timeout: float = 10.0, signing_key: bytes | None = None) -> None:
+    def __init__(self, url: str, timeout: float = 10.0, signing_key: bytes | None = None,
+                 connect_timeout: float | None = None) -> None:
         """`signing_key`: sign everything sent (MAVLink 2 signing, pymavlink's own), and accept
-        only frames signed with the same key."""
+        only frames signed with the same key. `connect_timeout` (default `timeout`): how long to
+        wait for the autopilot's first heartbeat (a stack just started on a loaded machine may
+        take many seconds)."""
         if signing_key is not None and "MAVLINK20" not in os.environ:
             # mavutil starts in MAVLink 1 and, on the first MAVLink 2 frame, makes a new MAVLink
             # object without the signing set up: start in MAVLink 2 (signing needs it anyway)
@@ -53,15 +56,25 @@ class Client:
         self._hb_next = 0.0
         self.statustexts: list[str] = []
         self.heartbeat()
-        hb = self.wait("HEARTBEAT", timeout, cond=lambda m: m.get_srcComponent() == mavlink.MAV_COMP_ID_AUTOPILOT1)
+        connect_timeout = timeout if connect_timeout is None else connect_timeout
+        hb = self.wait("HEARTBEAT", connect_timeout,
+                       cond=lambda m: m.get_srcComponent() == mavlink.MAV_COMP_ID_AUTOPILOT1)
         if hb is None:
             hint = " (signed with another key?)" if signing_key is not None else ""
-            raise ClientError(f"no heartbeat from an autopilot on {url} within {timeout:.0f} s{hint}")
+            raise ClientError(f"no heartbeat from an autopilot on {url} within {connect_timeout:.0f} s{hint}")
         self.target = (hb.get_srcSystem(), hb.get_srcComponent())
         self.last_heartbeat = hb
 
     def close(self) -> None:
         self.m.close()
+
+    def wait_ready(self, timeout: float = 60.0):
+        """Wait until the vehicle has a position (its first GLOBAL_POSITION_INT): from then on it
+        has home and takes AUTO, GUIDED and a mission download holding home. Returns the message."""
+        msg = self.wait("GLOBAL_POSITION_INT", timeout)
+        if msg is None:
+            raise ClientError(f"no position from the vehicle within {timeout:.0f} s (is the simulator running?)")
+        return msg
 
     def heartbeat(self) -> None:
         self.m.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE)

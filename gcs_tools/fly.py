@@ -97,12 +97,11 @@ def fly(path: str | Path, speedup: str = "max", wind=None, seed: int | None = No
         tmp = tempfile.TemporaryDirectory()
         stack = Stack(speedup, [f"udpin:127.0.0.1:{gcs_port}"], sim_args, tmp.name, hil_port=hil_port, quiet=True)
         connect = f"udpout:127.0.0.1:{gcs_port}"
-        time.sleep(0.5)
     t_wall0 = time.monotonic()
     try:
-        c = Client(connect, signing_key=signing_key)
-        if c.wait("GLOBAL_POSITION_INT", 20.0) is None:  # the autopilot has a state estimate
-            raise RuntimeError("no position from the vehicle within 20 s")
+        # Generous waits: a stack just started on a loaded machine takes seconds to import and bind.
+        c = Client(connect, signing_key=signing_key, connect_timeout=60.0)
+        c.wait_ready(60.0)
         for kind, items in ((mavlink.MAV_MISSION_TYPE_FENCE, plan.fence), (mavlink.MAV_MISSION_TYPE_RALLY, plan.rally),
                             (mavlink.MAV_MISSION_TYPE_MISSION, plan.mission)):
             if items or kind == mavlink.MAV_MISSION_TYPE_MISSION:

@@ -11,6 +11,7 @@ from uavlink.lifetime import child_environment
 
 DEFAULT_GCS = ["udpout:127.0.0.1:14550", "tcpin:127.0.0.1:5760"]
 HIL_PORT = 14560
+READY_TIMEOUT_S = 60.0  # a stack starting on a loaded two-core machine can take many seconds
 
 
 def free_port(kind: int = socket.SOCK_DGRAM) -> int:
@@ -27,7 +28,9 @@ class Stack:
 
     def __init__(self, speedup: str = "1", gcs: list[str] | None = None, sim_args: list[str] | None = None,
                  state_dir: str = ".uav-state", hil_port: int = HIL_PORT, quiet: bool = False,
-                 autopilot_args: list[str] | None = None) -> None:
+                 autopilot_args: list[str] | None = None, wait: bool = True) -> None:
+        """`wait`: return only once the vehicle serves a position on its first udpin/tcpin link
+        (see wait_ready), so whoever uses the stack next acts on a vehicle that can take it."""
         self.gcs = gcs or DEFAULT_GCS
         py = sys.executable
         out = subprocess.DEVNULL if quiet else None
@@ -45,6 +48,50 @@ class Stack:
         self._start_sim = lambda: subprocess.Popen(sim_cmd, stdout=out, stderr=out, start_new_session=True,
                                                    env=env)
         self.sim = self._start_sim()
+        if wait:
+            try:
+                self.wait_ready()
+            except BaseException:
+                self.stop()
+                raise
+
+    def served_url(self) -> str | None:
+        """A client's URL for the first link the autopilot serves (udpin, tcpin), if any."""
+        for url in self.gcs:
+            kind, host, port = url.split(":")
+            host = "127.0.0.1" if host == "0.0.0.0" else host
+            if kind in ("udpin", "tcpin"):
+                return f"{'udpout' if kind == 'udpin' else 'tcp'}:{host}:{port}"
+        return None
+
+    def wait_ready(self, timeout: float = READY_TIMEOUT_S) -> None:
+        """Wait until the vehicle sends GLOBAL_POSITION_INT on its served link: both programs are
+        up and exchanging, and the autopilot has its state and home. RuntimeError if a process
+        exits or the time runs out (a stack with no served link is not checked)."""
+        url = self.served_url()
+        if url is None:
+            return
+        from pymavlink import mavutil
+        deadline = time.monotonic() + timeout
+        m = None
+        try:
+            while time.monotonic() < deadline:
+                if not self.alive():
+                    raise RuntimeError("a stack process exited while starting "
+                                       f"(autopilot {self.autopilot.poll()}, simulator {self.sim.poll()})")
+                if m is None:
+                    try:  # a TCP server may not listen yet
+                        m = mavutil.mavlink_connection(url, source_system=254, autoreconnect=False)
+                    except OSError:
+                        time.sleep(0.2)
+                        continue
+                m.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+                if m.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=0.5) is not None:
+                    return
+            raise RuntimeError(f"the stack served no position on {url} within {timeout:.0f} s")
+        finally:
+            if m is not None:
+                m.close()
 
     def restart_sim(self, timeout: float = 5.0) -> None:
         """Replace the simulator with a new process (its time starts again); the autopilot runs on."""
@@ -81,7 +128,7 @@ class Stack:
 def up(args) -> int:
     key = getattr(args, "signing_key", None)  # `uav-gcs --signing-key FILE up`: a signed vehicle
     stack = Stack(args.speedup, args.gcs or None, args.sim_args, args.state_dir, hil_port=args.hil_port,
-                  autopilot_args=["--signing-key", key] if key else None)
+                  autopilot_args=["--signing-key", key] if key else None, wait=False)
     print("uav-sitl stack up: the paper's flying wing, autopilot ArduPlane-compatible (MAVLink 2)")
     for url in stack.gcs:
         kind, host, port = url.split(":")

@@ -120,7 +120,6 @@ def test_mavproxy_loads_square_mission_arms_and_flies_it(tmp_path, signed):
     tele = mavutil.mavlink_connection(f"udpin:127.0.0.1:{watch}")  # bound before MAVProxy sends
     mp = None
     try:
-        time.sleep(1.0)
         mp = _MAVProxy(f"tcp:127.0.0.1:{tcp}", f"udpout:127.0.0.1:{watch}", str(tmp_path))
         hb = _wait(tele, "HEARTBEAT", 30, lambda m: m.type == mav.MAV_TYPE_FIXED_WING)
         assert hb is not None, "no vehicle heartbeat through MAVProxy's --out:\n" + "\n".join(mp.lines)
@@ -179,7 +178,6 @@ def test_unsigned_mavproxy_is_refused_by_a_signed_vehicle(tmp_path):
     tele = mavutil.mavlink_connection(f"udpin:127.0.0.1:{watch}")
     mp = None
     try:
-        time.sleep(1.0)
         mp = _MAVProxy(f"tcp:127.0.0.1:{tcp}", f"udpout:127.0.0.1:{watch}", str(tmp_path))
         assert _wait(tele, "HEARTBEAT", 30, lambda m: m.type == mav.MAV_TYPE_FIXED_WING) is not None
         time.sleep(3.0)

@@ -121,7 +121,6 @@ def test_mavsdk_mission_flight(tmp_path):
     st = Stack("max", [f"udpin:127.0.0.1:{udp}", f"tcpin:127.0.0.1:{tcp}", f"udpout:127.0.0.1:{mavsdk_port}"],
                [], str(tmp_path / "state"), hil_port=hil, quiet=True)
     try:
-        time.sleep(1.0)
         asyncio.run(asyncio.wait_for(_fly(mavsdk_port, grpc, log), 150))
     except BaseException:
         print("\n".join(log.lines[-60:]))

@@ -17,7 +17,6 @@ from sitl.simulator import DEFAULT_HOME
 def start(state, **kw):
     udp, hil = free_port(), free_port()
     st = Stack("max", [f"udpin:127.0.0.1:{udp}"], [], str(state), hil_port=hil, quiet=True, **kw)
-    time.sleep(1.0)
     return st, Client(f"udpout:127.0.0.1:{udp}")
 
 

@@ -20,7 +20,6 @@ def stack(tmp_path_factory):
     udp, tcp, hil = free_port(), free_port(socket.SOCK_STREAM), free_port()
     st = Stack("max", [f"udpin:127.0.0.1:{udp}", f"tcpin:127.0.0.1:{tcp}"], [],
                str(tmp_path_factory.mktemp("state")), hil_port=hil, quiet=True)
-    time.sleep(1.0)
     yield st, udp, tcp
     st.stop()
     assert st.sim.poll() is not None and st.autopilot.poll() is not None
@@ -199,7 +198,6 @@ def test_ground_station_heartbeat_loss_triggers_rtl_and_it_flies_home(tmp_path):
     udp, hil = free_port(), free_port()
     st = Stack("max", [f"udpin:127.0.0.1:{udp}"], [], str(tmp_path), hil_port=hil, quiet=True)
     try:
-        time.sleep(1.0)
         c = Client(f"udpout:127.0.0.1:{udp}")
         assert c.set_param("FS_GCS_ENABL", 1) == 1 and c.set_param("FS_LONG_TIMEOUT", 2) == 2
         c.wait("GLOBAL_POSITION_INT", 10)

@@ -29,7 +29,6 @@ def signed_stack(tmp_path_factory):
     stats = d / "stats.json"
     st = Stack("max", [f"udpin:127.0.0.1:{udp}"], [], str(d / "state"), hil_port=hil, quiet=True,
                autopilot_args=["--signing-key", str(keyfile), "--stats", str(stats)])
-    time.sleep(1.0)
     info = {"udp": udp, "key": load_key(str(keyfile)), "stats": stats, "stack": st}
     # The tests compare the vehicle before and after: start once it has its state and home (a
     # mission downloaded before the first HIL frame is empty, after it holds home as seq 0).
@@ -157,7 +156,6 @@ def test_setup_signing_rotates_a_stored_key_which_survives_a_restart(tmp_path):
     def stack():
         udp, hil = free_port(), free_port()
         st = Stack("max", [f"udpin:127.0.0.1:{udp}"], [], str(state), hil_port=hil, quiet=True)
-        time.sleep(1.0)
         return st, f"udpout:127.0.0.1:{udp}"
     st, url = stack()
     try:
@@ -195,7 +193,6 @@ def test_a_frame_captured_before_a_restart_is_refused_after_it(tmp_path):
         udp, hil = free_port(), free_port()
         st = Stack("max", [f"udpin:127.0.0.1:{udp}"], [], str(state), hil_port=hil, quiet=True,
                    autopilot_args=["--signing-key", str(keyfile)])
-        time.sleep(1.0)
         return st, udp
     st, udp = stack()
     try:

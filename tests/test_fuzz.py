@@ -76,7 +76,6 @@ def hostile_run(tmp_path_factory):
     st = Stack("1", [f"udpin:127.0.0.1:{udp}", f"tcpin:127.0.0.1:{tcp}"], [], str(d / "state"), hil_port=hil,
                quiet=os.environ.get("UAV_FUZZ_VERBOSE") is None, autopilot_args=["--stats", str(stats_path)])
     try:
-        time.sleep(1.0)
         c = Client(f"udpout:127.0.0.1:{udp}")
         assert c.upload(list(square(DEFAULT_HOME, laps=20, land=False))) == mav.MAV_MISSION_ACCEPTED
         assert c.set_mode(M.AUTO) == mav.MAV_RESULT_ACCEPTED and c.arm() == mav.MAV_RESULT_ACCEPTED

@@ -102,7 +102,6 @@ def lossy(tmp_path_factory):
     vehicle, proxy_port, hil = free_port(), free_port(), free_port()
     st = Stack("1", [f"udpin:127.0.0.1:{vehicle}"], [], str(tmp_path_factory.mktemp("state")), hil_port=hil,
                quiet=True)
-    time.sleep(1.0)
     proxy = LossyProxy(proxy_port, vehicle, seed=3)
     yield proxy, proxy_port
     print(f"\nproxy: {proxy.counts}")

@@ -214,16 +214,17 @@ def test_sigkill_mid_write_leaves_old_or_new_never_partial(tmp_path):
     path = tmp_path / "big.txt"
     path.write_text(_content(0, size))
     rng = random.Random(1234)
-    deadline = time.monotonic() + 2.5
+    deadline = time.monotonic() + 60.0  # a generous bound: on a loaded machine each child starts slowly
     kills = left_tmp = 0
     last = 0
-    # at least 5 kills, and on until one has landed mid-write (a temporary file left behind)
-    while time.monotonic() < deadline and not (kills >= 5 and left_tmp >= 1):
+    # at least 5 kills, and on until one has landed mid-write (a temporary file left behind) and
+    # some write has completed (every third child lives long enough to finish one, however slow)
+    while time.monotonic() < deadline and not (kills >= 5 and left_tmp >= 1 and last > 0):
         child = subprocess.Popen([sys.executable, "-c", CHILD, str(path), str(size), str(ROOT)],
                                  stdout=subprocess.PIPE, text=True)
         try:
             assert child.stdout.readline().strip() == "ready"
-            time.sleep(rng.uniform(0.0, 0.04))
+            time.sleep(rng.uniform(0.0, 0.04) if kills % 3 else 0.5)
             os.kill(child.pid, signal.SIGKILL)
         finally:
             child.kill()

@@ -24,7 +24,6 @@ def test_simulator_link_loss_is_reported_and_recovered(tmp_path):
     udp, hil = free_port(), free_port()
     st = Stack("5", [f"udpin:127.0.0.1:{udp}"], [], str(tmp_path), hil_port=hil, quiet=True)
     try:
-        time.sleep(1.0)
         c = Client(f"udpout:127.0.0.1:{udp}")
         assert c.upload(list(square(DEFAULT_HOME, side=200, laps=10, land=False))) == mav.MAV_MISSION_ACCEPTED
         assert c.set_mode(M.AUTO) == mav.MAV_RESULT_ACCEPTED and c.arm() == mav.MAV_RESULT_ACCEPTED
@@ -74,7 +73,6 @@ def test_a_restarted_simulator_is_flown_without_restarting_the_autopilot(tmp_pat
     udp, hil = free_port(), free_port()
     st = Stack("max", [f"udpin:127.0.0.1:{udp}"], [], str(tmp_path), hil_port=hil, quiet=True)
     try:
-        time.sleep(1.0)
         c = Client(f"udpout:127.0.0.1:{udp}")
         before = c.wait("GLOBAL_POSITION_INT", 10)
         assert before is not None

@@ -8,6 +8,7 @@ import time
 
 import pytest
 
+from gcs_tools.client import Client
 from harness.stack import free_port
 
 
@@ -48,6 +49,9 @@ def up(tmp_path):
     assert p.poll() is None, "".join(banner)
     kids = _children(p.pid)
     assert len(kids) == 2, (kids, banner)
+    c = Client(f"udpout:127.0.0.1:{gcs}", connect_timeout=60)  # both children up and exchanging
+    c.wait_ready()
+    c.close()
     yield p, kids
     for pid in [p.pid, *kids]:
         if _running(pid):
@@ -65,17 +69,15 @@ def _wait_gone(pids, timeout):
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_sigterm_stops_both_and_exits_cleanly(up):
     p, kids = up
-    time.sleep(1.0)
     p.send_signal(signal.SIGTERM)
-    assert p.wait(10) == 0
-    assert _wait_gone(kids, 2) == []
+    assert p.wait(30) == 0
+    assert _wait_gone(kids, 10) == []
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_killed_outright_its_children_stop_themselves(up):
     p, kids = up
-    time.sleep(1.0)
     p.kill()
     p.wait(5)
-    left = _wait_gone(kids, 5)
+    left = _wait_gone(kids, 15)  # they notice within 0.5 s; the margin is for a loaded machine
     assert left == [], f"still running after the parent was SIGKILLed: {left}"
