@@ -5,31 +5,28 @@ transfers and its stream rates. `receive(bytes, now)` returns the replies; `tick
 is due by wall time (heartbeat, transfer retries); `stream(sim_t)` what is due by simulator time
 (telemetry streams, STATUSTEXT, MISSION_ITEM_REACHED), so that, as in ArduPilot SITL, a flight
 at 10x speed streams ten times the messages per wall second and a log has the same detail. All the unit conversion
-between the autopilot's SI state and MAVLink's integers for telemetry lives here.
+between the autopilot's SI state and MAVLink's integers for telemetry lives in `telemetry`.
 """
 from __future__ import annotations
 
 import math
-import time as _time_module  # only for SYSTEM_TIME's unix time, which is wall time by definition
-from collections import deque
+from collections import Counter, deque
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from uavlink.datagrams import pack_frame, reset_parser
 from uavmath.geodesy import ned_to_geodetic
-from uavmath.rotations import wrap_2pi
 
 from .. import modes as M
 from ..mission import MISSION, MissionItem
-from ..navigator import on_ground
 from ..params import Params
 from ..vehicle import Autopilot
 from . import ftp
 from .mission_service import MissionService, is_guided_request
-from .param_service import PARAM_CAPABILITIES, ParamService
+from .param_service import ParamService
 from .signing import Signing
+from .telemetry import SENDERS
 
-VERSION = (0, 1, 0)
 FORCE_MAGIC = 21196  # MAV_CMD_COMPONENT_ARM_DISARM param2 that forces arm or disarm
 INPUT_WARNING_S = 10.0  # at most one STATUSTEXT per session this often about refused or broken input
 
@@ -49,13 +46,8 @@ STREAM_GROUPS = {
     mavlink.MAV_DATA_STREAM_EXTRA3: ("BATTERY_STATUS", "WIND", "SYSTEM_TIME", "EXTENDED_SYS_STATE", "HOME_POSITION"),
     mavlink.MAV_DATA_STREAM_RC_CHANNELS: ("SERVO_OUTPUT_RAW",),
 }
-MSG_IDS = {name: getattr(mavlink, f"MAVLINK_MSG_ID_{name}") for name in DEFAULT_RATES}
-MSG_IDS.update({"HEARTBEAT": mavlink.MAVLINK_MSG_ID_HEARTBEAT, "AUTOPILOT_VERSION": mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION})
-MSG_NAMES = {v: k for k, v in MSG_IDS.items()}
-
-CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-                | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
-                | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY | PARAM_CAPABILITIES)
+# What MAV_CMD_REQUEST_MESSAGE and SET_MESSAGE_INTERVAL can name: every message with a sender.
+MSG_NAMES = {getattr(mavlink, f"MAVLINK_MSG_ID_{name}"): name for name in SENDERS}
 
 
 class VehicleHub:
@@ -440,102 +432,4 @@ class GcsSession:
         return mavlink.MISSION_STATE_NOT_STARTED
 
     def _message(self, name: str):
-        hub, ap = self.hub, self.hub.ap
-        st = ap.state
-        t_ms = int((ap.state_time or 0.0) * 1000) & 0xFFFFFFFF
-        C = mavlink
-        if name == "HEARTBEAT":
-            base = C.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-            if ap.armed:
-                base |= C.MAV_MODE_FLAG_SAFETY_ARMED
-            if ap.mode in (M.STABILIZE, M.FBWA) or ap.mode in M.NEEDS_POSITION:
-                base |= C.MAV_MODE_FLAG_STABILIZE_ENABLED
-            if ap.mode in (M.AUTO, M.RTL, M.LOITER, M.CIRCLE, M.TAKEOFF, M.GUIDED):
-                base |= C.MAV_MODE_FLAG_GUIDED_ENABLED
-            if ap.mode == M.AUTO:
-                base |= C.MAV_MODE_FLAG_AUTO_ENABLED
-            if ap.mode in (M.MANUAL, M.STABILIZE, M.FBWA):
-                base |= C.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
-            status = (C.MAV_STATE_CRITICAL if (ap.failsafe or not hub.sim_link_ok) and ap.armed else
-                      C.MAV_STATE_ACTIVE if ap.armed else C.MAV_STATE_STANDBY)
-            return C.MAVLink_heartbeat_message(C.MAV_TYPE_FIXED_WING, C.MAV_AUTOPILOT_ARDUPILOTMEGA, base,
-                                               ap.mode, status, 3)
-        if name == "AUTOPILOT_VERSION":
-            major, minor, patch = VERSION
-            sw = (major << 24) | (minor << 16) | (patch << 8) | C.FIRMWARE_VERSION_TYPE_DEV
-            return C.MAVLink_autopilot_version_message(CAPABILITIES, sw, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8,
-                                                       0, 0, self.sysid)
-        if name == "SYS_STATUS":
-            present = (C.MAV_SYS_STATUS_SENSOR_3D_GYRO | C.MAV_SYS_STATUS_SENSOR_3D_ACCEL | C.MAV_SYS_STATUS_SENSOR_3D_MAG
-                       | C.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE | C.MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE
-                       | C.MAV_SYS_STATUS_SENSOR_GPS | C.MAV_SYS_STATUS_SENSOR_BATTERY)
-            health = present if hub.sim_link_ok else 0
-            # Geofence: present and enabled as ArduPilot reports it, healthy while not breached
-            # (MAVProxy and QGC read a missing health bit as a breach).
-            fence = C.MAV_SYS_STATUS_GEOFENCE
-            enabled = present | (fence if ap.params["FENCE_ENABLE"] else 0)
-            present |= fence
-            if "fence" not in ap.failsafe:
-                health |= fence
-            b = ap.battery
-            return C.MAVLink_sys_status_message(present, enabled, health, 0, int(b.voltage * 1000),
-                                                int(b.current * 100), int(round(b.remaining * 100)),
-                                                0, 0, 0, 0, 0, 0)
-        if name == "BATTERY_STATUS":
-            b = ap.battery
-            return C.MAVLink_battery_status_message(0, C.MAV_BATTERY_FUNCTION_ALL, C.MAV_BATTERY_TYPE_LIPO, 32767,
-                                                    [min(65534, int(b.voltage * 1000))] + [65535] * 9,
-                                                    int(b.current * 100), int(b.consumed_mah), -1,
-                                                    int(round(b.remaining * 100)))
-        if name == "HOME_POSITION":
-            h = ap.home
-            if h is None:
-                return None
-            return C.MAVLink_home_position_message(int(h.lat_deg * 1e7), int(h.lon_deg * 1e7), int(h.alt_m * 1000),
-                                                   0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0)
-        if name == "MISSION_CURRENT":
-            return self.mission_svc.mission_current(ap.mission_current)
-        if name == "SYSTEM_TIME":
-            return C.MAVLink_system_time_message(int(_time_module.time() * 1e6), t_ms)
-        if st is None or ap.home is None:
-            return None
-        if name == "ATTITUDE":
-            return C.MAVLink_attitude_message(t_ms, st.roll, st.pitch, st.yaw, st.p, st.q, st.r)
-        lat, lon, alt = ned_to_geodetic(ap.home, *st.pos)
-        hdg = int(math.degrees(wrap_2pi(st.yaw)) * 100) % 36000
-        if name == "GLOBAL_POSITION_INT":
-            return C.MAVLink_global_position_int_message(
-                t_ms, int(lat * 1e7), int(lon * 1e7), int(alt * 1000), int(st.altitude * 1000),
-                *(max(-32768, min(32767, int(v * 100))) for v in st.vel), hdg)
-        if name == "LOCAL_POSITION_NED":
-            return C.MAVLink_local_position_ned_message(t_ms, *st.pos, *st.vel)
-        if name == "GPS_RAW_INT":
-            cog = int(math.degrees(wrap_2pi(st.course)) * 100) % 36000
-            return C.MAVLink_gps_raw_int_message(int((ap.state_time or 0) * 1e6), C.GPS_FIX_TYPE_3D_FIX,
-                                                 int(lat * 1e7), int(lon * 1e7), int(alt * 1000), 80, 120,
-                                                 int(st.groundspeed * 100), cog, 12)
-        if name == "VFR_HUD":
-            thr = int(round((hub.actuators.throttle if hub.actuators else 0.0) * 100))
-            return C.MAVLink_vfr_hud_message(st.airspeed, st.groundspeed, hdg // 100, thr, alt, st.climb_rate)
-        if name == "NAV_CONTROLLER_OUTPUT":
-            t = ap.telemetry
-            return C.MAVLink_nav_controller_output_message(
-                math.degrees(t.nav_roll), math.degrees(t.nav_pitch), int(math.degrees(t.nav_bearing)),
-                int(math.degrees(t.target_bearing)), int(min(65535, max(0.0, t.wp_dist))), t.alt_error,
-                t.aspd_error, t.xtrack_error)
-        if name == "SERVO_OUTPUT_RAW":
-            a = hub.actuators
-            if a is None:
-                return None
-            pwm = lambda v: int(1500 + 500 * max(-1.0, min(1.0, v)))  # noqa: E731
-            return C.MAVLink_servo_output_raw_message(t_ms * 1000 & 0xFFFFFFFF, 0, pwm(a.left), pwm(a.right), 0,
-                                                      int(1000 + 1000 * a.throttle), 0, 0, 0, 0)
-        if name == "WIND":
-            wn, we, _ = st.wind
-            speed = math.hypot(wn, we)
-            from_deg = math.degrees(math.atan2(-we, -wn)) % 360.0 if speed > 0.1 else 0.0
-            return C.MAVLink_wind_message(from_deg, speed, 0.0)
-        if name == "EXTENDED_SYS_STATE":
-            landed = (C.MAV_LANDED_STATE_ON_GROUND if on_ground(st) else C.MAV_LANDED_STATE_IN_AIR)
-            return C.MAVLink_extended_sys_state_message(C.MAV_VTOL_STATE_UNDEFINED, landed)
-        return None
+        return SENDERS[name](self)

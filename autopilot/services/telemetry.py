@@ -1,0 +1,225 @@
+"""The telemetry messages a ground-station session sends, one sender each, as ArduPilot's
+GCS_MAVLINK::try_send_message gives every message its send_attitude(), send_global_position_int().
+
+A sender takes the session and returns a pymavlink message, or None when it has nothing to say
+(no home yet, no actuator output yet). `SENDERS` maps the message name to its sender; the stream
+scheduler, REQUEST_MESSAGE and the heartbeat all look a message up there. All the unit conversion
+between the autopilot's SI state and MAVLink's integers for telemetry lives here.
+"""
+from __future__ import annotations
+
+import functools
+import math
+import time as _time_module  # only for SYSTEM_TIME's unix time, which is wall time by definition
+from typing import TYPE_CHECKING, Callable
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from uavmath.geodesy import ned_to_geodetic
+from uavmath.rotations import wrap_2pi
+
+from .. import modes as M
+from ..navigator import on_ground
+from .param_service import PARAM_CAPABILITIES
+
+if TYPE_CHECKING:
+    from .gcs import GcsSession
+
+VERSION = (0, 1, 0)
+CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+                | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY | PARAM_CAPABILITIES)
+SENSORS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+           | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+           | mavlink.MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE | mavlink.MAV_SYS_STATUS_SENSOR_GPS
+           | mavlink.MAV_SYS_STATUS_SENSOR_BATTERY)
+
+Sender = Callable[["GcsSession"], object]
+SENDERS: dict[str, Sender] = {}
+
+
+def sender(name: str, located: bool = False):
+    """Register the sender of message `name`. `located`: it reports the aircraft's state, so it
+    sends nothing until there is a state and a home to place it against."""
+    def register(fn: Sender) -> Sender:
+        if name in SENDERS:
+            raise ValueError(f"{name} has a sender already: {SENDERS[name].__name__}")
+        if located:
+            @functools.wraps(fn)
+            def send(link):
+                ap = link.hub.ap
+                return None if ap.state is None or ap.home is None else fn(link)
+            SENDERS[name] = send
+        else:
+            SENDERS[name] = fn
+        return fn
+    return register
+
+
+def _time_ms(ap) -> int:
+    return int((ap.state_time or 0.0) * 1000) & 0xFFFFFFFF
+
+
+def _position(ap) -> tuple[float, float, float]:
+    """Latitude, longitude (deg) and altitude (m AMSL) of the aircraft."""
+    return ned_to_geodetic(ap.home, *ap.state.pos)
+
+
+def _heading_cdeg(st) -> int:
+    return int(math.degrees(wrap_2pi(st.yaw)) * 100) % 36000
+
+
+# --- state of the vehicle -----------------------------------------------------------------------
+
+@sender("HEARTBEAT")
+def send_heartbeat(link):
+    ap, C = link.hub.ap, mavlink
+    base = C.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    if ap.armed:
+        base |= C.MAV_MODE_FLAG_SAFETY_ARMED
+    if ap.mode in (M.STABILIZE, M.FBWA) or ap.mode in M.NEEDS_POSITION:
+        base |= C.MAV_MODE_FLAG_STABILIZE_ENABLED
+    if ap.mode in (M.AUTO, M.RTL, M.LOITER, M.CIRCLE, M.TAKEOFF, M.GUIDED):
+        base |= C.MAV_MODE_FLAG_GUIDED_ENABLED
+    if ap.mode == M.AUTO:
+        base |= C.MAV_MODE_FLAG_AUTO_ENABLED
+    if ap.mode in (M.MANUAL, M.STABILIZE, M.FBWA):
+        base |= C.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+    status = (C.MAV_STATE_CRITICAL if (ap.failsafe or not link.hub.sim_link_ok) and ap.armed else
+              C.MAV_STATE_ACTIVE if ap.armed else C.MAV_STATE_STANDBY)
+    return C.MAVLink_heartbeat_message(C.MAV_TYPE_FIXED_WING, C.MAV_AUTOPILOT_ARDUPILOTMEGA, base,
+                                       ap.mode, status, 3)
+
+
+@sender("AUTOPILOT_VERSION")
+def send_autopilot_version(link):
+    major, minor, patch = VERSION
+    sw = (major << 24) | (minor << 16) | (patch << 8) | mavlink.FIRMWARE_VERSION_TYPE_DEV
+    return mavlink.MAVLink_autopilot_version_message(CAPABILITIES, sw, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8,
+                                                     0, 0, link.sysid)
+
+
+@sender("SYS_STATUS")
+def send_sys_status(link):
+    ap = link.hub.ap
+    present = SENSORS
+    health = present if link.hub.sim_link_ok else 0
+    # Geofence: present and enabled as ArduPilot reports it, healthy while not breached
+    # (MAVProxy and QGC read a missing health bit as a breach).
+    fence = mavlink.MAV_SYS_STATUS_GEOFENCE
+    enabled = present | (fence if ap.params["FENCE_ENABLE"] else 0)
+    present |= fence
+    if "fence" not in ap.failsafe:
+        health |= fence
+    b = ap.battery
+    return mavlink.MAVLink_sys_status_message(present, enabled, health, 0, int(b.voltage * 1000),
+                                              int(b.current * 100), int(round(b.remaining * 100)),
+                                              0, 0, 0, 0, 0, 0)
+
+
+@sender("BATTERY_STATUS")
+def send_battery_status(link):
+    b = link.hub.ap.battery
+    return mavlink.MAVLink_battery_status_message(
+        0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, 32767,
+        [min(65534, int(b.voltage * 1000))] + [65535] * 9, int(b.current * 100), int(b.consumed_mah), -1,
+        int(round(b.remaining * 100)))
+
+
+@sender("HOME_POSITION")
+def send_home_position(link):
+    h = link.hub.ap.home
+    if h is None:
+        return None
+    return mavlink.MAVLink_home_position_message(int(h.lat_deg * 1e7), int(h.lon_deg * 1e7), int(h.alt_m * 1000),
+                                                 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0)
+
+
+@sender("MISSION_CURRENT")
+def send_mission_current(link):
+    return link.mission_svc.mission_current(link.hub.ap.mission_current)
+
+
+@sender("SYSTEM_TIME")
+def send_system_time(link):
+    return mavlink.MAVLink_system_time_message(int(_time_module.time() * 1e6), _time_ms(link.hub.ap))
+
+
+# --- the aircraft's state, once it has one and a home ---------------------------------------------
+
+@sender("ATTITUDE", located=True)
+def send_attitude(link):
+    ap = link.hub.ap
+    st = ap.state
+    return mavlink.MAVLink_attitude_message(_time_ms(ap), st.roll, st.pitch, st.yaw, st.p, st.q, st.r)
+
+
+@sender("GLOBAL_POSITION_INT", located=True)
+def send_global_position_int(link):
+    ap = link.hub.ap
+    st = ap.state
+    lat, lon, alt = _position(ap)
+    return mavlink.MAVLink_global_position_int_message(
+        _time_ms(ap), int(lat * 1e7), int(lon * 1e7), int(alt * 1000), int(st.altitude * 1000),
+        *(max(-32768, min(32767, int(v * 100))) for v in st.vel), _heading_cdeg(st))
+
+
+@sender("LOCAL_POSITION_NED", located=True)
+def send_local_position_ned(link):
+    ap = link.hub.ap
+    return mavlink.MAVLink_local_position_ned_message(_time_ms(ap), *ap.state.pos, *ap.state.vel)
+
+
+@sender("GPS_RAW_INT", located=True)
+def send_gps_raw_int(link):
+    ap = link.hub.ap
+    st = ap.state
+    lat, lon, alt = _position(ap)
+    cog = int(math.degrees(wrap_2pi(st.course)) * 100) % 36000
+    return mavlink.MAVLink_gps_raw_int_message(int((ap.state_time or 0) * 1e6), mavlink.GPS_FIX_TYPE_3D_FIX,
+                                               int(lat * 1e7), int(lon * 1e7), int(alt * 1000), 80, 120,
+                                               int(st.groundspeed * 100), cog, 12)
+
+
+@sender("VFR_HUD", located=True)
+def send_vfr_hud(link):
+    hub = link.hub
+    st = hub.ap.state
+    _, _, alt = _position(hub.ap)
+    thr = int(round((hub.actuators.throttle if hub.actuators else 0.0) * 100))
+    return mavlink.MAVLink_vfr_hud_message(st.airspeed, st.groundspeed, _heading_cdeg(st) // 100, thr, alt,
+                                           st.climb_rate)
+
+
+@sender("NAV_CONTROLLER_OUTPUT", located=True)
+def send_nav_controller_output(link):
+    t = link.hub.ap.telemetry
+    return mavlink.MAVLink_nav_controller_output_message(
+        math.degrees(t.nav_roll), math.degrees(t.nav_pitch), int(math.degrees(t.nav_bearing)),
+        int(math.degrees(t.target_bearing)), int(min(65535, max(0.0, t.wp_dist))), t.alt_error,
+        t.aspd_error, t.xtrack_error)
+
+
+@sender("SERVO_OUTPUT_RAW", located=True)
+def send_servo_output_raw(link):
+    a = link.hub.actuators
+    if a is None:
+        return None
+    pwm = lambda v: int(1500 + 500 * max(-1.0, min(1.0, v)))  # noqa: E731
+    return mavlink.MAVLink_servo_output_raw_message(_time_ms(link.hub.ap) * 1000 & 0xFFFFFFFF, 0, pwm(a.left),
+                                                    pwm(a.right), 0, int(1000 + 1000 * a.throttle), 0, 0, 0, 0)
+
+
+@sender("WIND", located=True)
+def send_wind(link):
+    wn, we, _ = link.hub.ap.state.wind
+    speed = math.hypot(wn, we)
+    from_deg = math.degrees(math.atan2(-we, -wn)) % 360.0 if speed > 0.1 else 0.0
+    return mavlink.MAVLink_wind_message(from_deg, speed, 0.0)
+
+
+@sender("EXTENDED_SYS_STATE", located=True)
+def send_extended_sys_state(link):
+    landed = (mavlink.MAV_LANDED_STATE_ON_GROUND if on_ground(link.hub.ap.state)
+              else mavlink.MAV_LANDED_STATE_IN_AIR)
+    return mavlink.MAVLink_extended_sys_state_message(mavlink.MAV_VTOL_STATE_UNDEFINED, landed)

@@ -1,0 +1,58 @@
+"""One sender per telemetry message (autopilot/services/telemetry.py): every message a ground
+station can get from the streams, REQUEST_MESSAGE or the heartbeat has exactly one, and each
+packs into a frame a ground station decodes as that message."""
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mav
+
+from autopilot.services import telemetry
+from autopilot.services.gcs import DEFAULT_RATES, MSG_NAMES, STREAM_GROUPS, GcsSession, VehicleHub
+from autopilot.services.telemetry import SENDERS, sender
+from autopilot.vehicle import Actuators, Autopilot
+from harness.lockstep import Lockstep
+from sitl.simulator import Simulator
+
+STREAMED = set(DEFAULT_RATES) | {name for names in STREAM_GROUPS.values() for name in names}
+
+
+@pytest.fixture(scope="module")
+def located_session():
+    """A session over a vehicle with a state and a home, and actuator output to report."""
+    ap = Autopilot()
+    Lockstep(Simulator(seed=1), ap).run(1.0)
+    hub = VehicleHub(ap, 0.0)
+    hub.actuators = Actuators(0.2, -0.3, 0.5, False)
+    return GcsSession(hub, 0.0)
+
+
+def test_every_message_the_vehicle_sends_on_its_own_has_a_sender():
+    assert STREAMED <= set(SENDERS)
+    assert {"HEARTBEAT", "AUTOPILOT_VERSION"} <= set(SENDERS)
+    assert set(MSG_NAMES.values()) == set(SENDERS)  # what REQUEST_MESSAGE can name
+
+
+def test_a_second_sender_for_one_message_is_refused():
+    with pytest.raises(ValueError, match="ATTITUDE has a sender already"):
+        sender("ATTITUDE")(lambda link: None)
+    assert SENDERS["ATTITUDE"].__name__ == "send_attitude"
+
+
+@pytest.mark.parametrize("name", sorted(SENDERS))
+def test_each_sender_packs_a_frame_of_its_message(name, located_session):
+    msg = SENDERS[name](located_session)
+    assert msg is not None and msg.get_type() == name
+    frame = msg.pack(mav.MAVLink(None, srcSystem=1, srcComponent=1))
+    [decoded] = mav.MAVLink(None).parse_buffer(frame)
+    assert decoded.get_type() == name and decoded.get_msgId() == getattr(mav, f"MAVLINK_MSG_ID_{name}")
+
+
+def test_senders_of_the_aircraft_state_wait_for_a_state_and_a_home():
+    s = GcsSession(VehicleHub(Autopilot(), 0.0), 0.0)
+    silent = {name for name, send in SENDERS.items() if send(s) is None}
+    assert silent == {"ATTITUDE", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "GPS_RAW_INT", "VFR_HUD",
+                      "NAV_CONTROLLER_OUTPUT", "SERVO_OUTPUT_RAW", "WIND", "EXTENDED_SYS_STATE", "HOME_POSITION"}
+
+
+def test_autopilot_version_reports_the_capabilities_and_the_system_id(located_session):
+    v = SENDERS["AUTOPILOT_VERSION"](located_session)
+    assert v.capabilities == telemetry.CAPABILITIES and v.uid == located_session.sysid
+    assert v.capabilities & mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2
