@@ -9,6 +9,10 @@ Edges that hostile traffic reaches: the HIL port listens to one simulator (the f
 frames parse; another is heard only once that one has been silent past FS_SIM_TIMEOUT); every
 ground-station datagram goes through its session, whose count is capped per endpoint
 (MAX_UDP_SESSIONS, idle ones expire); file paths come from the command line only.
+
+Each datagram meets one catch-all: a ground station's in its session's receive (which drops and
+counts what it cannot act on), the simulator's in `_on_hil_datagram`. Both land in
+`internal_errors`, logged with their traceback the first few times.
 """
 from __future__ import annotations
 
@@ -18,7 +22,7 @@ import logging
 import os
 import signal
 import time
-from collections import deque
+from collections import Counter, deque
 from pathlib import Path
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -42,6 +46,7 @@ UDP_CLIENT_EXPIRY_S = 30.0   # a UDP ground station silent this long (or never h
 MAX_UDP_SESSIONS = 32        # per udpin endpoint; beyond it the longest-silent one is dropped
 DEADLINE_FACTOR = 2.0        # a control period over this many times the median is a missed deadline
 SIGNING_SAVE_S = 10.0        # the replay table is saved this often (when it changed) and at shutdown
+LOGGED_INTERNAL_ERRORS = 10  # tracebacks beyond these are only counted: a flood must not fill the log
 
 
 class AutopilotProcess:
@@ -62,7 +67,7 @@ class AutopilotProcess:
         self._next_signing_save = now + SIGNING_SAVE_S
         self.hub = VehicleHub(self.ap, now, on_param_set=self._save_params,
                               on_plans_changed=lambda kind: self._save_plans(), signing=self.signing,
-                              on_signing_key=self._save_key)
+                              on_signing_key=self._save_key, on_input_dropped=self._gcs_input_dropped)
         for short, text in problems + ([key_problem] if key_problem else []):
             self.hub.problem_at_boot(mavlink.MAV_SEVERITY_ERROR, short)
             log.error(text)
@@ -78,6 +83,7 @@ class AutopilotProcess:
         self.sessions_dropped = 0
         self.internal_errors = 0
         self.gcs_datagrams = self.gcs_frames = self.gcs_bad_frames = 0  # (TCP: reads, not datagrams)
+        self.gcs_dropped: Counter[str] = Counter()  # messages whose handling raised, by type
         self.step_periods: deque[float] = deque(maxlen=5000)  # wall s between control steps
         self.steps = 0
         self.missed_deadlines = 0     # see DEADLINE_FACTOR, against the median of the last periods
@@ -196,17 +202,22 @@ class AutopilotProcess:
         elif self.hil.repeated and peer == self.hil_peer:
             self.hil_endpoint.send(self.hil.last_answer, peer)
 
-    def _guarded(self, handler):
-        """A receive handler whose bugs are logged and counted; on TCP an exception would close the
-        client's connection, and the cores are meant never to raise on input."""
-        def run(data, peer):
-            try:
-                handler(data, peer)
-            except Exception:
-                self.internal_errors += 1
-                if self.internal_errors <= 10:
-                    log.exception("internal error handling a datagram (dropped)")
-        return run
+    def _on_hil_datagram(self, data: bytes, peer) -> None:
+        """The HIL link's edge: a bug in the step it drives (flight logic, telemetry packed for the
+        ground stations) drops this datagram; the next one steps again."""
+        try:
+            self._on_hil(data, peer)
+        except Exception as e:
+            self._internal_error("handling a HIL datagram", e)
+
+    def _gcs_input_dropped(self, kind: str, error: Exception) -> None:
+        self.gcs_dropped[kind] += 1
+        self._internal_error(f"handling a {kind} from a ground station", error)
+
+    def _internal_error(self, where: str, error: Exception) -> None:
+        self.internal_errors += 1
+        if self.internal_errors <= LOGGED_INTERNAL_ERRORS:
+            log.error("internal error %s (dropped)", where, exc_info=error)
 
     def _period(self, period: float) -> None:
         self.steps += 1
@@ -247,11 +258,11 @@ class AutopilotProcess:
             log.warning("%s: unsigned or wrongly signed frames refused (signing is on)", key)
 
     async def start(self) -> None:
-        self.hil_endpoint = UdpEndpoint(self.sim_url, self._guarded(self._on_hil))
+        self.hil_endpoint = UdpEndpoint(self.sim_url, self._on_hil_datagram)
         await self.hil_endpoint.start()
         for url in self.gcs_urls:
             ep = UdpEndpoint(url) if url.kind in ("udpin", "udpout") else TcpServer(url)
-            ep.on_data = self._guarded(functools.partial(self._on_gcs, ep))
+            ep.on_data = functools.partial(self._on_gcs, ep)
             if url.kind == "tcpin":  # a TCP client gets heartbeats from the moment it connects
                 ep.on_close = lambda peer, u=str(url): self.sessions.pop((u, id(peer)), None)
                 ep.on_connect = lambda peer, e=ep, u=str(url): self._session((u, id(peer)), e, peer, time.monotonic())
@@ -294,7 +305,9 @@ class AutopilotProcess:
             log.warning("no HIL frames for %.1f s: simulator link lost", timeout)
 
     def stats(self) -> dict:
-        """For --stats: loop timing, missed deadlines, dropped input, signing counters."""
+        """For --stats: loop timing, missed deadlines, dropped input, signing counters.
+        gcs_bad_frames: frames that did not parse; gcs_dropped_messages: decoded messages whose
+        handling raised, by type (each also in internal_errors)."""
         out = loop_stats(self.step_periods)
         sessions = [s for s, _, _ in self.sessions.values()]
         out.update(steps=self.steps, missed_deadlines=self.missed_deadlines,
@@ -303,7 +316,7 @@ class AutopilotProcess:
                    hil_foreign_datagrams=self.hil_foreign, sessions=len(sessions),
                    sessions_dropped=self.sessions_dropped, internal_errors=self.internal_errors,
                    gcs_datagrams=self.gcs_datagrams, gcs_frames=self.gcs_frames,
-                   gcs_bad_frames=self.gcs_bad_frames,
+                   gcs_bad_frames=self.gcs_bad_frames, gcs_dropped_messages=dict(self.gcs_dropped),
                    gcs_handler_errors_open_sessions=sum(s.handler_errors for s in sessions),
                    signing=self.signing.summary())
         return out

@@ -54,8 +54,10 @@ class VehicleHub:
     """What every session shares: the autopilot, its parameters and plans, the event log."""
 
     def __init__(self, autopilot: Autopilot, boot_wall: float, on_param_set=None, on_plans_changed=None,
-                 signing: Signing | None = None, on_signing_key=None) -> None:
-        """`on_signing_key(key or None)`: persist a key set by SETUP_SIGNING (raise to refuse it)."""
+                 signing: Signing | None = None, on_signing_key=None, on_input_dropped=None) -> None:
+        """`on_signing_key(key or None)`: persist a key set by SETUP_SIGNING (raise OSError to
+        refuse it). `on_input_dropped(kind, error)`: a session dropped a message of type `kind`
+        because handling it raised `error`."""
         self.ap = autopilot
         self.boot_wall = boot_wall
         self.statustexts: deque[tuple[int, int, str]] = deque(maxlen=200)  # (serial, severity, text)
@@ -68,6 +70,7 @@ class VehicleHub:
         self.actuators = None  # last Actuators sent to the simulator, for SERVO_OUTPUT_RAW
         self.signing = signing or Signing(None, 0.0, boot_wall)
         self.on_signing_key = on_signing_key or (lambda key: None)
+        self.on_input_dropped = on_input_dropped or (lambda kind, error: None)
         self.boot_problems: list[tuple[int, str]] = []  # told to every session when it starts
 
     def problem_at_boot(self, severity: int, text: str) -> None:
@@ -146,9 +149,9 @@ class GcsSession:
         self.sent_serial = hub._serial  # events before the session started are not replayed
         self.sent_current = hub.ap.mission_current
         self.sent_mode = (hub.ap.armed, hub.ap.mode)  # as the last HEARTBEAT on this link said
-        self.bad_frames = 0
+        self.bad_frames = 0  # frames that did not parse
         self.refused = 0  # frames refused by signing
-        self.handler_errors = 0  # messages that reached the last-resort catch-all
+        self.dropped: Counter[str] = Counter()  # decoded messages whose handling raised, by type
         self.received = 0
         self.created = now
         self.last_rx: float | None = None
@@ -159,29 +162,22 @@ class GcsSession:
 
     # --- receiving ----------------------------------------------------------------------------
     def receive(self, data: bytes, now: float) -> bytes:
+        """The replies to one datagram (TCP: one read). This is the link's one catch-all: a frame
+        that does not parse is counted in `bad_frames`, a decoded message whose handling raised
+        in `dropped` (by message type) and told to the hub; either is dropped, the link goes on."""
         counts = self.hub.signing.counts
         refused_before = counts.refused
         out: list = []
-        if self.datagram:
-            reset_parser(self.mav)
-        try:
-            msgs = self.mav.parse_buffer(data) or []
-        except Exception:  # pymavlink raises on some corrupt input even when robust
-            self.bad_frames += 1
-            msgs = []
         broken = None
-        for msg in msgs:
+        for msg in self._decode(data):
             kind = msg.get_type()
-            if kind == "BAD_DATA":
-                self.bad_frames += 1
-                continue
             self.received += 1
             self.last_rx = now
             try:
                 out += self._dispatch(msg, kind, now)
-            except Exception as e:  # a message we cannot act on is dropped and counted, never fatal
-                self.bad_frames += 1
-                self.handler_errors += 1  # a bug to fix at the edge: validation should have caught it
+            except Exception as e:  # a bug to fix where the message is validated, never fatal here
+                self.dropped[kind] += 1
+                self.hub.on_input_dropped(kind, e)
                 broken = f"{kind} dropped: {type(e).__name__}"
         refused = counts.refused - refused_before
         self.refused += refused
@@ -193,6 +189,24 @@ class GcsSession:
             text = f"Signing: {self.refused} unsigned/bad frames refused" if refused else broken
             out.append(mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_WARNING, text.encode()[:50]))
         return self._pack(out)
+
+    def _decode(self, data: bytes) -> list:
+        """The messages in `data` that parse; the frames that do not are counted in bad_frames."""
+        if self.datagram:
+            reset_parser(self.mav)
+        try:
+            msgs = self.mav.parse_buffer(data) or []
+        except Exception:  # pymavlink raises on some corrupt input even when robust
+            self.bad_frames += 1
+            return []
+        good = [m for m in msgs if m.get_type() != "BAD_DATA"]
+        self.bad_frames += len(msgs) - len(good)
+        return good
+
+    @property
+    def handler_errors(self) -> int:
+        """Messages dropped because handling them raised."""
+        return sum(self.dropped.values())
 
     def _for_us(self, msg) -> bool:
         ts = getattr(msg, "target_system", 0)
@@ -257,7 +271,7 @@ class GcsSession:
         if r.ok:
             try:
                 hub.on_signing_key(r.key)  # persisted first: a key we could not keep is not used
-            except Exception as e:
+            except OSError as e:
                 r.ok, r.reason = False, f"Signing setup failed: {type(e).__name__}"
         if r.ok:
             hub.signing.set_key(r.key, r.timestamp)

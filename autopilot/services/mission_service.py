@@ -63,8 +63,9 @@ Other messages
     - Only messages with target_system == system_id or 0 are handled (target_component is not
       checked: ground stations variously send 0, 1 or 190 there). Others, and types not in
       OWNED, answer [].
-    - handle() and poll() never raise: a message that cannot be understood answers at most an
-      error ACK; a callback that raises leaves an event.
+    - Hostile field values are answered by validation (an error ACK), not by a catch-all; a
+      callback that raises leaves an event. Anything else raising out of handle() is a bug, and
+      the link's receive (GcsSession) drops and counts that message.
 """
 from __future__ import annotations
 
@@ -126,12 +127,9 @@ def _u8(value: int) -> int:
 def is_guided_request(msg) -> bool:
     """ArduPilot's guided-mode waypoint (current == 2) or altitude change (current == 3): a
     MISSION_ITEM(_INT) for the mission that is a command, not part of an upload."""
-    try:
-        return (msg.get_type() in ("MISSION_ITEM_INT", "MISSION_ITEM")
-                and _int(getattr(msg, "mission_type", MISSION)) == MISSION
-                and _int(getattr(msg, "current", 0)) in (2, 3))
-    except Exception:
-        return False
+    return (msg.get_type() in ("MISSION_ITEM_INT", "MISSION_ITEM")
+            and _int(getattr(msg, "mission_type", MISSION)) == MISSION
+            and _int(getattr(msg, "current", 0)) in (2, 3))
 
 
 @dataclass
@@ -218,45 +216,36 @@ class MissionService:
     def handle(self, msg, now: float) -> list:
         """The replies to one decoded message from this link ([] for one this service does not
         own or that is not for this system)."""
-        try:
-            kind = msg.get_type()
-            handler = self._handlers.get(kind)
-            if handler is None:
-                return []
-            target = _int(getattr(msg, "target_system", None))
-            if target is None or target not in (0, self.system_id):
-                return []
-            if is_guided_request(msg):
-                return []
-            src = (_u8(_int(msg.get_srcSystem())), _u8(_int(msg.get_srcComponent())))
-            return handler(msg, src, now)
-        except Exception as e:  # never raise on input: a bug here must not take the link down
-            self._say(_ERROR, f"Mission protocol: {type(e).__name__} handling message: {e}")
+        handler = self._handlers.get(msg.get_type())
+        if handler is None:
             return []
+        target = _int(getattr(msg, "target_system", None))
+        if target is None or target not in (0, self.system_id):
+            return []
+        if is_guided_request(msg):
+            return []
+        src = (_u8(_int(msg.get_srcSystem())), _u8(_int(msg.get_srcComponent())))
+        return handler(msg, src, now)
 
     def poll(self, now: float) -> list:
         """Timeouts: re-sent requests, cancelled uploads; expiry of remembered state."""
         out = []
-        try:
-            for kind, up in list(self._uploads.items()):
-                if not now - up.request_t >= self.timeout_s:
-                    continue
-                if up.retries >= self.max_retries:
-                    del self._uploads[kind]
-                    self._say(_WARNING, f"{_TITLE[kind]} upload timed out at item {up.next_seq} "
-                                        f"of {up.count}")
-                    out.append(self._ack(up.src, mavlink.MAV_MISSION_OPERATION_CANCELLED, kind))
-                else:
-                    up.retries += 1
-                    out.append(self._request(up, now))
-            for kind, fin in list(self._finished.items()):
-                if not now - fin.t < self.linger_s:
-                    del self._finished[kind]
-            for key, dl in list(self._downloads.items()):
-                if not now - dl.t < self.linger_s:
-                    del self._downloads[key]
-        except Exception as e:
-            self._say(_ERROR, f"Mission protocol: {type(e).__name__} in poll: {e}")
+        for kind, up in list(self._uploads.items()):
+            if not now - up.request_t >= self.timeout_s:
+                continue
+            if up.retries >= self.max_retries:
+                del self._uploads[kind]
+                self._say(_WARNING, f"{_TITLE[kind]} upload timed out at item {up.next_seq} of {up.count}")
+                out.append(self._ack(up.src, mavlink.MAV_MISSION_OPERATION_CANCELLED, kind))
+            else:
+                up.retries += 1
+                out.append(self._request(up, now))
+        for kind, fin in list(self._finished.items()):
+            if not now - fin.t < self.linger_s:
+                del self._finished[kind]
+        for key, dl in list(self._downloads.items()):
+            if not now - dl.t < self.linger_s:
+                del self._downloads[key]
         return out
 
     def mission_current(self, seq: int):
@@ -342,11 +331,7 @@ class MissionService:
 
     def _store(self, up: _Upload):
         kind = up.kind
-        try:
-            problems = self.plans.replace(kind, up.items)
-        except Exception as e:
-            self._say(_ERROR, f"{_TITLE[kind]} not stored: {type(e).__name__}: {e}")
-            return self._ack(up.src, mavlink.MAV_MISSION_ERROR, kind)
+        problems = self.plans.replace(kind, up.items)
         if problems:
             self._say(_WARNING, f"{_TITLE[kind]} refused: {result_name(problems[0].result)}")
             for p in problems[:MAX_PROBLEM_EVENTS]:
@@ -392,7 +377,7 @@ class MissionService:
             return [self._ack(src, mavlink.MAV_MISSION_INVALID_SEQUENCE, kind)]
         try:
             return [items[seq].to_mission_item_int(src[0], src[1], self._mav)]
-        except Exception as e:
+        except ValueError as e:  # a position that does not fit MISSION_ITEM_INT's 1e7 integers
             self._say(_ERROR, f"{_TITLE[kind]} seq {seq} cannot be sent: {e}")
             return [self._ack(src, mavlink.MAV_MISSION_ERROR, kind)]
 

@@ -32,8 +32,10 @@ Protocol decisions
       as ASCII with errors replaced, whether pymavlink hands over str or bytes.
     - Only messages for this system (target_system == system_id or 0) and this component
       (target_component == component_id or 0) are handled; others answer nothing.
-    - handle() and poll() never raise: a message that cannot be understood answers nothing and
-      leaves an event; an on_set callback that raises leaves the value set and an event.
+    - Hostile field values are answered by validation, not by a catch-all: what cannot be
+      understood answers nothing and leaves an event; an on_set callback that raises leaves the
+      value set and an event. Anything else raising out of handle() is a bug, and the link's
+      receive (GcsSession) drops and counts that message.
 """
 from __future__ import annotations
 
@@ -109,33 +111,27 @@ class ParamService:
     # --- entry points ---
 
     def handle(self, msg, now: float) -> list:
-        try:
-            kind = msg.get_type()
-            if kind not in self.OWNED or not self._for_us(msg):
-                return []
-            if kind == "PARAM_REQUEST_LIST":
-                self._next = 0
-                return []
-            if kind == "PARAM_REQUEST_READ":
-                return self._read(msg)
-            return self._set(msg)
-        except Exception as e:  # never raise on any input
-            self.events.append((_SEV_ERROR, f"parameter message dropped: {type(e).__name__}: {e}"))
+        if not isinstance(msg, mavlink.MAVLink_message):
+            self.events.append((_SEV_ERROR, f"parameter service: {type(msg).__name__} is not a MAVLink message"))
             return []
+        kind = msg.get_type()
+        if kind not in self.OWNED or not self._for_us(msg):
+            return []
+        if kind == "PARAM_REQUEST_LIST":
+            self._next = 0
+            return []
+        if kind == "PARAM_REQUEST_READ":
+            return self._read(msg)
+        return self._set(msg)
 
     def poll(self, now: float) -> list:
         if self._next is None:
             return []
-        try:
-            start = self._next
-            stop = min(start + self.burst, self.count)
-            out = [self._value(i) for i in range(start, stop)]
-            self._next = stop if stop < self.count else None
-            return out
-        except Exception as e:
-            self._next = None
-            self.events.append((_SEV_ERROR, f"parameter list stopped: {type(e).__name__}: {e}"))
-            return []
+        start = self._next
+        stop = min(start + self.burst, self.count)
+        out = [self._value(i) for i in range(start, stop)]
+        self._next = stop if stop < self.count else None
+        return out
 
     # --- the three requests ---
 
