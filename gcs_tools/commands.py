@@ -95,22 +95,33 @@ def param(c: Client, action: str, args: list[str], as_json: bool) -> int:
     return 2
 
 
-def simple(c: Client, command: str, args) -> int:
-    C = mavlink
-    if command == "arm":
-        r = c.arm(args.force)
-    elif command == "disarm":
-        r = c.disarm(args.force)
-    elif command == "mode":
-        r = c.set_mode(M.parse_mode(args.name))
-    elif command == "rtl":
-        r = c.command(C.MAV_CMD_NAV_RETURN_TO_LAUNCH)
-    elif command == "takeoff":
-        r = c.command(C.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, args.alt)
-    elif command == "goto":
-        r = c.command(C.MAV_CMD_DO_REPOSITION, -1, C.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, 0, 0, args.lat, args.lon, args.alt)
-    else:
-        return 2
-    name = _result_name("MAV_RESULT", r)
-    print(name + ("" if r == C.MAV_RESULT_ACCEPTED else ": " + "; ".join(c.statustexts[-2:])))
-    return 0 if r == C.MAV_RESULT_ACCEPTED else 1
+def arm(c: Client, force: bool) -> int:
+    return _acknowledged(c, c.arm(force))
+
+
+def disarm(c: Client, force: bool) -> int:
+    return _acknowledged(c, c.disarm(force))
+
+
+def mode(c: Client, name: str) -> int:
+    return _acknowledged(c, c.set_mode(M.parse_mode(name)))
+
+
+def rtl(c: Client) -> int:
+    return _acknowledged(c, c.command(mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH))
+
+
+def takeoff(c: Client, alt: float) -> int:
+    return _acknowledged(c, c.command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, alt))
+
+
+def goto(c: Client, lat: float, lon: float, alt: float) -> int:
+    return _acknowledged(c, c.command(mavlink.MAV_CMD_DO_REPOSITION, -1, mavlink.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE,
+                                      0, 0, lat, lon, alt))
+
+
+def _acknowledged(c: Client, result: int) -> int:
+    """Print a command's MAV_RESULT, with the vehicle's last words when it was refused."""
+    accepted = result == mavlink.MAV_RESULT_ACCEPTED
+    print(_result_name("MAV_RESULT", result) + ("" if accepted else ": " + "; ".join(c.statustexts[-2:])))
+    return 0 if accepted else 1

@@ -1,0 +1,42 @@
+"""`uav-gcs` dispatches from one table of subcommands: the help lists them in order, and a bad
+argument or file is one error line with exit code 2, whichever subcommand meets it."""
+import pytest
+
+from gcs_tools.__main__ import SUBCOMMANDS, main
+
+ORDER = ["step-response", "tune", "compare-paths", "bench", "fly", "montecarlo", "mission", "param", "arm",
+         "disarm", "mode", "rtl", "takeoff", "goto", "record", "plot", "watch", "regress", "soak", "params-doc", "up"]
+
+
+def test_the_help_lists_every_subcommand_in_order(capsys):
+    assert list(SUBCOMMANDS) == ORDER
+    with pytest.raises(SystemExit) as e:
+        main(["--help"])
+    assert e.value.code == 0
+    out = capsys.readouterr().out
+    assert "{" + ",".join(ORDER) + "}" in out.replace("\n", "").replace(" ", "")
+    for name, cmd in SUBCOMMANDS.items():
+        assert " ".join(cmd.help.replace("%%", "%").split()[:4]) in " ".join(out.split()), name
+
+
+@pytest.mark.parametrize("argv, error", [
+    (["mission", "upload"], "uav-gcs mission: error: mission upload needs a FILE"),
+    (["mission", "check"], "uav-gcs mission check: error: mission check needs a FILE (.waypoints or .plan)"),
+    (["montecarlo", "--runs", "0"], "uav-gcs montecarlo: error: --runs 0: at least 1 run"),
+    (["montecarlo", "--noise-scale", "2,1"],
+     "uav-gcs montecarlo: error: --noise-scale '2,1': expected finite 0 <= LO <= HI"),
+    (["fly", "missions/nope.waypoints", "--check"],
+     "uav-gcs fly: error: missions/nope.waypoints: no expectations file missions/nope.expect.toml"),
+    (["--signing-key", "/nonexistent", "arm"], "uav-gcs: error: /nonexistent: no such signing key file"),
+])
+def test_errors_are_one_line_and_exit_code_2(argv, error, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err == error + "\n"
+
+
+def test_a_usage_error_is_argparse_s_exit_code_2(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["takeoff", "abc"])
+    assert e.value.code == 2
+    assert "uav-gcs takeoff: error: argument alt: invalid float value: 'abc'" in capsys.readouterr().err
