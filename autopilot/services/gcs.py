@@ -5,31 +5,28 @@ transfers and its stream rates. `receive(bytes, now)` returns the replies; `tick
 is due by wall time (heartbeat, transfer retries); `stream(sim_t)` what is due by simulator time
 (telemetry streams, STATUSTEXT, MISSION_ITEM_REACHED), so that, as in ArduPilot SITL, a flight
 at 10x speed streams ten times the messages per wall second and a log has the same detail. All the unit conversion
-between the autopilot's SI state and MAVLink's integers for telemetry lives here.
+between the autopilot's SI state and MAVLink's integers for telemetry lives in `telemetry`.
 """
 from __future__ import annotations
 
 import math
-import time as _time_module  # only for SYSTEM_TIME's unix time, which is wall time by definition
-from collections import deque
+from collections import Counter, deque
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from uavlink.datagrams import pack_frame, reset_parser
 from uavmath.geodesy import ned_to_geodetic
-from uavmath.rotations import wrap_2pi
 
 from .. import modes as M
 from ..mission import MISSION, MissionItem
-from ..navigator import on_ground
 from ..params import Params
 from ..vehicle import Autopilot
 from . import ftp
 from .mission_service import MissionService, is_guided_request
-from .param_service import PARAM_CAPABILITIES, ParamService
+from .param_service import ParamService
 from .signing import Signing
+from .telemetry import SENDERS
 
-VERSION = (0, 1, 0)
 FORCE_MAGIC = 21196  # MAV_CMD_COMPONENT_ARM_DISARM param2 that forces arm or disarm
 INPUT_WARNING_S = 10.0  # at most one STATUSTEXT per session this often about refused or broken input
 
@@ -49,21 +46,18 @@ STREAM_GROUPS = {
     mavlink.MAV_DATA_STREAM_EXTRA3: ("BATTERY_STATUS", "WIND", "SYSTEM_TIME", "EXTENDED_SYS_STATE", "HOME_POSITION"),
     mavlink.MAV_DATA_STREAM_RC_CHANNELS: ("SERVO_OUTPUT_RAW",),
 }
-MSG_IDS = {name: getattr(mavlink, f"MAVLINK_MSG_ID_{name}") for name in DEFAULT_RATES}
-MSG_IDS.update({"HEARTBEAT": mavlink.MAVLINK_MSG_ID_HEARTBEAT, "AUTOPILOT_VERSION": mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION})
-MSG_NAMES = {v: k for k, v in MSG_IDS.items()}
-
-CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-                | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
-                | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY | PARAM_CAPABILITIES)
+# What MAV_CMD_REQUEST_MESSAGE and SET_MESSAGE_INTERVAL can name: every message with a sender.
+MSG_NAMES = {getattr(mavlink, f"MAVLINK_MSG_ID_{name}"): name for name in SENDERS}
 
 
 class VehicleHub:
     """What every session shares: the autopilot, its parameters and plans, the event log."""
 
     def __init__(self, autopilot: Autopilot, boot_wall: float, on_param_set=None, on_plans_changed=None,
-                 signing: Signing | None = None, on_signing_key=None) -> None:
-        """`on_signing_key(key or None)`: persist a key set by SETUP_SIGNING (raise to refuse it)."""
+                 signing: Signing | None = None, on_signing_key=None, on_input_dropped=None) -> None:
+        """`on_signing_key(key or None)`: persist a key set by SETUP_SIGNING (raise OSError to
+        refuse it). `on_input_dropped(kind, error)`: a session dropped a message of type `kind`
+        because handling it raised `error`."""
         self.ap = autopilot
         self.boot_wall = boot_wall
         self.statustexts: deque[tuple[int, int, str]] = deque(maxlen=200)  # (serial, severity, text)
@@ -76,6 +70,7 @@ class VehicleHub:
         self.actuators = None  # last Actuators sent to the simulator, for SERVO_OUTPUT_RAW
         self.signing = signing or Signing(None, 0.0, boot_wall)
         self.on_signing_key = on_signing_key or (lambda key: None)
+        self.on_input_dropped = on_input_dropped or (lambda kind, error: None)
         self.boot_problems: list[tuple[int, str]] = []  # told to every session when it starts
 
     def problem_at_boot(self, severity: int, text: str) -> None:
@@ -154,9 +149,9 @@ class GcsSession:
         self.sent_serial = hub._serial  # events before the session started are not replayed
         self.sent_current = hub.ap.mission_current
         self.sent_mode = (hub.ap.armed, hub.ap.mode)  # as the last HEARTBEAT on this link said
-        self.bad_frames = 0
+        self.bad_frames = 0  # frames that did not parse
         self.refused = 0  # frames refused by signing
-        self.handler_errors = 0  # messages that reached the last-resort catch-all
+        self.dropped: Counter[str] = Counter()  # decoded messages whose handling raised, by type
         self.received = 0
         self.created = now
         self.last_rx: float | None = None
@@ -167,29 +162,22 @@ class GcsSession:
 
     # --- receiving ----------------------------------------------------------------------------
     def receive(self, data: bytes, now: float) -> bytes:
+        """The replies to one datagram (TCP: one read). This is the link's one catch-all: a frame
+        that does not parse is counted in `bad_frames`, a decoded message whose handling raised
+        in `dropped` (by message type) and told to the hub; either is dropped, the link goes on."""
         counts = self.hub.signing.counts
         refused_before = counts.refused
         out: list = []
-        if self.datagram:
-            reset_parser(self.mav)
-        try:
-            msgs = self.mav.parse_buffer(data) or []
-        except Exception:  # pymavlink raises on some corrupt input even when robust
-            self.bad_frames += 1
-            msgs = []
         broken = None
-        for msg in msgs:
+        for msg in self._decode(data):
             kind = msg.get_type()
-            if kind == "BAD_DATA":
-                self.bad_frames += 1
-                continue
             self.received += 1
             self.last_rx = now
             try:
                 out += self._dispatch(msg, kind, now)
-            except Exception as e:  # a message we cannot act on is dropped and counted, never fatal
-                self.bad_frames += 1
-                self.handler_errors += 1  # a bug to fix at the edge: validation should have caught it
+            except Exception as e:  # a bug to fix where the message is validated, never fatal here
+                self.dropped[kind] += 1
+                self.hub.on_input_dropped(kind, e)
                 broken = f"{kind} dropped: {type(e).__name__}"
         refused = counts.refused - refused_before
         self.refused += refused
@@ -201,6 +189,24 @@ class GcsSession:
             text = f"Signing: {self.refused} unsigned/bad frames refused" if refused else broken
             out.append(mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_WARNING, text.encode()[:50]))
         return self._pack(out)
+
+    def _decode(self, data: bytes) -> list:
+        """The messages in `data` that parse; the frames that do not are counted in bad_frames."""
+        if self.datagram:
+            reset_parser(self.mav)
+        try:
+            msgs = self.mav.parse_buffer(data) or []
+        except Exception:  # pymavlink raises on some corrupt input even when robust
+            self.bad_frames += 1
+            return []
+        good = [m for m in msgs if m.get_type() != "BAD_DATA"]
+        self.bad_frames += len(msgs) - len(good)
+        return good
+
+    @property
+    def handler_errors(self) -> int:
+        """Messages dropped because handling them raised."""
+        return sum(self.dropped.values())
 
     def _for_us(self, msg) -> bool:
         ts = getattr(msg, "target_system", 0)
@@ -265,7 +271,7 @@ class GcsSession:
         if r.ok:
             try:
                 hub.on_signing_key(r.key)  # persisted first: a key we could not keep is not used
-            except Exception as e:
+            except OSError as e:
                 r.ok, r.reason = False, f"Signing setup failed: {type(e).__name__}"
         if r.ok:
             hub.signing.set_key(r.key, r.timestamp)
@@ -440,102 +446,4 @@ class GcsSession:
         return mavlink.MISSION_STATE_NOT_STARTED
 
     def _message(self, name: str):
-        hub, ap = self.hub, self.hub.ap
-        st = ap.state
-        t_ms = int((ap.state_time or 0.0) * 1000) & 0xFFFFFFFF
-        C = mavlink
-        if name == "HEARTBEAT":
-            base = C.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-            if ap.armed:
-                base |= C.MAV_MODE_FLAG_SAFETY_ARMED
-            if ap.mode in (M.STABILIZE, M.FBWA) or ap.mode in M.NEEDS_POSITION:
-                base |= C.MAV_MODE_FLAG_STABILIZE_ENABLED
-            if ap.mode in (M.AUTO, M.RTL, M.LOITER, M.CIRCLE, M.TAKEOFF, M.GUIDED):
-                base |= C.MAV_MODE_FLAG_GUIDED_ENABLED
-            if ap.mode == M.AUTO:
-                base |= C.MAV_MODE_FLAG_AUTO_ENABLED
-            if ap.mode in (M.MANUAL, M.STABILIZE, M.FBWA):
-                base |= C.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
-            status = (C.MAV_STATE_CRITICAL if (ap.failsafe or not hub.sim_link_ok) and ap.armed else
-                      C.MAV_STATE_ACTIVE if ap.armed else C.MAV_STATE_STANDBY)
-            return C.MAVLink_heartbeat_message(C.MAV_TYPE_FIXED_WING, C.MAV_AUTOPILOT_ARDUPILOTMEGA, base,
-                                               ap.mode, status, 3)
-        if name == "AUTOPILOT_VERSION":
-            major, minor, patch = VERSION
-            sw = (major << 24) | (minor << 16) | (patch << 8) | C.FIRMWARE_VERSION_TYPE_DEV
-            return C.MAVLink_autopilot_version_message(CAPABILITIES, sw, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8,
-                                                       0, 0, self.sysid)
-        if name == "SYS_STATUS":
-            present = (C.MAV_SYS_STATUS_SENSOR_3D_GYRO | C.MAV_SYS_STATUS_SENSOR_3D_ACCEL | C.MAV_SYS_STATUS_SENSOR_3D_MAG
-                       | C.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE | C.MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE
-                       | C.MAV_SYS_STATUS_SENSOR_GPS | C.MAV_SYS_STATUS_SENSOR_BATTERY)
-            health = present if hub.sim_link_ok else 0
-            # Geofence: present and enabled as ArduPilot reports it, healthy while not breached
-            # (MAVProxy and QGC read a missing health bit as a breach).
-            fence = C.MAV_SYS_STATUS_GEOFENCE
-            enabled = present | (fence if ap.params["FENCE_ENABLE"] else 0)
-            present |= fence
-            if "fence" not in ap.failsafe:
-                health |= fence
-            b = ap.battery
-            return C.MAVLink_sys_status_message(present, enabled, health, 0, int(b.voltage * 1000),
-                                                int(b.current * 100), int(round(b.remaining * 100)),
-                                                0, 0, 0, 0, 0, 0)
-        if name == "BATTERY_STATUS":
-            b = ap.battery
-            return C.MAVLink_battery_status_message(0, C.MAV_BATTERY_FUNCTION_ALL, C.MAV_BATTERY_TYPE_LIPO, 32767,
-                                                    [min(65534, int(b.voltage * 1000))] + [65535] * 9,
-                                                    int(b.current * 100), int(b.consumed_mah), -1,
-                                                    int(round(b.remaining * 100)))
-        if name == "HOME_POSITION":
-            h = ap.home
-            if h is None:
-                return None
-            return C.MAVLink_home_position_message(int(h.lat_deg * 1e7), int(h.lon_deg * 1e7), int(h.alt_m * 1000),
-                                                   0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0)
-        if name == "MISSION_CURRENT":
-            return self.mission_svc.mission_current(ap.mission_current)
-        if name == "SYSTEM_TIME":
-            return C.MAVLink_system_time_message(int(_time_module.time() * 1e6), t_ms)
-        if st is None or ap.home is None:
-            return None
-        if name == "ATTITUDE":
-            return C.MAVLink_attitude_message(t_ms, st.roll, st.pitch, st.yaw, st.p, st.q, st.r)
-        lat, lon, alt = ned_to_geodetic(ap.home, *st.pos)
-        hdg = int(math.degrees(wrap_2pi(st.yaw)) * 100) % 36000
-        if name == "GLOBAL_POSITION_INT":
-            return C.MAVLink_global_position_int_message(
-                t_ms, int(lat * 1e7), int(lon * 1e7), int(alt * 1000), int(st.altitude * 1000),
-                *(max(-32768, min(32767, int(v * 100))) for v in st.vel), hdg)
-        if name == "LOCAL_POSITION_NED":
-            return C.MAVLink_local_position_ned_message(t_ms, *st.pos, *st.vel)
-        if name == "GPS_RAW_INT":
-            cog = int(math.degrees(wrap_2pi(st.course)) * 100) % 36000
-            return C.MAVLink_gps_raw_int_message(int((ap.state_time or 0) * 1e6), C.GPS_FIX_TYPE_3D_FIX,
-                                                 int(lat * 1e7), int(lon * 1e7), int(alt * 1000), 80, 120,
-                                                 int(st.groundspeed * 100), cog, 12)
-        if name == "VFR_HUD":
-            thr = int(round((hub.actuators.throttle if hub.actuators else 0.0) * 100))
-            return C.MAVLink_vfr_hud_message(st.airspeed, st.groundspeed, hdg // 100, thr, alt, st.climb_rate)
-        if name == "NAV_CONTROLLER_OUTPUT":
-            t = ap.telemetry
-            return C.MAVLink_nav_controller_output_message(
-                math.degrees(t.nav_roll), math.degrees(t.nav_pitch), int(math.degrees(t.nav_bearing)),
-                int(math.degrees(t.target_bearing)), int(min(65535, max(0.0, t.wp_dist))), t.alt_error,
-                t.aspd_error, t.xtrack_error)
-        if name == "SERVO_OUTPUT_RAW":
-            a = hub.actuators
-            if a is None:
-                return None
-            pwm = lambda v: int(1500 + 500 * max(-1.0, min(1.0, v)))  # noqa: E731
-            return C.MAVLink_servo_output_raw_message(t_ms * 1000 & 0xFFFFFFFF, 0, pwm(a.left), pwm(a.right), 0,
-                                                      int(1000 + 1000 * a.throttle), 0, 0, 0, 0)
-        if name == "WIND":
-            wn, we, _ = st.wind
-            speed = math.hypot(wn, we)
-            from_deg = math.degrees(math.atan2(-we, -wn)) % 360.0 if speed > 0.1 else 0.0
-            return C.MAVLink_wind_message(from_deg, speed, 0.0)
-        if name == "EXTENDED_SYS_STATE":
-            landed = (C.MAV_LANDED_STATE_ON_GROUND if on_ground(st) else C.MAV_LANDED_STATE_IN_AIR)
-            return C.MAVLink_extended_sys_state_message(C.MAV_VTOL_STATE_UNDEFINED, landed)
-        return None
+        return SENDERS[name](self)
