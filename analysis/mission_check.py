@@ -27,12 +27,12 @@ import time
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from autopilot.control.from_params import gains_from, limits_from
 from autopilot.control.stability import StabilityController
 from autopilot.guidance.follower import min_turn_radius
-from autopilot.mission import MissionItem, command_name
-from autopilot.navigator import MIN_APPROACH_M, NAV_COMMANDS
+from autopilot.mission import NAV_COMMANDS, MissionItem, command_name
+from autopilot.navigator import MIN_APPROACH_M
 from autopilot.params import Params
-from autopilot.vehicle import gains_from, limits_from
 from uavmath.geodesy import Home
 
 from gcs_tools import missionfile

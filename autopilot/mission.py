@@ -307,6 +307,7 @@ FENCE_COMMANDS: dict[int, _Cmd] = {
 RALLY_COMMANDS: dict[int, _Cmd] = {mavlink.MAV_CMD_NAV_RALLY_POINT: _Cmd("required", {})}
 
 _COMMANDS = {MISSION: MISSION_COMMANDS, FENCE: FENCE_COMMANDS, RALLY: RALLY_COMMANDS}
+# The items the navigator flies, each as a task; it executes the others as it meets them.
 NAV_COMMANDS = frozenset(c for c in MISSION_COMMANDS if command_name(c).startswith("MAV_CMD_NAV_"))
 
 _PARAM_RESULT = {

@@ -20,7 +20,7 @@ from uavmath.vectors import Vec3
 
 from .guidance.manager import DubinsManager, FilletManager, RadiusSwitchManager
 from .guidance.paths import Line, Orbit
-from .mission import MissionItem
+from .mission import NAV_COMMANDS, MissionItem
 from .params import Params
 
 
@@ -315,13 +315,6 @@ class GotoTask(Task):
 
 
 # --- missions ------------------------------------------------------------------------------
-
-NAV_COMMANDS = {
-    mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_NAV_LOITER_UNLIM,
-    mavlink.MAV_CMD_NAV_LOITER_TURNS, mavlink.MAV_CMD_NAV_LOITER_TIME, mavlink.MAV_CMD_NAV_LOITER_TO_ALT,
-    mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, mavlink.MAV_CMD_NAV_LAND,
-}
-
 
 @dataclass
 class MissionEvents:

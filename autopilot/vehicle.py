@@ -16,8 +16,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from uavmath.geodesy import Home, geodetic_to_ned, ned_to_geodetic
 
 from . import modes as M
+from .control.from_params import gains_from, limits_from, retune
+from .control.stability import StabilityController, mix_elevons
 from .fence import Fence
-from .control.stability import Gains, Limits, LoopGains, PAPER_GAINS, StabilityController, mix_elevons
 from .guidance.follower import PathFollower, cross_track_error
 from .mission import FENCE, MISSION, RALLY, MissionItem, PlanStore
 from .navigator import GotoTask, LoiterTask, MissionRunner, NavOutput, NavState, TakeoffTask, at_rest, on_ground
@@ -59,23 +60,6 @@ class Telemetry:
     target_airspeed: float = 0.0
 
 
-def gains_from(params: Params) -> LoopGains:
-    if params["CTRL_GAIN_SET"] == 0:
-        return PAPER_GAINS
-    def g(prefix: str) -> Gains:
-        return Gains(params[prefix + "_P"], params[prefix + "_I"], params[prefix + "_D"])
-    return LoopGains(g("PTCH_RATE"), g("PTCH_ANG"), g("ALT"), g("RLL_RATE"), g("RLL_ANG"), g("CRS"), g("ARSPD"))
-
-
-def limits_from(params: Params) -> Limits:
-    si = params.si
-    return Limits(surface=si("SERVO_TRAVEL"), roll=si("ROLL_LIMIT_DEG"), pitch_max=si("PTCH_LIM_MAX_DEG"),
-                  pitch_min=si("PTCH_LIM_MIN_DEG"), roll_rate=si("RLL_RATE_MAX"), pitch_rate=si("PTCH_RATE_MAX"),
-                  climb_rate=si("TECS_CLMB_MAX"), sink_rate=si("TECS_SINK_MAX"), altitude_zone=si("ALT_HOLD_ZONE"),
-                  throttle_min=si("THR_MIN"), throttle_max=si("THR_MAX"), throttle_trim=si("TRIM_THROTTLE"),
-                  airspeed_min=si("ARSPD_FBW_MIN"))
-
-
 class Autopilot:
     def __init__(self, params: Params | None = None, plans: PlanStore | None = None) -> None:
         self.params = params or Params()
@@ -109,20 +93,10 @@ class Autopilot:
         if not hasattr(self, "control"):
             self.control = StabilityController(gains_from(p), limits_from(p))
         else:
-            self.control.set_gains(gains_from(p))
-            self.control.limits = limits_from(p)
-            for pid, lo, hi in self._pid_limits():
-                pid.set_limits(lo, hi, pid.integrator_limit)
+            retune(self.control, p)
         self.follower = PathFollower(p.si("NAV_CHI_INF_DEG"), p["NAV_K_PATH"], p["NAV_K_ORBIT"])
         self._travel = p.si("SERVO_TRAVEL")  # read every step: looked up once per parameter change
         self._params_version = p.version
-
-    def _pid_limits(self):
-        L, c = self.control.limits, self.control
-        return ((c.pitch_rate, -L.surface, L.surface), (c.pitch, -L.pitch_rate, L.pitch_rate),
-                (c.altitude, L.pitch_min, L.pitch_max), (c.roll_rate, -L.surface, L.surface),
-                (c.roll, -L.roll_rate, L.roll_rate), (c.course, -L.roll, L.roll),
-                (c.airspeed, L.throttle_min - L.throttle_trim, L.throttle_max - L.throttle_trim))
 
     def say(self, severity: int, text: str) -> None:
         self.events.append((severity, text[:50]))

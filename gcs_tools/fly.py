@@ -16,7 +16,7 @@ from pathlib import Path
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot import modes as M
-from autopilot.navigator import NAV_COMMANDS
+from autopilot.mission import NAV_COMMANDS
 from uavmath.geodesy import Home, geodetic_to_ned
 
 from . import missionfile

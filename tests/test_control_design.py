@@ -4,7 +4,7 @@ import pytest
 
 from autopilot.control.stability import PAPER_GAINS
 from autopilot.params import Params
-from autopilot.vehicle import gains_from
+from autopilot.control.from_params import gains_from
 from analysis.step_response import fly_step, metrics
 from analysis.tune import design, inner_loop_margins, rounded
 
