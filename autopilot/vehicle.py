@@ -1,9 +1,11 @@
-"""The autopilot core: modes, arming, failsafes and the control cascade, as pure logic.
+"""The autopilot core: arming, mode changes, failsafes and the schedule, as pure logic.
 
 `Autopilot.step(state, t)` takes the vehicle state and the simulator time and returns the
 actuator commands; commands from ground stations are methods returning (accepted, reason).
 Everything a ground station sees (mode, armed, mission progress, events for STATUSTEXT) is
-readable state. No sockets, no clock: the MAVLink services and the HIL link drive it.
+readable state. No sockets, no clock: the MAVLink services and the HIL link drive it. What each
+mode does (on entry, at the navigation rate, at the control rate) is its class in
+`autopilot.modes`; the vehicle runs the current one and mixes its commands onto the elevons.
 """
 from __future__ import annotations
 
@@ -20,8 +22,9 @@ from .control.from_params import gains_from, limits_from, retune
 from .control.stability import StabilityController, mix_elevons
 from .fence import Fence
 from .guidance.follower import PathFollower, cross_track_error
-from .mission import FENCE, MISSION, RALLY, MissionItem, PlanStore
-from .navigator import GotoTask, LoiterTask, MissionRunner, NavOutput, NavState, TakeoffTask, at_rest, on_ground
+from .mission import FENCE, MISSION, MissionItem, PlanStore
+from .modes.base import Mode
+from .navigator import MissionRunner, NavOutput, NavState, at_rest, on_ground
 from .params import Params
 
 # Navigation (the mission, the task, path following) and the failsafe checks run at 10 Hz, the
@@ -74,8 +77,8 @@ class Autopilot:
         self.events: list[tuple[int, str]] = []  # (MAV_SEVERITY, text) for STATUSTEXT
         self.reached: list[int] = []             # MISSION_ITEM_REACHED to send
         self.telemetry = Telemetry()
-        self.runner: MissionRunner | None = None
-        self.task = None                         # the non-AUTO mode's task
+        self.runner: MissionRunner | None = None  # AUTO's mission, kept across mode changes
+        self.task = None                          # what the other navigated modes fly
         self.stick = (0.0, 0.0, 0.0, 0.0)        # roll, pitch, throttle (0..1), yaw; -1..1
         self.stick_time: float | None = None
         self.airspeed_target: float | None = None  # DO_CHANGE_SPEED override
@@ -95,7 +98,8 @@ class Autopilot:
         else:
             retune(self.control, p)
         self.follower = PathFollower(p.si("NAV_CHI_INF_DEG"), p["NAV_K_PATH"], p["NAV_K_ORBIT"])
-        self._travel = p.si("SERVO_TRAVEL")  # read every step: looked up once per parameter change
+        # rad, the elevons' travel: read every step, so looked up once per parameter change
+        self.surface_travel = p.si("SERVO_TRAVEL")
         self._params_version = p.version
 
     def say(self, severity: int, text: str) -> None:
@@ -134,8 +138,8 @@ class Autopilot:
             probs.append("no battery monitor")
         elif self.battery.voltage < p["BATT_ARM_VOLT"]:
             probs.append(f"battery {self.battery.voltage:.1f} V below BATT_ARM_VOLT {p['BATT_ARM_VOLT']:.1f}")
-        if self.mode == M.AUTO and len(self.plans.get(MISSION)) <= 1:
-            probs.append("AUTO with no mission")
+        if (why := self.flight_mode.arming_problem(self)) is not None:
+            probs.append(why)
         return probs
 
     def arm(self, force: bool = False) -> tuple[bool, str]:
@@ -151,8 +155,7 @@ class Autopilot:
         self.failsafe.clear()
         self._replan()
         self.say(mavlink.MAV_SEVERITY_INFO, "Throttle armed")
-        if self.mode == M.AUTO:
-            self._enter_mode(M.AUTO)
+        self.flight_mode.on_arm(self)
         return True, "armed"
 
     def disarm(self, force: bool = False) -> tuple[bool, str]:
@@ -167,59 +170,36 @@ class Autopilot:
         self.say(mavlink.MAV_SEVERITY_INFO, "Throttle disarmed")
         return True, "disarmed"
 
-    def set_mode(self, mode: int) -> tuple[bool, str]:
-        if mode not in M.NAMES:
-            return False, f"unknown mode {mode}"
-        if mode in M.NEEDS_POSITION and (self.state is None or self.home is None):
-            return False, f"{M.mode_name(mode)} needs a position estimate"
-        if mode == M.AUTO and len(self.plans.get(MISSION)) <= 1:
-            return False, "AUTO: no mission stored"
-        self._enter_mode(mode)
-        return True, M.mode_name(mode)
+    @property
+    def flight_mode(self) -> Mode:
+        """The current mode's class instance (`mode` is its number)."""
+        return M.MODES[self.mode]
 
-    def _enter_mode(self, mode: int) -> None:
+    def set_mode(self, mode: int) -> tuple[bool, str]:
+        """A ground station's mode change: refused when the mode cannot fly now."""
+        new = M.MODES.get(mode)
+        if new is None:
+            return False, f"unknown mode {mode}"
+        if (why := new.refusal(self)) is not None:
+            return False, why
+        self.enter_mode(mode)
+        return True, new.name
+
+    def enter_mode(self, mode: int) -> None:
+        """Switch to `mode` with no questions asked: the vehicle's own changes (a failsafe, the
+        end of a mission) and set_mode once it has agreed. Re-entering starts the mode afresh."""
+        new = M.MODES[mode]
         changed = mode != self.mode
         self.mode = mode
         self.control.reset()
         self._replan()
-        st = self.state
-        p = self.params
         self.task = None
-        if mode == M.AUTO:
-            if (self.runner is None or self.runner.items is not self.plans.get(MISSION)
-                    or self.runner.finished):
-                self.runner = MissionRunner(p, self.plans.get(MISSION), self.home)
-            else:
-                self.runner.task = None  # resume the current item afresh
-        elif st is not None and self.home is not None:
-            if mode == M.RTL:
-                self.task = GotoTask(p, st.pos, self._rtl_point(), p["WP_LOITER_RAD"])
-            elif mode in (M.LOITER, M.CIRCLE):
-                self.task = LoiterTask((st.pos[0], st.pos[1], st.pos[2]), p["WP_LOITER_RAD"], 1)
-            elif mode == M.TAKEOFF:
-                self.task = TakeoffTask(p, p["TKOFF_ALT"], st.yaw)
+        new.enter(self)
         if changed:
-            self.say(mavlink.MAV_SEVERITY_INFO, f"Mode {M.mode_name(mode)}")
-
-    def _rtl_point(self):
-        from .fence import nearest_rally, rally_points
-        alt = self.params["RTL_ALTITUDE"]
-        pts = rally_points(self.plans.get(RALLY), self.home) if self.plans.get(RALLY) else []
-        n, e, _ = nearest_rally(self.state.pos, pts) if pts else (0.0, 0.0, 0.0)
-        return (n, e, -alt)
+            self.say(mavlink.MAV_SEVERITY_INFO, f"Mode {new.name}")
 
     def guided_goto(self, lat: float, lon: float, alt_rel: float) -> tuple[bool, str]:
-        if self.state is None or self.home is None:
-            return False, "no position estimate"
-        if not (math.isfinite(lat) and math.isfinite(lon) and math.isfinite(alt_rel)
-                and -90 <= lat <= 90 and -180 <= lon <= 180):
-            return False, f"guided point refused: {lat}, {lon}, {alt_rel}"
-        point = geodetic_to_ned(self.home, lat, lon, self.home.alt_m + alt_rel)
-        if math.hypot(point[0], point[1]) > 50_000:
-            return False, "guided point more than 50 km from home"
-        self._enter_mode(M.GUIDED)
-        self.task = GotoTask(self.params, self.state.pos, point, self.params["WP_LOITER_RAD"])
-        return True, "guided"
+        return M.MODES[M.GUIDED].goto(self, lat, lon, alt_rel)
 
     def change_speed(self, airspeed: float) -> tuple[bool, str]:
         p = self.params
@@ -266,7 +246,7 @@ class Autopilot:
         if t >= self._nav_due or self._nav is None:
             self._nav_due = t + NAV_PERIOD_S - 1e-9  # (a float sum of 0.02 s steps lands a hair short)
             self._failsafes(t)
-            out = self._navigate(st)
+            out = self.flight_mode.navigate(self, st)
             self._nav = (out, self._guide(st, out))
         out, guidance = self._nav
         act = self._fly(st, out, guidance, dt)
@@ -288,72 +268,11 @@ class Autopilot:
             out.altitude = cmd.altitude_m
         return cmd
 
-    def _navigate(self, st: NavState) -> NavOutput:
-        if self.mode == M.AUTO and self.runner is not None and self.armed:
-            out, ev = self.runner.update(st)
-            for text in ev.messages:
-                self.say(mavlink.MAV_SEVERITY_INFO, text)
-            for seq in ev.reached:
-                self.reached.append(seq)
-                self.say(mavlink.MAV_SEVERITY_INFO, f"Reached waypoint #{seq}")
-            if ev.speed is not None:
-                self.airspeed_target = ev.speed
-            if ev.home_changed is not None:
-                self.set_home(ev.home_changed)
-                self.runner.home = self.home
-            if ev.finished and not ev.landed:
-                self.say(mavlink.MAV_SEVERITY_INFO, "Mission complete: loitering")
-                self._enter_mode(M.LOITER)
-                return self.task.update(st)
-            return out
-        if self.task is not None:
-            return self.task.update(st)
-        return NavOutput(altitude=st.altitude)
-
     def _fly(self, st: NavState, out: NavOutput, guidance, dt: float) -> Actuators:
-        p, c = self.params, self.control
-        travel = self._travel
         if not self.armed or self.landed_time is not None:  # landed: motor off until disarmed
             return Actuators(0.0, 0.0, 0.0, False)
-        if self.mode == M.MANUAL:
-            r, pi, thr, _ = self.stick
-            left, right = mix_elevons(-pi * travel, r * travel, travel)
-            return Actuators(left, right, thr, False)
-        cruise = self.airspeed_target or p["AIRSPEED_CRUISE"]
-        if self.mode in (M.FBWA, M.STABILIZE):
-            r, pi, thr, _ = self.stick
-            roll_cmd = r * p.si("ROLL_LIMIT_DEG")
-            pitch_cmd = pi * (p.si("PTCH_LIM_MAX_DEG") if pi > 0 else -p.si("PTCH_LIM_MIN_DEG"))
-            throttle = thr
-            launch = False
-        else:
-            airspeed_cmd = out.airspeed or cruise
-            if out.roll is not None:
-                roll_cmd = out.roll
-            elif guidance is not None:
-                roll_cmd = c.course_to_roll(dt, guidance.course_rad, st.course, guidance.roll_ff_rad)
-            else:
-                roll_cmd = 0.0
-            if out.altitude is None:
-                out.altitude = st.altitude
-            if out.pitch is not None:
-                pitch_cmd = out.pitch
-            else:
-                pitch_cmd = c.altitude_to_pitch(dt, out.altitude, st.altitude, st.climb_rate, st.airspeed)
-            if out.throttle is not None:
-                throttle = out.throttle
-            else:
-                throttle = c.airspeed_to_throttle(dt, airspeed_cmd, st.airspeed)
-            launch = out.launch
-            tel = self.telemetry
-            tel.target_altitude, tel.target_airspeed = out.altitude, airspeed_cmd
-            tel.alt_error, tel.aspd_error = out.altitude - st.altitude, airspeed_cmd - st.airspeed
-            if out.target is not None:
-                tel.wp_dist = math.hypot(out.target[0] - st.pos[0], out.target[1] - st.pos[1])
-                tel.target_bearing = math.atan2(out.target[1] - st.pos[1], out.target[0] - st.pos[0])
-        elevator, aileron = c.attitude(dt, st.roll, st.pitch, st.p, st.q, st.r, st.airspeed, roll_cmd, pitch_cmd)
-        self.telemetry.nav_roll, self.telemetry.nav_pitch = roll_cmd, pitch_cmd
-        left, right = mix_elevons(elevator, aileron, travel)
+        elevator, aileron, throttle, launch = self.flight_mode.fly(self, st, out, guidance, dt)
+        left, right = mix_elevons(elevator, aileron, self.surface_travel)
         return Actuators(left, right, throttle, launch)
 
     def _landing_bookkeeping(self, st: NavState, out: NavOutput, t: float) -> None:
@@ -419,7 +338,7 @@ class Autopilot:
             self.say(mavlink.MAV_SEVERITY_WARNING, detail)
         if action == 1:
             if self.mode != M.RTL:
-                self._enter_mode(M.RTL)
+                self.enter_mode(M.RTL)
         elif action != 0:
             self._land_now()
 
@@ -427,7 +346,7 @@ class Autopilot:
         """Land: through the mission's DO_LAND_START if there is one, else at home from here."""
         items = self.plans.get(MISSION)
         if self.runner is not None and self.runner.items is items and self.runner.jump_to_land_start():
-            self._enter_mode(M.AUTO)
+            self.enter_mode(M.AUTO)
             return
         h = self.home
         landing = (MissionItem(0, mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL, lat_deg=h.lat_deg,
@@ -435,7 +354,7 @@ class Autopilot:
                    MissionItem(1, mavlink.MAV_CMD_NAV_LAND, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
                                lat_deg=h.lat_deg, lon_deg=h.lon_deg, alt_m=0.0))
         self.runner = MissionRunner(self.params, landing, h)
-        self.mode = M.AUTO
+        self.mode = M.AUTO  # (not enter_mode: AUTO's entry would fly the stored mission instead)
         self.task = None
         self.control.reset()
         self._replan()
