@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot import modes as M
-from autopilot.navigator import NAV_COMMANDS
+from autopilot.mission import NAV_COMMANDS
 from autopilot.services.gcs import GcsSession, VehicleHub
 from autopilot.vehicle import Autopilot
 from sitl.simulator import DEFAULT_HOME, Simulator

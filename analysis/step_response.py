@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 from autopilot.control.stability import StabilityController, mix_elevons
 from autopilot.params import Params
-from autopilot.vehicle import gains_from, limits_from
+from autopilot.control.from_params import gains_from, limits_from
 from sitl.simulator import Simulator
 
 PAPER_TABLE = {  # the paper's step-response table
