@@ -28,3 +28,35 @@ def uav_gcs():
         return subprocess.run([sys.executable, "-m", "gcs_tools", *args], capture_output=True, text=True,
                               timeout=timeout)
     return run
+
+
+# `make test-fast` runs `pytest -m "not slow"`: the pure cores' tests. Slow are the end-to-end
+# modules (processes, sockets, clients, whole flights) and a few long tests of core modules; the
+# mission files collected by the plugin are slow too. One list, so a new module is fast unless
+# it is named here (or marks itself with @pytest.mark.slow).
+SLOW_MODULES = {
+    "test_cli", "test_compare_paths", "test_docker", "test_e2e_mavproxy", "test_e2e_mavsdk", "test_e2e_persistence",
+    "test_e2e_pymavlink", "test_e2e_signing", "test_failsafes_lockstep", "test_fuzz", "test_link_drops",
+    "test_lossy_link", "test_mission_check", "test_missions_lockstep", "test_montecarlo", "test_pytest_plugin",
+    "test_security", "test_sim_link_loss", "test_soak", "test_trim_modes", "test_up",
+}
+SLOW_TESTS = (
+    "tests/test_wind.py::test_dryden_psd_matches_analytic",
+    "tests/test_wind.py::test_dryden_std_matches_sigma",
+    "tests/test_simulator.py::test_compiled_and_python_physics_fly_the_same_flight",
+    "tests/test_param_service.py::test_garbage_never_raises_and_never_stores_an_invalid_value",
+    "tests/test_persistence.py::test_sigkill_mid_write_leaves_old_or_new_never_partial",
+    "tests/test_fuzz_core.py::test_session_survives_every_message_with_hostile_fields_while_flying",
+)
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "slow: end-to-end or long; left out of `make test-fast`")
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        module = item.nodeid.split("::", 1)[0]
+        if (module.startswith("missions/") or module.rsplit("/", 1)[-1].removesuffix(".py") in SLOW_MODULES
+                or item.nodeid.startswith(SLOW_TESTS)):
+            item.add_marker(pytest.mark.slow)
