@@ -273,6 +273,10 @@ _EQUAL = ("completed", "landed", "crashed")
 EXPECT_KEYS = (*_EQUAL, "waypoints", "reached_sequence", *_AT_MOST, *_AT_LEAST, "statustext")
 
 
+def _fig(v) -> str:
+    return f"{v:.2f}" if isinstance(v, float) else str(v)
+
+
 def evaluate(report: Report, expect_doc: dict) -> list[Outcome]:
     """Every expectation of the [expect] table, in the file's order (an aircraft that is not
     expected to crash must not: `crashed = false` is implied)."""
@@ -296,11 +300,11 @@ def evaluate(report: Report, expect_doc: dict) -> list[Outcome]:
         elif key in _AT_MOST:
             v = d[_AT_MOST[key]]
             ok = v is not None and v <= want
-            out.append(Outcome(key, ok, f"{_AT_MOST[key]} = {v} {'within' if ok else 'exceeds'} {want}"))
+            out.append(Outcome(key, ok, f"{_AT_MOST[key]} = {_fig(v)} {'within' if ok else 'exceeds'} {want}"))
         elif key in _AT_LEAST:
             v = d[_AT_LEAST[key]]
             ok = v is not None and v >= want
-            out.append(Outcome(key, ok, f"{_AT_LEAST[key]} = {v} {'at least' if ok else 'below'} {want}"))
+            out.append(Outcome(key, ok, f"{_AT_LEAST[key]} = {_fig(v)} {'at least' if ok else 'below'} {want}"))
         elif key == "statustext":
             missing = [t for t in want if not any(t in seen for seen in report.statustext)]
             out.append(Outcome(key, not missing, f"no STATUSTEXT containing {missing[0]!r}" if missing

@@ -80,7 +80,8 @@ class Expectation(pytest.Item):
         if error is not None:
             raise ExpectationFailed(f"{self.parent.path.name}: not flown: {error}")
         o = outcomes[self.name]
-        self.user_properties.append(("measured", o.text))
+        self.user_properties.append(("measured", o.text))  # in --junitxml reports
+        self.add_report_section("call", "measured", o.text)  # shown by -rP
         if not o.passed:
             raise ExpectationFailed(f"{self.parent.path.name}: {o.text} (end: {report.end_reason}; "
                                     f"last STATUSTEXTs {report.statustext[-4:]})")
