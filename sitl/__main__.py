@@ -58,12 +58,11 @@ def _speedup(text: str) -> float | None:
 
 
 def _home(text: str):
-    from uavmath.geodesy import Home
+    from .locations import resolve
     try:
-        lat, lon, alt = (float(x) for x in text.split(","))
-        return Home(lat, lon, alt)
+        return resolve(text)
     except ValueError as e:
-        raise argparse.ArgumentTypeError(f"home {text!r}: LAT,LON,ALT in degrees and metres ({e})") from None
+        raise argparse.ArgumentTypeError(str(e)) from None
 
 
 def _wind(text: str):
@@ -80,7 +79,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--autopilot", default="udpout:127.0.0.1:14560",
                         help="where the autopilot's HIL link listens (udpout:HOST:PORT)")
     parser.add_argument("--speedup", type=_speedup, default=1.0, help="real time x N, or 'max' for lockstep")
-    parser.add_argument("--home", type=_home, default=None, help="LAT,LON,ALT of the launch point")
+    parser.add_argument("--home", "-L", "--location", type=_home, default=None, dest="home",
+                        help="LAT,LON,ALT[,HEADING] of the launch point (any sign), or a name from "
+                             "sitl/data/locations.txt as sim_vehicle.py -L takes it (CMAC, Kingaroy, ...)")
     parser.add_argument("--wind", type=_wind, default=(0.0, 0.0, 0.0), help="SPEED,FROM_DEG[,TURBULENCE_W20]")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--duration", type=float, default=None, help="stop after this many simulated seconds")
@@ -97,7 +98,9 @@ def main(argv: list[str] | None = None) -> int:
     p_bench.add_argument("--seconds", type=float, default=20.0, help="simulated seconds per repeat")
     p_bench.add_argument("--repeats", type=int, default=5)
     p_bench.add_argument("--json", action="store_true")
-    args = parser.parse_args(argv)
+    from .locations import join_negative_values
+    args = parser.parse_args(join_negative_values(sys.argv[1:] if argv is None else list(argv),
+                                                  ("--home", "-L", "--location")))
     try:
         af = load_airframe(args.airframe)
         if args.command is None:
@@ -144,7 +147,11 @@ def _run(af, args) -> int:
         raise ValueError(f"--autopilot {args.autopilot}: the HIL link is udpout:HOST:PORT")
     speed, from_deg, w20 = args.wind
     wind = WindModel(random.Random(f"{args.seed}/wind"), WindModel.steady_from(speed, from_deg), w20_mps=w20)
-    sim = Simulator(af, home=args.home or DEFAULT_HOME, seed=args.seed, wind=wind)
+    if args.home is None:
+        sim = Simulator(af, home=DEFAULT_HOME, seed=args.seed, wind=wind)
+    else:
+        sim = Simulator(af, home=args.home.home, seed=args.seed, wind=wind,
+                        heading_rad=math.radians(args.home.heading_deg))
     return run(sim, url, args.speedup, args.duration)
 
 
