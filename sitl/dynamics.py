@@ -2,10 +2,8 @@
 
 The simulator and the trim and linearisation tools all call this one function, so what is trimmed
 and analysed is exactly what is flown. It and the integrator are compiled kernels (see jit.py):
-plain functions of the state tuple, the held inputs and one airframe's constants. State (19 floats):
-    0-12  rigid body (see rigid_body.py)
-    13,14 left elevon angle and rate    15,16 right elevon angle and rate
-    17    motor speed omega (rad/s)     18    battery charge drawn (A h)
+plain functions of the state tuple, the held inputs and one airframe's constants. The state's 19
+slots (rigid body, elevons, motor, battery charge) are named in state.py.
 """
 from __future__ import annotations
 
@@ -18,10 +16,10 @@ from .jit import jit, packed
 from .propulsion import PropulsionConstants, propulsion_constants, propulsion_state
 from .rigid_body import Inertia, dcm, inertia_of, normalized, rigid_body_derivative
 from .servos import ServoConstants, accel as servo_accel, clamp as servo_clamp, servo_constants
+from .state import (I_CHARGE, I_LEFT, I_LEFT_RATE, I_OMEGA, I_P, I_PD, I_PE, I_PN, I_Q, I_Q0, I_Q1, I_Q2,
+                    I_Q3, I_R, I_RIGHT, I_RIGHT_RATE, I_U, I_V, I_W)
 
 G = 9.80665
-N_STATE = 19
-I_LEFT, I_RIGHT, I_OMEGA, I_CHARGE = 13, 15, 17, 18
 
 
 class Inputs(NamedTuple):
@@ -71,19 +69,19 @@ def model_constants(af: Airframe):
 
 @jit
 def derivative(mc, x, inp: Inputs):
-    """(dx/dt as a 19-tuple, Aux at x); mc from model_constants."""
+    """(dx/dt as a tuple in state order, Aux at x); mc from model_constants."""
     m = mc[0]
-    r = dcm(x[6], x[7], x[8], x[9])
+    r = dcm(x[I_Q0], x[I_Q1], x[I_Q2], x[I_Q3])
     r0, r1, r2, r3, r4, r5, r6, r7, r8 = r
     left_cmd, right_cmd, throttle, v_battery, wn, we, wd, rho = inp
     # Air-relative velocity in body axes: body velocity minus the wind rotated into the body.
-    ur = x[3] - (r0 * wn + r3 * we + r6 * wd)
-    vr = x[4] - (r1 * wn + r4 * we + r7 * wd)
-    wr = x[5] - (r2 * wn + r5 * we + r8 * wd)
+    ur = x[I_U] - (r0 * wn + r3 * we + r6 * wd)
+    vr = x[I_V] - (r1 * wn + r4 * we + r7 * wd)
+    wr = x[I_W] - (r2 * wn + r5 * we + r8 * wd)
     left, right, omega = x[I_LEFT], x[I_RIGHT], x[I_OMEGA]
     de, da = 0.5 * (left + right), 0.5 * (left - right)  # servos.unmix_elevons
     fxa, fya, fza, la, ma, na, va, alpha, beta = aero_loads(
-        m.aero, rho, ur, vr, wr, x[10], x[11], x[12], de, da)
+        m.aero, rho, ur, vr, wr, x[I_P], x[I_Q], x[I_R], de, da)
     omega_dot, thrust, motor_torque, _, motor_current, battery_current, _ = propulsion_state(
         m.propulsion, omega, throttle, v_battery, ur, rho)
     gfx, gfy, gfz, glx, gly, glz, touching = contact_loads(m.ground, x, r)
@@ -95,7 +93,7 @@ def derivative(mc, x, inp: Inputs):
         m.inertia, x, r,
         fx + mg * r6, fy + mg * r7, fz + mg * r8,
         la - motor_torque + glx, ma + gly, na + glz, omega)
-    left_rate, right_rate = x[I_LEFT + 1], x[I_RIGHT + 1]
+    left_rate, right_rate = x[I_LEFT_RATE], x[I_RIGHT_RATE]
     dx = (b0, b1, b2, b3, b4, b5, b6, b7, b8, b9, b10, b11, b12,
           left_rate, servo_accel(m.servos, left, left_rate, left_cmd),
           right_rate, servo_accel(m.servos, right, right_rate, right_cmd),
@@ -108,7 +106,7 @@ def derivative(mc, x, inp: Inputs):
 
 @jit
 def _stage(x, h: float, k):
-    """x + h k for the 19-float state, spelled out (tuples, for the compiler and for speed)."""
+    """x + h k for the N_STATE-float state, spelled out (tuples, for the compiler and for speed)."""
     x0, x1, x2, x3, x4, x5, x6, x7, x8, x9, x10, x11, x12, x13, x14, x15, x16, x17, x18 = x
     k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18 = k
     return (x0 + h * k0, x1 + h * k1, x2 + h * k2, x3 + h * k3, x4 + h * k4, x5 + h * k5, x6 + h * k6,
@@ -131,11 +129,11 @@ def rk4(mc, x, inp: Inputs, dt: float):
 @jit
 def _limits(m: ModelConstants, x):
     """After a step: unit quaternion, servo travel and rate limits, a motor that does not reverse."""
-    q0, q1, q2, q3 = normalized(x[6], x[7], x[8], x[9])
-    left, left_rate = servo_clamp(m.servos, x[I_LEFT], x[I_LEFT + 1])
-    right, right_rate = servo_clamp(m.servos, x[I_RIGHT], x[I_RIGHT + 1])
+    q0, q1, q2, q3 = normalized(x[I_Q0], x[I_Q1], x[I_Q2], x[I_Q3])
+    left, left_rate = servo_clamp(m.servos, x[I_LEFT], x[I_LEFT_RATE])
+    right, right_rate = servo_clamp(m.servos, x[I_RIGHT], x[I_RIGHT_RATE])
     omega = x[I_OMEGA] if x[I_OMEGA] > 0.0 else 0.0
-    return (x[0], x[1], x[2], x[3], x[4], x[5], q0, q1, q2, q3, x[10], x[11], x[12],
+    return (x[I_PN], x[I_PE], x[I_PD], x[I_U], x[I_V], x[I_W], q0, q1, q2, q3, x[I_P], x[I_Q], x[I_R],
             left, left_rate, right, right_rate, omega, x[I_CHARGE])
 
 
@@ -160,7 +158,7 @@ def integrate(mc, x, inputs: tuple, dt: float, n: int):
 
 class Model:
     """One airframe's model for the analysis tools (trim, linearisation): the derivative of any
-    sequence of 19 numbers, with the constants gathered once."""
+    sequence of N_STATE numbers, with the constants gathered once."""
 
     def __init__(self, af: Airframe) -> None:
         self.af = af

@@ -15,6 +15,7 @@ from typing import NamedTuple
 from .airframe import Airframe
 from .jit import jit
 from .rigid_body import dcm
+from .state import I_P, I_PD, I_Q, I_Q0, I_Q1, I_Q2, I_Q3, I_R, I_U, I_V, I_W
 
 _FRICTION_SMOOTHING = 0.05  # m/s: below this slip speed friction fades linearly, avoiding chatter
 
@@ -42,11 +43,11 @@ def ground_constants(af: Airframe) -> GroundConstants:
 def contact_loads(g: GroundConstants, x, r):
     """(Fx, Fy, Fz, L, M, N) in body axes from all contact points, and whether any point touches.
     x is the state, r the body->NED rotation of its quaternion."""
-    pd = x[2]
+    pd = x[I_PD]
     if pd < g.clear_above:
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, False
-    p, q, rr = x[10], x[11], x[12]
-    u, v, w = x[3], x[4], x[5]
+    p, q, rr = x[I_P], x[I_Q], x[I_R]
+    u, v, w = x[I_U], x[I_V], x[I_W]
     r0, r1, r2, r3, r4, r5, r6, r7, r8 = r
     fx = fy = fz = mx = my = mz = 0.0
     touching = False
@@ -85,10 +86,10 @@ def contact_loads(g: GroundConstants, x, r):
 @jit
 def any_touching(g: GroundConstants, x) -> bool:
     """Whether any contact point of state x is at or below the ground (cheap check, no loads)."""
-    pd = x[2]
+    pd = x[I_PD]
     if pd < g.clear_above:
         return False
-    r = dcm(x[6], x[7], x[8], x[9])
+    r = dcm(x[I_Q0], x[I_Q1], x[I_Q2], x[I_Q3])
     r6, r7, r8 = r[6], r[7], r[8]
     for bx, by, bz in g.points:
         if pd + r6 * bx + r7 * by + r8 * bz > 0.0:

@@ -17,6 +17,7 @@ from uavmath.rotations import euler_to_quat, quat_to_euler
 
 from .airframe import Airframe
 from .dynamics import Model
+from .state import I_LEFT, I_OMEGA, I_RIGHT, I_U, QUAT, RATES, VEL_BODY
 from .trim import TrimCondition, trimmed_point
 
 STATE_NAMES = ("u", "v", "w", "p", "q", "r", "roll", "pitch", "yaw")
@@ -26,21 +27,21 @@ LATERAL = (1, 3, 5, 6)
 
 def _euler_derivative(model: Model, x0: list[float], inp, y: np.ndarray) -> np.ndarray:
     x = list(x0)
-    x[3:6] = y[0:3]
-    x[10:13] = y[3:6]
+    x[VEL_BODY] = y[0:3]
+    x[RATES] = y[3:6]
     phi, theta, psi = y[6:9]
-    x[6:10] = euler_to_quat(phi, theta, psi)
+    x[QUAT] = euler_to_quat(phi, theta, psi)
     dx = model.derivative(x, inp)
     p, q, r = y[3:6]
     sp, cp, ct, tt = math.sin(phi), math.cos(phi), math.cos(theta), math.tan(theta)
-    return np.array([dx[3], dx[4], dx[5], dx[10], dx[11], dx[12],
+    return np.array([*dx[VEL_BODY], *dx[RATES],
                      p + tt * (q * sp + r * cp), q * cp - r * sp, (q * sp + r * cp) / ct])
 
 
 def linearise(af: Airframe, cond: TrimCondition):
     """(A matrix 9x9 over STATE_NAMES, trim result)."""
     result, model, x0, inp = trimmed_point(af, cond)
-    y0 = np.array([*x0[3:6], *x0[10:13], *quat_to_euler(*x0[6:10])])
+    y0 = np.array([*x0[VEL_BODY], *x0[RATES], *quat_to_euler(*x0[QUAT])])
     steps = np.array([1e-3, 1e-3, 1e-3, 1e-4, 1e-4, 1e-4, 1e-5, 1e-5, 1e-5])
     a = np.zeros((9, 9))
     for j, h in enumerate(steps):
@@ -58,16 +59,15 @@ def control_derivatives(af: Airframe, cond: TrimCondition) -> np.ndarray:
     """
     from .propulsion import steady_omega
     from .servos import mix_elevons
-    from .dynamics import I_LEFT, I_OMEGA, I_RIGHT
     result, model, x0, inp0 = trimmed_point(af, cond)
-    y0 = np.array([*x0[3:6], *x0[10:13], *quat_to_euler(*x0[6:10])])
+    y0 = np.array([*x0[VEL_BODY], *x0[RATES], *quat_to_euler(*x0[QUAT])])
     z = result.unknowns
     de0, da0 = z[3], z[4]
 
     def f(de: float, da: float, thr: float) -> np.ndarray:
         x = list(x0)
         x[I_LEFT], x[I_RIGHT] = mix_elevons(de, da)
-        x[I_OMEGA] = steady_omega(af, thr, inp0.v_battery, x0[3], inp0.rho)
+        x[I_OMEGA] = steady_omega(af, thr, inp0.v_battery, x0[I_U], inp0.rho)
         return _euler_derivative(model, x, inp0._replace(throttle=thr), y0)
 
     b = np.zeros((9, 3))

@@ -1,6 +1,7 @@
 """6-DOF rigid-body equations of motion: flat earth, NED position, body velocity, quaternion attitude.
 
-State (13 floats): pn pe pd | u v w (body, m/s) | q0 q1 q2 q3 (body->NED) | p q r (body, rad/s).
+State: the first 13 slots of the simulator's state (state.py), pn pe pd | u v w (body, m/s) |
+q0 q1 q2 q3 (body->NED) | p q r (body, rad/s).
 Rotational dynamics use the full inertia tensor: omega_dot = J^-1 (M - omega x J omega).
 """
 from __future__ import annotations
@@ -11,6 +12,7 @@ from uavmath.rotations import quat_normalize, quat_to_dcm
 
 from .airframe import Airframe
 from .jit import jit
+from .state import I_P, I_Q, I_Q0, I_Q1, I_Q2, I_Q3, I_R, I_U, I_V, I_W
 
 # The attitude conventions of uavmath, compiled for the kernels (the Python versions stay as they
 # are for everyone else: calling a compiled function from Python costs more than these do).
@@ -49,14 +51,14 @@ def _inverse3(m: tuple[float, ...]) -> tuple[float, ...]:
 @jit
 def rigid_body_derivative(inertia: Inertia, x, r, fx: float, fy: float, fz: float,
                           mx: float, my: float, mz: float, rotor_omega: float = 0.0):
-    """Time derivative of the 13-float state under body forces (N) and moments (N m), a tuple.
+    """Time derivative of the rigid body's 13 slots (in state order) under body forces (N) and moments (N m), a tuple.
 
     r is the body->NED rotation of x's quaternion (passed in because the caller already has it).
     rotor_omega adds the propeller's angular momentum (spinning about +x) to the gyroscopic terms.
     """
-    u, v, w = x[3], x[4], x[5]
-    q0, q1, q2, q3 = x[6], x[7], x[8], x[9]
-    p, q, rr = x[10], x[11], x[12]
+    u, v, w = x[I_U], x[I_V], x[I_W]
+    q0, q1, q2, q3 = x[I_Q0], x[I_Q1], x[I_Q2], x[I_Q3]
+    p, q, rr = x[I_P], x[I_Q], x[I_R]
     r0, r1, r2, r3, r4, r5, r6, r7, r8 = r
     m = inertia.mass
     j0, j1, j2, j3, j4, j5, j6, j7, j8 = inertia.j

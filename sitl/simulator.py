@@ -3,7 +3,8 @@
 Every wind step (50 Hz): atmosphere -> wind -> battery voltage, held over the wind step's physics
 steps; each physics step (200 Hz): RK4 of the 19-float state (actuators, propulsion, aerodynamics,
 ground and rigid body inside, see dynamics.py) -> limits -> ground and crash check. The physics
-steps between wind updates run as one compiled kernel call (dynamics.integrate). Time is a step
+steps between wind updates run as one compiled kernel call (dynamics.integrate). The state's slots
+are named in state.py. Time is a step
 counter times dt, so no clock is read and the same seed gives the same flight. The exchange with an
 autopilot (sample sensors, take commands) happens at any multiple of dt.
 """
@@ -15,13 +16,15 @@ from typing import NamedTuple
 
 from uavmath.atmosphere import isa
 from uavmath.geodesy import Home, ned_to_geodetic
-from uavmath.rotations import euler_to_quat, ned_to_body, quat_to_dcm, quat_to_euler, yaw_of
+from uavmath.rotations import body_to_ned, euler_to_quat, ned_to_body, quat_to_dcm, quat_to_euler, yaw_of
 
 from .airframe import Airframe, load_airframe
 from .battery import terminal_voltage
-from .dynamics import I_CHARGE, I_LEFT, I_OMEGA, I_RIGHT, N_STATE, Aux, Inputs, derivative, integrate, model_constants
+from .dynamics import Aux, Inputs, derivative, integrate, model_constants
 from .ground import crash_reason, resting_depth
 from .sensors import SensorReadings, Sensors
+from .state import (I_CHARGE, I_LEFT_RATE, I_OMEGA, I_P, I_PD, I_Q, I_Q0, I_Q1, I_Q2, I_Q3, I_R,
+                    I_RIGHT_RATE, I_U, I_V, I_W, N_STATE, POS, QUAT, RATES, VEL_BODY)
 from .wind import WindModel
 
 DEFAULT_HOME = Home(23.1586, 113.3540, 20.0)  # South China Agricultural University, Guangzhou
@@ -90,8 +93,8 @@ class Simulator:
         self._wind_ned = self.wind.steady_ned
         q = euler_to_quat(0.0, 0.0, heading_rad)
         x = [0.0] * N_STATE
-        x[2] = resting_depth(self.af)
-        x[6:10] = q
+        x[I_PD] = resting_depth(self.af)
+        x[QUAT] = q
         x[I_CHARGE] = (1.0 - battery_charge) * self.af.batt_C
         self.x = x
         self._aux: Aux | None = None     # derived quantities at the present state, computed on demand
@@ -122,7 +125,7 @@ class Simulator:
         if self.crashed or not self.aux.touching or self.groundspeed() > 1.0:
             return False
         af, x = self.af, self.x
-        _, _, psi = quat_to_euler(*x[6:10])
+        _, _, psi = quat_to_euler(*x[QUAT])
         wn, we, _ = self.wind.steady_ned  # a thrower faces the mean wind, not the gust of the moment
         if math.hypot(wn, we) > 1.0:
             psi = math.atan2(-we, -wn)
@@ -130,15 +133,11 @@ class Simulator:
         r = quat_to_dcm(*q)
         wn, we, wd = self._wind_ned
         # The thrower gives airspeed: ground velocity = airspeed along the nose + wind.
-        vn = r[0] * af.launch_speed + wn
-        ve = r[3] * af.launch_speed + we
-        vd = r[6] * af.launch_speed + wd
-        x[2] = -af.launch_height
-        x[3] = r[0] * vn + r[3] * ve + r[6] * vd
-        x[4] = r[1] * vn + r[4] * ve + r[7] * vd
-        x[5] = r[2] * vn + r[5] * ve + r[8] * vd
-        x[6:10] = q
-        x[10] = x[11] = x[12] = 0.0
+        an, ae, ad = body_to_ned(r, af.launch_speed, 0.0, 0.0)
+        x[I_PD] = -af.launch_height
+        x[VEL_BODY] = ned_to_body(r, an + wn, ae + we, ad + wd)
+        x[QUAT] = q
+        x[RATES] = 0.0, 0.0, 0.0
         self.held = False
         self._state_changed()
         return True
@@ -168,15 +167,14 @@ class Simulator:
             raise ValueError(f"no trim at {airspeed} m/s: " + "; ".join(result.problems))
         z = result.unknowns
         x, inp = trim_state(self.af, cond, z)
-        x[2] = -altitude_agl
+        x[I_PD] = -altitude_agl
         if heading_rad:
-            from uavmath.rotations import quat_to_euler as q2e
-            phi, theta, _ = q2e(*x[6:10])
-            x[6:10] = euler_to_quat(phi, theta, heading_rad)
-        wu, wv, ww = ned_to_body(quat_to_dcm(*x[6:10]), *self.wind.steady_ned)
-        x[3] += wu
-        x[4] += wv
-        x[5] += ww
+            phi, theta, _ = quat_to_euler(*x[QUAT])
+            x[QUAT] = euler_to_quat(phi, theta, heading_rad)
+        wu, wv, ww = ned_to_body(quat_to_dcm(*x[QUAT]), *self.wind.steady_ned)
+        x[I_U] += wu
+        x[I_V] += wv
+        x[I_W] += ww
         t = self.af.servo_travel
         self.set_controls(inp.left_cmd / t, inp.right_cmd / t, inp.throttle)
         self.held = False
@@ -196,7 +194,7 @@ class Simulator:
     def _environment(self) -> tuple[float, float, float, float, float]:
         """(battery terminal voltage, wind N, E, D, air density) at the present state."""
         x = self.x
-        _, _, rho = isa(self.home.alt_m - x[2])
+        _, _, rho = isa(self.home.alt_m - x[I_PD])
         start = self._start
         v_batt = terminal_voltage(self.af, x[I_CHARGE], start[0] if start else 0.0)
         wn, we, wd = self._wind_ned
@@ -238,8 +236,8 @@ class Simulator:
     def _update_wind(self) -> None:
         x = self.x
         # Held, the aircraft points nowhere in particular; the air still moves (sensors see it).
-        psi = 0.0 if self.held else yaw_of(x[6], x[7], x[8], x[9])
-        self._wind_ned = self.wind.step(self.steps * self.dt, self.wind_steps * self.dt, -x[2],
+        psi = 0.0 if self.held else yaw_of(x[I_Q0], x[I_Q1], x[I_Q2], x[I_Q3])
+        self._wind_ned = self.wind.step(self.steps * self.dt, self.wind_steps * self.dt, -x[I_PD],
                                         self._start[1], psi)
         self._aux = None
         self._env = self._environment()
@@ -260,33 +258,32 @@ class Simulator:
 
     def _check_crash(self) -> None:
         x = self.x
-        r = quat_to_dcm(*x[6:10])
-        sink = r[6] * x[3] + r[7] * x[4] + r[8] * x[5]
-        roll, pitch, _ = quat_to_euler(*x[6:10])
+        q = x[QUAT]
+        _, _, sink = body_to_ned(quat_to_dcm(*q), *x[VEL_BODY])
+        roll, pitch, _ = quat_to_euler(*q)
         reason = crash_reason(self.af, sink, roll, pitch)
         if reason is not None:
             self.crashed = True
             self.crash_reason = f"t={self.time_s:.2f} s: {reason}"
-            for i in (3, 4, 5, 10, 11, 12, I_OMEGA, I_LEFT + 1, I_RIGHT + 1):
+            for i in (I_U, I_V, I_W, I_P, I_Q, I_R, I_OMEGA, I_LEFT_RATE, I_RIGHT_RATE):
                 x[i] = 0.0
             self._state_changed()
 
     # --- outputs ------------------------------------------------------------------------------
     def groundspeed(self) -> float:
         x = self.x
-        return math.sqrt(x[3] ** 2 + x[4] ** 2 + x[5] ** 2)
+        return math.sqrt(x[I_U] ** 2 + x[I_V] ** 2 + x[I_W] ** 2)
 
     def truth(self) -> Truth:
         x, aux = self.x, self.aux
-        q = (x[6], x[7], x[8], x[9])
+        q = tuple(x[QUAT])
         r = quat_to_dcm(*q)
-        u, v, w = x[3], x[4], x[5]
-        vel_ned = (r[0] * u + r[1] * v + r[2] * w, r[3] * u + r[4] * v + r[5] * w, r[6] * u + r[7] * v + r[8] * w)
-        lat, lon, alt = ned_to_geodetic(self.home, x[0], x[1], x[2])
+        pos, vel_body = tuple(x[POS]), tuple(x[VEL_BODY])
+        lat, lon, alt = ned_to_geodetic(self.home, *pos)
         v_batt = terminal_voltage(self.af, x[I_CHARGE], aux.battery_current)
         return Truth(
-            self.time_s, (x[0], x[1], x[2]), lat, lon, alt, vel_ned, (u, v, w), q, quat_to_euler(*q),
-            (x[10], x[11], x[12]), aux.specific_force, aux.airspeed, aux.alpha, aux.beta, self._wind_ned,
+            self.time_s, pos, lat, lon, alt, body_to_ned(r, *vel_body), vel_body, q, quat_to_euler(*q),
+            tuple(x[RATES]), aux.specific_force, aux.airspeed, aux.alpha, aux.beta, self._wind_ned,
             aux.elevator, aux.aileron, self.throttle, x[I_OMEGA], aux.thrust, v_batt, aux.battery_current,
             x[I_CHARGE], max(0.0, 1.0 - x[I_CHARGE] / self.af.batt_C), aux.touching, self.crashed,
             self.crash_reason, self._env[4], r)
@@ -296,11 +293,9 @@ class Simulator:
         state, saves computing the kinematics twice."""
         x, aux = self.x, self.aux
         if truth is None:
-            r = quat_to_dcm(x[6], x[7], x[8], x[9])
-            u, v, w = x[3], x[4], x[5]
-            vel_ned = (r[0] * u + r[1] * v + r[2] * w, r[3] * u + r[4] * v + r[5] * w,
-                       r[6] * u + r[7] * v + r[8] * w)
+            r = quat_to_dcm(*x[QUAT])
+            vel_ned = body_to_ned(r, *x[VEL_BODY])
         else:
             r, vel_ned = truth.dcm, truth.vel_ned
-        return self.sensors.sample(self.time_s, (x[0], x[1], x[2]), vel_ned, r, (x[10], x[11], x[12]),
+        return self.sensors.sample(self.time_s, tuple(x[POS]), vel_ned, r, tuple(x[RATES]),
                                    aux.specific_force, aux.u_rel)

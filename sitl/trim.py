@@ -19,8 +19,9 @@ from uavmath.rotations import euler_to_quat
 from .airframe import Airframe
 from .aerodynamics import coefficients
 from .battery import terminal_voltage
-from .dynamics import I_CHARGE, I_LEFT, I_OMEGA, I_RIGHT, N_STATE, Inputs, Model
+from .dynamics import Inputs, Model
 from .servos import mix_elevons
+from .state import I_CHARGE, I_LEFT, I_OMEGA, I_P, I_PD, I_Q, I_R, I_RIGHT, I_U, I_V, I_W, N_STATE, QUAT
 
 TRIM_ALTITUDE_AGL = 100.0  # m: clear of the ground; density is taken at home altitude + this
 
@@ -100,15 +101,15 @@ def trim_state(af: Airframe, cond: TrimCondition, z) -> tuple[list[float], Input
     theta = pitch_for_climb(alpha, beta, phi, cond.climb)
     v = cond.airspeed
     x = [0.0] * N_STATE
-    x[2] = -TRIM_ALTITUDE_AGL
-    x[3] = v * math.cos(alpha) * math.cos(beta)
-    x[4] = v * math.sin(beta)
-    x[5] = v * math.sin(alpha) * math.cos(beta)
-    x[6:10] = euler_to_quat(phi, theta, 0.0)
+    x[I_PD] = -TRIM_ALTITUDE_AGL
+    x[I_U] = v * math.cos(alpha) * math.cos(beta)
+    x[I_V] = v * math.sin(beta)
+    x[I_W] = v * math.sin(alpha) * math.cos(beta)
+    x[QUAT] = euler_to_quat(phi, theta, 0.0)
     psi_dot = cond.turn_rate
-    x[10] = -psi_dot * math.sin(theta)
-    x[11] = psi_dot * math.sin(phi) * math.cos(theta)
-    x[12] = psi_dot * math.cos(phi) * math.cos(theta)
+    x[I_P] = -psi_dot * math.sin(theta)
+    x[I_Q] = psi_dot * math.sin(phi) * math.cos(theta)
+    x[I_R] = psi_dot * math.cos(phi) * math.cos(theta)
     left, right = mix_elevons(de, da)
     x[I_LEFT], x[I_RIGHT] = left, right
     x[I_OMEGA] = omega
@@ -134,7 +135,7 @@ def trim(af: Airframe, cond: TrimCondition) -> TrimResult:
         x, inp = trim_state(af, cond, z)
         inp = _with_voltage(af, model, x, inp)
         dx = model.derivative(x, inp)
-        return [dx[3] / 9.81, dx[4] / 9.81, dx[5] / 9.81, dx[10], dx[11], dx[12],
+        return [dx[I_U] / 9.81, dx[I_V] / 9.81, dx[I_W] / 9.81, dx[I_P], dx[I_Q], dx[I_R],
                 dx[I_OMEGA] * af.rotor_inertia / 0.01]
 
     omega0 = math.sqrt(0.05 * 0.5 * 1.225 * cond.airspeed ** 2 * af.S / af.KT)
@@ -157,7 +158,7 @@ def trim(af: Airframe, cond: TrimCondition) -> TrimResult:
     from .propulsion import propulsion
     prop = propulsion(af, omega, thr, inp.v_battery, aux.u_rel, inp.rho)
     k = af.b / (2.0 * cond.airspeed), af.c / (2.0 * cond.airspeed)
-    cl, cd, *_ = coefficients(af, alpha, beta, k[0] * x[10], k[1] * x[11], k[0] * x[12], de, da)
+    cl, cd, *_ = coefficients(af, alpha, beta, k[0] * x[I_P], k[1] * x[I_Q], k[0] * x[I_R], de, da)
     theta = pitch_for_climb(alpha, beta, phi, cond.climb)
     res = float(np.linalg.norm(sol.fun))
     problems = []
