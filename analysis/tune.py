@@ -19,8 +19,8 @@ from autopilot.control.stability import Gains, LoopGains
 from sitl.airframe import Airframe
 from sitl.modes import control_derivatives, linearise
 from sitl.trim import TrimCondition
+from uavmath.constants import STANDARD_GRAVITY as G
 
-G = 9.80665
 # Design choices (bandwidths in rad/s). The servo (40 rad/s) and the 50 Hz loop bound the inner
 # loops; each outer loop is 10-20x slower than the loop it commands, as B&M recommend.
 ROLL_WN, ROLL_ZETA = 10.0, 0.9

@@ -16,7 +16,6 @@ from uavmath.rotations import quat_to_euler
 from .vehicle import Actuators, Autopilot, Battery
 
 AUTOPILOT_COMPONENT = mavlink.MAV_COMP_ID_AUTOPILOT1
-MG = 9.80665 / 1000.0
 EXCHANGE_US = 20_000  # a new simulator timeline starts this long after the old one's last frame
 _UNUSED_CONTROLS = (0.0,) * 11  # controls[5:16]
 _DISARMED_MODE = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED

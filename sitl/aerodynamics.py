@@ -18,30 +18,24 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from .airframe import Airframe
+from .airframe import Airframe, numbers_in
 from .jit import jit
 
 # Forms of the control-surface drag term f(de) (see the airframe file).
 DE_SQUARE, DE_ABS, DE_LINEAR = 0, 1, 2
 _FORMS = {"square": DE_SQUARE, "abs": DE_ABS, "linear": DE_LINEAR}
 
-
-class AeroConstants(NamedTuple):
-    CL0: float; CLa: float; CLq: float; CLde: float
-    CD0: float; CDa1: float; CDa2: float; CDde: float; CDb1: float; CDb2: float
-    CYb: float; CYp: float; CYr: float; CYda: float
-    Clb: float; Clp: float; Clr: float; Clda: float
-    Cm0: float; Cma: float; Cmq: float; Cmde: float
-    Cnb: float; Cnp: float; Cnr: float; Cnda: float
-    alpha_stall: float; stall_blend_M: float; min_airspeed: float
-    S: float; b: float; c: float
-    cdde_form: int      # DE_SQUARE, DE_ABS or DE_LINEAR
-    cdb1_abs: bool      # the CDb1 term in |beta| (else beta)
+# The airframe's numbers the model reads: the coefficients (CL0 ... Cnp, as the airframe declares
+# them), the stall model and the reference geometry.
+_FROM_AIRFRAME = numbers_in("aero") + numbers_in("aero_model") + ("S", "b", "c")
+AeroConstants = NamedTuple("AeroConstants", [(n, float) for n in _FROM_AIRFRAME] + [
+    ("cdde_form", int),   # DE_SQUARE, DE_ABS or DE_LINEAR
+    ("cdb1_abs", bool),   # the CDb1 term in |beta| (else beta)
+])
 
 
 def aero_constants(af: Airframe) -> AeroConstants:
-    names = AeroConstants._fields[:-2]
-    return AeroConstants(*(float(getattr(af, n)) for n in names), _FORMS[af.CDde_form],
+    return AeroConstants(*(float(getattr(af, n)) for n in _FROM_AIRFRAME), _FORMS[af.CDde_form],
                          af.CDb1_form == "abs")
 
 

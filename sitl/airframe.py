@@ -19,129 +19,126 @@ class AirframeError(ValueError):
     """A data file that cannot describe a physical aircraft."""
 
 
-# (section, key) -> (attribute name, lower bound, upper bound). Bounds are physical plausibility
-# for a small UAV, wide enough for any sample inside the seed's 95 % bounds.
-_NUMBERS: dict[tuple[str, str], tuple[str, float, float]] = {
-    ("geometry", "AR"): ("AR", 0.5, 30.0),
-    ("geometry", "S"): ("S", 0.01, 5.0),
-    ("geometry", "b"): ("b", 0.1, 10.0),
-    ("geometry", "c"): ("c", 0.01, 2.0),
-    ("mass", "m"): ("mass", 0.05, 50.0),
-    ("inertia", "Ixx"): ("Ixx", 1e-5, 50.0),
-    ("inertia", "Iyy"): ("Iyy", 1e-5, 50.0),
-    ("inertia", "Izz"): ("Izz", 1e-5, 50.0),
-    ("inertia", "Ixy"): ("Ixy", -50.0, 50.0),
-    ("inertia", "Iyz"): ("Iyz", -50.0, 50.0),
-    ("inertia", "Ixz"): ("Ixz", -50.0, 50.0),
-    ("aero", "CL0"): ("CL0", -1.0, 1.0),
-    ("aero", "CLa"): ("CLa", 0.5, 8.0),
-    ("aero", "CLq"): ("CLq", -50.0, 50.0),
-    ("aero", "CLde"): ("CLde", -5.0, 5.0),
-    ("aero", "CD0"): ("CD0", 0.0, 1.0),
-    ("aero", "CDa1"): ("CDa1", -2.0, 2.0),
-    ("aero", "CDa2"): ("CDa2", 0.0, 20.0),
-    ("aero", "CDde"): ("CDde", 0.0, 5.0),
-    ("aero", "CDb1"): ("CDb1", -2.0, 2.0),
-    ("aero", "CDb2"): ("CDb2", 0.0, 20.0),
-    ("aero", "CYb"): ("CYb", -5.0, 5.0),
-    ("aero", "CYp"): ("CYp", -5.0, 5.0),
-    ("aero", "CYr"): ("CYr", -5.0, 5.0),
-    ("aero", "CYda"): ("CYda", -5.0, 5.0),
-    ("aero", "Clb"): ("Clb", -5.0, 5.0),
-    ("aero", "Clp"): ("Clp", -5.0, 0.0),
-    ("aero", "Clr"): ("Clr", -5.0, 5.0),
-    ("aero", "Clda"): ("Clda", -5.0, 5.0),
-    ("aero", "Cm0"): ("Cm0", -1.0, 1.0),
-    ("aero", "Cma"): ("Cma", -10.0, 10.0),
-    ("aero", "Cmq"): ("Cmq", -100.0, 0.0),
-    ("aero", "Cmde"): ("Cmde", -10.0, 10.0),
-    ("aero", "Cnb"): ("Cnb", -5.0, 5.0),
-    ("aero", "Cnr"): ("Cnr", -5.0, 0.0),
-    ("aero", "Cnda"): ("Cnda", -5.0, 5.0),
-    ("aero", "Cnp"): ("Cnp", -5.0, 5.0),
-    ("aero_model", "alpha_stall"): ("alpha_stall", 0.05, 0.6),
-    ("aero_model", "stall_blend_M"): ("stall_blend_M", 1.0, 500.0),
-    ("aero_model", "min_airspeed"): ("min_airspeed", 0.01, 5.0),
-    ("propeller", "KT"): ("KT", 1e-9, 1e-3),
-    ("propeller", "KM"): ("KM_seed", 0.0, 1e-3),
-    ("propeller", "diameter"): ("prop_diameter", 0.05, 2.0),
-    ("propeller", "efficiency"): ("prop_efficiency", 0.3, 1.0),
-    ("motor", "kv"): ("motor_kv", 1.0, 2000.0),
-    ("motor", "resistance"): ("motor_resistance", 1e-3, 10.0),
-    ("motor", "no_load_current"): ("motor_no_load_current", 0.0, 20.0),
-    ("motor", "rotor_inertia"): ("rotor_inertia", 1e-7, 1e-1),
-    ("motor", "esc_efficiency"): ("esc_efficiency", 0.5, 1.0),
-    ("motor", "avionics_current"): ("avionics_current", 0.0, 10.0),
-    ("battery", "E0"): ("batt_E0", 1.0, 100.0),
-    ("battery", "K"): ("batt_K", 0.0, 10.0),
-    ("battery", "C"): ("batt_C", 0.05, 100.0),
-    ("battery", "A"): ("batt_A", 0.0, 20.0),
-    ("battery", "B"): ("batt_B", 0.0, 100.0),
-    ("battery", "R"): ("batt_R", 0.0, 10.0),
-    ("battery", "reserve"): ("batt_reserve", 0.0, 0.9),
-    ("battery", "min_charge_left"): ("batt_min_left", 1e-4, 0.2),
-    ("servos", "natural_frequency"): ("servo_wn", 1.0, 500.0),
-    ("servos", "damping"): ("servo_zeta", 0.1, 5.0),
-    ("servos", "rate_limit"): ("servo_rate_limit", 0.1, 100.0),
-    ("servos", "travel"): ("servo_travel", 0.02, 1.2),
-    ("ground", "stiffness"): ("ground_stiffness", 10.0, 1e6),
-    ("ground", "damping"): ("ground_damping", 0.0, 1e4),
-    ("ground", "friction"): ("ground_friction", 0.0, 2.0),
-    ("ground", "crash_sink_rate"): ("crash_sink_rate", 0.1, 50.0),
-    ("ground", "crash_bank"): ("crash_bank", 0.05, 3.2),
-    ("ground", "crash_pitch_down"): ("crash_pitch_down", 0.05, 1.6),
-    ("launch", "speed"): ("launch_speed", 1.0, 50.0),
-    ("launch", "pitch"): ("launch_pitch", -0.5, 1.0),
-    ("launch", "height"): ("launch_height", 0.0, 10.0),
-    ("sensors", "gyro_noise"): ("gyro_noise", 0.0, 1.0),
-    ("sensors", "gyro_bias"): ("gyro_bias", 0.0, 1.0),
-    ("sensors", "accel_noise"): ("accel_noise", 0.0, 10.0),
-    ("sensors", "accel_bias"): ("accel_bias", 0.0, 10.0),
-    ("sensors", "baro_noise"): ("baro_noise", 0.0, 1000.0),
-    ("sensors", "baro_bias"): ("baro_bias", 0.0, 1000.0),
-    ("sensors", "airspeed_noise"): ("airspeed_noise", 0.0, 100.0),
-    ("sensors", "airspeed_bias"): ("airspeed_bias", 0.0, 100.0),
-    ("sensors", "mag_noise"): ("mag_noise", 0.0, 1e-4),
-    ("sensors", "gps_rate"): ("gps_rate", 0.1, 50.0),
-    ("sensors", "gps_latency"): ("gps_latency", 0.0, 2.0),
-    ("sensors", "gps_h_sigma"): ("gps_h_sigma", 0.0, 100.0),
-    ("sensors", "gps_v_sigma"): ("gps_v_sigma", 0.0, 100.0),
-    ("sensors", "gps_tau"): ("gps_tau", 0.1, 1e4),
-    ("sensors", "gps_vel_noise"): ("gps_vel_noise", 0.0, 10.0),
-}
-_CHOICES: dict[tuple[str, str], tuple[str, tuple[str, ...]]] = {
-    ("aero_model", "CDde_form"): ("CDde_form", ("abs", "linear", "square")),
-    ("aero_model", "CDb1_form"): ("CDb1_form", ("abs", "linear")),
-}
+def _quantity(section: str, low: float, high: float, key: str | None = None):
+    """A number read from `[section] key` (the attribute's own name unless `key` is given) and
+    refused outside [low, high]: physical plausibility for a small UAV, wide enough for any sample
+    inside the seed's 95 % bounds."""
+    return field(metadata={"section": section, "key": key, "range": (low, high)})
+
+
+def _choice(section: str, allowed: tuple[str, ...]):
+    """A word read from `[section]`, one of `allowed`."""
+    return field(metadata={"section": section, "key": None, "choices": allowed})
+
+
 _ON_RECORD = ("test_stand",)  # checked for shape only: not used by the model
 
 
 @dataclass(frozen=True)
 class Airframe:
-    """Every number the model uses, as plain floats (attribute access in the physics step)."""
-    AR: float; S: float; b: float; c: float; mass: float
-    Ixx: float; Iyy: float; Izz: float; Ixy: float; Iyz: float; Ixz: float
-    CL0: float; CLa: float; CLq: float; CLde: float
-    CD0: float; CDa1: float; CDa2: float; CDde: float; CDb1: float; CDb2: float
-    CYb: float; CYp: float; CYr: float; CYda: float
-    Clb: float; Clp: float; Clr: float; Clda: float
-    Cm0: float; Cma: float; Cmq: float; Cmde: float
-    Cnb: float; Cnr: float; Cnda: float; Cnp: float
-    alpha_stall: float; stall_blend_M: float; min_airspeed: float
-    CDde_form: str; CDb1_form: str
-    KT: float; KM_seed: float; prop_diameter: float; prop_efficiency: float
-    motor_kv: float; motor_resistance: float; motor_no_load_current: float; rotor_inertia: float
-    esc_efficiency: float; avionics_current: float
-    batt_E0: float; batt_K: float; batt_C: float; batt_A: float; batt_B: float; batt_R: float
-    batt_reserve: float; batt_min_left: float
-    servo_wn: float; servo_zeta: float; servo_rate_limit: float; servo_travel: float
-    ground_stiffness: float; ground_damping: float; ground_friction: float
-    crash_sink_rate: float; crash_bank: float; crash_pitch_down: float
-    launch_speed: float; launch_pitch: float; launch_height: float
-    gyro_noise: float; gyro_bias: float; accel_noise: float; accel_bias: float
-    baro_noise: float; baro_bias: float; airspeed_noise: float; airspeed_bias: float; mag_noise: float
-    gps_rate: float; gps_latency: float; gps_h_sigma: float; gps_v_sigma: float; gps_tau: float
-    gps_vel_noise: float
+    """Every number the model uses, as plain floats (attribute access in the physics step). Each
+    attribute is declared once, here, with where the data file keeps it and its physical range:
+    the loader and the model constants (e.g. aerodynamics.AeroConstants) read this declaration."""
+    AR: float = _quantity("geometry", 0.5, 30.0)
+    S: float = _quantity("geometry", 0.01, 5.0)
+    b: float = _quantity("geometry", 0.1, 10.0)
+    c: float = _quantity("geometry", 0.01, 2.0)
+
+    mass: float = _quantity("mass", 0.05, 50.0, key="m")
+
+    Ixx: float = _quantity("inertia", 1e-5, 50.0)
+    Iyy: float = _quantity("inertia", 1e-5, 50.0)
+    Izz: float = _quantity("inertia", 1e-5, 50.0)
+    Ixy: float = _quantity("inertia", -50.0, 50.0)
+    Iyz: float = _quantity("inertia", -50.0, 50.0)
+    Ixz: float = _quantity("inertia", -50.0, 50.0)
+
+    CL0: float = _quantity("aero", -1.0, 1.0)
+    CLa: float = _quantity("aero", 0.5, 8.0)
+    CLq: float = _quantity("aero", -50.0, 50.0)
+    CLde: float = _quantity("aero", -5.0, 5.0)
+    CD0: float = _quantity("aero", 0.0, 1.0)
+    CDa1: float = _quantity("aero", -2.0, 2.0)
+    CDa2: float = _quantity("aero", 0.0, 20.0)
+    CDde: float = _quantity("aero", 0.0, 5.0)
+    CDb1: float = _quantity("aero", -2.0, 2.0)
+    CDb2: float = _quantity("aero", 0.0, 20.0)
+    CYb: float = _quantity("aero", -5.0, 5.0)
+    CYp: float = _quantity("aero", -5.0, 5.0)
+    CYr: float = _quantity("aero", -5.0, 5.0)
+    CYda: float = _quantity("aero", -5.0, 5.0)
+    Clb: float = _quantity("aero", -5.0, 5.0)
+    Clp: float = _quantity("aero", -5.0, 0.0)
+    Clr: float = _quantity("aero", -5.0, 5.0)
+    Clda: float = _quantity("aero", -5.0, 5.0)
+    Cm0: float = _quantity("aero", -1.0, 1.0)
+    Cma: float = _quantity("aero", -10.0, 10.0)
+    Cmq: float = _quantity("aero", -100.0, 0.0)
+    Cmde: float = _quantity("aero", -10.0, 10.0)
+    Cnb: float = _quantity("aero", -5.0, 5.0)
+    Cnr: float = _quantity("aero", -5.0, 0.0)
+    Cnda: float = _quantity("aero", -5.0, 5.0)
+    Cnp: float = _quantity("aero", -5.0, 5.0)
+
+    alpha_stall: float = _quantity("aero_model", 0.05, 0.6)
+    stall_blend_M: float = _quantity("aero_model", 1.0, 500.0)
+    min_airspeed: float = _quantity("aero_model", 0.01, 5.0)
+    CDde_form: str = _choice("aero_model", ("abs", "linear", "square"))
+    CDb1_form: str = _choice("aero_model", ("abs", "linear"))
+
+    KT: float = _quantity("propeller", 1e-9, 1e-3)
+    KM_seed: float = _quantity("propeller", 0.0, 1e-3, key="KM")
+    prop_diameter: float = _quantity("propeller", 0.05, 2.0, key="diameter")
+    prop_efficiency: float = _quantity("propeller", 0.3, 1.0, key="efficiency")
+
+    motor_kv: float = _quantity("motor", 1.0, 2000.0, key="kv")
+    motor_resistance: float = _quantity("motor", 1e-3, 10.0, key="resistance")
+    motor_no_load_current: float = _quantity("motor", 0.0, 20.0, key="no_load_current")
+    rotor_inertia: float = _quantity("motor", 1e-7, 1e-1)
+    esc_efficiency: float = _quantity("motor", 0.5, 1.0)
+    avionics_current: float = _quantity("motor", 0.0, 10.0)
+
+    batt_E0: float = _quantity("battery", 1.0, 100.0, key="E0")
+    batt_K: float = _quantity("battery", 0.0, 10.0, key="K")
+    batt_C: float = _quantity("battery", 0.05, 100.0, key="C")
+    batt_A: float = _quantity("battery", 0.0, 20.0, key="A")
+    batt_B: float = _quantity("battery", 0.0, 100.0, key="B")
+    batt_R: float = _quantity("battery", 0.0, 10.0, key="R")
+    batt_reserve: float = _quantity("battery", 0.0, 0.9, key="reserve")
+    batt_min_left: float = _quantity("battery", 1e-4, 0.2, key="min_charge_left")
+
+    servo_wn: float = _quantity("servos", 1.0, 500.0, key="natural_frequency")
+    servo_zeta: float = _quantity("servos", 0.1, 5.0, key="damping")
+    servo_rate_limit: float = _quantity("servos", 0.1, 100.0, key="rate_limit")
+    servo_travel: float = _quantity("servos", 0.02, 1.2, key="travel")
+
+    ground_stiffness: float = _quantity("ground", 10.0, 1e6, key="stiffness")
+    ground_damping: float = _quantity("ground", 0.0, 1e4, key="damping")
+    ground_friction: float = _quantity("ground", 0.0, 2.0, key="friction")
+    crash_sink_rate: float = _quantity("ground", 0.1, 50.0)
+    crash_bank: float = _quantity("ground", 0.05, 3.2)
+    crash_pitch_down: float = _quantity("ground", 0.05, 1.6)
+
+    launch_speed: float = _quantity("launch", 1.0, 50.0, key="speed")
+    launch_pitch: float = _quantity("launch", -0.5, 1.0, key="pitch")
+    launch_height: float = _quantity("launch", 0.0, 10.0, key="height")
+
+    gyro_noise: float = _quantity("sensors", 0.0, 1.0)
+    gyro_bias: float = _quantity("sensors", 0.0, 1.0)
+    accel_noise: float = _quantity("sensors", 0.0, 10.0)
+    accel_bias: float = _quantity("sensors", 0.0, 10.0)
+    baro_noise: float = _quantity("sensors", 0.0, 1000.0)
+    baro_bias: float = _quantity("sensors", 0.0, 1000.0)
+    airspeed_noise: float = _quantity("sensors", 0.0, 100.0)
+    airspeed_bias: float = _quantity("sensors", 0.0, 100.0)
+    mag_noise: float = _quantity("sensors", 0.0, 1e-4)
+    gps_rate: float = _quantity("sensors", 0.1, 50.0)
+    gps_latency: float = _quantity("sensors", 0.0, 2.0)
+    gps_h_sigma: float = _quantity("sensors", 0.0, 100.0)
+    gps_v_sigma: float = _quantity("sensors", 0.0, 100.0)
+    gps_tau: float = _quantity("sensors", 0.1, 1e4)
+    gps_vel_noise: float = _quantity("sensors", 0.0, 10.0)
+
     contact_points: tuple[tuple[float, float, float], ...]
     name: str = ""
     source_path: str = ""
@@ -156,6 +153,11 @@ class Airframe:
         new = replace(self, **values)
         _check_consistency(new, new.source_path or "<modified airframe>")
         return new
+
+
+def numbers_in(section: str) -> tuple[str, ...]:
+    """The attributes read as numbers from `[section]`, in declaration order."""
+    return tuple(f.name for f in fields(Airframe) if f.metadata.get("section") == section and "range" in f.metadata)
 
 
 def _entry(doc: dict, section: str, key: str, where: str) -> dict:
@@ -184,9 +186,20 @@ def _number(x: object, name: str, where: str) -> float:
 def parse_airframe(doc: dict, where: str = "<airframe>") -> Airframe:
     values: dict[str, object] = {}
     bounds: dict[str, tuple[float, float]] = {}
-    for (section, key), (attr, lo, hi) in _NUMBERS.items():
+    for f in fields(Airframe):
+        if "section" not in f.metadata:
+            continue
+        section, key = f.metadata["section"], f.metadata["key"] or f.name
         entry = _entry(doc, section, key, where)
         name = f"{section}.{key}"
+        if "choices" in f.metadata:
+            allowed = f.metadata["choices"]
+            v = entry["value"]
+            if v not in allowed:
+                raise AirframeError(f"{where}: {name} = {v!r}; expected one of {', '.join(allowed)}")
+            values[f.name] = v
+            continue
+        lo, hi = f.metadata["range"]
         v = _number(entry["value"], name, where)
         if not lo <= v <= hi:
             raise AirframeError(f"{where}: {name} = {v:g} is outside its physical range [{lo:g}, {hi:g}]")
@@ -197,13 +210,8 @@ def parse_airframe(doc: dict, where: str = "<airframe>") -> Airframe:
             b_lo, b_hi = (_number(x, f"{name}.bounds", where) for x in bd)
             if not b_lo <= v <= b_hi:
                 raise AirframeError(f"{where}: {name} = {v:g} lies outside its own bounds [{b_lo:g}, {b_hi:g}]")
-            bounds[attr] = (b_lo, b_hi)
-        values[attr] = v
-    for (section, key), (attr, allowed) in _CHOICES.items():
-        v = _entry(doc, section, key, where)["value"]
-        if v not in allowed:
-            raise AirframeError(f"{where}: {section}.{key} = {v!r}; expected one of {', '.join(allowed)}")
-        values[attr] = v
+            bounds[f.name] = (b_lo, b_hi)
+        values[f.name] = v
     pts = _entry(doc, "ground", "contact_points", where)["value"]
     if not (isinstance(pts, list) and len(pts) >= 3 and all(isinstance(p, list) and len(p) == 3 for p in pts)):
         raise AirframeError(f"{where}: ground.contact_points must be a list of at least three [x, y, z] points")

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+from uavmath.constants import STANDARD_GRAVITY
+
 from .aerodynamics import AeroConstants, aero_constants, loads as aero_loads
 from .airframe import Airframe
 from .ground import GroundConstants, any_touching, contact_loads, ground_constants
@@ -18,8 +20,6 @@ from .rigid_body import Inertia, dcm, inertia_of, normalized, rigid_body_derivat
 from .servos import ServoConstants, accel as servo_accel, clamp as servo_clamp, servo_constants
 from .state import (I_CHARGE, I_LEFT, I_LEFT_RATE, I_OMEGA, I_P, I_PD, I_PE, I_PN, I_Q, I_Q0, I_Q1, I_Q2,
                     I_Q3, I_R, I_RIGHT, I_RIGHT_RATE, I_U, I_V, I_W)
-
-G = 9.80665
 
 
 class Inputs(NamedTuple):
@@ -64,7 +64,7 @@ def model_constants(af: Airframe):
     """The airframe's ModelConstants, packed for the kernels (jit.packed): read as mc[0]."""
     return packed(ModelConstants(aero_constants(af), propulsion_constants(af), ground_constants(af),
                                  servo_constants(af), inertia_of(af, af.rotor_inertia), float(af.mass),
-                                 float(af.mass * G)))
+                                 float(af.mass * STANDARD_GRAVITY)))
 
 
 @jit

@@ -12,6 +12,8 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+from uavmath.constants import STANDARD_GRAVITY
+
 from .airframe import Airframe
 from .jit import jit
 from .rigid_body import dcm
@@ -122,4 +124,4 @@ def resting_depth(af: Airframe) -> float:
     """CG height (as NED down, negative) at which the flat belly carries the weight statically."""
     lowest = max(pz for _, _, pz in af.contact_points)
     n = len(af.contact_points)
-    return -lowest + af.mass * 9.80665 / (n * af.ground_stiffness)
+    return -lowest + af.mass * STANDARD_GRAVITY / (n * af.ground_stiffness)

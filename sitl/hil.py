@@ -20,13 +20,14 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from uavlink.datagrams import pack_frame, reset_parser
 from uavmath.atmosphere import RHO0
+from uavmath.constants import STANDARD_GRAVITY
 
 from .sensors import SensorReadings
 from .simulator import Simulator, Truth
 
 SIM_COMPONENT = mavlink.MAV_COMP_ID_USER1  # the simulator's component id on the HIL link
 T_TO_GAUSS = 1e4
-MG = 9.80665 / 1000.0
+MG = STANDARD_GRAVITY / 1000.0
 BATTERY_PERIOD_US = 200_000  # BATTERY_STATUS at 5 Hz of simulator time
 _ALL_SENSOR_FIELDS = 0x1FFF
 _NO_CELLS = [65535] * 9      # voltages[1:]: one voltage for the whole pack, no per-cell readings

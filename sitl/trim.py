@@ -14,6 +14,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from uavmath.atmosphere import isa
+from uavmath.constants import STANDARD_GRAVITY
 from uavmath.rotations import euler_to_quat
 
 from .airframe import Airframe
@@ -135,7 +136,8 @@ def trim(af: Airframe, cond: TrimCondition) -> TrimResult:
         x, inp = trim_state(af, cond, z)
         inp = _with_voltage(af, model, x, inp)
         dx = model.derivative(x, inp)
-        return [dx[I_U] / 9.81, dx[I_V] / 9.81, dx[I_W] / 9.81, dx[I_P], dx[I_Q], dx[I_R],
+        g = STANDARD_GRAVITY
+        return [dx[I_U] / g, dx[I_V] / g, dx[I_W] / g, dx[I_P], dx[I_Q], dx[I_R],
                 dx[I_OMEGA] * af.rotor_inertia / 0.01]
 
     omega0 = math.sqrt(0.05 * 0.5 * 1.225 * cond.airspeed ** 2 * af.S / af.KT)

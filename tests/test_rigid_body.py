@@ -1,8 +1,8 @@
 """The rigid body against physical laws: free fall, torque-free rotation."""
 import math
 
-from sitl.dynamics import G
 from sitl.rigid_body import inertia_of, rigid_body_derivative
+from uavmath.constants import STANDARD_GRAVITY as G
 from uavmath.rotations import body_to_ned, euler_to_quat, quat_normalize, quat_to_dcm
 
 

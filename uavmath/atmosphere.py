@@ -3,14 +3,15 @@ from __future__ import annotations
 
 import math
 
+from .constants import STANDARD_GRAVITY
+
 T0 = 288.15          # K, sea-level temperature
 P0 = 101325.0        # Pa, sea-level pressure
 RHO0 = 1.225         # kg/m^3, sea-level density
 LAPSE = 0.0065       # K/m
 R_AIR = 287.05287    # J/(kg K)
-G0 = 9.80665         # m/s^2
 GAMMA = 1.4
-_EXP = G0 / (R_AIR * LAPSE)  # 5.2559
+_EXP = STANDARD_GRAVITY / (R_AIR * LAPSE)  # 5.2559
 
 
 def isa(alt_m: float) -> tuple[float, float, float]:

@@ -14,9 +14,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .pid import PID
+from uavmath.constants import STANDARD_GRAVITY as G
 
-G = 9.80665
+from .pid import PID
 
 
 @dataclass(frozen=True)

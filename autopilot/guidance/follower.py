@@ -12,11 +12,10 @@ from __future__ import annotations
 
 import math
 
+from uavmath.constants import STANDARD_GRAVITY
 from uavmath.rotations import wrap_pi
 
 from .paths import GuidanceCommand, Line, Orbit, Path
-
-STANDARD_GRAVITY = 9.80665
 
 # Smallest cos(course - heading) used in the roll feed-forward: keeps it finite when the
 # wind is nearly as strong as the airspeed (the roll limiter clamps the result anyway).
