@@ -19,10 +19,10 @@ from typing import NamedTuple
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from uavlink.datagrams import pack_frame, reset_parser
+from uavlink.hil_types import SensorReadings
 from uavmath.atmosphere import RHO0
 from uavmath.constants import STANDARD_GRAVITY
 
-from .sensors import SensorReadings
 from .simulator import Simulator, Truth
 
 SIM_COMPONENT = mavlink.MAV_COMP_ID_USER1  # the simulator's component id on the HIL link

@@ -1,7 +1,7 @@
 """Sensors with seeded noise, bias, rate and latency: IMU, barometer, airspeed, magnetometer, GPS.
 
-Outputs are SI (m/s^2, rad/s, Pa, K, tesla, degrees only for latitude/longitude); conversion to
-MAVLink units happens at the link. Biases are drawn once per flight from the rng passed in; noise is
+Outputs are SI (m/s^2, rad/s, Pa, K, tesla, degrees only for latitude/longitude) in the HIL
+contract's types (uavlink.hil_types); conversion to MAVLink units happens at the link. Biases are drawn once per flight from the rng passed in; noise is
 drawn in a fixed order every sample, so the same seed gives the same readings.
 """
 from __future__ import annotations
@@ -9,11 +9,10 @@ from __future__ import annotations
 import math
 import random
 from collections import deque
-from dataclasses import dataclass
-from typing import NamedTuple
 
 import numpy as np
 
+from uavlink.hil_types import GpsFix, SensorReadings
 from uavmath.atmosphere import isa, pressure_altitude
 from uavmath.geodesy import Home, ned_to_geodetic
 
@@ -38,32 +37,6 @@ def dipole_field_ned(lat_deg: float, lon_deg: float) -> tuple[float, float, floa
     e = (-math.sin(lo), math.cos(lo), 0.0)
     d = (-math.cos(la) * math.cos(lo), -math.cos(la) * math.sin(lo), -math.sin(la))
     return tuple(sum(bi * ui for bi, ui in zip(b, u)) for u in (n, e, d))
-
-
-@dataclass(frozen=True)
-class GpsFix:
-    time_s: float            # when the fix was valid (the reading arrives gps_latency later)
-    lat_deg: float
-    lon_deg: float
-    alt_m: float             # AMSL
-    vel_ned: tuple[float, float, float]
-    eph_m: float
-    epv_m: float
-    fix_type: int = 3
-    satellites: int = 12
-
-
-class SensorReadings(NamedTuple):
-    time_s: float
-    accel: tuple[float, float, float]   # body, m/s^2, specific force
-    gyro: tuple[float, float, float]    # body, rad/s
-    mag: tuple[float, float, float]     # body, tesla
-    abs_pressure_pa: float
-    diff_pressure_pa: float
-    temperature_k: float
-    pressure_alt_m: float
-    gps: GpsFix | None                  # the latest fix that has arrived (None before the first)
-    gps_new: bool                       # a fix arrived since the previous sample
 
 
 class _NoiseRows:

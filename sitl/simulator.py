@@ -14,6 +14,7 @@ import math
 import random
 from typing import NamedTuple
 
+from uavlink.hil_types import SensorReadings
 from uavmath.atmosphere import isa
 from uavmath.geodesy import Home, ned_to_geodetic
 from uavmath.rotations import body_to_ned, euler_to_quat, ned_to_body, quat_to_dcm, quat_to_euler, yaw_of
@@ -22,7 +23,7 @@ from .airframe import Airframe, load_airframe
 from .battery import terminal_voltage
 from .dynamics import Aux, Inputs, derivative, integrate, model_constants
 from .ground import crash_reason, resting_depth
-from .sensors import SensorReadings, Sensors
+from .sensors import Sensors
 from .state import (I_CHARGE, I_LEFT_RATE, I_OMEGA, I_P, I_PD, I_Q, I_Q0, I_Q1, I_Q2, I_Q3, I_R,
                     I_RIGHT_RATE, I_U, I_V, I_W, N_STATE, POS, QUAT, RATES, VEL_BODY)
 from .wind import WindModel

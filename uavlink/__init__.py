@@ -1,2 +1,3 @@
-"""Transport glue both programs share: connection URLs as pymavlink/MAVProxy write them, and thin
-asyncio endpoints (UDP in/out, TCP server). Bytes in, bytes out; no MAVLink knowledge here."""
+"""What both programs share about talking: connection URLs as pymavlink/MAVProxy write them, thin
+asyncio endpoints (UDP in/out, TCP server), datagram framing, and the HIL contract's data types in
+SI (hil_types). Bytes and SI values in, bytes and SI values out; the MAVLink units stay at each end."""
