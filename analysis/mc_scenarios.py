@@ -5,12 +5,12 @@ Each run function takes the sampled airframe and the sampled environment (a dict
 (CPU seconds of the thread that ran it). Everything goes through the simulator's public API, so a faster
 physics core makes campaigns faster without a change here.
 
-The sensed state. The autopilot flies on HIL_STATE_QUATERNION, which is ground truth (this
-project has no estimator, autopilot/hil.py), so sensor noise would otherwise never reach a
-controller. In a campaign run the loops read what the sensors say instead: body rates from the
-gyro (noise and turn-on bias), airspeed from the pitot's differential pressure, altitude from the
-barometer zeroed at the start (as autopilots zero it at boot). Attitude, position, velocity and
-course stay true.
+The sensed state. Flown on ground truth, the loops would never see sensor noise. In a campaign run
+they read what the sensors say instead: body rates from the gyro (noise and turn-on bias),
+airspeed from the pitot's differential pressure, altitude from the barometer zeroed at the start
+(as autopilots zero it at boot); attitude, position, velocity and course stay true. A mission
+flies the autopilot with its SensedRatesEstimator (autopilot/estimation), which reads them from
+HIL_SENSOR; the step tests' loops read the simulator's sensors through the same pitot and baro.
 """
 from __future__ import annotations
 
@@ -19,12 +19,12 @@ import math
 import random
 import time
 
+from autopilot.estimation import BaroAltitude, SensedRatesEstimator, pitot_airspeed
 from autopilot.params import Params
 from sitl.airframe import Airframe
 from sitl.simulator import Simulator
 from sitl.trim import TrimCondition, trim
 from sitl.wind import WindModel
-from uavmath.atmosphere import isa
 from uavmath.geodesy import Home
 
 from .step_response import (CONTROL_DT, STEPS, Measured, StepRun, control, controller_for, diverged, metrics,
@@ -44,34 +44,20 @@ TRIM_ALTITUDE = 100.0
 
 
 class Sensed:
-    """The sensed state (module docstring): rates from the gyro, airspeed from the pitot,
-    altitude from the baro relative to its first reading."""
+    """The step tests' sensed state (module docstring): rates from the gyro, airspeed from the
+    pitot, altitude from the baro relative to its first reading."""
 
     def __init__(self) -> None:
-        self._baro0: float | None = None
-        self._alt0 = 0.0
-
-    def read(self, truth, sensors) -> tuple[tuple[float, float, float], float, float]:
-        """(body rates, airspeed, altitude AMSL) as the sensors give them."""
-        if self._baro0 is None:
-            self._baro0, self._alt0 = sensors.pressure_alt_m, truth.alt_m
-        rho = isa(truth.alt_m)[2]
-        dp = sensors.diff_pressure_pa
-        airspeed = math.sqrt(2.0 * max(dp, 0.0) / rho)  # a pitot reads no reverse flow
-        return sensors.gyro, airspeed, self._alt0 + sensors.pressure_alt_m - self._baro0
+        self._baro = BaroAltitude()
 
     def measured(self, truth, sensors) -> Measured:
         """For the step tests' loops."""
-        rates, airspeed, alt = self.read(truth, sensors)
+        airspeed = pitot_airspeed(sensors.diff_pressure_pa, truth.alt_m)
+        alt = self._baro.altitude(sensors.pressure_alt_m, truth.alt_m)
         phi, theta, _ = truth.euler
         vn, ve, vd = truth.vel_ned
         h = -truth.pos_ned[2] + (alt - truth.alt_m)  # above home, with the baro's error
-        return Measured(airspeed, math.atan2(ve, vn), h, -vd, phi, theta, *rates)
-
-    def truth_for_autopilot(self, truth, sensors):
-        """For Lockstep.estimate: the truth frame with the sensed rates, airspeed and altitude."""
-        rates, airspeed, alt = self.read(truth, sensors)
-        return truth._replace(rates=rates, airspeed=airspeed, alt_m=alt)
+        return Measured(airspeed, math.atan2(ve, vn), h, -vd, phi, theta, *sensors.gyro)
 
 
 def sampled_airframe(af: Airframe, x: dict) -> Airframe:
@@ -170,7 +156,7 @@ def mission_run(af: Airframe, x: dict, items, home: tuple[float, float, float], 
     t1 = time.thread_time()
     sim = Simulator(af, home=Home(*home), seed=x["sim_seed"], wind=_wind(x), battery_charge=x["battery_charge"])
     watch = Watch()
-    flight = fly(items, params, sim=sim, max_s=max_s, stop_when=watch, estimate=Sensed().truth_for_autopilot,
+    flight = fly(items, params, sim=sim, max_s=max_s, stop_when=watch, estimator=SensedRatesEstimator(),
                  fence=fence, rally=rally)
     summary = summarize(flight, items, watch)
     out = {k: summary[k] for k in MISSION_OUTCOMES}

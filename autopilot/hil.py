@@ -1,8 +1,10 @@
 """The autopilot's end of the HIL link: decode the simulator's frames, encode actuator commands.
 
-The state estimate is the simulator's HIL_STATE_QUATERNION (as PX4's HIL-state mode and ArduPilot
-SITL's default AHRS use ground truth); HIL_SENSOR and HIL_GPS are decoded and counted for the
-telemetry but not fused. Conversions from MAVLink's integers to SI happen here, once.
+Each datagram's HIL_STATE_QUATERNION (ground truth), HIL_SENSOR and HIL_GPS are decoded into the
+HIL contract's SI types (uavlink.hil_types); the link's estimator (autopilot.estimation) turns the
+truth and the latest readings into the state the autopilot flies on: by default the truth itself,
+as ArduPilot SITL's AHRS_EKF_TYPE 10 and PX4's HIL-state mode do. Conversions from MAVLink's
+integers to SI happen here, once.
 """
 from __future__ import annotations
 
@@ -11,26 +13,36 @@ import math
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from uavlink.datagrams import pack_frame, reset_parser
-from uavmath.rotations import quat_to_euler
+from uavlink.hil_types import GpsFix, HilState, SensorReadings
 
+from .estimation import Estimator, TruthEstimator
 from .vehicle import Actuators, Autopilot, Battery
 
 AUTOPILOT_COMPONENT = mavlink.MAV_COMP_ID_AUTOPILOT1
+GAUSS_TO_T = 1e-4
+HPA_TO_PA = 100.0
+ZERO_C_K = 273.15
 EXCHANGE_US = 20_000  # a new simulator timeline starts this long after the old one's last frame
 _UNUSED_CONTROLS = (0.0,) * 11  # controls[5:16]
 _DISARMED_MODE = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
 _ARMED_MODE = _DISARMED_MODE | mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 
 
+def _valid_position(lat_e7: int, lon_e7: int) -> bool:
+    return -90e7 <= lat_e7 <= 90e7 and -180e7 <= lon_e7 <= 180e7
+
+
 class HilLink:
-    def __init__(self, autopilot: Autopilot, system_id: int = 1) -> None:
+    def __init__(self, autopilot: Autopilot, system_id: int = 1, estimator: Estimator | None = None) -> None:
         self.ap = autopilot
+        self.estimator = estimator or TruthEstimator()
         self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=AUTOPILOT_COMPONENT)
         self.mav.robust_parsing = True
         self.bad_frames = 0
         self.last_time_usec: int | None = None   # of the newest HIL_STATE_QUATERNION
         self.gps_fixes = 0
-        self.last_sensor = None
+        self.last_gps: GpsFix | None = None
+        self.last_sensor: SensorReadings | None = None
         self.repeated = False    # the last datagram was the simulator resending the frame answered last
         self.repeats = 0
         self.last_answer = b""   # that answer, to send again
@@ -52,11 +64,12 @@ class HilLink:
         except Exception:
             self.bad_frames += 1
             return False
-        new_state = False
+        state = sensor_msg = None
+        fix_arrived = False
         for msg in msgs:
             kind = msg.get_type()
             if kind == "HIL_STATE_QUATERNION":
-                new_state = self._state(msg) or new_state
+                state = self._state(msg) or state
             elif kind == "BATTERY_STATUS":
                 v = msg.voltages[0]
                 if v != 65535:
@@ -64,14 +77,21 @@ class HilLink:
                                                            float(msg.current_consumed),
                                                            max(0, msg.battery_remaining) / 100.0))
             elif kind == "HIL_GPS":
-                self.gps_fixes += 1
+                fix_arrived = self._gps(msg) or fix_arrived
             elif kind == "STATUSTEXT":  # the simulated world's events (a crash), relayed to the GCS
                 self.ap.say(msg.severity, "SIM: " + msg.text)
             elif kind == "HIL_SENSOR":
-                self.last_sensor = msg
+                sensor_msg = msg
             elif kind == "BAD_DATA":
                 self.bad_frames += 1
-        return new_state
+        # Decoded after the loop: the readings carry the fix of their own datagram, which the
+        # simulator sends after HIL_SENSOR, and the estimate uses the readings of its own frame.
+        if sensor_msg is not None:
+            self._sensors(sensor_msg, fix_arrived)
+        if state is None:
+            return False
+        self.ap.set_state_geodetic(state.time_s, *self.estimator.estimate(state, self.last_sensor))
+        return True
 
     def _t(self) -> float:
         """The autopilot's time (s) of the newest state."""
@@ -83,15 +103,16 @@ class HilLink:
         flight logic, timers and telemetry never see time run backwards."""
         self._timeline_open = True
 
-    def _state(self, m) -> bool:
+    def _state(self, m) -> HilState | None:
+        """The frame's ground truth, or None for a bad, stale or repeated frame."""
         q = m.attitude_quaternion
         q0, q1, q2, q3 = q
         # One sum catches any NaN or inf (the fields are float32: the sum cannot overflow).
         finite = math.isfinite(q0 + q1 + q2 + q3 + m.rollspeed + m.pitchspeed + m.yawspeed)
         norm = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3) if finite else 0.0
-        if abs(norm - 1.0) > 0.01 or not (-90e7 <= m.lat <= 90e7 and -180e7 <= m.lon <= 180e7):
+        if abs(norm - 1.0) > 0.01 or not _valid_position(m.lat, m.lon):
             self.bad_frames += 1
-            return False
+            return None
         if self._timeline_open and self.last_time_usec is not None and m.time_usec < self.last_time_usec:
             self._offset_us += self.last_time_usec + EXCHANGE_US - m.time_usec
             self.last_time_usec = None
@@ -106,13 +127,37 @@ class HilLink:
                 self.repeats += 1
             else:
                 self.bad_frames += 1  # time runs forward on the HIL link: a stale or replayed frame
-            return False
+            return None
         self.last_time_usec = m.time_usec
-        t = self._t()
-        self.ap.set_state_geodetic(t, m.lat / 1e7, m.lon / 1e7, m.alt / 1000.0,
-                                   (m.vx / 100.0, m.vy / 100.0, m.vz / 100.0),
-                                   quat_to_euler(*q), (m.rollspeed, m.pitchspeed, m.yawspeed),
-                                   m.true_airspeed / 100.0)
+        return HilState(self._t(), m.lat / 1e7, m.lon / 1e7, m.alt / 1000.0,
+                        (m.vx / 100.0, m.vy / 100.0, m.vz / 100.0), tuple(q),
+                        (m.rollspeed, m.pitchspeed, m.yawspeed), m.true_airspeed / 100.0)
+
+    def _sensors(self, m, fix_arrived: bool) -> None:
+        """HIL_SENSOR in SI as last_sensor, with the latest fix; a non-finite one is dropped, and so
+        is one older than the last (a stale frame's)."""
+        # One sum catches any NaN or inf (the fields are float32: the sum cannot overflow).
+        if not math.isfinite(m.xacc + m.yacc + m.zacc + m.xgyro + m.ygyro + m.zgyro + m.xmag + m.ymag + m.zmag
+                             + m.abs_pressure + m.diff_pressure + m.pressure_alt + m.temperature):
+            self.bad_frames += 1
+            return
+        t = (m.time_usec + self._offset_us) / 1e6
+        if self.last_sensor is not None and t < self.last_sensor.time_s:
+            return
+        self.last_sensor = SensorReadings(
+            t, (m.xacc, m.yacc, m.zacc), (m.xgyro, m.ygyro, m.zgyro),
+            (m.xmag * GAUSS_TO_T, m.ymag * GAUSS_TO_T, m.zmag * GAUSS_TO_T), m.abs_pressure * HPA_TO_PA,
+            m.diff_pressure * HPA_TO_PA, m.temperature + ZERO_C_K, m.pressure_alt, self.last_gps, fix_arrived)
+
+    def _gps(self, m) -> bool:
+        """HIL_GPS in SI as last_gps; True for a fix, False (and counted bad) for a position off the earth."""
+        if not _valid_position(m.lat, m.lon):
+            self.bad_frames += 1
+            return False
+        self.gps_fixes += 1
+        self.last_gps = GpsFix((m.time_usec + self._offset_us) / 1e6, m.lat / 1e7, m.lon / 1e7, m.alt / 1000.0,
+                               (m.vn / 100.0, m.ve / 100.0, m.vd / 100.0), m.eph / 100.0, m.epv / 100.0,
+                               m.fix_type, m.satellites_visible)
         return True
 
     def actuator_frame(self, act: Actuators) -> bytes:

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot import modes as M
+from autopilot.estimation import Estimator
 from autopilot.params import Params
 from autopilot.mission import FENCE, KIND_NAMES, MISSION, RALLY
 from autopilot.vehicle import Autopilot
@@ -34,10 +35,11 @@ class Flight:
 
 def fly(items, params: Params | None = None, seed: int = 0, wind: tuple[float, float, float] = (0.0, 0.0, 0.0),
         max_s: float = 1800.0, sim: Simulator | None = None, battery_charge: float = 1.0,
-        record: bool = True, stop_when=None, estimate=None, fence=(), rally=()) -> Flight:
+        record: bool = True, stop_when=None, estimator: Estimator | None = None, fence=(),
+        rally=()) -> Flight:
     """Upload `items`, arm in AUTO and fly until disarmed, crashed, `stop_when(lockstep)` is true or
-    max_s of simulated time. wind = (speed m/s, from deg, W20 turbulence m/s); `estimate` is
-    Lockstep.estimate (the state the autopilot is sent)."""
+    max_s of simulated time. wind = (speed m/s, from deg, W20 turbulence m/s); `estimator` is the
+    autopilot's (autopilot.estimation; by default the ground truth)."""
     import random
     if sim is None:
         speed, from_deg, w20 = wind
@@ -48,9 +50,8 @@ def fly(items, params: Params | None = None, seed: int = 0, wind: tuple[float, f
         problems = ap.plans.replace(kind, plan) if plan or kind == MISSION else []
         if problems:
             raise ValueError(f"{KIND_NAMES[kind]} refused: " + "; ".join(str(p) for p in problems))
-    ls = Lockstep(sim, ap)
+    ls = Lockstep(sim, ap, estimator=estimator)
     ls.record = record
-    ls.estimate = estimate
     ls.run(1.0)
     ok, why = ap.set_mode(M.AUTO)
     if not ok:

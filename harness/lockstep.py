@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from autopilot.estimation import Estimator
 from autopilot.hil import HilLink
 from autopilot.vehicle import Autopilot
 from sitl.hil import SimLink
@@ -32,27 +33,25 @@ class Sample:
 
 
 class Lockstep:
-    def __init__(self, sim: Simulator, autopilot: Autopilot, exchange_hz: float = 50.0) -> None:
+    def __init__(self, sim: Simulator, autopilot: Autopilot, exchange_hz: float = 50.0,
+                 estimator: Estimator | None = None) -> None:
+        """`estimator`: what the autopilot makes of the frames (autopilot.estimation; by default
+        the ground truth)."""
         self.sim = sim
         self.ap = autopilot
         self.sim_link = SimLink()
-        self.ap_link = HilLink(autopilot)
+        self.ap_link = HilLink(autopilot, estimator=estimator)
         steps = round(1.0 / (exchange_hz * sim.dt))
         if steps < 1:
             raise ValueError(f"exchange rate {exchange_hz} Hz is faster than the physics")
         self.exchange_dt = steps * sim.dt
         self.log: list[Sample] = []
         self.record = True
-        # Optional (truth, sensors) -> the truth sent as HIL_STATE_QUATERNION: a Monte Carlo run
-        # puts the sensors' errors into the state the autopilot flies on. The log keeps the truth.
-        self.estimate = None
 
     def step(self) -> None:
         sim, ap = self.sim, self.ap
         truth = sim.truth()
-        sensors = sim.sample_sensors(truth)
-        sent = truth if self.estimate is None else self.estimate(truth, sensors)
-        frames = self.sim_link.frames(sent, sensors)
+        frames = self.sim_link.frames(truth, sim.sample_sensors(truth))
         if self.ap_link.receive(frames):
             act = ap.step(truth.time_s)
             for cmd in self.sim_link.receive(self.ap_link.actuator_frame(act)):
