@@ -12,7 +12,7 @@ import math
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from uavlink.datagrams import pack_frame, reset_parser
+from uavlink.datagrams import pack_frame, parse_datagram
 from uavlink.hil_types import GpsFix, HilState, SensorReadings
 
 from .estimation import Estimator, TruthEstimator
@@ -57,13 +57,9 @@ class HilLink:
 
     def receive(self, data: bytes) -> bool:
         """Apply the frames in `data` (one datagram); True when a new state arrived (step)."""
-        reset_parser(self.mav)
         self.repeated = self.restarted = False
-        try:
-            msgs = self.mav.parse_buffer(data) or []
-        except Exception:
-            self.bad_frames += 1
-            return False
+        msgs, bad = parse_datagram(self.mav, data)
+        self.bad_frames += bad
         state = sensor_msg = None
         fix_arrived = False
         for msg in msgs:
@@ -82,8 +78,6 @@ class HilLink:
                 self.ap.say(msg.severity, "SIM: " + msg.text)
             elif kind == "HIL_SENSOR":
                 sensor_msg = msg
-            elif kind == "BAD_DATA":
-                self.bad_frames += 1
         # Decoded after the loop: the readings carry the fix of their own datagram, which the
         # simulator sends after HIL_SENSOR, and the estimate uses the readings of its own frame.
         if sensor_msg is not None:

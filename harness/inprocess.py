@@ -40,11 +40,8 @@ def fly(items, params: Params | None = None, seed: int = 0, wind: tuple[float, f
     """Upload `items`, arm in AUTO and fly until disarmed, crashed, `stop_when(lockstep)` is true or
     max_s of simulated time. wind = (speed m/s, from deg, W20 turbulence m/s); `estimator` is the
     autopilot's (autopilot.estimation; by default the ground truth)."""
-    import random
     if sim is None:
-        speed, from_deg, w20 = wind
-        wm = WindModel(random.Random(f"{seed}/wind"), WindModel.steady_from(speed, from_deg), w20_mps=w20)
-        sim = Simulator(seed=seed, wind=wm, battery_charge=battery_charge)
+        sim = simulator(seed, wind, battery_charge=battery_charge)
     ap = Autopilot(params or Params())
     for kind, plan in ((MISSION, items), (FENCE, fence), (RALLY, rally)):
         problems = ap.plans.replace(kind, plan) if plan or kind == MISSION else []
@@ -102,7 +99,7 @@ def summarize(flight: Flight, items, watch: Watch | None = None) -> dict:
     completed: not crashed, no failsafe, every NAV item reached, ended by landing (disarmed) or
     mission complete. Cross-track and altitude errors are taken on waypoint legs, as `uav-gcs fly`
     takes them. Duration is from arming to the end; energy is drawn from the pack in that time."""
-    from autopilot.navigator import NAV_COMMANDS
+    from autopilot.mission import NAV_COMMANDS
     ap, sim, log = flight.ap, flight.sim, flight.lockstep.log
     armed = [s for s in log if s.armed]
     commands = {it.seq: it.command for it in items}
@@ -166,12 +163,17 @@ def polygon_metrics(log, corners: list[tuple[float, float]], start_s: float = 0.
     return {"xtrack_rms_m": rms, "xtrack_max_m": max(dists, default=float("nan")), "max_outside_m": outside}
 
 
+def simulator(seed: int = 0, wind: tuple[float, float, float] = (0.0, 0.0, 0.0), **kwargs) -> Simulator:
+    """The simulator with a seeded wind: (speed m/s, from deg, Dryden W20 m/s); kwargs go to Simulator."""
+    import random
+    speed, from_deg, w20 = wind
+    wm = WindModel(random.Random(f"{seed}/wind"), WindModel.steady_from(speed, from_deg), w20_mps=w20)
+    return Simulator(seed=seed, wind=wm, **kwargs)
+
+
 def lockstep(seed: int = 0, wind: tuple[float, float, float] = (0.0, 0.0, 0.0), params: Params | None = None,
              home=None) -> Lockstep:
     """A Lockstep with the aircraft at rest at `home` (default: the simulator's), nothing uploaded,
     disarmed: for tests that script the flight themselves (the pytest fixture uav_lockstep)."""
-    import random
-    speed, from_deg, w20 = wind
-    wm = WindModel(random.Random(f"{seed}/wind"), WindModel.steady_from(speed, from_deg), w20_mps=w20)
-    sim = Simulator(seed=seed, wind=wm) if home is None else Simulator(seed=seed, wind=wm, home=home)
+    sim = simulator(seed, wind) if home is None else simulator(seed, wind, home=home)
     return Lockstep(sim, Autopilot(params or Params()))

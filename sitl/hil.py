@@ -18,7 +18,7 @@ from typing import NamedTuple
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from uavlink.datagrams import pack_frame, reset_parser
+from uavlink.datagrams import pack_frame, parse_datagram
 from uavlink.hil_types import SensorReadings
 from uavmath.atmosphere import RHO0
 from uavmath.constants import STANDARD_GRAVITY
@@ -118,18 +118,11 @@ class SimLink:
 
     def receive(self, data: bytes) -> list[ActuatorCommand]:
         """Actuator commands in `data` (one datagram); anything malformed is dropped and counted."""
-        reset_parser(self.mav)
-        try:
-            msgs = self.mav.parse_buffer(data) or []
-        except Exception:  # pymavlink raises on some corrupt input even when robust
-            self.bad_frames += 1
-            return []
+        msgs, bad = parse_datagram(self.mav, data)
+        self.bad_frames += bad
         out = []
         for msg in msgs:
-            kind = msg.get_type()
-            if kind != "HIL_ACTUATOR_CONTROLS":
-                if kind == "BAD_DATA":
-                    self.bad_frames += 1
+            if msg.get_type() != "HIL_ACTUATOR_CONTROLS":
                 continue
             c = msg.controls
             if not math.isfinite(c[0] + c[1] + c[3] + c[4]):  # float32 fields: the sum cannot overflow

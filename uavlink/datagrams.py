@@ -20,3 +20,16 @@ def pack_frame(mav, msg) -> bytes:
     frame = msg.pack(mav)
     mav.seq = (mav.seq + 1) % 256
     return frame
+
+
+def parse_datagram(mav, data: bytes) -> tuple[list, int]:
+    """The messages of one datagram and how many of its frames were bad. The one catch-all of a
+    link's edge: pymavlink raises on some corrupt input even when robust, and then the datagram
+    counts as one bad frame; frames it returns as BAD_DATA are counted and left out."""
+    reset_parser(mav)
+    try:
+        msgs = mav.parse_buffer(data) or []
+    except Exception:
+        return [], 1
+    good = [m for m in msgs if m.get_type() != "BAD_DATA"]
+    return good, len(msgs) - len(good)
