@@ -53,6 +53,7 @@ def test_senders_of_the_aircraft_state_wait_for_a_state_and_a_home():
 
 
 def test_autopilot_version_reports_the_capabilities_and_the_system_id(located_session):
+    from autopilot.services import firmware
     v = SENDERS["AUTOPILOT_VERSION"](located_session)
-    assert v.capabilities == telemetry.CAPABILITIES and v.uid == located_session.sysid
+    assert v.capabilities == telemetry.CAPABILITIES and v.uid == firmware.uid(located_session.sysid) != 0
     assert v.capabilities & mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2

@@ -125,7 +125,8 @@ def test_set_float32_value_stored_as_typed():
 
 
 def test_int_params_typed_int32_with_c_cast_value():
-    assert PARAM_CAPABILITIES == mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+    # ArduPilot's capability bit for its (C-cast) parameter encoding
+    assert PARAM_CAPABILITIES == mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
     svc, _ = service()
     svc.handle(req_list(), 0.0)
     msgs = {m.param_id: m for b in drain(svc) for m in b}

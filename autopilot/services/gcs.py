@@ -21,7 +21,7 @@ from .. import modes as M
 from ..mission import MISSION, MissionItem
 from ..params import Params
 from ..vehicle import Autopilot
-from . import ftp
+from . import firmware, ftp
 from .mission_service import MissionService, is_guided_request
 from .param_service import ParamService
 from .signing import Signing
@@ -48,6 +48,10 @@ STREAM_GROUPS = {
 }
 # What MAV_CMD_REQUEST_MESSAGE and SET_MESSAGE_INTERVAL can name: every message with a sender.
 MSG_NAMES = {getattr(mavlink, f"MAVLINK_MSG_ID_{name}"): name for name in SENDERS}
+
+
+def _statustext(severity: int, text: str):
+    return mavlink.MAVLink_statustext_message(severity, text.encode()[:50])
 
 
 class VehicleHub:
@@ -157,8 +161,9 @@ class GcsSession:
         self.last_rx: float | None = None
         self.peer_sysid: int | None = None
         self._next_input_warning = now
-        self._pending_notes: list = [mavlink.MAVLink_statustext_message(sev, text.encode()[:50])
-                                     for sev, text in hub.boot_problems]
+        # What a ground station listening at boot hears from ArduPilot (the banner), then the
+        # problems found at start-up: one that connects later hears the same.
+        self._pending_notes: list = self._banner() + [_statustext(sev, text) for sev, text in hub.boot_problems]
 
     # --- receiving ----------------------------------------------------------------------------
     def receive(self, data: bytes, now: float) -> bytes:
@@ -187,7 +192,7 @@ class GcsSession:
         if (refused or broken) and now >= self._next_input_warning:
             self._next_input_warning = now + INPUT_WARNING_S
             text = f"Signing: {self.refused} unsigned/bad frames refused" if refused else broken
-            out.append(mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_WARNING, text.encode()[:50]))
+            out.append(_statustext(mavlink.MAV_SEVERITY_WARNING, text))
         return self._pack(out)
 
     def _decode(self, data: bytes) -> list:
@@ -225,7 +230,10 @@ class GcsSession:
         if kind == "SETUP_SIGNING":
             return self._setup_signing(msg) if self._for_us(msg) else []
         if kind in self.params_svc.OWNED:
-            return self.params_svc.handle(msg, now)
+            # "requesting parameters is a convenient way to get extra information" (ArduPilot
+            # sends its banner on PARAM_REQUEST_LIST)
+            banner = self._banner() if kind == "PARAM_REQUEST_LIST" and self._for_us(msg) else []
+            return banner + self.params_svc.handle(msg, now)
         if kind in ("MISSION_ITEM_INT", "MISSION_ITEM") and is_guided_request(msg) and self._for_us(msg):
             return self._guided_item(msg)
         if kind in self.mission_svc.OWNED:
@@ -362,7 +370,11 @@ class GcsSession:
             if name is None:
                 return C.MAV_RESULT_UNSUPPORTED, []
             return C.MAV_RESULT_ACCEPTED, [self._message(name)]
+        if cmd == C.MAV_CMD_DO_SEND_BANNER:
+            return C.MAV_RESULT_ACCEPTED, self._banner()
         if cmd == C.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            if p[0] != 1:  # ArduPilot: param1 must be 1 ("request autopilot version")
+                return C.MAV_RESULT_FAILED, []
             return C.MAV_RESULT_ACCEPTED, [self._message("AUTOPILOT_VERSION")]
         if cmd == C.MAV_CMD_SET_MESSAGE_INTERVAL:
             name = MSG_NAMES.get(int(p[0]))
@@ -391,7 +403,7 @@ class GcsSession:
         out += self.mission_svc.poll(now)
         for svc in (self.params_svc, self.mission_svc):
             for sev, text in svc.events:
-                out.append(mavlink.MAVLink_statustext_message(sev, text.encode()[:50]))
+                out.append(_statustext(sev, text))
             svc.events.clear()
         return self._pack(out)
 
@@ -415,7 +427,7 @@ class GcsSession:
         if self.sent_serial != self.hub._serial:
             for serial, sev, text in self.hub.statustexts:
                 if serial > self.sent_serial:
-                    out.append(mavlink.MAVLink_statustext_message(sev, text.encode()[:50]))
+                    out.append(_statustext(sev, text))
             for serial, seq in self.hub.reached:
                 if serial > self.sent_serial:
                     out.append(mavlink.MAVLink_mission_item_reached_message(seq))
@@ -431,6 +443,10 @@ class GcsSession:
             self.sent_mode = mode
             out.append(self._message("HEARTBEAT"))
         return out
+
+    @staticmethod
+    def _banner() -> list:
+        return [_statustext(mavlink.MAV_SEVERITY_INFO, line) for line in firmware.banner()]
 
     def _pack(self, msgs: list) -> bytes:
         return b"".join(pack_frame(self.mav, m) for m in msgs if m is not None)

@@ -7,9 +7,12 @@ full list never floods a link. Refusals and unknown names are reported in `event
 (MAV_SEVERITY, text) pairs for STATUSTEXT; the driver drains the list.
 
 Encoding (for AUTOPILOT_VERSION.capabilities: `PARAM_CAPABILITIES`)
-    MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST, as ArduPilot: an integer parameter is sent as
-    MAV_PARAM_TYPE_INT32 with its value C-cast into the float `param_value` field (7 -> 7.0f,
-    not the int's bytes); every other parameter is MAV_PARAM_TYPE_REAL32. On PARAM_SET the
+    MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT, the bit ArduPilot sets (GCS_MAVLINK::capabilities), and
+    ArduPilot's encoding: an integer parameter is sent as MAV_PARAM_TYPE_INT32 with its value
+    C-cast into the float `param_value` field (7 -> 7.0f, not the int's bytes); every other
+    parameter is MAV_PARAM_TYPE_REAL32. Ground stations know ArduPilot's C-cast encoding from the
+    autopilot type (QGroundControl, MAVProxy), so the newer PARAM_ENCODE_C_CAST bit, which
+    ArduPilot does not set, is not set either. On PARAM_SET the
     `param_type` field is not trusted: the float value is read the same way whatever it says,
     and the parameter table decides whether it must be an integer.
 
@@ -47,7 +50,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.params import BY_NAME, TABLE, ParamError, Params
 
-PARAM_CAPABILITIES = mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+PARAM_CAPABILITIES = mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
 
 _SEV_WARNING = mavlink.MAV_SEVERITY_WARNING
 _SEV_ERROR = mavlink.MAV_SEVERITY_ERROR

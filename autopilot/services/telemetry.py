@@ -20,15 +20,21 @@ from uavmath.rotations import wrap_2pi
 
 from .. import modes as M
 from ..navigator import on_ground
+from . import firmware
 from .param_service import PARAM_CAPABILITIES
 
 if TYPE_CHECKING:
     from .gcs import GcsSession
 
-VERSION = (0, 1, 0)
-CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-                | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
-                | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY | PARAM_CAPABILITIES)
+# ArduPlane's capabilities (GCS_MAVLINK_Plane::capabilities and GCS_MAVLINK::capabilities), only
+# those this vehicle has: missions as MISSION_ITEM and MISSION_ITEM_INT, COMMAND_INT, MAVLink 2,
+# fence and rally plans, the parameter protocol. Left out as it does not do them:
+# SET_POSITION_TARGET_GLOBAL_INT, SET_ATTITUDE_TARGET, COMPASS_CALIBRATION, TERRAIN,
+# FLIGHT_TERMINATION.
+CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+                | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+                | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
+                | PARAM_CAPABILITIES)
 SENSORS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
            | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
            | mavlink.MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE | mavlink.MAV_SYS_STATUS_SENSOR_GPS
@@ -93,10 +99,11 @@ def send_heartbeat(link):
 
 @sender("AUTOPILOT_VERSION")
 def send_autopilot_version(link):
-    major, minor, patch = VERSION
-    sw = (major << 24) | (minor << 16) | (patch << 8) | mavlink.FIRMWARE_VERSION_TYPE_DEV
-    return mavlink.MAVLink_autopilot_version_message(CAPABILITIES, sw, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8,
-                                                     0, 0, link.sysid)
+    """As ArduPilot SITL fills it: no middleware, OS version 0 (no --build-dates), board 0, no USB
+    vendor or product; the git hash as flight_custom_version; uid2 empty (no board id)."""
+    return mavlink.MAVLink_autopilot_version_message(
+        CAPABILITIES, firmware.flight_sw_version(), 0, 0, 0, firmware.custom_version(), [0] * 8, [0] * 8,
+        0, 0, firmware.uid(link.sysid), [0] * 18)
 
 
 @sender("SYS_STATUS")

@@ -1,0 +1,54 @@
+"""What QGroundControl and MAVProxy see of a real ArduPlane, seen here: the two programs over
+loopback and a pymavlink client, waiting for messages, never for fixed times."""
+import socket
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mav
+
+from autopilot.services import firmware
+from gcs_tools.client import Client
+from harness.stack import Stack, free_port
+
+
+@pytest.fixture(scope="module")
+def stack(tmp_path_factory):
+    udp, tcp, hil = free_port(), free_port(socket.SOCK_STREAM), free_port()
+    st = Stack("1", [f"udpin:127.0.0.1:{udp}", f"tcpin:127.0.0.1:{tcp}"], [],
+               str(tmp_path_factory.mktemp("state")), hil_port=hil, quiet=True)
+    yield st, udp, tcp
+    st.stop()
+
+
+@pytest.fixture
+def client(stack):
+    st, udp, tcp = stack
+    c = Client(f"udpout:127.0.0.1:{udp}", connect_timeout=60)
+    yield c
+    c.close()
+
+
+def _text(c: Client, text: str, timeout: float = 30.0) -> bool:
+    return text in c.statustexts or c.wait("STATUSTEXT", timeout, cond=lambda m: m.text == text) is not None
+
+
+def test_version_decodes_as_arduplane_4_5_7_official_with_its_capabilities(client):
+    assert client.command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION) == mav.MAV_RESULT_ACCEPTED
+    v = client.wait("AUTOPILOT_VERSION", 30)
+    sw = v.flight_sw_version
+    assert (sw >> 24 & 0xFF, sw >> 16 & 0xFF, sw >> 8 & 0xFF) == (4, 5, 7)
+    assert sw & 0xFF == mav.FIRMWARE_VERSION_TYPE_OFFICIAL
+    for bit in (mav.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT, mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT):
+        assert v.capabilities & bit
+    assert bytes(v.flight_custom_version).decode() == firmware.git_hash() and v.uid != 0
+
+
+def test_banner_is_received_after_connecting(client):
+    fw, project = firmware.banner()
+    assert fw.startswith("ArduPlane V4.5.7 (")
+    assert _text(client, fw) and _text(client, project)
+
+
+def test_banner_again_when_the_parameters_are_asked_for(client):
+    client.statustexts.clear()
+    client.m.mav.param_request_list_send(*client.target)
+    assert _text(client, firmware.banner()[0])
