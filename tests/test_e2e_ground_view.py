@@ -52,3 +52,39 @@ def test_banner_again_when_the_parameters_are_asked_for(client):
     client.statustexts.clear()
     client.m.mav.param_request_list_send(*client.target)
     assert _text(client, firmware.banner()[0])
+
+
+def _intervals_ms(c: Client, kind: str, n: int = 6) -> list[int]:
+    """The simulator-time spacing of the next n messages of a kind (time_boot_ms)."""
+    times = []
+    while len(times) < n:
+        m = c.wait(kind, 30)
+        assert m is not None, kind
+        times.append(m.time_boot_ms)
+    return [b - a for a, b in zip(times, times[1:])]
+
+
+def test_streams_as_arduplane_groups_them_and_set_message_interval_over_a_group(client):
+    c = client
+    for kind in ("SYS_STATUS", "POWER_STATUS", "GPS_RAW_INT", "SERVO_OUTPUT_RAW", "RC_CHANNELS",
+                 "GLOBAL_POSITION_INT", "ATTITUDE", "SIMSTATE", "VFR_HUD", "AHRS", "EKF_STATUS_REPORT",
+                 "BATTERY_STATUS", "SYSTEM_TIME", "WIND"):
+        assert c.wait(kind, 30) is not None, kind
+    c.m.mav.request_data_stream_send(*c.target, mav.MAV_DATA_STREAM_EXTRA1, 10, 1)
+    try:
+        assert all(80 <= dt <= 120 for dt in _intervals_ms(c, "ATTITUDE")[1:])  # 10 Hz of simulator time
+        assert c.params()["SR0_EXTRA1"] == 10  # saved, as ArduPlane saves stream rates
+        assert c.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_ATTITUDE, 500_000) == \
+            mav.MAV_RESULT_ACCEPTED
+        assert all(480 <= dt <= 520 for dt in _intervals_ms(c, "ATTITUDE", 4)[1:])
+    finally:
+        c.m.mav.request_data_stream_send(*c.target, mav.MAV_DATA_STREAM_EXTRA1, 1, 1)
+
+
+def test_home_position_and_extended_sys_state_when_asked_as_qgroundcontrol_asks(client):
+    c = client
+    for msg_id in (mav.MAVLINK_MSG_ID_HOME_POSITION, mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE):
+        assert c.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 1_000_000) == mav.MAV_RESULT_ACCEPTED
+    assert c.wait("HOME_POSITION", 30) is not None and c.wait("EXTENDED_SYS_STATE", 30) is not None
+    assert c.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, 9999, 100_000) == mav.MAV_RESULT_DENIED
+    assert c.command(mav.MAV_CMD_REQUEST_MESSAGE, 9999) == mav.MAV_RESULT_FAILED

@@ -67,7 +67,8 @@ def test_qgroundcontrol_connect_sequence(stack):
     assert c.download(mav.MAV_MISSION_TYPE_FENCE) == []
     assert c.download(mav.MAV_MISSION_TYPE_RALLY) == []
     assert c.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_ATTITUDE, 50_000) == mav.MAV_RESULT_ACCEPTED
-    assert c.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, 9999, 50_000) == mav.MAV_RESULT_UNSUPPORTED
+    # ArduPilot's answer for a message it has no sender for (and SITL says which)
+    assert c.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, 9999, 50_000) == mav.MAV_RESULT_DENIED
     ok = c.set_mode(M.AUTO)
     assert ok == mav.MAV_RESULT_DENIED and any("no mission" in t for t in c.statustexts)
     c.close()

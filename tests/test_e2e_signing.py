@@ -33,6 +33,8 @@ def signed_stack(tmp_path_factory):
     # The tests compare the vehicle before and after: start once it has its state and home (a
     # mission downloaded before the first HIL frame is empty, after it holds home as seq 0).
     c = Client(f"udpout:127.0.0.1:{udp}", signing_key=info["key"])
+    # ArduPilot sends HOME_POSITION when home is set and when it arms, not in a stream: ask
+    c.command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_HOME_POSITION)
     assert c.wait("HOME_POSITION", 20) is not None
     c.close()
     yield info

@@ -5,20 +5,24 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from autopilot.services import telemetry
-from autopilot.services.gcs import DEFAULT_RATES, MSG_NAMES, STREAM_GROUPS, GcsSession, VehicleHub
+from autopilot import modes as M
+from autopilot.services.gcs import MSG_NAMES, GcsSession, VehicleHub
+from autopilot.services.streams import STREAMS
 from autopilot.services.telemetry import SENDERS, sender
 from autopilot.vehicle import Actuators, Autopilot
 from harness.lockstep import Lockstep
 from sitl.simulator import Simulator
 
-STREAMED = set(DEFAULT_RATES) | {name for names in STREAM_GROUPS.values() for name in names}
+STREAMED = {name for stream in STREAMS for name in stream.messages}
 
 
 @pytest.fixture(scope="module")
 def located_session():
-    """A session over a vehicle with a state and a home, and actuator output to report."""
+    """A session over a vehicle with a state and a home, and actuator output to report, in a
+    mode that navigates (ArduPlane sends no NAV_CONTROLLER_OUTPUT in MANUAL)."""
     ap = Autopilot()
     Lockstep(Simulator(seed=1), ap).run(1.0)
+    assert ap.set_mode(M.FBWA)[0]
     hub = VehicleHub(ap, 0.0)
     hub.actuators = Actuators(0.2, -0.3, 0.5, False)
     return GcsSession(hub, 0.0)
@@ -49,7 +53,8 @@ def test_senders_of_the_aircraft_state_wait_for_a_state_and_a_home():
     s = GcsSession(VehicleHub(Autopilot(), 0.0), 0.0)
     silent = {name for name, send in SENDERS.items() if send(s) is None}
     assert silent == {"ATTITUDE", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "GPS_RAW_INT", "VFR_HUD",
-                      "NAV_CONTROLLER_OUTPUT", "SERVO_OUTPUT_RAW", "WIND", "EXTENDED_SYS_STATE", "HOME_POSITION"}
+                      "NAV_CONTROLLER_OUTPUT", "SERVO_OUTPUT_RAW", "WIND", "EXTENDED_SYS_STATE", "HOME_POSITION",
+                      "SIMSTATE"}
 
 
 def test_autopilot_version_reports_the_capabilities_and_the_system_id(located_session):

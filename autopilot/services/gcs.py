@@ -25,33 +25,25 @@ from . import firmware, ftp
 from .mission_service import MissionService, is_guided_request
 from .param_service import ParamService
 from .signing import Signing
+from .streams import (BY_DATA_STREAM, MAX_RATE_HZ, MAX_INTERVAL_MS, MIN_INTERVAL_MS, PARAMS_STREAM, SR_PREFIX,
+                      STREAMS, StreamSchedule, params_batch_interval_s)
 from .telemetry import SENDERS
 
 FORCE_MAGIC = 21196  # MAV_CMD_COMPONENT_ARM_DISARM param2 that forces arm or disarm
 INPUT_WARNING_S = 10.0  # at most one STATUSTEXT per session this often about refused or broken input
 
-# Default stream rates (Hz), as ArduPilot's SRx_ defaults give a ground station.
-DEFAULT_RATES = {
-    "SYS_STATUS": 1.0, "ATTITUDE": 10.0, "GLOBAL_POSITION_INT": 5.0, "LOCAL_POSITION_NED": 2.0,
-    "GPS_RAW_INT": 2.0, "VFR_HUD": 4.0, "BATTERY_STATUS": 1.0, "NAV_CONTROLLER_OUTPUT": 2.0,
-    "HOME_POSITION": 0.2, "MISSION_CURRENT": 1.0, "SERVO_OUTPUT_RAW": 2.0, "WIND": 1.0,
-    "EXTENDED_SYS_STATE": 1.0, "SYSTEM_TIME": 0.5,
-}
-# REQUEST_DATA_STREAM groups, as ArduPilot maps them.
-STREAM_GROUPS = {
-    mavlink.MAV_DATA_STREAM_EXTENDED_STATUS: ("SYS_STATUS", "GPS_RAW_INT", "NAV_CONTROLLER_OUTPUT", "MISSION_CURRENT"),
-    mavlink.MAV_DATA_STREAM_POSITION: ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"),
-    mavlink.MAV_DATA_STREAM_EXTRA1: ("ATTITUDE",),
-    mavlink.MAV_DATA_STREAM_EXTRA2: ("VFR_HUD",),
-    mavlink.MAV_DATA_STREAM_EXTRA3: ("BATTERY_STATUS", "WIND", "SYSTEM_TIME", "EXTENDED_SYS_STATE", "HOME_POSITION"),
-    mavlink.MAV_DATA_STREAM_RC_CHANNELS: ("SERVO_OUTPUT_RAW",),
-}
 # What MAV_CMD_REQUEST_MESSAGE and SET_MESSAGE_INTERVAL can name: every message with a sender.
 MSG_NAMES = {getattr(mavlink, f"MAVLINK_MSG_ID_{name}"): name for name in SENDERS}
+HEARTBEAT_S = 1.0  # wall time: a ground station's link timeout is wall time
 
 
 def _statustext(severity: int, text: str):
     return mavlink.MAVLink_statustext_message(severity, text.encode()[:50])
+
+
+def _message_id(param: float) -> int:
+    """A message id from a command's float parameter (a NaN or infinity is no id)."""
+    return int(param) if math.isfinite(param) and 0 <= param < 1 << 24 else -1
 
 
 class VehicleHub:
@@ -143,13 +135,15 @@ class GcsSession:
         self.mav = mavlink.MAVLink(None, srcSystem=self.sysid, srcComponent=self.compid)
         self.mav.robust_parsing = True
         hub.signing.attach(self.mav)
-        self.params_svc = ParamService(p, self.sysid, self.compid, on_set=hub.on_param_set)
+        self.params_svc = ParamService(p, self.sysid, self.compid, on_set=hub.on_param_set,
+                                       batch_interval_s=params_batch_interval_s(p[SR_PREFIX + PARAMS_STREAM]))
         self.mission_svc = MissionService(hub.ap.plans, self.sysid, self.compid, hub.home_item,
                                           on_changed=hub.plans_changed, set_current=hub.ap.set_current,
                                           mission_state=self._mission_state, max_retries=10)
-        self.periods = {name: 1.0 / rate for name, rate in DEFAULT_RATES.items()}
-        self.next_due = {name: 0.0 for name in self.periods}  # simulator time
+        self.streams = StreamSchedule({st.name: p[SR_PREFIX + st.name] for st in STREAMS})
+        self.heartbeat_s: float | None = HEARTBEAT_S  # None: stopped by SET_MESSAGE_INTERVAL -1
         self.next_heartbeat = now
+        self.sent_home = hub.ap.home  # as the last HOME_POSITION on this link said
         self.sent_serial = hub._serial  # events before the session started are not replayed
         self.sent_current = hub.ap.mission_current
         self.sent_mode = (hub.ap.armed, hub.ap.mode)  # as the last HEARTBEAT on this link said
@@ -252,12 +246,7 @@ class GcsSession:
             hub.collect()
             return []
         if kind == "REQUEST_DATA_STREAM":
-            rate = float(msg.req_message_rate)
-            names = (DEFAULT_RATES.keys() if msg.req_stream_id == mavlink.MAV_DATA_STREAM_ALL
-                     else STREAM_GROUPS.get(msg.req_stream_id, ()))
-            for name in names:
-                self.periods[name] = (1.0 / rate) if (msg.start_stop and rate > 0) else math.inf
-                self.next_due[name] = 0.0
+            self._request_data_stream(msg)
             return []
         if kind == "MANUAL_CONTROL":
             ap.set_stick(ap.state_time or 0.0, msg.y / 1000.0, msg.x / 1000.0, msg.z / 1000.0, msg.r / 1000.0)
@@ -272,6 +261,26 @@ class GcsSession:
                          t0 if thr is None else thr, y0)
             return []
         return []
+
+    def _request_data_stream(self, msg) -> None:
+        """GCS_MAVLINK::handle_request_data_stream: a group's rate (ALL: every group but the
+        parameters') for this link, saved as its SR0_ parameter (Plane persists stream rates).
+        An unknown stream or start_stop is ignored, as ArduPilot does: the message has no answer."""
+        if msg.start_stop not in (0, 1):
+            return
+        hz = float(msg.req_message_rate) if msg.start_stop == 1 else 0.0
+        groups = STREAMS if msg.req_stream_id == mavlink.MAV_DATA_STREAM_ALL else \
+            [g for g in (BY_DATA_STREAM.get(msg.req_stream_id),) if g is not None]
+        for group in groups:
+            self.streams.set_group_rate(group, hz)
+            self._save_stream_rate(SR_PREFIX + group.name, hz)
+
+    def _save_stream_rate(self, name: str, hz: float) -> None:
+        params = self.hub.params
+        value = float(min(MAX_RATE_HZ, max(0, int(hz))))  # AP_Int16, within the parameter's range
+        if params[name] != value:
+            params.set(name, value)
+            self.hub.on_param_set(name, value)
 
     def _setup_signing(self, msg) -> list:
         hub = self.hub
@@ -366,10 +375,7 @@ class GcsSession:
         if cmd == C.MAV_CMD_DO_SET_MISSION_CURRENT:
             return ok(ap.set_current(int(p[0])))
         if cmd == C.MAV_CMD_REQUEST_MESSAGE:
-            name = MSG_NAMES.get(int(p[0]))
-            if name is None:
-                return C.MAV_RESULT_UNSUPPORTED, []
-            return C.MAV_RESULT_ACCEPTED, [self._message(name)]
+            return self._request_message(p)
         if cmd == C.MAV_CMD_DO_SEND_BANNER:
             return C.MAV_RESULT_ACCEPTED, self._banner()
         if cmd == C.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
@@ -377,28 +383,78 @@ class GcsSession:
                 return C.MAV_RESULT_FAILED, []
             return C.MAV_RESULT_ACCEPTED, [self._message("AUTOPILOT_VERSION")]
         if cmd == C.MAV_CMD_SET_MESSAGE_INTERVAL:
-            name = MSG_NAMES.get(int(p[0]))
-            if name is None or name not in self.periods:
-                return C.MAV_RESULT_UNSUPPORTED, []
-            us = p[1]
-            if not math.isfinite(us):
-                return ok((False, f"Message interval refused: {us}"))
-            self.periods[name] = (math.inf if us < 0 else 1.0 / DEFAULT_RATES[name] if us == 0
-                                  else max(us / 1e6, 0.01))
-            return C.MAV_RESULT_ACCEPTED, []
+            return self._set_message_interval(p), []
+        if cmd == C.MAV_CMD_GET_MESSAGE_INTERVAL:
+            return self._get_message_interval(p[0])
         return C.MAV_RESULT_UNSUPPORTED, []
+
+    def _request_message(self, p) -> tuple[int, list]:
+        """GCS_MAVLINK::handle_command_request_message: the message once, after the ACK; one with
+        nothing to say yet (no home) is still ACCEPTED and sends nothing, as ArduPilot's."""
+        msg_id = _message_id(p[0])
+        if msg_id == mavlink.MAVLINK_MSG_ID_MESSAGE_INTERVAL:
+            return self._get_message_interval(p[1])
+        name = MSG_NAMES.get(msg_id)
+        if name is None:
+            return mavlink.MAV_RESULT_FAILED, []
+        return mavlink.MAV_RESULT_ACCEPTED, [self._message(name)]
+
+    def _set_message_interval(self, p) -> int:
+        """GCS_MAVLINK::handle_command_set_message_interval, with ArduPilot's answers: an unknown
+        message, param3 not 0 or an interval under -1 DENIED; 0 the default (the group's rate);
+        -1 stop; under 1 ms 1 ms; over 60 s 60 s; faster than the loop allows DENIED. Every
+        refusal says why (ArduPilot SITL does for the unknown message and the too fast one)."""
+        C = mavlink
+        msg_id, us = _message_id(p[0]), p[1]
+        name = MSG_NAMES.get(msg_id)
+        if name is None:
+            return self._interval_refused(f"No ap_message for mavlink id ({msg_id})")  # (ArduPilot SITL's)
+        if p[2] != 0:
+            return self._interval_refused(f"Message interval refused: param3 {p[2]} (must be 0)")
+        if not math.isfinite(us) or us < -1:
+            return self._interval_refused(f"Message interval refused: {us} us")
+        us = int(us)
+        ms = (self._default_interval_ms(name) if us == 0 else 0 if us == -1 else 1 if us < 1000
+              else MAX_INTERVAL_MS if us > MAX_INTERVAL_MS * 1000 else us // 1000)
+        if 0 < ms < MIN_INTERVAL_MS:
+            return self._interval_refused(f"Requested rate for message ID {msg_id} too fast. Increase SCHED_LOOP_RATE")
+        if name == "HEARTBEAT":
+            self.heartbeat_s = ms / 1000.0 if ms else None
+        else:
+            self.streams.set_interval_ms(name, ms)
+        return C.MAV_RESULT_ACCEPTED
+
+    def _interval_refused(self, why: str) -> int:
+        self.hub.say(mavlink.MAV_SEVERITY_INFO, why)
+        return mavlink.MAV_RESULT_DENIED
+
+    def _default_interval_ms(self, name: str) -> int:
+        return int(HEARTBEAT_S * 1000) if name == "HEARTBEAT" else self.streams.default_interval_ms(name)
+
+    def _get_message_interval(self, param) -> tuple[int, list]:
+        """GCS_MAVLINK::handle_command_get_message_interval: MESSAGE_INTERVAL with the interval
+        (-1 when not sent; 0 and FAILED for a message this vehicle does not know)."""
+        msg_id = _message_id(param)
+        name = MSG_NAMES.get(msg_id) if 0 <= msg_id < 1 << 16 else None
+        if name is None:
+            return mavlink.MAV_RESULT_FAILED, [mavlink.MAVLink_message_interval_message(msg_id & 0xFFFF, 0)]
+        if name == "HEARTBEAT":
+            us = int(self.heartbeat_s * 1e6) if self.heartbeat_s else -1
+        else:
+            us = self.streams.interval_us(name)
+        return mavlink.MAV_RESULT_ACCEPTED, [mavlink.MAVLink_message_interval_message(msg_id, us)]
 
     # --- sending ------------------------------------------------------------------------------
     def tick(self, now: float) -> bytes:
         """Wall-time duties: heartbeat, transfer retries, and events when no simulator runs."""
         out = self._pending_notes + self._events()  # the reason first, then the heartbeat showing it
         self._pending_notes = []
-        if now >= self.next_heartbeat:
+        if self.heartbeat_s is not None and now >= self.next_heartbeat:
             out.append(self._message("HEARTBEAT"))
             self.sent_mode = (self.hub.ap.armed, self.hub.ap.mode)
             if not self.hub.sim_link_ok:  # no simulator steps, no streams: say the sensors are out
                 out.append(self._message("SYS_STATUS"))
-            self.next_heartbeat = now + 1.0
+            self.next_heartbeat = now + self.heartbeat_s
         out += self.params_svc.poll(now)
         out += self.mission_svc.poll(now)
         for svc in (self.params_svc, self.mission_svc):
@@ -413,13 +469,7 @@ class GcsSession:
         # NAV_CONTROLLER_OUTPUT for the next leg must not arrive before that leg's MISSION_CURRENT).
         out: list = self._events()
         if self.hub.ap.state is not None:
-            for name, period in self.periods.items():
-                due = self.next_due[name]
-                if period != math.inf and sim_t >= due:
-                    msg = self._message(name)
-                    if msg is not None:
-                        out.append(msg)
-                    self.next_due[name] = due + period if sim_t - due < period else sim_t + period
+            out += [self._message(name) for name in self.streams.due(sim_t)]
         return self._pack(out) if out else b""
 
     def _events(self) -> list:
@@ -437,6 +487,12 @@ class GcsSession:
             self.sent_current = current
             out.append(self._message("MISSION_CURRENT"))
         mode = (self.hub.ap.armed, self.hub.ap.mode)
+        armed_now = mode[0] and not self.sent_mode[0]
+        if self.hub.ap.home != self.sent_home or (armed_now and self.hub.ap.home is not None):
+            # ArduPilot sends HOME_POSITION when home is set and when it arms; it does not
+            # stream it (QGroundControl asks for it with SET_MESSAGE_INTERVAL)
+            self.sent_home = self.hub.ap.home
+            out.append(self._message("HOME_POSITION"))
         if mode != self.sent_mode:
             # Armed, disarmed or a new mode: a HEARTBEAT at once, not at the next 1 Hz one (of wall
             # time: at --speedup max that is minutes of flight later).

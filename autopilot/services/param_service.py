@@ -2,8 +2,9 @@
 
 https://mavlink.io/en/services/parameter.html. Decoded pymavlink messages go in through
 `handle(msg, now)`; pymavlink message objects (PARAM_VALUE) come out, and the driver packs them for
-each link. A list download is streamed by `poll(now)`, at most `burst` PARAM_VALUEs per call, so a
-full list never floods a link. Refusals and unknown names are reported in `events` as
+each link. A list download is streamed by `poll(now)`: a batch of at most `burst` PARAM_VALUEs at
+most every `batch_interval_s` (ArduPilot's SRn_PARAMS rate of queued_param_send), so a full list
+never floods a link. Refusals and unknown names are reported in `events` as
 (MAV_SEVERITY, text) pairs for STATUSTEXT; the driver drains the list.
 
 Encoding (for AUTOPILOT_VERSION.capabilities: `PARAM_CAPABILITIES`)
@@ -92,12 +93,14 @@ class ParamService:
 
     def __init__(self, params: Params, system_id: int, component_id: int,
                  on_set: Callable[[str, float], None] = lambda n, v: None,
-                 burst: int = 20) -> None:
+                 burst: int = 20, batch_interval_s: float = 0.0) -> None:
         self.params = params
         self.system_id = int(system_id)
         self.component_id = int(component_id)
         self.on_set = on_set
         self.burst = max(1, int(burst))
+        self.batch_interval_s = batch_interval_s
+        self._next_batch = -math.inf
         self.events: list[tuple[int, str]] = []
         self._names: tuple[str, ...] = tuple(p.name for p in TABLE)
         self._index: dict[str, int] = {n: i for i, n in enumerate(self._names)}
@@ -128,8 +131,9 @@ class ParamService:
         return self._set(msg)
 
     def poll(self, now: float) -> list:
-        if self._next is None:
+        if self._next is None or now < self._next_batch:
             return []
+        self._next_batch = now + self.batch_interval_s
         start = self._next
         stop = min(start + self.burst, self.count)
         out = [self._value(i) for i in range(start, stop)]

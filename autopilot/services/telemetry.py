@@ -135,16 +135,64 @@ def send_battery_status(link):
 
 @sender("HOME_POSITION")
 def send_home_position(link):
-    h = link.hub.ap.home
+    """As ArduPilot: the position about the navigation origin (here home itself: 0, 0, 0), no
+    surface orientation (NaN), the time of the report."""
+    ap = link.hub.ap
+    h = ap.home
     if h is None:
         return None
     return mavlink.MAVLink_home_position_message(int(h.lat_deg * 1e7), int(h.lon_deg * 1e7), int(h.alt_m * 1000),
-                                                 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0)
+                                                 0.0, 0.0, 0.0, [math.nan] * 4, 0.0, 0.0, 0.0,
+                                                 int((ap.state_time or 0.0) * 1e6))
 
 
 @sender("MISSION_CURRENT")
 def send_mission_current(link):
     return link.mission_svc.mission_current(link.hub.ap.mission_current)
+
+
+@sender("POWER_STATUS")
+def send_power_status(link):
+    """The board supply as ArduPilot SITL reports it (AnalogIn::board_voltage is a fixed 5.0 V,
+    no servo rail, no flags): this vehicle models no board supply either."""
+    return mavlink.MAVLink_power_status_message(5000, 0, 0)
+
+
+@sender("RC_CHANNELS")
+def send_rc_channels(link):
+    """No RC receiver (chancount 0, RSSI unknown); channels 1-4 are the stick input the autopilot
+    flies on, from RC_CHANNELS_OVERRIDE or MANUAL_CONTROL (ArduPlane's RCMAP: roll, pitch,
+    throttle, yaw; pitch stick forward is a low PWM), as ArduPilot reports overrides. Before any
+    stick input every channel is 0, as ArduPilot's with no input."""
+    ap = link.hub.ap
+    pwm = [0] * 18
+    if ap.stick_time is not None:
+        roll, pitch, throttle, yaw = ap.stick
+        pwm[:4] = [round(1500 + 500 * roll), round(1500 - 500 * pitch), round(1000 + 1000 * throttle),
+                   round(1500 + 500 * max(-1.0, min(1.0, yaw)))]
+    return mavlink.MAVLink_rc_channels_message(_time_ms(ap), 0, *pwm, 255)
+
+
+@sender("AHRS")
+def send_ahrs(link):
+    """ArduPilot's DCM report: gyro drift estimate and errors. The attitude here is the truth (as
+    ArduPilot SITL's AHRS_EKF_TYPE 10): no drift to estimate, no error."""
+    return mavlink.MAVLink_ahrs_message(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+# AP_AHRS_SIM::send_ekf_status_report: every estimate good, zero variances.
+_TRUTH_SOLUTION = (mavlink.EKF_ATTITUDE | mavlink.EKF_VELOCITY_HORIZ | mavlink.EKF_VELOCITY_VERT
+                   | mavlink.EKF_POS_HORIZ_REL | mavlink.EKF_POS_HORIZ_ABS | mavlink.EKF_POS_VERT_ABS
+                   | mavlink.EKF_POS_VERT_AGL | mavlink.EKF_PRED_POS_HORIZ_REL | mavlink.EKF_PRED_POS_HORIZ_ABS)
+
+
+@sender("EKF_STATUS_REPORT")
+def send_ekf_status_report(link):
+    """What estimates the attitude and position: the simulator's truth, as ArduPilot SITL's
+    AHRS_EKF_TYPE 10 reports it (a healthy solution, zero variances); no flags before the first
+    state has arrived."""
+    flags = _TRUTH_SOLUTION if link.hub.ap.state is not None else 0
+    return mavlink.MAVLink_ekf_status_report_message(flags, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 @sender("SYSTEM_TIME")
@@ -200,6 +248,8 @@ def send_vfr_hud(link):
 
 @sender("NAV_CONTROLLER_OUTPUT", located=True)
 def send_nav_controller_output(link):
+    if link.hub.ap.mode == M.MANUAL:  # ArduPlane: nothing is navigated in MANUAL
+        return None
     t = link.hub.ap.telemetry
     return mavlink.MAVLink_nav_controller_output_message(
         math.degrees(t.nav_roll), math.degrees(t.nav_pitch), int(math.degrees(t.nav_bearing)),
@@ -223,6 +273,18 @@ def send_wind(link):
     speed = math.hypot(wn, we)
     from_deg = math.degrees(math.atan2(-we, -wn)) % 360.0 if speed > 0.1 else 0.0
     return mavlink.MAVLink_wind_message(from_deg, speed, 0.0)
+
+
+@sender("SIMSTATE", located=True)
+def send_simstate(link):
+    """ArduPilot SITL's own report of the simulated truth. The autopilot flies on the truth
+    today, so its state is it. The accelerations are not in that state: NaN (unknown)."""
+    ap = link.hub.ap
+    st = ap.state
+    lat, lon, _ = _position(ap)
+    yaw = math.remainder(st.yaw, 2 * math.pi)  # ArduPilot's -180..180 (DCM's convention)
+    return mavlink.MAVLink_simstate_message(st.roll, st.pitch, yaw, math.nan, math.nan, math.nan,
+                                            st.p, st.q, st.r, int(lat * 1e7), int(lon * 1e7))
 
 
 @sender("EXTENDED_SYS_STATE", located=True)

@@ -1,0 +1,263 @@
+"""Telemetry streams as ArduPlane groups them (SR0_ rates, REQUEST_DATA_STREAM) with per-message
+intervals over them (SET_MESSAGE_INTERVAL), on simulator time; and the senders added with them."""
+from collections import Counter
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mav
+
+from autopilot import modes as M
+from autopilot.params import Params
+from autopilot.services.gcs import GcsSession, VehicleHub
+from autopilot.services.streams import STREAMS
+from autopilot.vehicle import Actuators, Autopilot
+from harness.lockstep import Lockstep
+from sitl.simulator import Simulator
+
+GCS = (255, 190)
+
+
+class Link:
+    """A ground station on a session over a lockstep flight: what it receives, by type."""
+
+    def __init__(self, params: dict | None = None, saved: list | None = None) -> None:
+        self.ap = Autopilot(Params(params or {}))
+        self.ls = Lockstep(Simulator(seed=1), self.ap)
+        self.ls.record = False
+        self.ls.run(0.5)  # a state and a home
+        assert self.ap.set_mode(M.FBWA)[0]  # a mode that navigates: NAV_CONTROLLER_OUTPUT
+        on_set = (lambda name, value: saved.append((name, value))) if saved is not None else None
+        self.hub = VehicleHub(self.ap, 0.0, on_param_set=on_set)
+        self.hub.actuators = Actuators(0.0, 0.0, 0.5, False)  # as the driver keeps the last ones
+        self.s = GcsSession(self.hub, 0.0)
+        self.gcs = mav.MAVLink(None, srcSystem=GCS[0], srcComponent=GCS[1])
+        self.rx = mav.MAVLink(None)
+        self.hub.collect()
+        self.parse(self.s.tick(0.0))  # the banner and the events so far: heard
+
+    def parse(self, data: bytes) -> list:
+        return [m for m in (self.rx.parse_buffer(data) or []) if m.get_type() != "BAD_DATA"]
+
+    def send(self, msg) -> list:
+        return self.parse(self.s.receive(msg.pack(self.gcs), 1.0))
+
+    def command(self, cmd: int, *params: float) -> tuple[int, list]:
+        p = list(params) + [0.0] * (7 - len(params))
+        out = self.send(mav.MAVLink_command_long_message(1, 1, cmd, 0, *p))
+        [ack] = [m for m in out if m.get_type() == "COMMAND_ACK"]
+        return ack.result, out
+
+    def fly(self, seconds: float) -> Counter:
+        """Messages streamed over `seconds` of simulator time, by type."""
+        got: Counter = Counter()
+        for _ in range(round(seconds / self.ls.exchange_dt)):
+            self.ls.step()
+            got.update(m.get_type() for m in self.parse(self.s.stream(self.ap.state_time)))
+        return got
+
+
+def near(count: int, hz: float, seconds: float) -> bool:
+    return abs(count - hz * seconds) <= 1
+
+
+def test_arduplane_default_rates_one_hertz_per_group_and_nothing_outside_the_groups():
+    got = Link().fly(10.0)
+    for stream in STREAMS:
+        for name in stream.messages:
+            assert near(got[name], 1, 10), (name, got[name])
+    assert not {"HOME_POSITION", "EXTENDED_SYS_STATE", "AUTOPILOT_VERSION"} & set(got)
+
+
+def test_the_sr0_parameters_set_a_new_sessions_rates():
+    got = Link({"SR0_EXTRA1": 10, "SR0_POSITION": 0}).fly(5.0)
+    assert near(got["ATTITUDE"], 10, 5) and near(got["SIMSTATE"], 10, 5)
+    assert got["GLOBAL_POSITION_INT"] == got["LOCAL_POSITION_NED"] == 0
+    assert near(got["VFR_HUD"], 1, 5)
+
+
+def test_request_data_stream_sets_the_group_and_saves_its_parameter():
+    saved = []
+    link = Link(saved=saved)
+    link.send(mav.MAVLink_request_data_stream_message(1, 1, mav.MAV_DATA_STREAM_EXTRA1, 5, 1))
+    got = link.fly(4.0)
+    assert near(got["ATTITUDE"], 5, 4) and near(got["SIMSTATE"], 5, 4) and near(got["VFR_HUD"], 1, 4)
+    assert saved == [("SR0_EXTRA1", 5.0)] and link.hub.params["SR0_EXTRA1"] == 5
+    link.send(mav.MAVLink_request_data_stream_message(1, 1, mav.MAV_DATA_STREAM_EXTRA1, 5, 0))  # stop
+    assert link.fly(2.0)["ATTITUDE"] == 0 and link.hub.params["SR0_EXTRA1"] == 0
+
+
+def test_request_data_stream_all_sets_every_group_but_the_parameters():
+    saved = []
+    link = Link(saved=saved)
+    link.send(mav.MAVLink_request_data_stream_message(1, 1, mav.MAV_DATA_STREAM_ALL, 4, 1))
+    got = link.fly(5.0)
+    for stream in STREAMS:
+        for name in stream.messages:
+            assert near(got[name], 4, 5), name
+    assert {name for name, _ in saved} == {f"SR0_{s.name}" for s in STREAMS}
+    assert link.hub.params["SR0_PARAMS"] == 10
+
+
+def test_request_data_stream_rates_beyond_the_parameters_range_are_clamped():
+    link = Link()
+    link.send(mav.MAVLink_request_data_stream_message(1, 1, mav.MAV_DATA_STREAM_EXTRA2, 200, 1))
+    assert link.hub.params["SR0_EXTRA2"] == 50
+    assert near(link.fly(2.0)["VFR_HUD"], 40, 2)  # 25 ms at most: 0.8 x the 50 Hz loop
+
+
+@pytest.mark.parametrize("stream_id, start_stop", [(mav.MAV_DATA_STREAM_RAW_CONTROLLER, 1), (99, 1),
+                                                   (mav.MAV_DATA_STREAM_EXTRA1, 2)])
+def test_request_data_stream_for_no_group_here_or_a_bad_start_stop_changes_nothing(stream_id, start_stop):
+    link = Link()
+    assert link.send(mav.MAVLink_request_data_stream_message(1, 1, stream_id, 9, start_stop)) == []
+    assert near(link.fly(3.0)["ATTITUDE"], 1, 3)
+
+
+def test_set_message_interval_overrides_one_message_of_a_group():
+    link = Link()
+    assert link.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_ATTITUDE, 100_000)[0] == \
+        mav.MAV_RESULT_ACCEPTED
+    got = link.fly(3.0)
+    assert near(got["ATTITUDE"], 10, 3) and near(got["SIMSTATE"], 1, 3)
+    link.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_ATTITUDE, 0)  # back to the group's
+    assert near(link.fly(3.0)["ATTITUDE"], 1, 3)
+    link.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_ATTITUDE, -1)
+    assert link.fly(3.0)["ATTITUDE"] == 0
+
+
+def test_a_group_rate_request_resets_its_messages_overrides():
+    link = Link()
+    link.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_ATTITUDE, 100_000)
+    link.send(mav.MAVLink_request_data_stream_message(1, 1, mav.MAV_DATA_STREAM_EXTRA1, 2, 1))
+    assert near(link.fly(3.0)["ATTITUDE"], 2, 3)
+
+
+def test_messages_outside_the_groups_stream_when_asked_and_stop_at_their_default():
+    link = Link()
+    for msg_id in (mav.MAVLINK_MSG_ID_HOME_POSITION, mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE):
+        assert link.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 1_000_000)[0] == mav.MAV_RESULT_ACCEPTED
+    got = link.fly(3.0)
+    assert near(got["HOME_POSITION"], 1, 3) and near(got["EXTENDED_SYS_STATE"], 1, 3)
+    link.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_HOME_POSITION, 0)  # default: none
+    assert link.fly(2.0)["HOME_POSITION"] == 0
+
+
+@pytest.mark.parametrize("msg_id, us, p3, text", [
+    (9999, 100_000, 0, "No ap_message for mavlink id (9999)"),
+    (mav.MAVLINK_MSG_ID_ATTITUDE, -2, 0, "refused: -2"),
+    (mav.MAVLINK_MSG_ID_ATTITUDE, 10_000, 0, "Requested rate for message ID 30 too fast"),
+    (mav.MAVLINK_MSG_ID_ATTITUDE, 100_000, 1, "param3"),
+    (mav.MAVLINK_MSG_ID_ATTITUDE, float("nan"), 0, "refused: nan"),
+])
+def test_set_message_interval_refusals_are_arduplanes(msg_id, us, p3, text):
+    link = Link()
+    result, out = link.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, us, p3)
+    assert result == mav.MAV_RESULT_DENIED
+    said = [m.text for m in out if m.get_type() == "STATUSTEXT"]
+    assert any(text in t for t in said), said  # the reason, before the ack
+    assert out.index([m for m in out if m.get_type() == "STATUSTEXT"][0]) < out.index(
+        [m for m in out if m.get_type() == "COMMAND_ACK"][0])
+    assert near(link.fly(2.0)["ATTITUDE"], 1, 2)  # unchanged
+
+
+def test_intervals_are_capped_at_one_minute_and_floored_at_one_millisecond_then_the_loop():
+    link = Link()
+    link.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_VFR_HUD, 120e6)
+    [m] = [m for m in link.command(mav.MAV_CMD_GET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_VFR_HUD)[1]
+           if m.get_type() == "MESSAGE_INTERVAL"]
+    assert m.interval_us == 60_000_000
+
+
+def test_get_message_interval_and_request_message_of_message_interval():
+    link = Link()
+    link.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_ATTITUDE, 200_000)
+    for cmd, args in ((mav.MAV_CMD_GET_MESSAGE_INTERVAL, (mav.MAVLINK_MSG_ID_ATTITUDE,)),
+                      (mav.MAV_CMD_REQUEST_MESSAGE, (mav.MAVLINK_MSG_ID_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_ATTITUDE))):
+        result, out = link.command(cmd, *args)
+        [m] = [m for m in out if m.get_type() == "MESSAGE_INTERVAL"]
+        assert result == mav.MAV_RESULT_ACCEPTED and (m.message_id, m.interval_us) == (30, 200_000)
+    result, out = link.command(mav.MAV_CMD_GET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_HOME_POSITION)
+    assert [m.interval_us for m in out if m.get_type() == "MESSAGE_INTERVAL"] == [-1]  # not sent
+    result, out = link.command(mav.MAV_CMD_GET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_HEARTBEAT)
+    assert [m.interval_us for m in out if m.get_type() == "MESSAGE_INTERVAL"] == [1_000_000]
+    result, out = link.command(mav.MAV_CMD_GET_MESSAGE_INTERVAL, 9999)
+    assert result == mav.MAV_RESULT_FAILED
+    assert [m.interval_us for m in out if m.get_type() == "MESSAGE_INTERVAL"] == [0]
+
+
+def test_request_message_for_a_message_this_vehicle_does_not_send_fails():
+    link = Link()
+    assert link.command(mav.MAV_CMD_REQUEST_MESSAGE, 9999)[0] == mav.MAV_RESULT_FAILED
+    result, out = link.command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_RC_CHANNELS)
+    assert result == mav.MAV_RESULT_ACCEPTED and [m.get_type() for m in out][-1] == "RC_CHANNELS"
+
+
+def test_heartbeat_interval_is_set_on_wall_time():
+    link = Link()
+    link.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_HEARTBEAT, 250_000)
+    beats = sum(m.get_type() == "HEARTBEAT" for t in range(100) for m in link.parse(link.s.tick(2.0 + t * 0.01)))
+    assert beats == 4
+
+
+@pytest.mark.parametrize("rate, interval_s", [(10, 0.1), (2, 0.5), (0, 0.1), (50, 0.025)])
+def test_sr0_params_paces_a_parameter_list_download(rate, interval_s):
+    link = Link({"SR0_PARAMS": rate})
+    link.send(mav.MAVLink_param_request_list_message(1, 1))
+    batches = []
+    for i in range(400):  # 2 s of wall time in 5 ms ticks
+        now = 5.0 + i * 0.005
+        if any(m.get_type() == "PARAM_VALUE" for m in link.parse(link.s.tick(now))):
+            batches.append(now)
+    gaps = [b - a for a, b in zip(batches, batches[1:])]
+    assert len(batches) >= 2 and all(interval_s - 1e-9 <= g <= interval_s + 0.0051 for g in gaps), batches
+
+
+def test_home_position_when_home_is_set_and_when_arming_not_streamed():
+    ap = Autopilot()
+    ls = Lockstep(Simulator(seed=1), ap)
+    s = GcsSession(VehicleHub(ap, 0.0), 0.0)  # before the first state: no home yet
+    rx = mav.MAVLink(None)
+    homes = []
+    for _ in range(100):
+        ls.step()
+        homes += [m for m in rx.parse_buffer(s.stream(ap.state_time)) or [] if m.get_type() == "HOME_POSITION"]
+    assert len(homes) == 1 and abs(homes[0].latitude / 1e7 - ap.home.lat_deg) < 1e-7
+    assert ap.arm(force=True)[0]
+    armed = [m for m in rx.parse_buffer(s.stream(ap.state_time)) or [] if m.get_type() == "HOME_POSITION"]
+    assert len(armed) == 1
+
+
+def test_rc_channels_report_the_stick_input_with_no_receiver():
+    link = Link()
+    [rc] = [m for m in link.command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_RC_CHANNELS)[1]
+            if m.get_type() == "RC_CHANNELS"]
+    assert rc.chancount == 0 and rc.rssi == 255 and rc.chan1_raw == rc.chan3_raw == 0
+    link.send(mav.MAVLink_rc_channels_override_message(1, 1, 1700, 1400, 1600, 65535, *[65535] * 4))
+    [rc] = [m for m in link.command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_RC_CHANNELS)[1]
+            if m.get_type() == "RC_CHANNELS"]
+    assert (rc.chancount, rc.chan1_raw, rc.chan2_raw, rc.chan3_raw, rc.chan4_raw) == (0, 1700, 1400, 1600, 1500)
+
+
+def test_the_truth_reported_as_arduplane_sitl_reports_it():
+    link = Link()
+    out = link.fly(1.0)
+    assert out["EKF_STATUS_REPORT"] and out["SIMSTATE"] and out["AHRS"] and out["POWER_STATUS"]
+    st = link.ap.state
+    msgs = {m.get_type(): m for m in link.parse(link.s.stream(1e9))}  # everything due at once
+    ekf, sim, power = msgs["EKF_STATUS_REPORT"], msgs["SIMSTATE"], msgs["POWER_STATUS"]
+    assert ekf.flags & mav.EKF_ATTITUDE and ekf.flags & mav.EKF_POS_HORIZ_ABS and not ekf.flags & mav.EKF_CONST_POS_MODE
+    assert (ekf.velocity_variance, ekf.pos_horiz_variance, ekf.compass_variance) == (0, 0, 0)
+    assert abs(sim.roll - st.roll) < 1e-6 and abs(sim.xgyro - st.p) < 1e-6
+    assert (power.Vcc, power.Vservo, power.flags) == (5000, 0, 0)
+    empty = GcsSession(VehicleHub(Autopilot(), 0.0), 0.0)
+    [ekf] = [m for m in Link.parse(link, empty.receive(
+        mav.MAVLink_command_long_message(1, 1, mav.MAV_CMD_REQUEST_MESSAGE, 0,
+                                         mav.MAVLINK_MSG_ID_EKF_STATUS_REPORT, 0, 0, 0, 0, 0, 0).pack(link.gcs), 1.0))
+        if m.get_type() == "EKF_STATUS_REPORT"]
+    assert ekf.flags == 0  # no state yet: no solution
+
+
+def test_no_nav_controller_output_in_manual():
+    link = Link()
+    assert link.fly(2.0)["NAV_CONTROLLER_OUTPUT"] >= 1
+    link.ap.set_mode(M.MANUAL)
+    assert link.fly(2.0)["NAV_CONTROLLER_OUTPUT"] == 0
