@@ -37,7 +37,8 @@ def test_version_decodes_as_arduplane_4_5_7_official_with_its_capabilities(clien
     sw = v.flight_sw_version
     assert (sw >> 24 & 0xFF, sw >> 16 & 0xFF, sw >> 8 & 0xFF) == (4, 5, 7)
     assert sw & 0xFF == mav.FIRMWARE_VERSION_TYPE_OFFICIAL
-    for bit in (mav.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT, mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT):
+    for bit in (mav.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT, mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT,
+                mav.MAV_PROTOCOL_CAPABILITY_FTP):
         assert v.capabilities & bit
     assert bytes(v.flight_custom_version).decode() == firmware.git_hash() and v.uid != 0
 
@@ -88,3 +89,50 @@ def test_home_position_and_extended_sys_state_when_asked_as_qgroundcontrol_asks(
     assert c.wait("HOME_POSITION", 30) is not None and c.wait("EXTENDED_SYS_STATE", 30) is not None
     assert c.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, 9999, 100_000) == mav.MAV_RESULT_DENIED
     assert c.command(mav.MAV_CMD_REQUEST_MESSAGE, 9999) == mav.MAV_RESULT_FAILED
+
+
+def _ftp_param_download(c: Client, name: str, burst_size: int = 80):
+    """@PARAM/param.pck fetched with pymavlink's MAVFTP client (MAVProxy's), as bytes."""
+    import logging
+
+    from pymavlink.mavftp import MAVFTP, MAVFTPSettings
+    logging.getLogger().setLevel(logging.WARNING)
+    settings = MAVFTPSettings([("debug", int, 0), ("pkt_loss_tx", int, 0), ("pkt_loss_rx", int, 0),
+                               ("max_backlog", int, 5), ("burst_read_size", int, burst_size),
+                               ("write_size", int, 80), ("write_qsize", int, 5),
+                               ("idle_detection_time", float, 3.7), ("read_retry_time", float, 1.0),
+                               ("retry_time", float, 0.5)])
+    ftp = MAVFTP(c.m, *c.target, settings=settings)
+    got = {}
+    ftp.cmd_get([name], callback=lambda fh: got.setdefault("data", fh.read()))
+    ret = ftp.process_ftp_reply("OpenFileRO", timeout=30)
+    assert ret.error_code == 0 and "data" in got, ret.error_code
+    return got["data"]
+
+
+def test_the_parameters_by_mavftp_decode_to_every_parameter_with_its_value(client):
+    import struct
+    import time
+
+    from test_param_pck import decode_param_pck
+    c = client
+    assert c.set_param("WP_RADIUS", 31.5) == 31.5
+    c.command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+    v = c.wait("AUTOPILOT_VERSION", 30)
+    assert v.capabilities & mav.MAV_PROTOCOL_CAPABILITY_FTP  # what QGroundControl checks first
+
+    t0 = time.monotonic()
+    data = _ftp_param_download(c, "@PARAM/param.pck?withdefaults=1")
+    t_ftp = time.monotonic() - t0
+    t0 = time.monotonic()
+    listed = c.params()
+    t_list = time.monotonic() - t0
+
+    num, total, got = decode_param_pck(data)
+    assert num == total == len(listed) == len(got)
+    f32 = lambda x: struct.unpack("<f", struct.pack("<f", x))[0]  # noqa: E731
+    assert {name: f32(value) for name, (_, value, _) in got.items()} == {k: f32(x) for k, x in listed.items()}
+    assert got["WP_RADIUS"][1:] == (31.5, 20.0)  # changed: with its default
+    print(f"\nfull parameter download over UDP ({total} parameters): MAVFTP @PARAM/param.pck "
+          f"{t_ftp * 1000:.0f} ms, PARAM_REQUEST_LIST {t_list * 1000:.0f} ms")
+    c.set_param("WP_RADIUS", 20.0)

@@ -137,6 +137,7 @@ class GcsSession:
         hub.signing.attach(self.mav)
         self.params_svc = ParamService(p, self.sysid, self.compid, on_set=hub.on_param_set,
                                        batch_interval_s=params_batch_interval_s(p[SR_PREFIX + PARAMS_STREAM]))
+        self.ftp = ftp.FtpServer(p)
         self.mission_svc = MissionService(hub.ap.plans, self.sysid, self.compid, hub.home_item,
                                           on_changed=hub.plans_changed, set_current=hub.ap.set_current,
                                           mission_state=self._mission_state, max_retries=10)
@@ -237,8 +238,7 @@ class GcsSession:
         if kind in ("COMMAND_LONG", "COMMAND_INT"):
             return self._command(msg, kind)
         if kind == "FILE_TRANSFER_PROTOCOL":  # (after the _for_us check above: ours only)
-            answer = ftp.reply(msg, (msg.get_srcSystem(), msg.get_srcComponent()))
-            return [answer] if answer is not None else []
+            return self.ftp.handle(msg, now) if msg.target_component in (0, self.compid) else []
         if kind == "SET_MODE":
             ok, why = ap.set_mode(int(msg.custom_mode))
             if not ok:
@@ -457,7 +457,7 @@ class GcsSession:
             self.next_heartbeat = now + self.heartbeat_s
         out += self.params_svc.poll(now)
         out += self.mission_svc.poll(now)
-        for svc in (self.params_svc, self.mission_svc):
+        for svc in (self.params_svc, self.mission_svc, self.ftp):
             for sev, text in svc.events:
                 out.append(_statustext(sev, text))
             svc.events.clear()

@@ -28,13 +28,14 @@ if TYPE_CHECKING:
 
 # ArduPlane's capabilities (GCS_MAVLINK_Plane::capabilities and GCS_MAVLINK::capabilities), only
 # those this vehicle has: missions as MISSION_ITEM and MISSION_ITEM_INT, COMMAND_INT, MAVLink 2,
-# fence and rally plans, the parameter protocol. Left out as it does not do them:
+# fence and rally plans, the parameter protocol, MAVLink FTP (@PARAM/param.pck). Left out as it
+# does not do them:
 # SET_POSITION_TARGET_GLOBAL_INT, SET_ATTITUDE_TARGET, COMPASS_CALIBRATION, TERRAIN,
 # FLIGHT_TERMINATION.
 CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
                 | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
                 | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
-                | PARAM_CAPABILITIES)
+                | mavlink.MAV_PROTOCOL_CAPABILITY_FTP | PARAM_CAPABILITIES)
 SENSORS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
            | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
            | mavlink.MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE | mavlink.MAV_SYS_STATUS_SENSOR_GPS
