@@ -73,7 +73,7 @@ def test_no_value_crosses_a_read_boundary():
     _, _, got = decode_param_pck(data)
     assert data.count(0) > 0
     # walk again, recording where each value lies
-    previous, n = b"", 0
+    n = 0
     while n < len(got):
         if data[ofs] == 0:
             ofs += 1

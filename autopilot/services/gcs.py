@@ -1,11 +1,13 @@
 """Ground-station side of the autopilot, sans I/O: one `GcsSession` per connected client.
 
-A session owns its MAVLink object (sequence numbers, parser state), its mission and parameter
-transfers and its stream rates. `receive(bytes, now)` returns the replies; `tick(now)` returns what
-is due by wall time (heartbeat, transfer retries); `stream(sim_t)` what is due by simulator time
-(telemetry streams, STATUSTEXT, MISSION_ITEM_REACHED), so that, as in ArduPilot SITL, a flight
-at 10x speed streams ten times the messages per wall second and a log has the same detail. All the unit conversion
-between the autopilot's SI state and MAVLink's integers for telemetry lives in `telemetry`.
+A session owns its MAVLink object (sequence numbers, parser state), its mission, parameter and
+FTP transfers and its stream schedule (ArduPlane's groups and per-message intervals: `streams`).
+`receive(bytes, now)` returns the replies; `tick(now)` returns what is due by wall time
+(heartbeat, transfer retries, the services' STATUSTEXTs); `stream(sim_t)` what is due by
+simulator time (telemetry streams, STATUSTEXT, MISSION_ITEM_REACHED), so that, as in ArduPilot
+SITL, a flight at 10x speed streams ten times the messages per wall second and a log has the same
+detail. All the unit conversion between the autopilot's SI state and MAVLink's integers for
+telemetry lives in `telemetry`; who the vehicle says it is, in `firmware`.
 """
 from __future__ import annotations
 
