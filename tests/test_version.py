@@ -64,9 +64,11 @@ def test_uid_is_stable_non_zero_and_differs_between_system_ids():
     assert a == version_of(session(1)).uid and a != 0 and b != 0 and a != b
 
 
-def test_git_hash_is_eight_hex_digits_of_this_checkout_or_the_fixed_string():
+def test_the_hash_is_eight_hex_digits_as_arduPilots_git_version_and_the_project_version_is_installed():
     h = firmware.git_hash()
     assert len(h) == 8 and all(c in "0123456789abcdef" for c in h)
+    assert h == firmware.NO_GIT_HASH  # no build step records the checkout's hash
+    assert firmware.PROJECT_VERSION != "unknown"
 
 
 def test_the_banner_is_the_first_thing_a_session_says():

@@ -5,24 +5,35 @@ AUTOPILOT_VERSION, so that is ArduPlane's (FIRMWARE_VERSION 4,5,7,OFFICIAL in Ar
 of that release). This project's own version goes beside it, as ArduPilot puts its git hash beside
 its version: in flight_custom_version and in the banner's second line.
 
-The git hash is this checkout's HEAD, read once (the Python analogue of ArduPilot's build-time
-GIT_VERSION); where there is no git or no checkout (an installed wheel) it is NO_GIT_HASH.
+ArduPilot's GIT_VERSION is written into the binary when it is built. This project has no build
+step that could record its git hash (an editable install copies nothing), and the autopilot reads
+no file but those named on its command line (tests/test_security.py), so the hash is the fixed
+NO_GIT_HASH; GIT_HASH is where a build step would put the real one. The project's version comes
+from its installed metadata, read once at import, before any link is served.
 """
 from __future__ import annotations
 
-import functools
 import hashlib
-import subprocess
 from importlib import metadata
-from pathlib import Path
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 EMULATED = (4, 5, 7)                                    # ArduPlane V4.5.7
 FIRMWARE_TYPE = mavlink.FIRMWARE_VERSION_TYPE_OFFICIAL  # 255
-NO_GIT_HASH = "00000000"
+NO_GIT_HASH = "00000000"   # 8 hex digits, as GIT_VERSION: none known
+GIT_HASH = NO_GIT_HASH
 PROJECT = "uav-sitl"
 PROJECT_WHAT = "Wang et al. flying wing SITL"
+
+
+def _installed_version() -> str:
+    try:
+        return metadata.version(PROJECT)
+    except metadata.PackageNotFoundError:
+        return "unknown"
+
+
+PROJECT_VERSION = _installed_version()
 
 
 def flight_sw_version() -> int:
@@ -31,23 +42,8 @@ def flight_sw_version() -> int:
     return (major << 24) | (minor << 16) | (patch << 8) | FIRMWARE_TYPE
 
 
-@functools.cache
 def git_hash() -> str:
-    """The first 8 hex digits of this checkout's HEAD, or NO_GIT_HASH."""
-    try:
-        out = subprocess.run(["git", "rev-parse", "--short=8", "HEAD"], cwd=Path(__file__).parent,
-                             capture_output=True, text=True, timeout=5, check=True).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return NO_GIT_HASH
-    return out[:8] if len(out) >= 8 and all(c in "0123456789abcdef" for c in out[:8]) else NO_GIT_HASH
-
-
-@functools.cache
-def project_version() -> str:
-    try:
-        return metadata.version(PROJECT)
-    except metadata.PackageNotFoundError:
-        return "unknown"
+    return GIT_HASH
 
 
 def firmware_string() -> str:
@@ -59,7 +55,7 @@ def firmware_string() -> str:
 def banner() -> list[str]:
     """What ArduPilot's send_banner says, in order: the firmware string, then (where ArduPilot
     names its middleware and OS) this project and its version."""
-    return [firmware_string(), f"{PROJECT} {project_version()}: {PROJECT_WHAT}"]
+    return [firmware_string(), f"{PROJECT} {PROJECT_VERSION}: {PROJECT_WHAT}"]
 
 
 def custom_version() -> list[int]:
