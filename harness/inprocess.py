@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot import modes as M
+from autopilot.estimation import Estimator
 from autopilot.params import Params
 from autopilot.mission import FENCE, KIND_NAMES, MISSION, RALLY
 from autopilot.vehicle import Autopilot
@@ -34,23 +35,20 @@ class Flight:
 
 def fly(items, params: Params | None = None, seed: int = 0, wind: tuple[float, float, float] = (0.0, 0.0, 0.0),
         max_s: float = 1800.0, sim: Simulator | None = None, battery_charge: float = 1.0,
-        record: bool = True, stop_when=None, estimate=None, fence=(), rally=()) -> Flight:
+        record: bool = True, stop_when=None, estimator: Estimator | None = None, fence=(),
+        rally=()) -> Flight:
     """Upload `items`, arm in AUTO and fly until disarmed, crashed, `stop_when(lockstep)` is true or
-    max_s of simulated time. wind = (speed m/s, from deg, W20 turbulence m/s); `estimate` is
-    Lockstep.estimate (the state the autopilot is sent)."""
-    import random
+    max_s of simulated time. wind = (speed m/s, from deg, W20 turbulence m/s); `estimator` is the
+    autopilot's (autopilot.estimation; by default the ground truth)."""
     if sim is None:
-        speed, from_deg, w20 = wind
-        wm = WindModel(random.Random(f"{seed}/wind"), WindModel.steady_from(speed, from_deg), w20_mps=w20)
-        sim = Simulator(seed=seed, wind=wm, battery_charge=battery_charge)
+        sim = simulator(seed, wind, battery_charge=battery_charge)
     ap = Autopilot(params or Params())
     for kind, plan in ((MISSION, items), (FENCE, fence), (RALLY, rally)):
         problems = ap.plans.replace(kind, plan) if plan or kind == MISSION else []
         if problems:
             raise ValueError(f"{KIND_NAMES[kind]} refused: " + "; ".join(str(p) for p in problems))
-    ls = Lockstep(sim, ap)
+    ls = Lockstep(sim, ap, estimator=estimator)
     ls.record = record
-    ls.estimate = estimate
     ls.run(1.0)
     ok, why = ap.set_mode(M.AUTO)
     if not ok:
@@ -101,7 +99,7 @@ def summarize(flight: Flight, items, watch: Watch | None = None) -> dict:
     completed: not crashed, no failsafe, every NAV item reached, ended by landing (disarmed) or
     mission complete. Cross-track and altitude errors are taken on waypoint legs, as `uav-gcs fly`
     takes them. Duration is from arming to the end; energy is drawn from the pack in that time."""
-    from autopilot.navigator import NAV_COMMANDS
+    from autopilot.mission import NAV_COMMANDS
     ap, sim, log = flight.ap, flight.sim, flight.lockstep.log
     armed = [s for s in log if s.armed]
     commands = {it.seq: it.command for it in items}
@@ -165,12 +163,17 @@ def polygon_metrics(log, corners: list[tuple[float, float]], start_s: float = 0.
     return {"xtrack_rms_m": rms, "xtrack_max_m": max(dists, default=float("nan")), "max_outside_m": outside}
 
 
+def simulator(seed: int = 0, wind: tuple[float, float, float] = (0.0, 0.0, 0.0), **kwargs) -> Simulator:
+    """The simulator with a seeded wind: (speed m/s, from deg, Dryden W20 m/s); kwargs go to Simulator."""
+    import random
+    speed, from_deg, w20 = wind
+    wm = WindModel(random.Random(f"{seed}/wind"), WindModel.steady_from(speed, from_deg), w20_mps=w20)
+    return Simulator(seed=seed, wind=wm, **kwargs)
+
+
 def lockstep(seed: int = 0, wind: tuple[float, float, float] = (0.0, 0.0, 0.0), params: Params | None = None,
              home=None) -> Lockstep:
     """A Lockstep with the aircraft at rest at `home` (default: the simulator's), nothing uploaded,
     disarmed: for tests that script the flight themselves (the pytest fixture uav_lockstep)."""
-    import random
-    speed, from_deg, w20 = wind
-    wm = WindModel(random.Random(f"{seed}/wind"), WindModel.steady_from(speed, from_deg), w20_mps=w20)
-    sim = Simulator(seed=seed, wind=wm) if home is None else Simulator(seed=seed, wind=wm, home=home)
+    sim = simulator(seed, wind) if home is None else simulator(seed, wind, home=home)
     return Lockstep(sim, Autopilot(params or Params()))

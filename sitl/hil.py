@@ -18,15 +18,16 @@ from typing import NamedTuple
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from uavlink.datagrams import pack_frame, reset_parser
+from uavlink.datagrams import pack_frame, parse_datagram
+from uavlink.hil_types import SensorReadings
 from uavmath.atmosphere import RHO0
+from uavmath.constants import STANDARD_GRAVITY
 
-from .sensors import SensorReadings
 from .simulator import Simulator, Truth
 
 SIM_COMPONENT = mavlink.MAV_COMP_ID_USER1  # the simulator's component id on the HIL link
 T_TO_GAUSS = 1e4
-MG = 9.80665 / 1000.0
+MG = STANDARD_GRAVITY / 1000.0
 BATTERY_PERIOD_US = 200_000  # BATTERY_STATUS at 5 Hz of simulator time
 _ALL_SENSOR_FIELDS = 0x1FFF
 _NO_CELLS = [65535] * 9      # voltages[1:]: one voltage for the whole pack, no per-cell readings
@@ -117,18 +118,11 @@ class SimLink:
 
     def receive(self, data: bytes) -> list[ActuatorCommand]:
         """Actuator commands in `data` (one datagram); anything malformed is dropped and counted."""
-        reset_parser(self.mav)
-        try:
-            msgs = self.mav.parse_buffer(data) or []
-        except Exception:  # pymavlink raises on some corrupt input even when robust
-            self.bad_frames += 1
-            return []
+        msgs, bad = parse_datagram(self.mav, data)
+        self.bad_frames += bad
         out = []
         for msg in msgs:
-            kind = msg.get_type()
-            if kind != "HIL_ACTUATOR_CONTROLS":
-                if kind == "BAD_DATA":
-                    self.bad_frames += 1
+            if msg.get_type() != "HIL_ACTUATOR_CONTROLS":
                 continue
             c = msg.controls
             if not math.isfinite(c[0] + c[1] + c[3] + c[4]):  # float32 fields: the sum cannot overflow
