@@ -200,6 +200,9 @@ def test_ground_station_heartbeat_loss_triggers_rtl_and_it_flies_home(tmp_path):
     st = Stack("max", [f"udpin:127.0.0.1:{udp}"], [], str(tmp_path), hil_port=hil, quiet=True)
     try:
         c = Client(f"udpout:127.0.0.1:{udp}")
+        # positions at 5 Hz (ArduPlane streams them at 1 Hz): the last 20 are the last 4 s of flight
+        assert c.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 200_000) == \
+            mav.MAV_RESULT_ACCEPTED
         assert c.set_param("FS_GCS_ENABL", 1) == 1 and c.set_param("FS_LONG_TIMEOUT", 2) == 2
         c.wait("GLOBAL_POSITION_INT", 10)
         items = list(square(DEFAULT_HOME, side=600, laps=20, land=False))

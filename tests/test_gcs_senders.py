@@ -21,9 +21,11 @@ def located_session():
     """A session over a vehicle with a state and a home, and actuator output to report, in a
     mode that navigates (ArduPlane sends no NAV_CONTROLLER_OUTPUT in MANUAL)."""
     ap = Autopilot()
-    Lockstep(Simulator(seed=1), ap).run(1.0)
+    ls = Lockstep(Simulator(seed=1), ap)
+    ls.run(1.0)
     assert ap.set_mode(M.FBWA)[0]
     hub = VehicleHub(ap, 0.0)
+    hub.take_hil(None, ls.ap_link.last_sensor)  # as the driver hands over the readings
     hub.actuators = Actuators(0.2, -0.3, 0.5, False)
     return GcsSession(hub, 0.0)
 
@@ -54,7 +56,7 @@ def test_senders_of_the_aircraft_state_wait_for_a_state_and_a_home():
     silent = {name for name, send in SENDERS.items() if send(s) is None}
     assert silent == {"ATTITUDE", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "GPS_RAW_INT", "VFR_HUD",
                       "NAV_CONTROLLER_OUTPUT", "SERVO_OUTPUT_RAW", "WIND", "EXTENDED_SYS_STATE", "HOME_POSITION",
-                      "SIMSTATE"}
+                      "SIMSTATE", "RAW_IMU", "SCALED_PRESSURE", "VIBRATION"}
 
 
 def test_autopilot_version_reports_the_capabilities_and_the_system_id(located_session):

@@ -51,6 +51,7 @@ class Link:
         got: Counter = Counter()
         for _ in range(round(seconds / self.ls.exchange_dt)):
             self.ls.step()
+            self.hub.take_hil(None, self.ls.ap_link.last_sensor)  # as the driver does
             got.update(m.get_type() for m in self.parse(self.s.stream(self.ap.state_time)))
         return got
 
@@ -93,7 +94,7 @@ def test_request_data_stream_all_sets_every_group_but_the_parameters():
     for stream in STREAMS:
         for name in stream.messages:
             assert near(got[name], 4, 5), name
-    assert {name for name, _ in saved} == {f"SR0_{s.name}" for s in STREAMS}
+    assert {name for name, _ in saved} == {f"SR0_{s.name}" for s in STREAMS if s.has_parameter}
     assert link.hub.params["SR0_PARAMS"] == 10
 
 
@@ -261,3 +262,63 @@ def test_no_nav_controller_output_in_manual():
     assert link.fly(2.0)["NAV_CONTROLLER_OUTPUT"] >= 1
     link.ap.set_mode(M.MANUAL)
     assert link.fly(2.0)["NAV_CONTROLLER_OUTPUT"] == 0
+
+
+def test_the_raw_sensors_group_is_set_for_the_link_but_has_no_parameter_yet():
+    saved = []
+    link = Link(saved=saved)
+    link.send(mav.MAVLink_request_data_stream_message(1, 1, mav.MAV_DATA_STREAM_RAW_SENSORS, 5, 1))
+    got = link.fly(2.0)
+    assert near(got["RAW_IMU"], 5, 2) and near(got["SCALED_PRESSURE"], 5, 2) and saved == []
+    assert "SR0_RAW_SENS" not in link.hub.params
+
+
+def test_no_readings_no_raw_sensor_messages():
+    link = Link()
+    link.hub.sensors = None
+    got: Counter = Counter()
+    for _ in range(100):  # the driver hands over nothing
+        link.ls.step()
+        got.update(m.get_type() for m in link.parse(link.s.stream(link.ap.state_time)))
+    assert got["ATTITUDE"] and not {"RAW_IMU", "SCALED_PRESSURE", "VIBRATION"} & set(got)
+
+
+def test_raw_imu_and_scaled_pressure_report_the_readings_in_arduplanes_units():
+    link = Link()
+    link.fly(1.0)
+    r = link.hub.sensors
+    msgs = {m.get_type(): m for m in link.parse(link.s.stream(1e9))}
+    imu, baro = msgs["RAW_IMU"], msgs["SCALED_PRESSURE"]
+    assert abs(imu.zacc - r.accel[2] * 1000 / 9.80665) <= 0.5 and imu.zacc < -900  # about -1 g at rest
+    assert abs(imu.xgyro - r.gyro[0] * 1000) <= 0.5 and abs(imu.xmag - r.mag[0] * 1e7) <= 0.5
+    assert imu.time_usec == int(r.time_s * 1e6)
+    assert abs(baro.press_abs - r.abs_pressure_pa / 100) < 1e-3 and 900 < baro.press_abs < 1100
+    assert abs(baro.temperature - (r.temperature_k - 273.15) * 100) <= 0.5 and baro.temperature_press_diff == 0
+
+
+def test_vibration_levels_follow_the_accelerometer_and_count_clips():
+    from autopilot.services.vibration import CLIP_MSS, VibrationMonitor
+    v = VibrationMonitor()
+    for i in range(500):  # 10 s at 50 Hz of 0.5 m/s^2 white-ish noise about -g on z
+        v.add(i * 0.02, (0.0, 0.0, -9.8 + (0.5 if i % 2 else -0.5)))
+    x, y, z = v.levels()
+    assert x == y == 0.0 and 0.3 < z < 0.6 and v.clips == 0
+    v.add(10.0, (CLIP_MSS + 1.0, 0.0, 0.0))
+    v.add(10.0, (CLIP_MSS + 1.0, 0.0, 0.0))  # the same reading again: not counted twice
+    assert v.clips == 1
+    link = Link()
+    link.fly(2.0)
+    [vib] = [m for m in link.command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_VIBRATION)[1]
+             if m.get_type() == "VIBRATION"]
+    assert vib.clipping_0 == 0 and 0 <= vib.vibration_z < 5 and (vib.clipping_1, vib.clipping_2) == (0, 0)
+
+
+def test_simstate_reports_the_truth_handed_over_not_the_estimate():
+    from uavlink.hil_types import HilState
+    link = Link()
+    truth = HilState(1.0, 47.1, 8.2, 500.0, (10.0, 0.0, 0.0), (0.9659258, 0.2588190, 0.0, 0.0), (0.1, 0.2, 0.3), 18.0)
+    link.hub.take_hil(truth, None)
+    [sim] = [m for m in link.command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_SIMSTATE)[1]
+             if m.get_type() == "SIMSTATE"]
+    assert abs(sim.roll - 0.5236) < 1e-3 and (sim.lat, sim.lng) == (471000000, 82000000)
+    assert abs(sim.xgyro - 0.1) < 1e-6 and abs(sim.zgyro - 0.3) < 1e-6

@@ -17,6 +17,7 @@ from collections import Counter, deque
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from uavlink.datagrams import pack_frame, reset_parser
+from uavlink.hil_types import HilState, SensorReadings
 from uavmath.geodesy import ned_to_geodetic
 
 from .. import modes as M
@@ -30,6 +31,7 @@ from .signing import Signing
 from .streams import (BY_DATA_STREAM, MAX_RATE_HZ, MAX_INTERVAL_MS, MIN_INTERVAL_MS, PARAMS_STREAM, SR_PREFIX,
                       STREAMS, StreamSchedule, params_batch_interval_s)
 from .telemetry import SENDERS
+from .vibration import VibrationMonitor
 
 FORCE_MAGIC = 21196  # MAV_CMD_COMPONENT_ARM_DISARM param2 that forces arm or disarm
 INPUT_WARNING_S = 10.0  # at most one STATUSTEXT per session this often about refused or broken input
@@ -66,10 +68,24 @@ class VehicleHub:
         self.last_gcs_heartbeat: float | None = None
         self.sim_link_ok = False
         self.actuators = None  # last Actuators sent to the simulator, for SERVO_OUTPUT_RAW
+        # What the HIL link decoded last, for the messages that report it (take_hil)
+        self.truth: HilState | None = None           # SIMSTATE
+        self.sensors: SensorReadings | None = None   # RAW_IMU, SCALED_PRESSURE
+        self.vibration = VibrationMonitor()          # VIBRATION
         self.signing = signing or Signing(None, 0.0, boot_wall)
         self.on_signing_key = on_signing_key or (lambda key: None)
         self.on_input_dropped = on_input_dropped or (lambda kind, error: None)
         self.boot_problems: list[tuple[int, str]] = []  # told to every session when it starts
+
+    def take_hil(self, truth: HilState | None, sensors: SensorReadings | None) -> None:
+        """The driver hands over each exchange's ground truth and the latest sensor readings (as
+        it hands over the actuators): SIMSTATE reports the truth, RAW_IMU and SCALED_PRESSURE the
+        readings, VIBRATION what the accelerometer's readings show."""
+        if truth is not None:
+            self.truth = truth
+        if sensors is not None:
+            self.sensors = sensors
+            self.vibration.add(sensors.time_s, sensors.accel)
 
     def problem_at_boot(self, severity: int, text: str) -> None:
         """A problem found at start-up (a refused file): every ground station that connects hears it."""
@@ -143,7 +159,7 @@ class GcsSession:
         self.mission_svc = MissionService(hub.ap.plans, self.sysid, self.compid, hub.home_item,
                                           on_changed=hub.plans_changed, set_current=hub.ap.set_current,
                                           mission_state=self._mission_state, max_retries=10)
-        self.streams = StreamSchedule({st.name: p[SR_PREFIX + st.name] for st in STREAMS})
+        self.streams = StreamSchedule({st.name: p[SR_PREFIX + st.name] for st in STREAMS if st.has_parameter})
         self.heartbeat_s: float | None = HEARTBEAT_S  # None: stopped by SET_MESSAGE_INTERVAL -1
         self.next_heartbeat = now
         self.sent_home = hub.ap.home  # as the last HOME_POSITION on this link said
@@ -275,7 +291,8 @@ class GcsSession:
             [g for g in (BY_DATA_STREAM.get(msg.req_stream_id),) if g is not None]
         for group in groups:
             self.streams.set_group_rate(group, hz)
-            self._save_stream_rate(SR_PREFIX + group.name, hz)
+            if group.has_parameter:
+                self._save_stream_rate(SR_PREFIX + group.name, hz)
 
     def _save_stream_rate(self, name: str, hz: float) -> None:
         params = self.hub.params

@@ -31,6 +31,7 @@ class Stream:
     data_stream: int    # its REQUEST_DATA_STREAM id
     messages: tuple[str, ...]
     default_hz: int     # ArduPlane's default (AP_MAV_DEFAULT_STREAM_RATE_*)
+    has_parameter: bool = True
 
 
 # ArduPlane's groups, in ArduPilot's order, with the messages of each that this vehicle has.
@@ -40,6 +41,10 @@ class Stream:
 # (no second estimator), RPM, AOA_SSA, PID_TUNING, DISTANCE_SENSOR, TERRAIN_*, and the
 # RAW_CTRL and ADSB groups (empty here, so they have no parameter).
 STREAMS: tuple[Stream, ...] = (
+    # The readings reach the services only when the driver hands them over (VehicleHub.take_hil);
+    # until autopilot/process.py does, the group sends nothing there, so it has no SR0_ parameter
+    # (one that did nothing): REQUEST_DATA_STREAM sets it for the link, unsaved.
+    Stream("RAW_SENS", mavlink.MAV_DATA_STREAM_RAW_SENSORS, ("RAW_IMU", "SCALED_PRESSURE"), 1, has_parameter=False),
     Stream("EXT_STAT", mavlink.MAV_DATA_STREAM_EXTENDED_STATUS,
            ("SYS_STATUS", "POWER_STATUS", "MISSION_CURRENT", "GPS_RAW_INT", "NAV_CONTROLLER_OUTPUT"), 1),
     Stream("RC_CHAN", mavlink.MAV_DATA_STREAM_RC_CHANNELS, ("SERVO_OUTPUT_RAW", "RC_CHANNELS"), 1),
@@ -47,7 +52,7 @@ STREAMS: tuple[Stream, ...] = (
     Stream("EXTRA1", mavlink.MAV_DATA_STREAM_EXTRA1, ("ATTITUDE", "SIMSTATE"), 1),
     Stream("EXTRA2", mavlink.MAV_DATA_STREAM_EXTRA2, ("VFR_HUD",), 1),
     Stream("EXTRA3", mavlink.MAV_DATA_STREAM_EXTRA3,
-           ("AHRS", "WIND", "SYSTEM_TIME", "BATTERY_STATUS", "EKF_STATUS_REPORT"), 1),
+           ("AHRS", "WIND", "SYSTEM_TIME", "BATTERY_STATUS", "EKF_STATUS_REPORT", "VIBRATION"), 1),
 )
 BY_DATA_STREAM = {s.data_stream: s for s in STREAMS}
 # The parameter-list stream: how often a batch of PARAM_VALUEs goes out during a download.

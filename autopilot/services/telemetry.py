@@ -15,8 +15,9 @@ from typing import TYPE_CHECKING, Callable
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from uavmath.constants import STANDARD_GRAVITY
 from uavmath.geodesy import ned_to_geodetic
-from uavmath.rotations import wrap_2pi
+from uavmath.rotations import quat_to_euler, wrap_2pi
 
 from .. import modes as M
 from ..navigator import on_ground
@@ -278,14 +279,62 @@ def send_wind(link):
 
 @sender("SIMSTATE", located=True)
 def send_simstate(link):
-    """ArduPilot SITL's own report of the simulated truth. The autopilot flies on the truth
-    today, so its state is it. The accelerations are not in that state: NaN (unknown)."""
-    ap = link.hub.ap
-    st = ap.state
-    lat, lon, _ = _position(ap)
-    yaw = math.remainder(st.yaw, 2 * math.pi)  # ArduPilot's -180..180 (DCM's convention)
-    return mavlink.MAVLink_simstate_message(st.roll, st.pitch, yaw, math.nan, math.nan, math.nan,
-                                            st.p, st.q, st.r, int(lat * 1e7), int(lon * 1e7))
+    """ArduPilot SITL's own report of the simulated truth: the HIL link's ground truth (the state
+    the autopilot flies on is the truth too, unless an estimator puts sensor errors into it). The
+    truth's accelerations are not in the HIL contract: NaN (unknown)."""
+    truth = link.hub.truth
+    if truth is not None:
+        roll, pitch, yaw = quat_to_euler(*truth.quat)
+        (p, q, r), lat, lon = truth.rates, truth.lat_deg, truth.lon_deg
+    else:  # no truth handed over: the state, which is the truth with the HIL link's default estimator
+        st = link.hub.ap.state
+        roll, pitch, yaw, p, q, r = st.roll, st.pitch, st.yaw, st.p, st.q, st.r
+        lat, lon, _ = _position(link.hub.ap)
+    yaw = math.remainder(yaw, 2 * math.pi)  # ArduPilot's -180..180 (DCM's convention)
+    return mavlink.MAVLink_simstate_message(roll, pitch, yaw, math.nan, math.nan, math.nan, p, q, r,
+                                            int(lat * 1e7), int(lon * 1e7))
+
+
+# --- the simulated sensors' readings, as the HIL link decoded them -----------------------------
+
+def _int16(v: float) -> int:
+    return max(-32768, min(32767, int(round(v))))
+
+
+@sender("RAW_IMU")
+def send_raw_imu(link):
+    """GCS_MAVLINK::send_raw_imu's units: mG, mrad/s, milligauss, id 0, temperature in cdegC (the
+    IMU has no temperature of its own here: the sensors' air temperature)."""
+    r = link.hub.sensors
+    if r is None:
+        return None
+    acc = [_int16(a * 1000.0 / STANDARD_GRAVITY) for a in r.accel]
+    gyro = [_int16(g * 1000.0) for g in r.gyro]
+    mag = [_int16(m * 1e7) for m in r.mag]  # tesla -> milligauss
+    return mavlink.MAVLink_raw_imu_message(int(r.time_s * 1e6), *acc, *gyro, *mag, 0,
+                                           _int16((r.temperature_k - 273.15) * 100))
+
+
+@sender("SCALED_PRESSURE")
+def send_scaled_pressure(link):
+    """The baro (hPa, cdegC) and the pitot's differential pressure (hPa); the pitot has no
+    temperature of its own (0: no data, as ArduPilot's field means)."""
+    r = link.hub.sensors
+    if r is None:
+        return None
+    return mavlink.MAVLink_scaled_pressure_message(int(r.time_s * 1000) & 0xFFFFFFFF, r.abs_pressure_pa / 100.0,
+                                                   r.diff_pressure_pa / 100.0,
+                                                   _int16((r.temperature_k - 273.15) * 100), 0)
+
+
+@sender("VIBRATION")
+def send_vibration(link):
+    """GCS_MAVLINK::send_vibration: the levels per axis and the clips of the one accelerometer."""
+    hub = link.hub
+    if hub.sensors is None:
+        return None
+    x, y, z = hub.vibration.levels()
+    return mavlink.MAVLink_vibration_message(int(hub.sensors.time_s * 1e6), x, y, z, hub.vibration.clips, 0, 0)
 
 
 @sender("EXTENDED_SYS_STATE", located=True)
