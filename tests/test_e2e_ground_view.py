@@ -9,6 +9,8 @@ from autopilot.services import firmware
 from gcs_tools.client import Client
 from harness.stack import Stack, free_port
 
+pytestmark = pytest.mark.slow  # two processes: not in `make test-fast`
+
 
 @pytest.fixture(scope="module")
 def stack(tmp_path_factory):
