@@ -2,14 +2,18 @@
 
 https://mavlink.io/en/services/parameter.html. Decoded pymavlink messages go in through
 `handle(msg, now)`; pymavlink message objects (PARAM_VALUE) come out, and the driver packs them for
-each link. A list download is streamed by `poll(now)`, at most `burst` PARAM_VALUEs per call, so a
-full list never floods a link. Refusals and unknown names are reported in `events` as
+each link. A list download is streamed by `poll(now)`: a batch of at most `burst` PARAM_VALUEs at
+most every `batch_interval_s` (ArduPilot's SRn_PARAMS rate of queued_param_send), so a full list
+never floods a link. Refusals and unknown names are reported in `events` as
 (MAV_SEVERITY, text) pairs for STATUSTEXT; the driver drains the list.
 
 Encoding (for AUTOPILOT_VERSION.capabilities: `PARAM_CAPABILITIES`)
-    MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST, as ArduPilot: an integer parameter is sent as
-    MAV_PARAM_TYPE_INT32 with its value C-cast into the float `param_value` field (7 -> 7.0f,
-    not the int's bytes); every other parameter is MAV_PARAM_TYPE_REAL32. On PARAM_SET the
+    MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT, the bit ArduPilot sets (GCS_MAVLINK::capabilities), and
+    ArduPilot's encoding: an integer parameter is sent as MAV_PARAM_TYPE_INT32 with its value
+    C-cast into the float `param_value` field (7 -> 7.0f, not the int's bytes); every other
+    parameter is MAV_PARAM_TYPE_REAL32. Ground stations know ArduPilot's C-cast encoding from the
+    autopilot type (QGroundControl, MAVProxy), so the newer PARAM_ENCODE_C_CAST bit, which
+    ArduPilot does not set, is not set either. On PARAM_SET the
     `param_type` field is not trusted: the float value is read the same way whatever it says,
     and the parameter table decides whether it must be an integer.
 
@@ -47,7 +51,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.params import BY_NAME, TABLE, ParamError, Params
 
-PARAM_CAPABILITIES = mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+PARAM_CAPABILITIES = mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
 
 _SEV_WARNING = mavlink.MAV_SEVERITY_WARNING
 _SEV_ERROR = mavlink.MAV_SEVERITY_ERROR
@@ -89,12 +93,14 @@ class ParamService:
 
     def __init__(self, params: Params, system_id: int, component_id: int,
                  on_set: Callable[[str, float], None] = lambda n, v: None,
-                 burst: int = 20) -> None:
+                 burst: int = 20, batch_interval_s: float = 0.0) -> None:
         self.params = params
         self.system_id = int(system_id)
         self.component_id = int(component_id)
         self.on_set = on_set
         self.burst = max(1, int(burst))
+        self.batch_interval_s = batch_interval_s
+        self._next_batch = -math.inf
         self.events: list[tuple[int, str]] = []
         self._names: tuple[str, ...] = tuple(p.name for p in TABLE)
         self._index: dict[str, int] = {n: i for i, n in enumerate(self._names)}
@@ -125,8 +131,9 @@ class ParamService:
         return self._set(msg)
 
     def poll(self, now: float) -> list:
-        if self._next is None:
+        if self._next is None or now < self._next_batch:
             return []
+        self._next_batch = now + self.batch_interval_s
         start = self._next
         stop = min(start + self.burst, self.count)
         out = [self._value(i) for i in range(start, stop)]

@@ -15,20 +15,28 @@ from typing import TYPE_CHECKING, Callable
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from uavmath.constants import STANDARD_GRAVITY
 from uavmath.geodesy import ned_to_geodetic
-from uavmath.rotations import wrap_2pi
+from uavmath.rotations import quat_to_euler, wrap_2pi
 
 from .. import modes as M
 from ..navigator import on_ground
+from . import firmware
 from .param_service import PARAM_CAPABILITIES
 
 if TYPE_CHECKING:
     from .gcs import GcsSession
 
-VERSION = (0, 1, 0)
-CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-                | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
-                | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY | PARAM_CAPABILITIES)
+# ArduPlane's capabilities (GCS_MAVLINK_Plane::capabilities and GCS_MAVLINK::capabilities), only
+# those this vehicle has: missions as MISSION_ITEM and MISSION_ITEM_INT, COMMAND_INT, MAVLink 2,
+# fence and rally plans, the parameter protocol, MAVLink FTP (@PARAM/param.pck). Left out as it
+# does not do them:
+# SET_POSITION_TARGET_GLOBAL_INT, SET_ATTITUDE_TARGET, COMPASS_CALIBRATION, TERRAIN,
+# FLIGHT_TERMINATION.
+CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+                | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+                | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
+                | mavlink.MAV_PROTOCOL_CAPABILITY_FTP | PARAM_CAPABILITIES)
 SENSORS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
            | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
            | mavlink.MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE | mavlink.MAV_SYS_STATUS_SENSOR_GPS
@@ -93,10 +101,11 @@ def send_heartbeat(link):
 
 @sender("AUTOPILOT_VERSION")
 def send_autopilot_version(link):
-    major, minor, patch = VERSION
-    sw = (major << 24) | (minor << 16) | (patch << 8) | mavlink.FIRMWARE_VERSION_TYPE_DEV
-    return mavlink.MAVLink_autopilot_version_message(CAPABILITIES, sw, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8,
-                                                     0, 0, link.sysid)
+    """As ArduPilot SITL fills it: no middleware, OS version 0 (no --build-dates), board 0, no USB
+    vendor or product; the git hash as flight_custom_version; uid2 empty (no board id)."""
+    return mavlink.MAVLink_autopilot_version_message(
+        CAPABILITIES, firmware.flight_sw_version(), 0, 0, 0, firmware.custom_version(), [0] * 8, [0] * 8,
+        0, 0, firmware.uid(link.sysid), [0] * 18)
 
 
 @sender("SYS_STATUS")
@@ -128,16 +137,64 @@ def send_battery_status(link):
 
 @sender("HOME_POSITION")
 def send_home_position(link):
-    h = link.hub.ap.home
+    """As ArduPilot: the position about the navigation origin (here home itself: 0, 0, 0), no
+    surface orientation (NaN), the time of the report."""
+    ap = link.hub.ap
+    h = ap.home
     if h is None:
         return None
     return mavlink.MAVLink_home_position_message(int(h.lat_deg * 1e7), int(h.lon_deg * 1e7), int(h.alt_m * 1000),
-                                                 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0)
+                                                 0.0, 0.0, 0.0, [math.nan] * 4, 0.0, 0.0, 0.0,
+                                                 int((ap.state_time or 0.0) * 1e6))
 
 
 @sender("MISSION_CURRENT")
 def send_mission_current(link):
     return link.mission_svc.mission_current(link.hub.ap.mission_current)
+
+
+@sender("POWER_STATUS")
+def send_power_status(link):
+    """The board supply as ArduPilot SITL reports it (AnalogIn::board_voltage is a fixed 5.0 V,
+    no servo rail, no flags): this vehicle models no board supply either."""
+    return mavlink.MAVLink_power_status_message(5000, 0, 0)
+
+
+@sender("RC_CHANNELS")
+def send_rc_channels(link):
+    """No RC receiver (chancount 0, RSSI unknown); channels 1-4 are the stick input the autopilot
+    flies on, from RC_CHANNELS_OVERRIDE or MANUAL_CONTROL (ArduPlane's RCMAP: roll, pitch,
+    throttle, yaw; pitch stick forward is a low PWM), as ArduPilot reports overrides. Before any
+    stick input every channel is 0, as ArduPilot's with no input."""
+    ap = link.hub.ap
+    pwm = [0] * 18
+    if ap.stick_time is not None:
+        roll, pitch, throttle, yaw = ap.stick
+        pwm[:4] = [round(1500 + 500 * roll), round(1500 - 500 * pitch), round(1000 + 1000 * throttle),
+                   round(1500 + 500 * max(-1.0, min(1.0, yaw)))]
+    return mavlink.MAVLink_rc_channels_message(_time_ms(ap), 0, *pwm, 255)
+
+
+@sender("AHRS")
+def send_ahrs(link):
+    """ArduPilot's DCM report: gyro drift estimate and errors. The attitude here is the truth (as
+    ArduPilot SITL's AHRS_EKF_TYPE 10): no drift to estimate, no error."""
+    return mavlink.MAVLink_ahrs_message(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+# AP_AHRS_SIM::send_ekf_status_report: every estimate good, zero variances.
+_TRUTH_SOLUTION = (mavlink.EKF_ATTITUDE | mavlink.EKF_VELOCITY_HORIZ | mavlink.EKF_VELOCITY_VERT
+                   | mavlink.EKF_POS_HORIZ_REL | mavlink.EKF_POS_HORIZ_ABS | mavlink.EKF_POS_VERT_ABS
+                   | mavlink.EKF_POS_VERT_AGL | mavlink.EKF_PRED_POS_HORIZ_REL | mavlink.EKF_PRED_POS_HORIZ_ABS)
+
+
+@sender("EKF_STATUS_REPORT")
+def send_ekf_status_report(link):
+    """What estimates the attitude and position: the simulator's truth, as ArduPilot SITL's
+    AHRS_EKF_TYPE 10 reports it (a healthy solution, zero variances); no flags before the first
+    state has arrived."""
+    flags = _TRUTH_SOLUTION if link.hub.ap.state is not None else 0
+    return mavlink.MAVLink_ekf_status_report_message(flags, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 @sender("SYSTEM_TIME")
@@ -193,6 +250,8 @@ def send_vfr_hud(link):
 
 @sender("NAV_CONTROLLER_OUTPUT", located=True)
 def send_nav_controller_output(link):
+    if link.hub.ap.mode == M.MANUAL:  # ArduPlane: nothing is navigated in MANUAL
+        return None
     t = link.hub.ap.telemetry
     return mavlink.MAVLink_nav_controller_output_message(
         math.degrees(t.nav_roll), math.degrees(t.nav_pitch), int(math.degrees(t.nav_bearing)),
@@ -216,6 +275,66 @@ def send_wind(link):
     speed = math.hypot(wn, we)
     from_deg = math.degrees(math.atan2(-we, -wn)) % 360.0 if speed > 0.1 else 0.0
     return mavlink.MAVLink_wind_message(from_deg, speed, 0.0)
+
+
+@sender("SIMSTATE", located=True)
+def send_simstate(link):
+    """ArduPilot SITL's own report of the simulated truth: the HIL link's ground truth (the state
+    the autopilot flies on is the truth too, unless an estimator puts sensor errors into it). The
+    truth's accelerations are not in the HIL contract: NaN (unknown)."""
+    truth = link.hub.truth
+    if truth is not None:
+        roll, pitch, yaw = quat_to_euler(*truth.quat)
+        (p, q, r), lat, lon = truth.rates, truth.lat_deg, truth.lon_deg
+    else:  # no truth handed over: the state, which is the truth with the HIL link's default estimator
+        st = link.hub.ap.state
+        roll, pitch, yaw, p, q, r = st.roll, st.pitch, st.yaw, st.p, st.q, st.r
+        lat, lon, _ = _position(link.hub.ap)
+    yaw = math.remainder(yaw, 2 * math.pi)  # ArduPilot's -180..180 (DCM's convention)
+    return mavlink.MAVLink_simstate_message(roll, pitch, yaw, math.nan, math.nan, math.nan, p, q, r,
+                                            int(lat * 1e7), int(lon * 1e7))
+
+
+# --- the simulated sensors' readings, as the HIL link decoded them -----------------------------
+
+def _int16(v: float) -> int:
+    return max(-32768, min(32767, int(round(v))))
+
+
+@sender("RAW_IMU")
+def send_raw_imu(link):
+    """GCS_MAVLINK::send_raw_imu's units: mG, mrad/s, milligauss, id 0, temperature in cdegC (the
+    IMU has no temperature of its own here: the sensors' air temperature)."""
+    r = link.hub.sensors
+    if r is None:
+        return None
+    acc = [_int16(a * 1000.0 / STANDARD_GRAVITY) for a in r.accel]
+    gyro = [_int16(g * 1000.0) for g in r.gyro]
+    mag = [_int16(m * 1e7) for m in r.mag]  # tesla -> milligauss
+    return mavlink.MAVLink_raw_imu_message(int(r.time_s * 1e6), *acc, *gyro, *mag, 0,
+                                           _int16((r.temperature_k - 273.15) * 100))
+
+
+@sender("SCALED_PRESSURE")
+def send_scaled_pressure(link):
+    """The baro (hPa, cdegC) and the pitot's differential pressure (hPa); the pitot has no
+    temperature of its own (0: no data, as ArduPilot's field means)."""
+    r = link.hub.sensors
+    if r is None:
+        return None
+    return mavlink.MAVLink_scaled_pressure_message(int(r.time_s * 1000) & 0xFFFFFFFF, r.abs_pressure_pa / 100.0,
+                                                   r.diff_pressure_pa / 100.0,
+                                                   _int16((r.temperature_k - 273.15) * 100), 0)
+
+
+@sender("VIBRATION")
+def send_vibration(link):
+    """GCS_MAVLINK::send_vibration: the levels per axis and the clips of the one accelerometer."""
+    hub = link.hub
+    if hub.sensors is None:
+        return None
+    x, y, z = hub.vibration.levels()
+    return mavlink.MAVLink_vibration_message(int(hub.sensors.time_s * 1e6), x, y, z, hub.vibration.clips, 0, 0)
 
 
 @sender("EXTENDED_SYS_STATE", located=True)
