@@ -195,6 +195,7 @@ class AutopilotProcess:
             t = self.hil._t()
             act = self.ap.step(t)
             self.hub.actuators = act
+            self.hub.take_hil(None, self.hil.last_sensor)  # RAW_IMU, SCALED_PRESSURE, VIBRATION
             self.hub.collect()
             self.hil_endpoint.send(self.hil.actuator_frame(act), peer)
             for session, ep, gcs_peer in list(self.sessions.values()):

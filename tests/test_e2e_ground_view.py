@@ -84,6 +84,19 @@ def test_streams_as_arduplane_groups_them_and_set_message_interval_over_a_group(
         c.m.mav.request_data_stream_send(*c.target, mav.MAV_DATA_STREAM_EXTRA1, 1, 1)
 
 
+def test_the_simulated_sensors_stream_as_raw_imu_scaled_pressure_and_vibration(client):
+    c = client
+    c.m.mav.request_data_stream_send(*c.target, mav.MAV_DATA_STREAM_RAW_SENSORS, 2, 1)
+    try:
+        imu = c.wait("RAW_IMU", 30)
+        assert imu is not None and 900 < -imu.zacc < 1100  # resting on the ground: about 1 g, in mG
+        baro = c.wait("SCALED_PRESSURE", 30)
+        assert baro is not None and 950 < baro.press_abs < 1050  # hPa near sea level (home at 20 m)
+        assert c.wait("VIBRATION", 30) is not None
+    finally:
+        c.m.mav.request_data_stream_send(*c.target, mav.MAV_DATA_STREAM_RAW_SENSORS, 0, 1)
+
+
 def test_home_position_and_extended_sys_state_when_asked_as_qgroundcontrol_asks(client):
     c = client
     for msg_id in (mav.MAVLINK_MSG_ID_HOME_POSITION, mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE):
