@@ -22,11 +22,13 @@ def pack_frame(mav, msg) -> bytes:
     return frame
 
 
-def parse_datagram(mav, data: bytes) -> tuple[list, int]:
+def parse_datagram(mav, data: bytes, stream: bool = False) -> tuple[list, int]:
     """The messages of one datagram and how many of its frames were bad. The one catch-all of a
     link's edge: pymavlink raises on some corrupt input even when robust, and then the datagram
-    counts as one bad frame; frames it returns as BAD_DATA are counted and left out."""
-    reset_parser(mav)
+    counts as one bad frame; frames it returns as BAD_DATA are counted and left out. `stream`:
+    the bytes are a TCP read, whose partial last frame the next read completes."""
+    if not stream:
+        reset_parser(mav)
     try:
         msgs = mav.parse_buffer(data) or []
     except Exception:

@@ -16,7 +16,7 @@ from collections import Counter, deque
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from uavlink.datagrams import pack_frame, reset_parser
+from uavlink.datagrams import pack_frame, parse_datagram
 from uavlink.hil_types import HilState, SensorReadings
 from uavmath.geodesy import ned_to_geodetic
 
@@ -210,16 +210,9 @@ class GcsSession:
 
     def _decode(self, data: bytes) -> list:
         """The messages in `data` that parse; the frames that do not are counted in bad_frames."""
-        if self.datagram:
-            reset_parser(self.mav)
-        try:
-            msgs = self.mav.parse_buffer(data) or []
-        except Exception:  # pymavlink raises on some corrupt input even when robust
-            self.bad_frames += 1
-            return []
-        good = [m for m in msgs if m.get_type() != "BAD_DATA"]
-        self.bad_frames += len(msgs) - len(good)
-        return good
+        msgs, bad = parse_datagram(self.mav, data, stream=not self.datagram)
+        self.bad_frames += bad
+        return msgs
 
     @property
     def handler_errors(self) -> int:
