@@ -215,13 +215,16 @@ def test_ground_station_heartbeat_loss_triggers_rtl_and_it_flies_home(tmp_path):
         c._hb_next = math.inf  # the ground station goes silent (it keeps listening)
         hb = c.wait("HEARTBEAT", 15, cond=lambda m: m.custom_mode == M.RTL)
         assert hb is not None, c.statustexts[-5:]
-        far = []
-        deadline = time.monotonic() + 6
-        while time.monotonic() < deadline:
-            p = c.wait("GLOBAL_POSITION_INT", 2)
+        # It comes home and circles there: 20 positions in a row (4 s of flight) within 150 m of
+        # home. Waited for as an event, with a bound for a slow machine (lockstep pace varies).
+        near = []
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and len(near) < 20:
+            p = c.wait("GLOBAL_POSITION_INT", 10)
+            assert p is not None, "telemetry stopped"
             n, e, _ = geodetic_to_ned(DEFAULT_HOME, p.lat / 1e7, p.lon / 1e7, p.alt / 1000)
-            far.append(math.hypot(n, e))
-        assert max(far[-20:]) < 150  # it came home and circles there (at 50x the way home is quick)
+            near = near + [math.hypot(n, e)] if math.hypot(n, e) < 150 else []
+        assert len(near) == 20, f"not home within the bound: {near}"
         assert any("GCS heartbeat lost: RTL" in t for t in c.statustexts), c.statustexts[-5:]
         c.close()
     finally:
