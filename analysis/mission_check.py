@@ -27,12 +27,14 @@ import time
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from autopilot import modes as M
 from autopilot.control.from_params import gains_from, limits_from
 from autopilot.control.stability import StabilityController
 from autopilot.guidance.follower import min_turn_radius
 from autopilot.mission import NAV_COMMANDS, MissionItem, command_name
 from autopilot.navigator import MIN_APPROACH_M
 from autopilot.params import Params
+from autopilot.vehicle import LANDED_TEXT, failsafe_kind
 from uavmath.geodesy import Home
 
 from gcs_tools import missionfile
@@ -193,18 +195,18 @@ def predict(plan, home: Home, params: Params, wind, charge: float, seed: int, ma
     """Fly it in lockstep in-process; (prediction, problems the flight shows)."""
     from sitl.simulator import Simulator
     from sitl.wind import WindModel
-    from harness.inprocess import Watch, fly, summarize
+    from harness.inprocess import fly
     speed, from_deg, w20 = wind
     wm = WindModel(random.Random(f"{seed}/wind"), WindModel.steady_from(speed, from_deg), w20_mps=w20)
     sim = Simulator(home=home, seed=seed, wind=wm, battery_charge=charge)
-    watch = Watch()
+    watch = vehicle_watch()
     t0 = time.perf_counter()
     try:
         flight = fly(plan.mission, params, sim=sim, max_s=max_s, stop_when=watch, fence=plan.fence, rally=plan.rally)
     except RuntimeError as e:  # arming or AUTO refused (a battery below BATT_ARM_VOLT)
         return {"wall_time_s": time.perf_counter() - t0}, [{"item": None, "reason": f"not flown: {e}"}]
     wall = time.perf_counter() - t0
-    s = summarize(flight, plan.mission, watch)
+    s = summarize_flight(flight, plan.mission, watch)
     problems = []
     for f in s["failsafes"]:
         problems.append({"item": f["item"], "reason": (
@@ -220,6 +222,63 @@ def predict(plan, home: Home, params: Params, wind, charge: float, seed: int, ma
             "predicted_battery_left_pct": s["battery_left_pct"], "battery_failsafe": battery,
             "failsafes": s["failsafes"], "flight": s, "wall_time_s": wall,
             "speedup": flight.sim_s / wall if wall > 0 else None}, problems
+
+
+def vehicle_watch():
+    """A `stop_when` for harness.inprocess.fly that knows the vehicle's words (see _VehicleWatch)."""
+    from harness.inprocess import Watch
+
+    class _VehicleWatch(Watch):
+        """harness.inprocess.Watch keyed on the vehicle's own failsafe words
+        (autopilot.vehicle.failsafe_kind: ArduPlane's) and stopping where the mission's work is done:
+        complete, or handed over to RTL mode by its NAV_RETURN_TO_LAUNCH."""
+
+        def __call__(self, ls) -> bool:
+            events = ls.ap.events
+            new, self._seen_events = events[self._seen_events:], len(events)
+            for _, text in new:
+                kind = failsafe_kind(text)
+                if kind is not None and ls.log:
+                    self.failsafes.append(_failsafe_record(ls, kind, text))
+                if text.startswith("Mission complete"):
+                    self.mission_complete = True
+            runner = ls.ap.runner
+            if runner is not None and runner.handed_over and ls.ap.mode == M.RTL:
+                self.mission_complete = True
+                self.handed_over = runner.current
+            return self.mission_complete
+    w = _VehicleWatch()
+    w.handed_over = None
+    return w
+
+
+def _failsafe_record(ls, kind: str, text: str) -> dict:
+    """When and where a failsafe acted: the step before it (what was flown), the mission item only
+    while the mission is flown."""
+    s = ls.log[-2] if len(ls.log) > 1 else ls.log[-1]
+    return {"kind": kind, "t_s": s.t, "item": s.current if s.mode == M.AUTO else None,
+            "mode": M.mode_name(s.mode), "north_m": s.pos[0], "east_m": s.pos[1], "alt_m": -s.pos[2],
+            "distance_home_m": math.hypot(s.pos[0], s.pos[1]), "battery_pct": 100.0 * s.battery_remaining,
+            "text": text}
+
+
+def summarize_flight(flight, items, watch) -> dict:
+    """harness.inprocess.summarize with the landing and the mission's end judged on the vehicle's
+    words: a landing ends "Auto disarmed" (autopilot.vehicle.LANDED_TEXT), and a mission whose
+    NAV_RETURN_TO_LAUNCH handed over to RTL has done that item."""
+    from harness.inprocess import summarize
+    s = summarize(flight, items, watch)
+    ap, log = flight.ap, flight.lockstep.log
+    landed = not ap.armed and not s["crashed"] and any(t.startswith(LANDED_TEXT) for _, t in ap.events)
+    nav = {it.seq for it in items if it.command in NAV_COMMANDS and it.seq > 0}
+    done = set(ap.reached) | ({watch.handed_over} if getattr(watch, "handed_over", None) else set())
+    ended = "crashed" if s["crashed"] else ("landed" if landed else (
+        "mission complete" if watch.mission_complete else ("disarmed" if not ap.armed else "time limit")))
+    s.update(landed=landed, end_reason=ended, waypoints_reached=len(nav & done),
+             completed=(not s["crashed"] and not s["failsafes"] and nav <= done
+                        and ended in ("landed", "mission complete")),
+             landed_distance_from_home_m=math.hypot(log[-1].pos[0], log[-1].pos[1]) if landed and log else None)
+    return s
 
 
 def _where(f: dict) -> str:

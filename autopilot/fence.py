@@ -28,6 +28,16 @@ from .mission import (CIRCLE_COMMANDS, FENCE, INCLUSION_COMMANDS, POLYGON_COMMAN
                       validate_plan)
 
 BOUNDARY_TOL_M = 1e-6
+# AC_Fence's fence names, in the order its messages list them.
+FENCE_NAMES = ("Max Alt", "Circle", "Polygon", "Min Alt")
+
+
+def fence_message(names: Sequence[str], word: str) -> str:
+    """AC_Fence::print_fence_message: "Polygon fence breached", "Max Alt and Polygon fences
+    breached", "Max Alt, Circle and Polygon fences disabled"."""
+    names = list(names)
+    listed = names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
+    return f"{listed} fence{'s' if len(names) > 1 else ''} {word}"
 
 
 def _snap(sd: float) -> float:
@@ -188,6 +198,25 @@ class Fence:
         if self.alt_min_m is not None and alt < self.alt_min_m:
             reasons.append(f"altitude {alt:.1f} m above home is under the {self.alt_min_m:g} m minimum")
         return "; ".join(reasons) or None
+
+    def breached_types(self, pos_ned: Sequence[float]) -> list[str]:
+        """The fences `pos_ned` breaches, named and ordered as ArduPilot's AC_Fence names them: the
+        altitude limits are "Max Alt" and "Min Alt", and every zone of the fence plan (polygons and
+        circles alike, as AC_PolyFence_loader holds them) is the "Polygon" fence."""
+        pn, pe, pd = as_vec3("pos_ned", pos_ned)
+        alt = -pd
+        margin, _ = self._inclusion_margin(pn, pe)
+        in_exclusion = any(not z.inclusion and z.signed_distance(pn, pe) > 0.0 for z in self.zones)
+        found = {"Max Alt": self.alt_max_m is not None and alt > self.alt_max_m,
+                 "Polygon": margin < 0.0 or in_exclusion,
+                 "Min Alt": self.alt_min_m is not None and alt < self.alt_min_m}
+        return [name for name in FENCE_NAMES if found.get(name)]
+
+    def configured_types(self) -> list[str]:
+        """The fences this one holds, in ArduPilot's names and order."""
+        found = {"Max Alt": self.alt_max_m is not None, "Polygon": bool(self.zones),
+                 "Min Alt": self.alt_min_m is not None}
+        return [name for name in FENCE_NAMES if found.get(name)]
 
     def distance_to_boundary(self, pos_ned: Sequence[float]) -> float:
         """Signed metres to the nearest fence boundary that matters: positive inside, negative when

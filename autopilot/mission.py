@@ -68,6 +68,12 @@ def command_name(command: int) -> str:
     return _enum_name("MAV_CMD", command)
 
 
+def mission_type_name(command: int) -> str:
+    """AP_Mission's short name of a mission command ("WP", "LoitTurns"), "?" for any other."""
+    spec = MISSION_COMMANDS.get(command)
+    return spec.name if spec is not None else "?"
+
+
 def frame_name(frame: int) -> str:
     return _enum_name("MAV_FRAME", frame)
 
@@ -253,6 +259,7 @@ class _P:
 class _Cmd:
     position: str
     params: Mapping[int, _P]
+    name: str = "?"  # AP_Mission's short type name, as "Mission: 3 WP" says it
 
 
 _RADIUS = _P("loiter radius m (sign = direction, 0 = default)")
@@ -262,29 +269,29 @@ _XTRACK = _P("exit xtrack", nan_ok=True)
 MISSION_COMMANDS: dict[int, _Cmd] = {
     mavlink.MAV_CMD_NAV_WAYPOINT: _Cmd("required", {
         1: _P("hold time s", _ge(0)), 2: _P("acceptance radius m", _ge(0)),
-        3: _P("pass radius m"), 4: _YAW}),
-    mavlink.MAV_CMD_NAV_TAKEOFF: _Cmd("required", {1: _P("minimum pitch deg", _between(-90, 90)), 4: _YAW}),
-    mavlink.MAV_CMD_NAV_LOITER_UNLIM: _Cmd("required", {3: _RADIUS, 4: _YAW}),
-    mavlink.MAV_CMD_NAV_LOITER_TURNS: _Cmd("required", {1: _P("turns", _gt(0)), 3: _RADIUS, 4: _XTRACK}),
+        3: _P("pass radius m"), 4: _YAW}, "WP"),
+    mavlink.MAV_CMD_NAV_TAKEOFF: _Cmd("required", {1: _P("minimum pitch deg", _between(-90, 90)), 4: _YAW}, "Takeoff"),
+    mavlink.MAV_CMD_NAV_LOITER_UNLIM: _Cmd("required", {3: _RADIUS, 4: _YAW}, "LoitUnlim"),
+    mavlink.MAV_CMD_NAV_LOITER_TURNS: _Cmd("required", {1: _P("turns", _gt(0)), 3: _RADIUS, 4: _XTRACK}, "LoitTurns"),
     mavlink.MAV_CMD_NAV_LOITER_TIME: _Cmd("required", {
-        1: _P("loiter time s", _ge(0)), 3: _RADIUS, 4: _XTRACK}),
+        1: _P("loiter time s", _ge(0)), 3: _RADIUS, 4: _XTRACK}, "LoitTime"),
     # LOITER_TO_ALT is the odd one: its radius is param2, and param1 is "heading required".
     mavlink.MAV_CMD_NAV_LOITER_TO_ALT: _Cmd("required", {
-        1: _P("heading required", _one_of(0, 1)), 2: _RADIUS, 4: _P("exit xtrack")}),
-    mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH: _Cmd("none", {}),
+        1: _P("heading required", _one_of(0, 1)), 2: _RADIUS, 4: _P("exit xtrack")}, "LoitAltitude"),
+    mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH: _Cmd("none", {}, "RTL"),
     mavlink.MAV_CMD_NAV_LAND: _Cmd("required", {
-        1: _P("abort altitude m", _ge(0)), 2: _P("precision land mode", _one_of(0, 1, 2)), 4: _YAW}),
+        1: _P("abort altitude m", _ge(0)), 2: _P("precision land mode", _one_of(0, 1, 2)), 4: _YAW}, "Land"),
     mavlink.MAV_CMD_DO_JUMP: _Cmd("none", {
         1: _P("target seq", _int_between(0, 2**31 - 1)),
-        2: _P("repeat count (-1 = forever)", _int_between(-1, MAX_JUMP_REPEAT))}),
+        2: _P("repeat count (-1 = forever)", _int_between(-1, MAX_JUMP_REPEAT))}, "Jump"),
     mavlink.MAV_CMD_DO_CHANGE_SPEED: _Cmd("none", {
         1: _P("speed type (0 airspeed, 1 groundspeed)", _one_of(0, 1)), 2: _P("speed m/s", _speed),
-        3: _P("throttle %", _throttle)}),
+        3: _P("throttle %", _throttle)}, "ChangeSpeed"),
     # Position use depends on param1 (1 = use the current location): see _position_use.
-    mavlink.MAV_CMD_DO_SET_HOME: _Cmd("required", {1: _P("use current location", _one_of(0, 1))}),
-    mavlink.MAV_CMD_DO_LAND_START: _Cmd("optional", {}),
-    mavlink.MAV_CMD_CONDITION_DELAY: _Cmd("none", {1: _P("delay s", _ge(0))}),
-    mavlink.MAV_CMD_CONDITION_DISTANCE: _Cmd("none", {1: _P("distance m", _ge(0))}),
+    mavlink.MAV_CMD_DO_SET_HOME: _Cmd("required", {1: _P("use current location", _one_of(0, 1))}, "SetHome"),
+    mavlink.MAV_CMD_DO_LAND_START: _Cmd("optional", {}, "LandStart"),
+    mavlink.MAV_CMD_CONDITION_DELAY: _Cmd("none", {1: _P("delay s", _ge(0))}, "CondDelay"),
+    mavlink.MAV_CMD_CONDITION_DISTANCE: _Cmd("none", {1: _P("distance m", _ge(0))}, "CondDist"),
 }
 
 POLYGON_COMMANDS = frozenset({mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,

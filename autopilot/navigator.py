@@ -1,8 +1,9 @@
 """Navigation tasks and mission execution: what to fly now, as a path plus targets.
 
 Each NAV item of a mission becomes a task with `update(state) -> NavOutput`. The mission runner
-walks the items (seq 0 is home, as in ArduPilot), executes DO items as it meets them, holds them
-behind CONDITION items, follows DO_JUMP with its repeat counts, and reports waypoints reached.
+walks the items as ArduPilot's AP_Mission does (seq 0 is home): it starts each item it meets,
+saying "Mission: 3 WP" as ArduPlane does, executes DO items, holds them behind CONDITION items,
+follows DO_JUMP with its repeat counts, and reports what completed and what was said.
 Pure logic: time is in the state, no clock is read. Positions are local NED metres about home,
 altitudes metres above home.
 """
@@ -14,14 +15,17 @@ from typing import NamedTuple
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from uavmath.geodesy import Home
+from uavmath.geodesy import Home, ned_to_geodetic
 from uavmath.rotations import wrap_pi
 from uavmath.vectors import Vec3
 
 from .guidance.manager import DubinsManager, FilletManager, RadiusSwitchManager
 from .guidance.paths import Line, Orbit
-from .mission import NAV_COMMANDS, MissionItem
+from .mission import NAV_COMMANDS, MissionItem, mission_type_name
 from .params import Params
+
+C = mavlink
+INFO, NOTICE, WARNING = C.MAV_SEVERITY_INFO, C.MAV_SEVERITY_NOTICE, C.MAV_SEVERITY_WARNING
 
 
 class NavState(NamedTuple):
@@ -94,6 +98,14 @@ class Task:
 
     def update(self, st: NavState) -> NavOutput:
         raise NotImplementedError
+
+    def say(self, text: str, severity: int = INFO) -> None:
+        """A STATUSTEXT the task's owner passes on (ArduPlane's words for the task's events)."""
+        self.__dict__.setdefault("_said", []).append((severity, text))
+
+    def drain_said(self) -> list[tuple[int, str]]:
+        said = self.__dict__.pop("_said", [])
+        return said
 
 
 class WaypointTask(Task):
@@ -205,12 +217,16 @@ class TakeoffTask(Task):
                        and st.t - self._off_ground_since >= THROWN_AFTER_S - 1e-6)  # (sample times)
             if held_up or st.groundspeed > 4.0:
                 self._airborne = True
+                self.on_airborne(st)
             else:
                 return NavOutput(roll=0.0, pitch=self.pitch, throttle=0.0, launch=True,
                                  altitude=self.altitude, status="takeoff: waiting for the launch")
         done = st.altitude >= self.altitude - 2.0
         return NavOutput(roll=0.0, pitch=self.pitch, throttle=self.throttle, altitude=self.altitude,
                          done=done, status="takeoff: climbing")
+
+    def on_airborne(self, st: NavState) -> None:
+        """The throw has happened: the motor runs up from here."""
 
 
 # A LAND item whose previous position is closer than this has no approach leg to line up on: the
@@ -222,10 +238,12 @@ class LandTask(Task):
     """Approach along the line from `start` to the touchdown point on the glide slope; below
     LAND_FLARE_ALT the flare sinks at TECS_LAND_SINK at the approach speed (a pitch-up flare
     with the motor off would stall this wing: its trimmed stall speed is within 15 % of the
-    approach speed), the motor stops just above the ground, and touchdown is reported at rest."""
+    approach speed), the motor stops just above the ground, and touchdown is reported at rest.
+    Says ArduPlane's landing words: the glide slope once lined up, and the flare."""
     name = "land"
 
     def __init__(self, params: Params, start: Vec3, touchdown: Vec3) -> None:
+        self.glide_deg = params["LAND_GLIDE_DEG"]
         self.glide = math.tan(params.si("LAND_GLIDE_DEG"))
         dist = _dist2(start, touchdown)
         if dist < MIN_APPROACH_M:  # no usable previous leg: approach from due south
@@ -248,6 +266,7 @@ class LandTask(Task):
         self.start_alt = -start[2]
         self._flare_start: tuple[float, float] | None = None  # (time, height)
         self._ground_since: float | None = None
+        self._on_final = False
 
     def update(self, st: NavState) -> NavOutput:
         if self.outbound is not None:
@@ -256,6 +275,9 @@ class LandTask(Task):
                 out.status = "land: flying out to the approach"
                 return out
             self.outbound = None
+        if not self._on_final:
+            self._on_final = True
+            self.say(f"Landing glide slope {self.glide_deg:.1f} degrees")
         ground = -self.touchdown[2]
         height = st.altitude - ground
         qn, qe, _ = self.line.direction
@@ -265,6 +287,8 @@ class LandTask(Task):
         alt = min(self.start_alt, slope_alt) if to_go > 0 else ground
         if self._flare_start is None and height < self.flare_alt and to_go < 150.0:
             self._flare_start = (st.t, height)
+            self.say(f"Flare {height:.1f}m sink={-st.climb_rate:.2f} speed={st.groundspeed:.1f} "
+                     f"dist={_dist2(st.pos, self.touchdown):.1f}")
         landed = False
         if at_rest(st):
             if self._ground_since is None:
@@ -279,8 +303,10 @@ class LandTask(Task):
             t0, h0 = self._flare_start
             target = ground + max(-1.0, h0 - self.flare_sink * (st.t - t0))
             motor_off = height < 0.3 or on_ground(st)
+            # A landing never completes (ArduPlane's NAV_LAND never verifies): touchdown is reported
+            # and the vehicle disarms after LAND_DISARMDELAY.
             return NavOutput(path=self.line, altitude=target, airspeed=airspeed,
-                             throttle=0.0 if motor_off else None, landed=landed, done=landed,
+                             throttle=0.0 if motor_off else None, landed=landed,
                              target=self.touchdown, status="land: flare")
         # Slow to the approach speed only once lined up: turning at it would stall the wing.
         lined_up = abs(wrap_pi(st.course - self.line.course_rad)) < math.radians(20.0)
@@ -289,15 +315,12 @@ class LandTask(Task):
 
 
 class GotoTask(Task):
-    """Fly straight to a point at an altitude, then orbit it (RTL, GUIDED). With `finish`, done on
-    arrival at the orbit (a mission's RTL item: the mission then ends, loitering there)."""
+    """Fly straight to a point at an altitude, then orbit it (RTL, GUIDED)."""
     name = "goto"
 
-    def __init__(self, params: Params, start: Vec3, point: Vec3, radius: float, airspeed: float | None = None,
-                 finish: bool = False):
+    def __init__(self, params: Params, start: Vec3, point: Vec3, radius: float, airspeed: float | None = None):
         self.point = point
         self.target = point
-        self.finish = finish
         self.airspeed = airspeed
         self.leg = WaypointTask(params, start, point, None, airspeed) if _dist2(start, point) > radius else None
         self.loiter = LoiterTask(point, radius, 1, "unlim", airspeed=airspeed)
@@ -309,35 +332,61 @@ class GotoTask(Task):
                 out.altitude = -self.point[2]
                 return out
             self.leg = None
-        out = self.loiter.update(st)
-        out.done = self.finish
-        return out
+        return self.loiter.update(st)
 
 
 # --- missions ------------------------------------------------------------------------------
 
+LOITER_COMMANDS = frozenset({C.MAV_CMD_NAV_LOITER_UNLIM, C.MAV_CMD_NAV_LOITER_TURNS, C.MAV_CMD_NAV_LOITER_TIME,
+                             C.MAV_CMD_NAV_LOITER_TO_ALT})
+CONDITION_COMMANDS = frozenset({C.MAV_CMD_CONDITION_DELAY, C.MAV_CMD_CONDITION_DISTANCE})
+JUMP_COMMANDS = frozenset({C.MAV_CMD_DO_JUMP})
+# ArduPilot's search for the next NAV item gives up after this many jumps (a loop with nothing to
+# fly): the mission then completes.
+MAX_JUMPS_PER_SEARCH = 64
+# Plane::exit_mission_callback's words as AUTO's mission ends and RTL takes over.
+MISSION_COMPLETE_TEXT = "Mission complete, changing mode to RTL"
+_LOITER_DONE_TEXT = {"turns": "Loiter orbits complete", "time": "Loiter time complete",
+                     "to_alt": "Loiter to alt complete"}
+
+
 @dataclass
 class MissionEvents:
-    reached: list[int] = field(default_factory=list)   # seq of NAV items completed
+    """What one mission update did. `actions` are in the order the items asked for them, so the
+    vehicle's words interleave with the mission's as ArduPlane's do: ("say", severity, text),
+    ("speed", speed type, m/s, throttle %) for DO_CHANGE_SPEED, ("home", Home) for DO_SET_HOME."""
+    reached: list[int] = field(default_factory=list)   # seq of items completed (MISSION_ITEM_REACHED)
     current_changed: bool = False
-    messages: list[str] = field(default_factory=list)
-    home_changed: Home | None = None
-    speed: float | None = None                         # DO_CHANGE_SPEED airspeed
-    finished: bool = False
-    landed: bool = False
+    actions: list[tuple] = field(default_factory=list)
+    finished: bool = False                             # no NAV item left: the mission is complete
+    landed: bool = False                               # touchdown at a LAND item
+    rtl: bool = False                                  # a NAV_RETURN_TO_LAUNCH item: hand over to RTL
+
+    def say(self, text: str, severity: int = INFO) -> None:
+        self.actions.append(("say", severity, text))
+
+    @property
+    def messages(self) -> list[tuple[int, str]]:
+        """The STATUSTEXTs among the actions, (severity, text)."""
+        return [(a[1], a[2]) for a in self.actions if a[0] == "say"]
 
 
 class MissionRunner:
-    def __init__(self, params: Params, items: tuple[MissionItem, ...], home: Home) -> None:
+    """AP_Mission's walk through a stored mission. `announce` = False for a mission the vehicle
+    made up itself (a failsafe's landing at home): its seqs are not the user's."""
+
+    def __init__(self, params: Params, items: tuple[MissionItem, ...], home: Home, announce: bool = True) -> None:
         self.params = params
         self.items = items
         self.home = home
+        self.announce = announce
         self.current = 1 if len(items) > 1 else 0
         self.task: Task | None = None
-        self.airspeed: float | None = None
-        self._jumps: dict[int, int] = {}   # DO_JUMP seq -> jumps still to do
-        self._condition: tuple[str, float, float] | None = None  # (kind, value, start)
+        self.handed_over = False           # at a NAV_RETURN_TO_LAUNCH: RTL mode flies it
+        self._jump_runs: dict[int, int] = {}   # DO_JUMP seq -> times jumped
+        self._condition: tuple[str, float, float, int] | None = None  # (kind, value, start, seq)
         self._pending_do: list[int] = []
+        self._landed = False
         self.finished = len(items) <= 1
         self._last_pos: Vec3 | None = None
 
@@ -351,6 +400,19 @@ class MissionRunner:
             d = -item.alt_m
         return (n, e, d)
 
+    def _say(self, ev: MissionEvents, text: str, severity: int = INFO) -> None:
+        ev.say(text, severity)
+
+    def _announce(self, item: MissionItem, ev: MissionEvents) -> None:
+        """AP_Mission's line as each item starts (before the vehicle decides what to do with it)."""
+        if self.announce:
+            self._say(ev, f"Mission: {item.seq} {mission_type_name(item.command)}")
+
+    def _jumps_now(self, item: MissionItem) -> bool:
+        """Whether this DO_JUMP is taken when next met (without counting it)."""
+        repeats = int(item.param2)
+        return repeats == -1 or self._jump_runs.get(item.seq, 0) < repeats
+
     def _next_nav(self, seq: int, budget: int = 16) -> MissionItem | None:
         """The NAV item flown after `seq` (following DO_JUMPs without consuming them)."""
         k = seq + 1
@@ -358,7 +420,7 @@ class MissionRunner:
             it = self.items[k]
             if it.command in NAV_COMMANDS:
                 return it
-            if it.command == mavlink.MAV_CMD_DO_JUMP and self._jumps.get(k, int(it.param2)) != 0:
+            if it.command in JUMP_COMMANDS and self._jumps_now(it):
                 k = int(it.param1)
             else:
                 k += 1
@@ -367,8 +429,15 @@ class MissionRunner:
 
     def set_current(self, seq: int, st: NavState | None = None) -> None:
         self.current = max(1, min(seq, len(self.items) - 1))
-        self.task = None
+        self.resume()
         self.finished = False
+        self._condition = None
+        self._pending_do = []
+
+    def resume(self) -> None:
+        """Fly the current item afresh (AUTO entered again)."""
+        self.task = None
+        self.handed_over = False
 
     def jump_to_land_start(self) -> bool:
         for it in self.items:
@@ -378,117 +447,162 @@ class MissionRunner:
         return False
 
     # --- stepping ---
-    def _start_task(self, st: NavState, ev: MissionEvents) -> None:
-        item = self.items[self.current]
-        p = self.params
+    def update(self, st: NavState) -> tuple[NavOutput, MissionEvents]:
+        ev = MissionEvents()
+        self._run_pending(st, ev)
+        if self.task is None and not self.finished and not self.handed_over:
+            self._walk_to_nav(st, ev)
+        if self.task is None:
+            return NavOutput(path=None, altitude=st.altitude, status="mission finished"), ev
+        out = self.task.update(st)
+        for severity, text in self.task.drain_said():
+            ev.say(text, severity)
+        if out.landed and not self._landed:
+            # ArduPlane never reports a landing reached (it disarms); this vehicle reports the LAND
+            # item reached at touchdown, as `uav-gcs soak`, the in-process harness and the Monte
+            # Carlo count a mission's items.
+            self._landed = True
+            ev.landed = True
+            ev.reached.append(self.current)
+        if out.done:
+            self._complete_nav(st, out, ev)
+        return out, ev
+
+    def _walk_to_nav(self, st: NavState, ev: MissionEvents) -> None:
+        """From the current item: start DO items and take jumps up to the next NAV item, and start
+        it; with none left, the mission is complete."""
+        jumps = 0
+        while self.current < len(self.items):
+            item = self.items[self.current]
+            if item.command in JUMP_COMMANDS:
+                jumps += 1
+                target = self._jump_target(item, ev)
+                if target == 0 or jumps > MAX_JUMPS_PER_SEARCH:
+                    break
+                self.current = target if target is not None else self.current + 1
+                continue
+            if item.command in NAV_COMMANDS:
+                ev.current_changed = True
+                if self._start_nav(item, st, ev):
+                    return
+            elif self._condition is not None:
+                self._pending_do.append(item.seq)  # held behind the condition
+            else:
+                self._run_do(item, st, ev)
+            self.current += 1
+        self.finished = True
+        ev.finished = True
+
+    def _jump_target(self, item: MissionItem, ev: MissionEvents) -> int | None:
+        """Where a DO_JUMP goes: its target seq, None to go on past it, 0 when its target is not
+        in the mission (AP_Mission then ends the mission). A counted jump says "Mission: 5 Jump 1/2"
+        as it is taken; a forever jump says nothing."""
+        target = int(item.param1)
+        if not 0 < target < len(self.items):
+            return 0
+        repeats = int(item.param2)
+        if repeats == -1:
+            return target
+        runs = self._jump_runs.get(item.seq, 0)
+        if runs >= repeats:
+            return None
+        self._jump_runs[item.seq] = runs + 1
+        if self.announce:
+            self._say(ev, f"Mission: {item.seq} Jump {runs + 1}/{repeats}")
+        return target
+
+    def _start_nav(self, item: MissionItem, st: NavState, ev: MissionEvents) -> bool:
+        """Start a NAV item's task; False when this vehicle cannot fly it (it is then skipped)."""
+        self._announce(item, ev)
+        p, cmd = self.params, item.command
         start = self._last_pos or st.pos
-        cmd = item.command
         if cmd == mavlink.MAV_CMD_NAV_WAYPOINT:
             nxt = self._next_nav(self.current)
             following = self._pos(nxt, st) if nxt is not None and nxt.command == mavlink.MAV_CMD_NAV_WAYPOINT else None
-            self.task = WaypointTask(p, start, self._pos(item, st), following, self.airspeed)
+            self.task = WaypointTask(p, start, self._pos(item, st), following, None)
         elif cmd == mavlink.MAV_CMD_NAV_TAKEOFF:
             self.task = TakeoffTask(p, item.alt_m, st.yaw)
-        elif cmd in (mavlink.MAV_CMD_NAV_LOITER_UNLIM, mavlink.MAV_CMD_NAV_LOITER_TURNS,
-                     mavlink.MAV_CMD_NAV_LOITER_TIME, mavlink.MAV_CMD_NAV_LOITER_TO_ALT):
-            radius_param = item.param2 if cmd == mavlink.MAV_CMD_NAV_LOITER_TO_ALT else item.param3
-            radius = abs(radius_param) or p["WP_LOITER_RAD"]
-            direction = -1 if radius_param < 0 else 1
-            kind, amount = {
-                mavlink.MAV_CMD_NAV_LOITER_UNLIM: ("unlim", 0.0),
-                mavlink.MAV_CMD_NAV_LOITER_TURNS: ("turns", item.param1),
-                mavlink.MAV_CMD_NAV_LOITER_TIME: ("time", item.param1),
-                mavlink.MAV_CMD_NAV_LOITER_TO_ALT: ("to_alt", 0.0),
-            }[cmd]
-            self.task = LoiterTask(self._pos(item, st), radius, direction, kind, amount, self.airspeed)
+        elif cmd in LOITER_COMMANDS:
+            self.task = self._loiter(item, st)
         elif cmd == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-            self.task = GotoTask(p, start, (0.0, 0.0, -p["RTL_ALTITUDE"]), p["WP_LOITER_RAD"], self.airspeed,
-                                 finish=True)
+            # ArduPlane switches to RTL mode: the mission stays at this item.
+            self.handed_over = True
+            ev.rtl = True
         elif cmd == mavlink.MAV_CMD_NAV_LAND:
+            self._say(ev, f"Landing approach start at {st.altitude:.1f}m")
             self.task = LandTask(p, start, self._pos(item, st))
-        ev.messages.append(f"Mission: {self.current} {self.task.name}")
+        else:
+            return False
+        return True
 
-    def _do_item(self, item: MissionItem, st: NavState, ev: MissionEvents) -> None:
+    def _loiter(self, item: MissionItem, st: NavState) -> LoiterTask:
+        cmd = item.command
+        radius_param = item.param2 if cmd == mavlink.MAV_CMD_NAV_LOITER_TO_ALT else item.param3
+        radius = abs(radius_param) or self.params["WP_LOITER_RAD"]
+        direction = -1 if radius_param < 0 else 1
+        kind, amount = {
+            mavlink.MAV_CMD_NAV_LOITER_UNLIM: ("unlim", 0.0),
+            mavlink.MAV_CMD_NAV_LOITER_TURNS: ("turns", item.param1),
+            mavlink.MAV_CMD_NAV_LOITER_TIME: ("time", item.param1),
+            mavlink.MAV_CMD_NAV_LOITER_TO_ALT: ("to_alt", 0.0),
+        }[cmd]
+        return LoiterTask(self._pos(item, st), radius, direction, kind, amount)
+
+    def _complete_nav(self, st: NavState, out: NavOutput, ev: MissionEvents) -> None:
+        item = self.items[self.current]
+        text = self._completion_text(item, st)
+        if text:
+            self._say(ev, text)
+        ev.reached.append(self.current)
+        self._last_pos = out.target if out.target is not None else st.pos
+        self.task = None
+        self.current += 1
+        ev.current_changed = True
+
+    def _completion_text(self, item: MissionItem, st: NavState) -> str | None:
+        """What ArduPlane says as a NAV item completes."""
+        if item.command == mavlink.MAV_CMD_NAV_WAYPOINT:
+            target = self.task.target
+            return f"Reached waypoint #{item.seq} dist {int(_dist2(st.pos, target))}m"
+        if item.command == mavlink.MAV_CMD_NAV_TAKEOFF:
+            return f"Takeoff complete at {st.altitude:.2f}m"
+        if isinstance(self.task, LoiterTask):
+            return _LOITER_DONE_TEXT.get(self.task.kind)
+        return None
+
+    # --- DO and CONDITION items ---
+    def _run_do(self, item: MissionItem, st: NavState, ev: MissionEvents) -> None:
+        self._announce(item, ev)
         cmd = item.command
         if cmd == mavlink.MAV_CMD_DO_CHANGE_SPEED:
-            if item.param2 > 0:
-                self.airspeed = item.param2
-                ev.speed = item.param2
+            ev.actions.append(("speed", item.param1, item.param2, item.param3))
         elif cmd == mavlink.MAV_CMD_DO_SET_HOME:
-            if item.param1 == 1 or (item.lat_deg == 0 and item.lon_deg == 0):
-                from uavmath.geodesy import ned_to_geodetic
-                lat, lon, alt = ned_to_geodetic(self.home, *st.pos)
-                ev.home_changed = Home(lat, lon, alt)
-            else:
-                ev.home_changed = Home(item.lat_deg, item.lon_deg, item.alt_m if item.frame == mavlink.MAV_FRAME_GLOBAL
-                                       else item.alt_m + self.home.alt_m)
+            ev.actions.append(("home", self._new_home(item, st)))
         elif cmd == mavlink.MAV_CMD_CONDITION_DELAY:
-            self._condition = ("delay", item.param1, st.t)
+            self._condition = ("delay", item.param1, st.t, item.seq)
+            return  # completes when met
         elif cmd == mavlink.MAV_CMD_CONDITION_DISTANCE:
-            self._condition = ("distance", item.param1, st.t)
+            self._condition = ("distance", item.param1, st.t, item.seq)
+            return
+        ev.reached.append(item.seq)  # ArduPlane's verify completes the DO items it starts at once
+
+    def _new_home(self, item: MissionItem, st: NavState) -> Home:
+        if item.param1 == 1 or (item.lat_deg == 0 and item.lon_deg == 0):
+            lat, lon, alt = ned_to_geodetic(self.home, *st.pos)
+            return Home(lat, lon, alt)
+        return Home(item.lat_deg, item.lon_deg, item.height_above(self.home) + self.home.alt_m)
+
+    def _run_pending(self, st: NavState, ev: MissionEvents) -> None:
+        """DO items held behind a CONDITION run, in order, once it is met."""
+        while self._condition is not None and self._condition_met(st):
+            ev.reached.append(self._condition[3])
+            self._condition = None
+            while self._pending_do and self._condition is None:
+                self._run_do(self.items[self._pending_do.pop(0)], st, ev)
 
     def _condition_met(self, st: NavState) -> bool:
-        if self._condition is None:
-            return True
-        kind, value, start = self._condition
+        kind, value, start, _ = self._condition
         if kind == "delay":
-            ok = st.t - start >= value
-        else:
-            tgt = getattr(self.task, "target", None) or getattr(self.task, "touchdown", None)
-            ok = tgt is not None and _dist2(st.pos, tgt) <= value
-        if ok:
-            self._condition = None
-        return ok
-
-    def update(self, st: NavState) -> tuple[NavOutput, MissionEvents]:
-        ev = MissionEvents()
-        # DO items held behind a CONDITION run once it is met.
-        while self._pending_do and self._condition_met(st):
-            self._do_item(self.items[self._pending_do.pop(0)], st, ev)
-        for _ in range(len(self.items) + 1):  # walk DO items and jumps to the next NAV item
-            if self.finished:
-                break
-            if self.task is not None:
-                break
-            item = self.items[self.current]
-            if item.command in NAV_COMMANDS:
-                self._start_task(st, ev)
-                ev.current_changed = True
-                break
-            if item.command == mavlink.MAV_CMD_DO_JUMP:
-                left = self._jumps.get(item.seq, int(item.param2))
-                if left != 0:
-                    self._jumps[item.seq] = left - 1 if left > 0 else -1
-                    ev.messages.append(f"Mission: jump to {int(item.param1)}" +
-                                       (f", {left - 1} left" if left > 0 else ""))
-                    self.current = int(item.param1)
-                    continue
-            elif self._condition is not None or (item.command in (mavlink.MAV_CMD_CONDITION_DELAY,
-                                                                   mavlink.MAV_CMD_CONDITION_DISTANCE)):
-                if item.command in (mavlink.MAV_CMD_CONDITION_DELAY, mavlink.MAV_CMD_CONDITION_DISTANCE):
-                    self._do_item(item, st, ev)
-                else:
-                    self._pending_do.append(item.seq)
-            else:
-                self._do_item(item, st, ev)
-            self._advance(ev)
-        if self.task is None:
-            out = NavOutput(path=None, altitude=st.altitude, status="mission finished")
-            return out, ev
-        out = self.task.update(st)
-        if out.landed:
-            ev.landed = True
-        if out.done:
-            ev.reached.append(self.current)
-            self._last_pos = out.target if out.target is not None else st.pos
-            self.task = None
-            self._advance(ev)
-        return out, ev
-
-    def _advance(self, ev: MissionEvents) -> None:
-        if self.current + 1 >= len(self.items):
-            self.finished = True
-            ev.finished = True
-        else:
-            self.current += 1
-            ev.current_changed = True
+            return st.t - start >= value
+        tgt = getattr(self.task, "target", None) or getattr(self.task, "touchdown", None)
+        return tgt is not None and _dist2(st.pos, tgt) <= value

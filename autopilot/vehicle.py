@@ -20,12 +20,31 @@ from uavmath.geodesy import Home, geodetic_to_ned, ned_to_geodetic
 from . import modes as M
 from .control.from_params import gains_from, limits_from, retune
 from .control.stability import StabilityController, mix_elevons
-from .fence import Fence
+from .fence import Fence, fence_message
 from .guidance.follower import PathFollower, cross_track_error
 from .mission import FENCE, MISSION, MissionItem, PlanStore
 from .modes.base import Mode
-from .navigator import MissionRunner, NavOutput, NavState, at_rest, on_ground
+from .navigator import MISSION_COMPLETE_TEXT, MissionRunner, NavOutput, NavState, at_rest, on_ground  # noqa: F401
 from .params import Params
+
+# What the vehicle says when a failsafe acts, ArduPlane's words (AP_BattMonitor, Plane's events.cpp,
+# AC_Fence): tools that follow a flight from its STATUSTEXTs key on these.
+FAILSAFE_PREFIXES = {"Battery 1 is low": "battery low", "Battery 1 is critical": "battery critical",
+                     "GCS Failsafe On": "gcs lost"}
+FENCE_BREACH_SUFFIXES = (" fence breached", " fences breached")
+# Said when a landing has ended and the vehicle disarms itself (Plane::disarm_if_autoland_complete).
+LANDED_TEXT = "Auto disarmed"
+# ArduPlane's new_airspeed_cm = -1: DO_CHANGE_SPEED's "back to AIRSPEED_CRUISE"
+SPEED_CRUISE = -2.0
+
+
+def failsafe_kind(text: str) -> str | None:
+    """Which failsafe a STATUSTEXT reports ("battery low", "gcs lost", "fence breach"), or None."""
+    for prefix, kind in FAILSAFE_PREFIXES.items():
+        if text.startswith(prefix):
+            return kind
+    return "fence breach" if text.endswith(FENCE_BREACH_SUFFIXES) else None
+
 
 # Navigation (the mission, the task, path following) and the failsafe checks run at 10 Hz, the
 # stabilising loops every step (50 Hz): ArduPlane's schedule (navigate and the failsafe checks at
@@ -84,6 +103,8 @@ class Autopilot:
         self.airspeed_target: float | None = None  # DO_CHANGE_SPEED override
         self.failsafe: set[str] = set()
         self.landed_time: float | None = None
+        self.touchdown = None                     # the land point of the landing that touched down
+        self.throttle_suppressed = True           # until airborne (ArduPlane's throttle_suppressed)
         self._params_version = -1
         self._last_t: float | None = None
         self._nav: tuple[NavOutput, object] | None = None  # the last navigation: (output, guidance)
@@ -114,8 +135,7 @@ class Autopilot:
                            airspeed: float) -> None:
         """State from a position fix: the first one sets home, as ArduPilot does at boot."""
         if self.home is None:
-            self.home = Home(lat, lon, alt_amsl)
-            self.say(mavlink.MAV_SEVERITY_INFO, "Home set")
+            self.home = Home(lat, lon, alt_amsl)  # (ArduPlane says nothing: HOME_POSITION tells)
         pos = geodetic_to_ned(self.home, lat, lon, alt_amsl)
         self.set_state(NavState(t, pos, tuple(vel), *euler, *rates, airspeed))
 
@@ -129,15 +149,16 @@ class Autopilot:
 
     # --- commands ---------------------------------------------------------------------------
     def arming_problems(self) -> list[str]:
+        """Why the vehicle may not arm, each in AP_Arming's words (said as "Arm: <reason>")."""
         p, probs = self.params, []
         if self.state is None:
-            probs.append("no state estimate")
+            probs.append("AHRS: not healthy")
         if self.home is None:
-            probs.append("home not set")
+            probs.append("AHRS: waiting for home")
         if self.battery_time is None:
-            probs.append("no battery monitor")
+            probs.append("Battery 1 unhealthy")
         elif self.battery.voltage < p["BATT_ARM_VOLT"]:
-            probs.append(f"battery {self.battery.voltage:.1f} V below BATT_ARM_VOLT {p['BATT_ARM_VOLT']:.1f}")
+            probs.append("Battery 1 below minimum arming voltage")
         if (why := self.flight_mode.arming_problem(self)) is not None:
             probs.append(why)
         return probs
@@ -147,12 +168,15 @@ class Autopilot:
             return True, "already armed"
         probs = [] if force or self.params["ARMING_CHECK"] == 0 else self.arming_problems()
         if probs:
-            reason = "Arm: " + "; ".join(probs)
-            self.say(mavlink.MAV_SEVERITY_CRITICAL, reason)
-            return False, reason
+            for why in probs:  # one STATUSTEXT a failed check, as AP_Arming's check_failed
+                self.say(mavlink.MAV_SEVERITY_CRITICAL, f"Arm: {why}")
+            return False, "Arm: " + "; ".join(probs)
         self.armed = True
         self.landed_time = None
+        self.touchdown = None
+        self.throttle_suppressed = True
         self.failsafe.clear()
+        self.airspeed_target = None  # ArduPlane clears a DO_CHANGE_SPEED on arming and disarming
         self._replan()
         self.say(mavlink.MAV_SEVERITY_INFO, "Throttle armed")
         self.flight_mode.on_arm(self)
@@ -162,10 +186,9 @@ class Autopilot:
         if not self.armed:
             return True, "already disarmed"
         if not force and self.state is not None and not at_rest(self.state):
-            reason = "Disarm refused: flying (use force)"
-            self.say(mavlink.MAV_SEVERITY_WARNING, reason)
-            return False, reason
+            return False, "Disarm refused: flying (use force)"  # (ArduPlane refuses silently)
         self.armed = False
+        self.airspeed_target = None
         self._replan()
         self.say(mavlink.MAV_SEVERITY_INFO, "Throttle disarmed")
         return True, "disarmed"
@@ -181,32 +204,43 @@ class Autopilot:
         if new is None:
             return False, f"unknown mode {mode}"
         if (why := new.refusal(self)) is not None:
+            self.say(mavlink.MAV_SEVERITY_WARNING, "Flight mode change failed")
             return False, why
         self.enter_mode(mode)
         return True, new.name
 
     def enter_mode(self, mode: int) -> None:
         """Switch to `mode` with no questions asked: the vehicle's own changes (a failsafe, the
-        end of a mission) and set_mode once it has agreed. Re-entering starts the mode afresh."""
+        end of a mission) and set_mode once it has agreed. Re-entering starts the mode afresh.
+        ArduPlane says nothing on a mode change: the HEARTBEAT shows it."""
         new = M.MODES[mode]
-        changed = mode != self.mode
         self.mode = mode
         self.control.reset()
         self._replan()
         self.task = None
+        self.airspeed_target = None  # a DO_CHANGE_SPEED lasts until the next mode change, as ArduPlane's
         new.enter(self)
-        if changed:
-            self.say(mavlink.MAV_SEVERITY_INFO, f"Mode {new.name}")
 
     def guided_goto(self, lat: float, lon: float, alt_rel: float) -> tuple[bool, str]:
         return M.MODES[M.GUIDED].goto(self, lat, lon, alt_rel)
 
-    def change_speed(self, airspeed: float) -> tuple[bool, str]:
+    def change_speed(self, airspeed: float, speed_type: float = 0.0) -> tuple[bool, str]:
+        """DO_CHANGE_SPEED as ArduPlane takes it: an airspeed within ARSPD_FBW_MIN..ARSPD_FBW_MAX
+        is flown until the next mode change or disarm ("Set airspeed 16 m/s"); -2 goes back to
+        AIRSPEED_CRUISE; anything else is ignored, not clamped, and nothing is said."""
         p = self.params
+        if speed_type != 0:
+            # Groundspeed (1) sets ArduPlane's minimum groundspeed, climb and descent (2, 3) are
+            # ignored: this vehicle has no minimum-groundspeed control.
+            return False, f"speed type {speed_type:g} is not an airspeed"
+        if airspeed == SPEED_CRUISE:
+            self.airspeed_target = None
+            return True, "airspeed: cruise"
         if not (math.isfinite(airspeed) and p["ARSPD_FBW_MIN"] <= airspeed <= p["ARSPD_FBW_MAX"]):
-            return False, f"speed {airspeed} outside ARSPD_FBW_MIN..MAX"
+            return False, f"speed {airspeed:g} m/s outside ARSPD_FBW_MIN..ARSPD_FBW_MAX: ignored"
         self.airspeed_target = airspeed
-        return True, f"airspeed {airspeed:.1f}"
+        self.say(mavlink.MAV_SEVERITY_INFO, f"Set airspeed {int(airspeed)} m/s")
+        return True, f"airspeed {airspeed:g}"
 
     def set_home(self, home: Home) -> None:
         old = self.home
@@ -215,8 +249,7 @@ class Autopilot:
             lat, lon, alt = ned_to_geodetic(old, *self.state.pos)
             self.state = NavState(self.state.t, geodetic_to_ned(home, lat, lon, alt), *[
                 getattr(self.state, f) for f in ("vel", "roll", "pitch", "yaw", "p", "q", "r", "airspeed")])
-        self._replan()
-        self.say(mavlink.MAV_SEVERITY_INFO, "Home changed")
+        self._replan()  # (ArduPlane says nothing: HOME_POSITION tells)
 
     def set_current(self, seq: int) -> tuple[bool, str]:
         items = self.plans.get(MISSION)
@@ -268,6 +301,15 @@ class Autopilot:
             out.altitude = cmd.altitude_m
         return cmd
 
+    def throttle_held(self, st: NavState) -> bool:
+        """ArduPlane's throttle suppression in the modes that fly the throttle themselves: from
+        arming until the aircraft is 10 m up or moving at 5 m/s over the ground (servos.cpp
+        suppress_throttle). On the ground with a waypoint to fly it sits there, armed; a takeoff
+        sets its own throttle (it asks for the hand launch first)."""
+        if self.throttle_suppressed and (abs(st.altitude) >= 10.0 or st.groundspeed >= 5.0):
+            self.throttle_suppressed = False
+        return self.throttle_suppressed
+
     def _fly(self, st: NavState, out: NavOutput, guidance, dt: float) -> Actuators:
         if not self.armed or self.landed_time is not None:  # landed: motor off until disarmed
             return Actuators(0.0, 0.0, 0.0, False)
@@ -276,36 +318,56 @@ class Autopilot:
         return Actuators(left, right, throttle, launch)
 
     def _landing_bookkeeping(self, st: NavState, out: NavOutput, t: float) -> None:
+        """After a landing's touchdown the motor stays off; LAND_DISARMDELAY later the vehicle
+        disarms itself with ArduPlane's words, then says how far from the land point it stopped."""
         if not self.armed:
             return
         if out.landed and self.landed_time is None:
             self.landed_time = t
-            self.say(mavlink.MAV_SEVERITY_INFO, "Landed")
+            self.touchdown = out.target
         if self.landed_time is not None and t - self.landed_time >= self.params["LAND_DISARMDELAY"]:
-            self.armed = False
-            self.say(mavlink.MAV_SEVERITY_INFO, "Throttle disarmed: landed")
+            self.say(mavlink.MAV_SEVERITY_INFO, LANDED_TEXT)
+            self.disarm(force=True)
+            if self.touchdown is not None:
+                d = math.hypot(st.pos[0] - self.touchdown[0], st.pos[1] - self.touchdown[1])
+                self.say(mavlink.MAV_SEVERITY_INFO, f"Distance from LAND point={d:.2f}m")
 
     # --- failsafes --------------------------------------------------------------------------
     def _failsafes(self, t: float) -> None:
         if not self.armed or self.state is None or on_ground(self.state):
             return
-        p, b = self.params, self.battery
+        self._fence_failsafe()
+        self._battery_failsafe()
+
+    def _fence_failsafe(self) -> None:
         fence = self.fence()
-        if fence is not None:
-            reason = fence.breach(self.state.pos)
-            if reason is None:
-                self.failsafe.discard("fence")
-            elif "fence" not in self.failsafe:
-                self.failsafe.add("fence")
-                self._failsafe_action(int(p["FENCE_ACTION"]), "Fence breach", reason)
+        if fence is None:
+            return
+        breached = fence.breached_types(self.state.pos)
+        if not breached:
+            self.failsafe.discard("fence")
+        elif "fence" not in self.failsafe:
+            self.failsafe.add("fence")
+            self.say(mavlink.MAV_SEVERITY_NOTICE, fence_message(breached, "breached"))
+            self._failsafe_action(int(self.params["FENCE_ACTION"]))
+
+    def _battery_failsafe(self) -> None:
+        """AP_BattMonitor's words ("Battery 1 is low 14.35V used 1750 mAh"), then the action."""
+        if self.battery_time is None:
+            return
+        p, b = self.params, self.battery
         left_mah = p["BATT_CAPACITY"] - b.consumed_mah
-        if self.battery_time is not None:
-            if "batt_crit" not in self.failsafe and (b.voltage < p["BATT_CRT_VOLT"] or left_mah < p["BATT_CRT_MAH"]):
-                self.failsafe.add("batt_crit")
-                self._failsafe_action(int(p["BATT_FS_CRT_ACT"]), f"Battery critical {b.voltage:.1f} V {left_mah:.0f} mAh")
-            elif "batt_low" not in self.failsafe and (b.voltage < p["BATT_LOW_VOLT"] or left_mah < p["BATT_LOW_MAH"]):
-                self.failsafe.add("batt_low")
-                self._failsafe_action(int(p["BATT_FS_LOW_ACT"]), f"Battery low {b.voltage:.1f} V {left_mah:.0f} mAh")
+        for key, level, volt, mah, action in (
+                ("batt_crit", "critical", p["BATT_CRT_VOLT"], p["BATT_CRT_MAH"], p["BATT_FS_CRT_ACT"]),
+                ("batt_low", "low", p["BATT_LOW_VOLT"], p["BATT_LOW_MAH"], p["BATT_FS_LOW_ACT"])):
+            if key in self.failsafe:
+                return  # (critical first: once critical, low has nothing to add)
+            if b.voltage < volt or left_mah < mah:
+                self.failsafe.add(key)
+                self.say(mavlink.MAV_SEVERITY_WARNING,
+                         f"Battery 1 is {level} {b.voltage:.2f}V used {b.consumed_mah:.0f} mAh")
+                self._failsafe_action(int(action))
+                return
 
     def fence(self):
         """The stored geofence in local coordinates, when enabled (rebuilt when it changes)."""
@@ -322,20 +384,18 @@ class Autopilot:
         """Called by the ground-station service when FS_GCS_ENABL is set and heartbeats stopped."""
         if self.armed and "gcs" not in self.failsafe and self.state is not None and not on_ground(self.state):
             self.failsafe.add("gcs")
-            self._failsafe_action(int(self.params["FS_LONG_ACTN"]), "GCS heartbeat lost")
+            self._failsafe_action(int(self.params["FS_LONG_ACTN"]))
+            # Plane's failsafe_long_on_event names the mode it is in afterwards, switched or not.
+            self.say(mavlink.MAV_SEVERITY_WARNING, f"GCS Failsafe On: switched to {self.flight_mode.long_name}")
 
     def gcs_regained(self) -> None:
         if "gcs" in self.failsafe:
             self.failsafe.discard("gcs")
-            self.say(mavlink.MAV_SEVERITY_INFO, "GCS heartbeat regained")
+            self.say(mavlink.MAV_SEVERITY_WARNING, "GCS Failsafe Cleared")
 
-    def _failsafe_action(self, action: int, reason: str, detail: str | None = None) -> None:
-        """Act, and say "REASON: ACTION" (short, so a 50-character STATUSTEXT keeps the action),
-        then the detail, if any, on its own."""
-        word = ("continuing", "RTL", "landing")[action if action in (0, 1) else 2]
-        self.say(mavlink.MAV_SEVERITY_WARNING if action == 0 else mavlink.MAV_SEVERITY_CRITICAL, f"{reason}: {word}")
-        if detail:
-            self.say(mavlink.MAV_SEVERITY_WARNING, detail)
+    def _failsafe_action(self, action: int) -> None:
+        """0 carry on, 1 RTL, 2 land (the parameters' values). ArduPlane says nothing of its own
+        here: the failsafe's words come first, the mode change shows in the HEARTBEAT."""
         if action == 1:
             if self.mode != M.RTL:
                 self.enter_mode(M.RTL)
@@ -346,6 +406,7 @@ class Autopilot:
         """Land: through the mission's DO_LAND_START if there is one, else at home from here."""
         items = self.plans.get(MISSION)
         if self.runner is not None and self.runner.items is items and self.runner.jump_to_land_start():
+            self.say(mavlink.MAV_SEVERITY_INFO, "Landing sequence start")  # AP_Mission's words
             self.enter_mode(M.AUTO)
             return
         h = self.home
@@ -353,7 +414,7 @@ class Autopilot:
                                lon_deg=h.lon_deg, alt_m=h.alt_m),
                    MissionItem(1, mavlink.MAV_CMD_NAV_LAND, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
                                lat_deg=h.lat_deg, lon_deg=h.lon_deg, alt_m=0.0))
-        self.runner = MissionRunner(self.params, landing, h)
+        self.runner = MissionRunner(self.params, landing, h, announce=False)
         self.mode = M.AUTO  # (not enter_mode: AUTO's entry would fly the stored mission instead)
         self.task = None
         self.control.reset()

@@ -17,6 +17,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot import modes as M
 from autopilot.mission import NAV_COMMANDS
+from autopilot.vehicle import LANDED_TEXT, failsafe_kind
 from uavmath.geodesy import Home, geodetic_to_ned
 
 from . import missionfile
@@ -24,9 +25,9 @@ from .client import Client
 from harness.stack import Stack, free_port
 
 NAV = NAV_COMMANDS
-
-
-FAILSAFE_TEXTS = ("Battery low", "Battery critical", "GCS heartbeat lost", "Fence breach")
+# How a flight ends well: disarmed after a landing, the mission complete (ArduPlane then flies
+# RTL), or the mission's NAV_RETURN_TO_LAUNCH handing over to RTL mode.
+GOOD_ENDS = ("disarmed", "mission complete", "mission RTL")
 
 
 @dataclass
@@ -145,6 +146,8 @@ class _Follower:
         self.armed_seen = armed  # (the HEARTBEAT showing the arming may have come with the arm's ACK)
         self.current: int | None = 0
         self.item_cmd = {it.seq: it.command for it in plan.mission}
+        self.rtl_item: int | None = None     # the NAV_RETURN_TO_LAUNCH item the mission reached
+        self.handed_over: int | None = None  # ... and RTL mode took over from it
         self.xt: list[float] = []
         self.ae: list[float] = []
         self.se: list[float] = []
@@ -164,16 +167,30 @@ class _Follower:
             self.r.statustext.append(text)
             if "crash" in text.lower():
                 self.r.crashed = True
+            self._note_rtl_item(text)
         if any(t.startswith("Mission complete") for t in new):
             self.done = "mission complete"
         if self.r.crashed:
             self.done = "crashed"
 
+    def _note_rtl_item(self, text: str) -> None:
+        """ "Mission: 4 RTL": the mission reached its NAV_RETURN_TO_LAUNCH (RTL mode follows)."""
+        words = text.split()
+        if len(words) == 3 and words[0] == "Mission:" and words[2] == "RTL" and words[1].isdigit():
+            seq = int(words[1])
+            if self.item_cmd.get(seq) == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+                self.rtl_item = seq
+
     def on_HEARTBEAT(self, msg) -> None:
         if msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
             self.armed_seen = True
+            if self.rtl_item is not None and msg.custom_mode == M.RTL:
+                # ArduPlane's RTL item switches modes and reports nothing reached: the mission
+                # ends there, its work done.
+                self.handed_over = self.rtl_item
+                self.done = "mission RTL"
         elif self.armed_seen:
-            self.r.landed = any(t.startswith("Landed") for t in self.r.statustext)
+            self.r.landed = any(t.startswith(LANDED_TEXT) for t in self.r.statustext)
             self.done = "disarmed"
 
     def on_MISSION_ITEM_REACHED(self, msg) -> None:
@@ -212,10 +229,11 @@ class _Follower:
     def finish(self) -> None:
         r = self.r
         nav_seqs = set(s for s, cmd in self.item_cmd.items() if cmd in NAV and s > 0)
-        r.waypoints_reached = len(set(r.reached_sequence) & nav_seqs)
-        failsafe = any(t.startswith(FAILSAFE_TEXTS) for t in r.statustext)
+        done = set(r.reached_sequence) | ({self.handed_over} if self.handed_over is not None else set())
+        r.waypoints_reached = len(done & nav_seqs)
+        failsafe = any(failsafe_kind(t) for t in r.statustext)
         r.completed = (not r.crashed and not failsafe and r.waypoints_reached == r.waypoints_total
-                       and r.end_reason in ("disarmed", "mission complete"))
+                       and r.end_reason in GOOD_ENDS)
         if self.xt:
             r.xtrack_rms_m = _rms(self.xt)
             r.xtrack_max_m = max(self.xt)

@@ -218,7 +218,7 @@ def test_ground_station_heartbeat_loss_triggers_rtl_and_it_flies_home(tmp_path):
             n, e, _ = geodetic_to_ned(DEFAULT_HOME, p.lat / 1e7, p.lon / 1e7, p.alt / 1000)
             far.append(math.hypot(n, e))
         assert max(far[-20:]) < 150  # it came home and circles there (at 50x the way home is quick)
-        assert any("GCS heartbeat lost: RTL" in t for t in c.statustexts), c.statustexts[-5:]
+        assert "GCS Failsafe On: switched to RTL" in c.statustexts, c.statustexts[-5:]  # ArduPlane's words
         c.close()
     finally:
         st.stop()

@@ -44,8 +44,9 @@ def test_battery_low_returns_home_then_critical_lands_there():
     log, ap = ls.log, ls.ap
     assert not ls.sim.crashed, ls.sim.truth().crash_reason
     t = texts(ap)
-    assert any(x.startswith("Battery low") and x.endswith("RTL") for x in t), t
-    assert any(x.startswith("Battery critical") and x.endswith("landing") for x in t), t
+    # AP_BattMonitor's words ("Battery 1 is low 14.35V used 1750 mAh"); the action shows in the mode
+    assert any(x.startswith("Battery 1 is low ") and x.endswith(" mAh") for x in t), t
+    assert any(x.startswith("Battery 1 is critical ") for x in t), t
     rtl = [s for s in log if s.mode == M.RTL]
     assert rtl, "never in RTL"
     d0 = dist(rtl[0])
@@ -79,7 +80,7 @@ def test_fence_breach_turns_back_inside_and_returns():
     ls = fly(items, p, fence_square(n0, e0, n1, e1), max_s=180.0)
     log, ap = ls.log, ls.ap
     assert not ls.sim.crashed
-    assert any(x.startswith("Fence breach") and x.endswith("RTL") for x in texts(ap)), texts(ap)
+    assert "Polygon fence breached" in texts(ap), texts(ap)  # AC_Fence's words; RTL shows in the mode
     out = [s for s in log if not inside(s)]
     assert out, "never left the fence"
     first_out = out[0].t
@@ -91,7 +92,7 @@ def test_fence_breach_turns_back_inside_and_returns():
     assert all(inside(s) for s in after), "left the fence again"
     assert all(s.mode == M.RTL for s in after)
     assert dist(log[-1]) < p["WP_LOITER_RAD"] + 40.0  # at home, loitering
-    assert "Reached waypoint #3" not in texts(ap)     # never went on to the waypoint outside
+    assert not any(x.startswith("Reached waypoint #3 ") for x in texts(ap))  # never went on outside
     print(f"breach at t={first_out:.0f} s, {excursion:.0f} m beyond the fence, back inside after "
           f"{back[0].t - first_out:.0f} s, at home at the end")
 
@@ -104,7 +105,8 @@ def test_fence_breach_with_land_action_lands_inside():
     p = Params()
     p.set("FENCE_ACTION", 2)
     ls = fly(items, p, fence_square(n0, e0, n1, e1), max_s=400.0)
-    assert any(x.startswith("Fence breach") and x.endswith("landing") for x in texts(ls.ap))
+    assert "Polygon fence breached" in texts(ls.ap)
+    assert any(s.mode == M.AUTO for s in ls.log[-50:])  # FENCE_ACTION 2: landing (in AUTO, at home)
     end = ls.sim.truth()
     assert not ls.sim.crashed and end.on_ground and not ls.ap.armed
     assert n0 < end.pos_ned[0] < n1 and e0 < end.pos_ned[1] < e1  # landed inside, at home

@@ -7,8 +7,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from autopilot.params import Params
 from gcs_tools import missionfile
-from harness.inprocess import Watch, fly, summarize
-from analysis.mission_check import check
+from harness.inprocess import fly
+from analysis.mission_check import check, summarize_flight, vehicle_watch
 from harness.plan import mission
 from sitl.simulator import DEFAULT_HOME, Simulator
 from sitl.wind import WindModel
@@ -67,9 +67,9 @@ def test_prediction_matches_a_flight_in_other_weather_of_the_same_wind():
     assert r["feasible"], r["problems"]
     plan = missionfile.load(path)
     wind = WindModel(random.Random("9/wind"), WindModel.steady_from(4.0, 250.0), w20_mps=3.0)
-    watch = Watch()
-    flown = summarize(fly(plan.mission, sim=Simulator(home=Home(*plan.home), seed=9, wind=wind), stop_when=watch),
-                      plan.mission, watch)
+    watch = vehicle_watch()
+    flown = summarize_flight(fly(plan.mission, sim=Simulator(home=Home(*plan.home), seed=9, wind=wind),
+                                 stop_when=watch), plan.mission, watch)
     assert flown["completed"] and flown["landed"]
     assert r["predicted_duration_s"] == pytest.approx(flown["duration_s"], rel=0.05)
     assert r["predicted_battery_left_pct"] == pytest.approx(flown["battery_left_pct"], abs=1.0)
@@ -91,7 +91,7 @@ def test_battery_failsafe_is_located_and_makes_the_mission_infeasible(tmp_path):
 
 def test_low_charge_refused_at_arming():
     r = check("missions/square.waypoints", battery_pct=30.0)
-    assert not r["feasible"] and "BATT_ARM_VOLT" in r["problems"][0]["reason"]
+    assert not r["feasible"] and "Arm: Battery 1 below minimum arming voltage" in r["problems"][0]["reason"]
 
 
 def test_cli_json_offline(uav_gcs):

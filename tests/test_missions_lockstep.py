@@ -28,7 +28,8 @@ def survey(home):
 
 
 def reached(ap):
-    return [int(t.split("#")[1]) for _, t in ap.events if t.startswith("Reached waypoint #")]
+    """The items completed, in order (MISSION_ITEM_REACHED; the landing's at touchdown)."""
+    return list(ap.reached)
 
 
 @pytest.fixture(scope="module")
@@ -45,6 +46,14 @@ def test_survey_mission_flies_to_touchdown_and_disarms(calm_flight):
     assert reached(f.ap) == [1, 2, 3, 4, 5, 2, 3, 4, 5, 7, 8, 9]
     # touchdown near the land point (the belly slide continues along the approach)
     assert math.hypot(*t.pos_ned[:2]) < 60.0
+    # ArduPlane's landing words; a mission ending in a landing never completes (no RTL)
+    texts = [x for _, x in f.ap.events]
+    ends = [texts.index("Mission: 9 Land"), next(i for i, x in enumerate(texts) if x.startswith("Landing approach start at")),
+            next(i for i, x in enumerate(texts) if x.startswith("Flare ")), texts.index("Auto disarmed"),
+            texts.index("Throttle disarmed")]
+    assert ends == sorted(ends), texts[-8:]
+    assert texts[-1].startswith("Distance from LAND point=")
+    assert not any(x.startswith("Mission complete") for x in texts) and f.ap.mode == M.AUTO
 
 
 def test_survey_tracks_its_legs_and_altitude(calm_flight):
@@ -87,15 +96,17 @@ def test_low_battery_brings_it_home_and_lands():
     p.set("BATT_ARM_VOLT", 14.8)  # a part-used pack: 15.0 V would be refused at the default 15.2 V
     f = fly(square(DEFAULT_HOME, laps=20, land=False), p, seed=4, battery_charge=0.3, max_s=1800)
     texts = [t for _, t in f.ap.events]
-    assert any(t.startswith("Battery low") and t.endswith("RTL") for t in texts)
-    assert any(t.startswith("Battery critical") for t in texts)
+    assert any(t.startswith("Battery 1 is low ") for t in texts), texts
+    assert any(t.startswith("Battery 1 is critical ") for t in texts), texts
+    low_at = next(i for i, s in enumerate(f.lockstep.log) if s.mode == M.RTL)  # low: RTL home
+    assert f.lockstep.log[low_at].armed
     t = f.sim.truth()
     assert not t.crashed and t.on_ground and not f.ap.armed
     assert math.hypot(*t.pos_ned[:2]) < 150.0  # landed at home
 
 
 def test_arming_refuses_a_part_used_pack():
-    with pytest.raises(RuntimeError, match="BATT_ARM_VOLT"):
+    with pytest.raises(RuntimeError, match="Arm: Battery 1 below minimum arming voltage"):
         fly(square(DEFAULT_HOME), seed=4, battery_charge=0.3, max_s=10)
 
 

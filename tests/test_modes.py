@@ -51,10 +51,15 @@ def test_the_class_decides_whether_a_mode_needs_a_position():
     assert all(isinstance(M.MODES[n], StickMode) for n in (M.STABILIZE, M.FBWA))
     ap = Autopilot()  # no state, no home
     for n, mode in M.MODES.items():
+        said = len(ap.events)
         ok, why = ap.set_mode(n)
         assert ok == (not mode.needs_position), (mode.name, why)
         if not ok:
             assert why == f"{mode.name} needs a position estimate"
+            # ArduPlane's words for a refused change; the reason is the caller's to pass on
+            assert ap.events[said:] == [(mavlink.MAV_SEVERITY_WARNING, "Flight mode change failed")]
+        else:
+            assert ap.events[said:] == []
 
 
 @pytest.mark.parametrize("number", sorted(M.MODES))
@@ -64,8 +69,8 @@ def test_entering_each_mode_from_the_registry(number):
     ok, why = ap.set_mode(number)
     assert ok and why == M.mode_name(number)
     assert ap.mode == number and ap.flight_mode is M.MODES[number]
-    said = ap.events[-1] == (mavlink.MAV_SEVERITY_INFO, f"Mode {M.mode_name(number)}")
-    assert said == (number != M.MANUAL)  # said on a change only: the vehicle boots in MANUAL
+    # ArduPlane says nothing on a successful mode change: the HEARTBEAT shows it
+    assert not any(text.startswith("Mode") for _, text in ap.events), ap.events
     expected_task = {M.RTL: GotoTask, M.LOITER: LoiterTask, M.CIRCLE: LoiterTask, M.TAKEOFF: TakeoffTask}
     if number in expected_task:
         assert isinstance(ap.task, expected_task[number])

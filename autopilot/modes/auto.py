@@ -1,12 +1,14 @@
-"""AUTO: fly the stored mission (autopilot.navigator.MissionRunner); at its end, LOITER there."""
+"""AUTO: fly the stored mission (autopilot.navigator.MissionRunner). At its end, as ArduPlane:
+RTL, saying "Mission complete, changing mode to RTL"; a NAV_RETURN_TO_LAUNCH item hands over to
+RTL mode; a mission ending in a landing never completes (it lands and disarms)."""
 from __future__ import annotations
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from ..mission import MISSION
-from ..navigator import MissionRunner, NavOutput, NavState
+from ..navigator import MISSION_COMPLETE_TEXT, MissionEvents, MissionRunner, NavOutput, NavState
 from .base import NavigatedMode
-from .loiter import Loiter
+from .rtl import Rtl
 
 
 class Auto(NavigatedMode):
@@ -28,7 +30,7 @@ class Auto(NavigatedMode):
         if ap.runner is None or ap.runner.items is not mission or ap.runner.finished:
             ap.runner = MissionRunner(ap.params, mission, ap.home)
         else:
-            ap.runner.task = None
+            ap.runner.resume()
 
     def on_arm(self, ap) -> None:
         ap.enter_mode(self.number)  # armed in AUTO: the mission starts (or goes on) from here
@@ -37,18 +39,23 @@ class Auto(NavigatedMode):
         if ap.runner is None or not ap.armed:
             return super().navigate(ap, st)
         out, ev = ap.runner.update(st)
-        for text in ev.messages:
-            ap.say(mavlink.MAV_SEVERITY_INFO, text)
-        for seq in ev.reached:
-            ap.reached.append(seq)
-            ap.say(mavlink.MAV_SEVERITY_INFO, f"Reached waypoint #{seq}")
-        if ev.speed is not None:
-            ap.airspeed_target = ev.speed
-        if ev.home_changed is not None:
-            ap.set_home(ev.home_changed)
-            ap.runner.home = ap.home
-        if ev.finished and not ev.landed:
-            ap.say(mavlink.MAV_SEVERITY_INFO, "Mission complete: loitering")
-            ap.enter_mode(Loiter.number)
+        self._apply(ap, ev)
+        if ev.rtl or ev.finished:
+            ap.enter_mode(Rtl.number)
+            if ev.finished:
+                ap.say(mavlink.MAV_SEVERITY_INFO, MISSION_COMPLETE_TEXT)
             return ap.flight_mode.navigate(ap, st)
         return out
+
+    def _apply(self, ap, ev: MissionEvents) -> None:
+        """What the mission's items asked of the vehicle, and what they said, in order."""
+        for kind, *args in ev.actions:
+            if kind == "say":
+                ap.say(*args)
+            elif kind == "speed":
+                speed_type, speed, _throttle = args
+                ap.change_speed(speed, speed_type)
+            elif kind == "home":
+                ap.set_home(args[0])
+                ap.runner.home = ap.home
+        ap.reached.extend(ev.reached)

@@ -24,6 +24,11 @@ class Mode:
     name: str
     needs_position = False       # the others fly on attitude alone
 
+    @property
+    def long_name(self) -> str:
+        """ArduPlane's Mode::name(), as its failsafe messages say it ("FLY_BY_WIRE_A")."""
+        return self.name
+
     def refusal(self, ap) -> str | None:
         """Why a ground station may not switch to this mode now (None: it may)."""
         if self.needs_position and (ap.state is None or ap.home is None):
@@ -103,6 +108,8 @@ class NavigatedMode(Mode):
             pitch_cmd = c.altitude_to_pitch(dt, out.altitude, st.altitude, st.climb_rate, st.airspeed)
         if out.throttle is not None:
             throttle = out.throttle
+        elif ap.throttle_held(st):
+            throttle = 0.0  # on the ground and not launched: nothing flies it (ArduPlane sits too)
         else:
             throttle = c.airspeed_to_throttle(dt, airspeed_cmd, st.airspeed)
         tel = ap.telemetry

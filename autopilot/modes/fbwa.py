@@ -8,3 +8,4 @@ from .base import StickMode
 class Fbwa(StickMode):
     number = 5
     name = "FBWA"
+    long_name = "FLY_BY_WIRE_A"
