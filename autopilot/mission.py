@@ -14,10 +14,13 @@ Conventions:
   elsewhere.
 - Frames are stored canonically: the *_INT frames become their plain forms (MAVLink has deprecated
   the *_INT frame values; MISSION_ITEM_INT carries the plain ones).
-- A field the command defines must be finite unless the MAVLink definition gives NaN a meaning
-  ("use the system default", e.g. waypoint yaw). A field the command leaves empty is not looked
-  at, except that infinity is refused everywhere: it never means anything in this protocol, and
-  refusing it keeps every stored plan serialisable as strict JSON.
+- A mission item's param1..4 must be numbers, as AP_Mission's sanity check has them: NaN only where
+  it gives NaN a meaning ("use the system default": a waypoint's yaw). In fence and rally items a
+  field the command leaves empty is not looked at. Infinity is refused everywhere: it never means
+  anything in this protocol, and refusing it keeps every stored plan serialisable as strict JSON.
+- Location commands take AP_Mission's frames: global (absolute), MAV_FRAME_MISSION (absolute,
+  as AP_Mission reads it), relative to home, and above terrain (flown against level ground at
+  home's altitude: this vehicle has no terrain data).
 """
 from __future__ import annotations
 
@@ -40,8 +43,6 @@ KIND_NAMES = {MISSION: "mission", FENCE: "fence", RALLY: "rally"}
 # Sane altitude band for any item, metres (Dead Sea shore to well above this aircraft's ceiling).
 ALT_MIN_M = -500.0
 ALT_MAX_M = 10000.0
-# DO_CHANGE_SPEED above this is a typo (km/h or knots) rather than a wish for this aircraft.
-MAX_SPEED_M_S = 40.0
 # ArduPilot stores DO_JUMP's repeat count as int16.
 MAX_JUMP_REPEAT = 32767
 # Defaults for PlanStore(max_items=...): what this SITL reserves, not a protocol limit.
@@ -55,8 +56,13 @@ _FRAME_CANONICAL = {
     mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT: mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT,
 }
 GLOBAL_FRAMES = frozenset({mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT})
-# Items without a position: MAV_FRAME_MISSION, and the global frames because QGC sends those.
-NO_POSITION_FRAMES = GLOBAL_FRAMES | {mavlink.MAV_FRAME_MISSION}
+# A mission's location commands, as AP_Mission takes them: MAV_FRAME_MISSION is an absolute altitude,
+# the terrain frame a height above the terrain (here level ground at home's altitude: no terrain
+# data, so the height above home).
+LOCATION_FRAMES = GLOBAL_FRAMES | {mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT, mavlink.MAV_FRAME_MISSION}
+RELATIVE_FRAMES = frozenset({mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT})
+# Items without a position: MAV_FRAME_MISSION, and the location frames because QGC sends those.
+NO_POSITION_FRAMES = LOCATION_FRAMES
 
 
 def _enum_name(enum: str, value: int) -> str:
@@ -135,14 +141,15 @@ class MissionItem:
 
     def position_ned(self, home: Home) -> tuple[float, float, float]:
         """This item's position in home's local NED frame (its altitude is read in its frame)."""
-        if self.frame not in GLOBAL_FRAMES:
+        if self.frame not in LOCATION_FRAMES:
             raise ValueError(f"seq {self.seq}: frame {frame_name(self.frame)} carries no global position")
         return geodetic_to_ned(home, self.lat_deg, self.lon_deg, home.alt_m + self.height_above(home))
 
     def height_above(self, home: Home) -> float:
-        """This item's altitude above home (m), read in its frame (relative, else AMSL)."""
-        relative = self.frame == mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT
-        return self.alt_m if relative else self.alt_m - home.alt_m
+        """This item's altitude above home (m), read in its frame: relative to home, or above the
+        terrain (level with home: there is no terrain data), else AMSL (MAV_FRAME_GLOBAL, and
+        MAV_FRAME_MISSION, which AP_Mission takes as absolute)."""
+        return self.alt_m if self.frame in RELATIVE_FRAMES else self.alt_m - home.alt_m
 
     # --- the MAVLink edge ------------------------------------------------------------------
 
@@ -228,16 +235,6 @@ def _int_between(lo: int, hi: int) -> Rule:
     return lambda v: None if v == int(v) and lo <= v <= hi else f"must be an integer in [{lo}, {hi}]"
 
 
-def _speed(v: float) -> str | None:
-    if v in (-1.0, -2.0) or 0.0 < v <= MAX_SPEED_M_S:
-        return None
-    return f"must be in (0, {MAX_SPEED_M_S:g}] m/s, or -1 (no change) or -2 (default)"
-
-
-def _throttle(v: float) -> str | None:
-    return None if v in (-1.0, -2.0) or 0.0 <= v <= 100.0 else "must be in [0, 100] %, or -1 or -2"
-
-
 def _vertex_count(v: float) -> str | None:
     return None if v == int(v) and v >= 3 else "must be an integer >= 3"
 
@@ -250,7 +247,7 @@ def _group(v: float) -> str | None:
 class _P:
     label: str
     rule: Rule = _any
-    nan_ok: bool = False  # MAVLink defines NaN for this field as "use the default"
+    nan_ok: bool = False  # AP_Mission allows NaN here (MAVLink's "use the default")
 
 
 # Position use: "required" (global frame; lat/lon/alt defined), "latlon" (global frame; alt is
@@ -264,34 +261,114 @@ class _Cmd:
 
 _RADIUS = _P("loiter radius m (sign = direction, 0 = default)")
 _YAW = _P("yaw deg", nan_ok=True)
-_XTRACK = _P("exit xtrack", nan_ok=True)
+_XTRACK = _P("exit xtrack")
 
+
+def _cmd(position: str, name: str, **params: _P) -> _Cmd:
+    """A command row: its position use, AP_Mission's name, and params as p1=..., p2=... ."""
+    return _Cmd(position, {int(k[1:]): v for k, v in params.items()}, name)
+
+
+def _labels(position: str, name: str, *labels: str) -> _Cmd:
+    """A command whose parameters AP_Mission stores without judging them (only NaN and infinity
+    are refused): each documented by its label."""
+    return _Cmd(position, {i: _P(label) for i, label in enumerate(labels, start=1) if label}, name)
+
+
+C = mavlink
+# Every command ArduPlane takes into a mission (AP_Mission::mavlink_int_to_mission_cmd), with
+# AP_Mission's name for it. Where the value rules go beyond ArduPilot's (which refuses only NaN and
+# infinity) they refuse what cannot mean anything, and say so. Which of them this vehicle flies, and
+# how it passes over the others, is the navigator's (autopilot/navigator.py).
 MISSION_COMMANDS: dict[int, _Cmd] = {
-    mavlink.MAV_CMD_NAV_WAYPOINT: _Cmd("required", {
-        1: _P("hold time s", _ge(0)), 2: _P("acceptance radius m", _ge(0)),
-        3: _P("pass radius m"), 4: _YAW}, "WP"),
-    mavlink.MAV_CMD_NAV_TAKEOFF: _Cmd("required", {1: _P("minimum pitch deg", _between(-90, 90)), 4: _YAW}, "Takeoff"),
-    mavlink.MAV_CMD_NAV_LOITER_UNLIM: _Cmd("required", {3: _RADIUS, 4: _YAW}, "LoitUnlim"),
-    mavlink.MAV_CMD_NAV_LOITER_TURNS: _Cmd("required", {1: _P("turns", _gt(0)), 3: _RADIUS, 4: _XTRACK}, "LoitTurns"),
-    mavlink.MAV_CMD_NAV_LOITER_TIME: _Cmd("required", {
-        1: _P("loiter time s", _ge(0)), 3: _RADIUS, 4: _XTRACK}, "LoitTime"),
+    # --- navigation (those with a location are "required") ---
+    C.MAV_CMD_NAV_WAYPOINT: _cmd("required", "WP", p1=_P("hold time s", _ge(0)),
+                                 p2=_P("acceptance radius m", _ge(0)), p3=_P("pass radius m"), p4=_YAW),
+    C.MAV_CMD_NAV_TAKEOFF: _cmd("required", "Takeoff", p1=_P("minimum pitch deg", _between(-90, 90)), p4=_YAW),
+    C.MAV_CMD_NAV_LOITER_UNLIM: _cmd("required", "LoitUnlim", p3=_RADIUS, p4=_YAW),
+    C.MAV_CMD_NAV_LOITER_TURNS: _cmd("required", "LoitTurns", p1=_P("turns", _gt(0)), p3=_RADIUS, p4=_XTRACK),
+    C.MAV_CMD_NAV_LOITER_TIME: _cmd("required", "LoitTime", p1=_P("loiter time s", _ge(0)), p3=_RADIUS,
+                                    p4=_XTRACK),
     # LOITER_TO_ALT is the odd one: its radius is param2, and param1 is "heading required".
-    mavlink.MAV_CMD_NAV_LOITER_TO_ALT: _Cmd("required", {
-        1: _P("heading required", _one_of(0, 1)), 2: _RADIUS, 4: _P("exit xtrack")}, "LoitAltitude"),
-    mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH: _Cmd("none", {}, "RTL"),
-    mavlink.MAV_CMD_NAV_LAND: _Cmd("required", {
-        1: _P("abort altitude m", _ge(0)), 2: _P("precision land mode", _one_of(0, 1, 2)), 4: _YAW}, "Land"),
-    mavlink.MAV_CMD_DO_JUMP: _Cmd("none", {
-        1: _P("target seq", _int_between(0, 2**31 - 1)),
-        2: _P("repeat count (-1 = forever)", _int_between(-1, MAX_JUMP_REPEAT))}, "Jump"),
-    mavlink.MAV_CMD_DO_CHANGE_SPEED: _Cmd("none", {
-        1: _P("speed type (0 airspeed, 1 groundspeed)", _one_of(0, 1)), 2: _P("speed m/s", _speed),
-        3: _P("throttle %", _throttle)}, "ChangeSpeed"),
+    C.MAV_CMD_NAV_LOITER_TO_ALT: _cmd("required", "LoitAltitude", p1=_P("heading required", _one_of(0, 1)),
+                                      p2=_RADIUS, p4=_XTRACK),
+    C.MAV_CMD_NAV_RETURN_TO_LAUNCH: _cmd("none", "RTL"),
+    C.MAV_CMD_NAV_LAND: _cmd("required", "Land", p1=_P("abort altitude m", _ge(0)),
+                             p2=_P("precision land mode", _one_of(0, 1, 2)), p4=_YAW),
+    C.MAV_CMD_NAV_CONTINUE_AND_CHANGE_ALT: _labels("required", "ContinueAndChangeAlt",
+                                                   "0 either way, 1 climb, 2 descend"),
+    C.MAV_CMD_NAV_ALTITUDE_WAIT: _labels("none", "AltitudeWait", "altitude m AMSL", "descent rate m/s",
+                                         "servo wiggle time s"),
+    C.MAV_CMD_NAV_GUIDED_ENABLE: _labels("optional", "GuidedEnable", "enable"),
+    C.MAV_CMD_NAV_DELAY: _labels("none", "Delay", "delay s (-1: until the time in p2..p4)", "hour UTC",
+                                 "minute UTC", "second UTC"),
+    C.MAV_CMD_NAV_VTOL_TAKEOFF: _cmd("required", "VTOLTakeoff", p4=_YAW),
+    C.MAV_CMD_NAV_VTOL_LAND: _cmd("required", "VTOLLand", p1=_P("options"), p3=_P("approach altitude m", nan_ok=True),
+                                  p4=_YAW),
+    C.MAV_CMD_NAV_PAYLOAD_PLACE: _labels("required", "PayloadPlace", "maximum descent m"),
+    C.MAV_CMD_NAV_SET_YAW_SPEED: _labels("none", "SetYawSpd", "yaw deg", "speed m/s", "relative"),
+    C.MAV_CMD_NAV_ATTITUDE_TIME: _labels("none", "NavAttitudeTime", "time s", "roll deg", "pitch deg", "yaw deg"),
+    # --- conditions ---
+    C.MAV_CMD_CONDITION_DELAY: _cmd("none", "CondDelay", p1=_P("delay s", _ge(0))),
+    C.MAV_CMD_CONDITION_DISTANCE: _cmd("none", "CondDist", p1=_P("distance m", _ge(0))),
+    C.MAV_CMD_CONDITION_YAW: _labels("none", "CondYaw", "angle deg", "rate deg/s", "direction", "relative"),
+    # --- DO commands ---
+    C.MAV_CMD_DO_JUMP: _cmd("none", "Jump", p1=_P("target seq", _int_between(0, 2**31 - 1)),
+                            p2=_P("repeat count (-1 = forever)", _int_between(-1, MAX_JUMP_REPEAT))),
+    C.MAV_CMD_JUMP_TAG: _cmd("none", "Tag", p1=_P("tag", _int_between(0, 65535))),
+    C.MAV_CMD_DO_JUMP_TAG: _cmd("none", "JumpToTag", p1=_P("tag", _int_between(0, 65535)),
+                                p2=_P("repeat count (-1 = forever)", _int_between(-1, MAX_JUMP_REPEAT))),
+    # ArduPlane takes any DO_CHANGE_SPEED at upload; what it then ignores is the vehicle's rule.
+    C.MAV_CMD_DO_CHANGE_SPEED: _labels("none", "ChangeSpeed", "speed type (0 airspeed, 1 groundspeed)",
+                                       "speed m/s (-2: cruise)", "throttle %"),
     # Position use depends on param1 (1 = use the current location): see _position_use.
-    mavlink.MAV_CMD_DO_SET_HOME: _Cmd("required", {1: _P("use current location", _one_of(0, 1))}, "SetHome"),
-    mavlink.MAV_CMD_DO_LAND_START: _Cmd("optional", {}, "LandStart"),
-    mavlink.MAV_CMD_CONDITION_DELAY: _Cmd("none", {1: _P("delay s", _ge(0))}, "CondDelay"),
-    mavlink.MAV_CMD_CONDITION_DISTANCE: _Cmd("none", {1: _P("distance m", _ge(0))}, "CondDist"),
+    C.MAV_CMD_DO_SET_HOME: _cmd("required", "SetHome", p1=_P("use current location", _one_of(0, 1))),
+    C.MAV_CMD_DO_LAND_START: _cmd("optional", "LandStart"),
+    C.MAV_CMD_DO_GO_AROUND: _labels("optional", "Go Around", "altitude m"),
+    C.MAV_CMD_DO_SET_RELAY: _labels("none", "SetRelay", "relay", "state"),
+    C.MAV_CMD_DO_REPEAT_RELAY: _labels("none", "RepeatRelay", "relay", "count", "period s"),
+    C.MAV_CMD_DO_SET_SERVO: _labels("none", "SetServo", "channel", "PWM us"),
+    C.MAV_CMD_DO_REPEAT_SERVO: _labels("none", "RepeatServo", "channel", "PWM us", "count", "period s"),
+    C.MAV_CMD_DO_SET_REVERSE: _labels("none", "SetReverse", "reverse"),
+    C.MAV_CMD_DO_SET_ROI: _labels("optional", "SetROI", "ROI mode", "waypoint", "ROI index"),
+    C.MAV_CMD_DO_SET_ROI_LOCATION: _labels("optional", "SetROILocation", "gimbal"),
+    C.MAV_CMD_DO_SET_ROI_NONE: _labels("none", "SetROINone", "gimbal"),
+    # DIGICAM's x and y are camera settings, not a position (AP_Mission passes them through).
+    C.MAV_CMD_DO_DIGICAM_CONFIGURE: _labels("none", "DigiCamCfg", "mode", "shutter", "aperture", "ISO"),
+    C.MAV_CMD_DO_DIGICAM_CONTROL: _labels("none", "DigiCamCtrl", "session", "zoom", "zoom step", "focus lock"),
+    C.MAV_CMD_DO_MOUNT_CONTROL: _labels("none", "MountControl", "pitch deg", "roll deg", "yaw deg"),
+    C.MAV_CMD_DO_SET_CAM_TRIGG_DIST: _labels("none", "SetCamTrigDst", "distance m", "", "trigger once"),
+    C.MAV_CMD_DO_FENCE_ENABLE: _labels("none", "FenceEnable", "0 disable, 1 enable, 2 disable the floor"),
+    C.MAV_CMD_DO_PARACHUTE: _labels("none", "Parachute", "action"),
+    C.MAV_CMD_DO_INVERTED_FLIGHT: _labels("none", "InvertedFlight", "inverted"),
+    C.MAV_CMD_DO_GRIPPER: _labels("none", "Gripper", "gripper", "action"),
+    C.MAV_CMD_DO_AUTOTUNE_ENABLE: _labels("none", "AutoTuneEnable", "enable"),
+    C.MAV_CMD_DO_SET_RESUME_REPEAT_DIST: _labels("none", "SetRepeatDist", "distance m"),
+    C.MAV_CMD_DO_SPRAYER: _labels("none", "Sprayer", "enable"),
+    C.MAV_CMD_DO_SEND_SCRIPT_MESSAGE: _labels("none", "Scripting", "id", "p1", "p2", "p3"),
+    C.MAV_CMD_DO_AUX_FUNCTION: _labels("none", "AuxFunction", "function", "switch position"),
+    C.MAV_CMD_DO_GUIDED_LIMITS: _labels("none", "GuidedLimits", "time s", "minimum altitude m",
+                                        "maximum altitude m", "horizontal limit m"),
+    C.MAV_CMD_DO_ENGINE_CONTROL: _labels("none", "EngineControl", "start", "cold start", "height delay m"),
+    C.MAV_CMD_DO_VTOL_TRANSITION: _labels("none", "VTOLTransition", "state"),
+    C.MAV_CMD_DO_PAUSE_CONTINUE: _labels("none", "PauseContinue", "continue"),
+    C.MAV_CMD_DO_WINCH: _labels("none", "Winch", "winch", "action", "length m", "rate m/s"),
+    C.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW: _labels("none", "GimbalPitchYaw", "pitch deg", "yaw deg",
+                                                  "pitch rate deg/s", "yaw rate deg/s"),
+    # The camera items QGroundControl's surveys carry, as AP_Mission's camera commands take them.
+    C.MAV_CMD_IMAGE_START_CAPTURE: _labels("none", "ImageStartCapture", "camera", "interval s", "images",
+                                           "sequence number"),
+    C.MAV_CMD_IMAGE_STOP_CAPTURE: _labels("none", "ImageStopCapture", "camera"),
+    C.MAV_CMD_VIDEO_START_CAPTURE: _labels("none", "VideoStartCapture", "stream"),
+    C.MAV_CMD_VIDEO_STOP_CAPTURE: _labels("none", "VideoStopCapture", "stream"),
+    C.MAV_CMD_SET_CAMERA_ZOOM: _labels("none", "SetCameraZoom", "zoom type", "zoom value"),
+    C.MAV_CMD_SET_CAMERA_FOCUS: _labels("none", "SetCameraFocus", "focus type", "focus value"),
+}
+
+# What ArduPlane refuses although other ArduPilot vehicles take it, with its reason.
+REFUSED_COMMANDS = {
+    C.MAV_CMD_NAV_SPLINE_WAYPOINT: "ArduPlane does not fly spline waypoints",
+    C.MAV_CMD_NAV_SCRIPT_TIME: "this vehicle runs no scripts (a build without scripting refuses it)",
 }
 
 POLYGON_COMMANDS = frozenset({mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
@@ -333,13 +410,21 @@ def _position_use(item: MissionItem) -> tuple[bool, bool, frozenset[int]]:
     if item.command == mavlink.MAV_CMD_DO_SET_HOME and item.param1 == 1:
         position = "none"
     if position == "required":
-        return True, True, GLOBAL_FRAMES
+        return True, True, (LOCATION_FRAMES if item.mission_type == MISSION else GLOBAL_FRAMES)
     if position == "latlon":
         return True, False, GLOBAL_FRAMES
     if position == "optional":
         used = item.frame in GLOBAL_FRAMES
         return used, used, NO_POSITION_FRAMES
     return False, False, NO_POSITION_FRAMES
+
+
+def _nan_allowed(p: _P | None, kind: int) -> bool:
+    """A mission item may carry NaN in param1..4 only where AP_Mission gives NaN a meaning (the
+    default yaw); fence and rally items, where the field is the command's (MAVLink's rule)."""
+    if kind == MISSION:
+        return p is not None and p.nan_ok
+    return p is None or p.nan_ok
 
 
 def validate_item(item: MissionItem, kind: int) -> tuple[int, str] | None:
@@ -356,8 +441,9 @@ def validate_item(item: MissionItem, kind: int) -> tuple[int, str] | None:
     spec = _COMMANDS[kind].get(item.command)
     cmd = command_name(item.command)
     if spec is None:
+        why = REFUSED_COMMANDS.get(item.command) if kind == MISSION else None
         return (mavlink.MAV_MISSION_UNSUPPORTED,
-                f"{where}: command {cmd} is not supported in a {KIND_NAMES[kind]} plan")
+                f"{where}: command {cmd} is not supported in a {KIND_NAMES[kind]} plan" + (f": {why}" if why else ""))
     where = f"{where} {cmd}"
     if kind == MISSION and item.seq == 0 and item.command != mavlink.MAV_CMD_NAV_WAYPOINT:
         return mavlink.MAV_MISSION_UNSUPPORTED, f"{where}: seq 0 is home and must be a MAV_CMD_NAV_WAYPOINT"
@@ -375,12 +461,12 @@ def validate_item(item: MissionItem, kind: int) -> tuple[int, str] | None:
             return _PARAM_RESULT[i], f"{where}: {label} is {v}"
         if abs(v) > FLOAT32_MAX:  # could never be sent back: the wire carries float32
             return _PARAM_RESULT[i], f"{where}: {label} is {v:g}, beyond MAVLink's float32 range"
-        if p is None:
-            continue
         if math.isnan(v):
-            if p.nan_ok:
+            if _nan_allowed(p, kind):
                 continue
             return _PARAM_RESULT[i], f"{where}: {label} is NaN"
+        if p is None:
+            continue
         complaint = p.rule(v)
         if complaint:
             return _PARAM_RESULT[i], f"{where}: {label} is {v:g}, {complaint}"

@@ -335,12 +335,75 @@ class GotoTask(Task):
         return self.loiter.update(st)
 
 
+class ContinueAndChangeAltTask(Task):
+    """NAV_CONTINUE_AND_CHANGE_ALT: hold the course flown and climb or descend to the altitude;
+    done at it (mode 1: at or above, 2: at or below, else within 5 m), as ArduPlane's
+    verify_continue_and_change_alt. No glide slope: the altitude is the target at once."""
+    name = "continue"
+    AHEAD_M = 300.0  # the telemetry's target point, as ArduPlane keeps its waypoint ahead
+
+    def __init__(self, start: Vec3, course: float, altitude: float, mode: int) -> None:
+        self.line = Line(start, (math.cos(course), math.sin(course), 0.0))
+        self.altitude, self.mode = altitude, mode
+
+    def update(self, st: NavState) -> NavOutput:
+        alt = st.altitude
+        done = (alt >= self.altitude if self.mode == 1 else alt <= self.altitude if self.mode == 2
+                else abs(alt - self.altitude) <= 5.0)
+        qn, qe, _ = self.line.direction
+        ahead = (st.pos[0] + qn * self.AHEAD_M, st.pos[1] + qe * self.AHEAD_M, -self.altitude)
+        return NavOutput(path=self.line, altitude=self.altitude, done=done, target=ahead,
+                         status="continue and change altitude")
+
+
+class AltitudeWaitTask(Task):
+    """NAV_ALTITUDE_WAIT (a balloon launch's): motor off, wings level, until above the altitude
+    ("Reached altitude") or sinking faster than the descent rate ("Reached descent rate 3.2 m/s").
+    ArduPlane sets the surfaces to trim; this vehicle holds wings level and zero pitch."""
+    name = "altitude wait"
+
+    def __init__(self, altitude: float, descent_rate: float) -> None:
+        self.altitude, self.descent_rate = altitude, descent_rate
+
+    def update(self, st: NavState) -> NavOutput:
+        sink = -st.climb_rate
+        done = False
+        if st.altitude > self.altitude:
+            self.say("Reached altitude")
+            done = True
+        elif self.descent_rate > 0 and sink > self.descent_rate:
+            self.say(f"Reached descent rate {sink:.1f} m/s")
+            done = True
+        return NavOutput(roll=0.0, pitch=0.0, throttle=0.0, altitude=self.altitude, done=done,
+                         status="altitude wait")
+
+
 # --- missions ------------------------------------------------------------------------------
 
 LOITER_COMMANDS = frozenset({C.MAV_CMD_NAV_LOITER_UNLIM, C.MAV_CMD_NAV_LOITER_TURNS, C.MAV_CMD_NAV_LOITER_TIME,
                              C.MAV_CMD_NAV_LOITER_TO_ALT})
 CONDITION_COMMANDS = frozenset({C.MAV_CMD_CONDITION_DELAY, C.MAV_CMD_CONDITION_DISTANCE})
-JUMP_COMMANDS = frozenset({C.MAV_CMD_DO_JUMP})
+JUMP_COMMANDS = frozenset({C.MAV_CMD_DO_JUMP, C.MAV_CMD_DO_JUMP_TAG})
+# NAV items ArduPlane cannot start on a plane without VTOL motors, an external guidance computer
+# or scripting: AP_Mission says "Mission: N <type>" and goes on to the next item at once.
+SKIPPED_NAV = frozenset({C.MAV_CMD_NAV_GUIDED_ENABLE, C.MAV_CMD_NAV_VTOL_TAKEOFF, C.MAV_CMD_NAV_VTOL_LAND,
+                         C.MAV_CMD_NAV_PAYLOAD_PLACE, C.MAV_CMD_NAV_SET_YAW_SPEED, C.MAV_CMD_NAV_ATTITUDE_TIME})
+# DO items AP_Mission runs itself: done at once and silently, no MISSION_ITEM_REACHED. This vehicle
+# has no servo, relay, camera, gripper, sprayer, parachute, gimbal or script to drive: they are
+# passed over as ArduPlane passes over what it has not got (their verify completes them).
+LIBRARY_DO = frozenset({
+    C.MAV_CMD_DO_SET_RELAY, C.MAV_CMD_DO_REPEAT_RELAY, C.MAV_CMD_DO_SET_SERVO, C.MAV_CMD_DO_REPEAT_SERVO,
+    C.MAV_CMD_DO_DIGICAM_CONFIGURE, C.MAV_CMD_DO_DIGICAM_CONTROL, C.MAV_CMD_DO_SET_CAM_TRIGG_DIST,
+    C.MAV_CMD_DO_PARACHUTE, C.MAV_CMD_DO_GRIPPER, C.MAV_CMD_DO_SPRAYER, C.MAV_CMD_DO_SEND_SCRIPT_MESSAGE,
+    C.MAV_CMD_DO_AUX_FUNCTION, C.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, C.MAV_CMD_IMAGE_START_CAPTURE,
+    C.MAV_CMD_IMAGE_STOP_CAPTURE, C.MAV_CMD_VIDEO_START_CAPTURE, C.MAV_CMD_VIDEO_STOP_CAPTURE,
+    C.MAV_CMD_SET_CAMERA_ZOOM, C.MAV_CMD_SET_CAMERA_FOCUS, C.MAV_CMD_JUMP_TAG, C.MAV_CMD_DO_SET_RESUME_REPEAT_DIST})
+# DO items ArduPlane cannot start: "Skipping invalid cmd #<MAV_CMD>" (the command's id), and on.
+SKIPPED_DO = frozenset({C.MAV_CMD_CONDITION_YAW, C.MAV_CMD_DO_SET_REVERSE, C.MAV_CMD_DO_GUIDED_LIMITS,
+                        C.MAV_CMD_DO_GO_AROUND, C.MAV_CMD_DO_WINCH, C.MAV_CMD_DO_PAUSE_CONTINUE})
+# The others ArduPlane starts and completes at once (DO_CHANGE_SPEED, DO_SET_HOME, DO_LAND_START,
+# DO_FENCE_ENABLE, DO_INVERTED_FLIGHT, DO_AUTOTUNE_ENABLE, the ROI and mount commands,
+# DO_VTOL_TRANSITION, DO_ENGINE_CONTROL); the ones with nothing to act on here are passed over.
 # ArduPilot's search for the next NAV item gives up after this many jumps (a loop with nothing to
 # fly): the mission then completes.
 MAX_JUMPS_PER_SEARCH = 64
@@ -354,7 +417,8 @@ _LOITER_DONE_TEXT = {"turns": "Loiter orbits complete", "time": "Loiter time com
 class MissionEvents:
     """What one mission update did. `actions` are in the order the items asked for them, so the
     vehicle's words interleave with the mission's as ArduPlane's do: ("say", severity, text),
-    ("speed", speed type, m/s, throttle %) for DO_CHANGE_SPEED, ("home", Home) for DO_SET_HOME."""
+    ("speed", speed type, m/s, throttle %) for DO_CHANGE_SPEED, ("home", Home) for DO_SET_HOME,
+    ("fence", 0 disable | 1 enable | 2 disable the floor) for DO_FENCE_ENABLE."""
     reached: list[int] = field(default_factory=list)   # seq of items completed (MISSION_ITEM_REACHED)
     current_changed: bool = False
     actions: list[tuple] = field(default_factory=list)
@@ -389,16 +453,17 @@ class MissionRunner:
         self._landed = False
         self.finished = len(items) <= 1
         self._last_pos: Vec3 | None = None
+        self._last_leg: tuple[Vec3, Vec3] | None = None  # the last waypoint leg flown (start, end)
+        self.resume_repeat_dist = 0.0      # DO_SET_RESUME_REPEAT_DIST, m (kept; resuming does not rewind)
+        self.last_tag: int | None = None   # the last JUMP_TAG met
 
     # --- helpers ---
     def _pos(self, item: MissionItem, st: NavState) -> Vec3:
-        if item.lat_deg == 0.0 and item.lon_deg == 0.0:  # "here", as QGC sends takeoff and land
-            n, e, d = st.pos
-        else:
-            n, e, d = item.position_ned(self.home)
-        if item.frame == mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT or (item.lat_deg == 0.0 and item.lon_deg == 0.0):
-            d = -item.alt_m
-        return (n, e, d)
+        """Where a location item is; latitude and longitude 0 mean "here" (as QGC sends takeoff
+        and land, and as ArduPilot's Location::sanitize reads them), at the item's altitude."""
+        if item.lat_deg == 0.0 and item.lon_deg == 0.0:
+            return (st.pos[0], st.pos[1], -item.height_above(self.home))
+        return item.position_ned(self.home)
 
     def _say(self, ev: MissionEvents, text: str, severity: int = INFO) -> None:
         ev.say(text, severity)
@@ -494,10 +559,10 @@ class MissionRunner:
         ev.finished = True
 
     def _jump_target(self, item: MissionItem, ev: MissionEvents) -> int | None:
-        """Where a DO_JUMP goes: its target seq, None to go on past it, 0 when its target is not
-        in the mission (AP_Mission then ends the mission). A counted jump says "Mission: 5 Jump 1/2"
-        as it is taken; a forever jump says nothing."""
-        target = int(item.param1)
+        """Where a DO_JUMP (or DO_JUMP_TAG, to its JUMP_TAG) goes: its target seq, None to go on
+        past it, 0 when its target is not in the mission (AP_Mission then ends the mission). A
+        counted jump says "Mission: 5 Jump 1/2" as it is taken; a forever jump says nothing."""
+        target = int(item.param1) if item.command == C.MAV_CMD_DO_JUMP else self._tag_index(int(item.param1))
         if not 0 < target < len(self.items):
             return 0
         repeats = int(item.param2)
@@ -511,8 +576,13 @@ class MissionRunner:
             self._say(ev, f"Mission: {item.seq} Jump {runs + 1}/{repeats}")
         return target
 
+    def _tag_index(self, tag: int) -> int:
+        """The first JUMP_TAG carrying `tag` (AP_Mission::get_index_of_jump_tag), 0 for none."""
+        return next((it.seq for it in self.items[1:] if it.command == C.MAV_CMD_JUMP_TAG and int(it.param1) == tag), 0)
+
     def _start_nav(self, item: MissionItem, st: NavState, ev: MissionEvents) -> bool:
-        """Start a NAV item's task; False when this vehicle cannot fly it (it is then skipped)."""
+        """Start a NAV item's task; False when there is none to fly: one ArduPlane cannot start
+        here (skipped at once) or one done as it starts (NAV_DELAY, armed)."""
         self._announce(item, ev)
         p, cmd = self.params, item.command
         start = self._last_pos or st.pos
@@ -521,7 +591,7 @@ class MissionRunner:
             following = self._pos(nxt, st) if nxt is not None and nxt.command == mavlink.MAV_CMD_NAV_WAYPOINT else None
             self.task = WaypointTask(p, start, self._pos(item, st), following, None)
         elif cmd == mavlink.MAV_CMD_NAV_TAKEOFF:
-            self.task = TakeoffTask(p, item.alt_m, st.yaw)
+            self.task = TakeoffTask(p, item.height_above(self.home), st.yaw)
         elif cmd in LOITER_COMMANDS:
             self.task = self._loiter(item, st)
         elif cmd == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
@@ -531,9 +601,29 @@ class MissionRunner:
         elif cmd == mavlink.MAV_CMD_NAV_LAND:
             self._say(ev, f"Landing approach start at {st.altitude:.1f}m")
             self.task = LandTask(p, start, self._pos(item, st))
-        else:
+        elif cmd == C.MAV_CMD_NAV_CONTINUE_AND_CHANGE_ALT:
+            self.task = ContinueAndChangeAltTask(st.pos, self._course_flown(st), item.height_above(self.home),
+                                                 int(item.param1))
+        elif cmd == C.MAV_CMD_NAV_ALTITUDE_WAIT:
+            # param1 is always AMSL (ArduPlane's verify_altitude_wait)
+            self.task = AltitudeWaitTask(item.param1 - self.home.alt_m, item.param2)
+        elif cmd == C.MAV_CMD_NAV_DELAY:
+            # Armed and flying, ArduPlane's NAV_DELAY completes at once (it has a plane to fly);
+            # a delay to a time of day (param1 < 0) counts no seconds here: there is no clock.
+            self._say(ev, f"Delaying {int(item.param1) if item.param1 > 0 else 0} sec")
+            ev.reached.append(item.seq)
             return False
+        else:
+            return False  # SKIPPED_NAV
         return True
+
+    def _course_flown(self, st: NavState) -> float:
+        """The last waypoint leg's course (ArduPlane flies on along prev_WP -> next_WP), else the
+        course over the ground."""
+        if self._last_leg is not None and _dist2(*self._last_leg) > 1.0:
+            (an, ae, _), (bn, be, _) = self._last_leg
+            return math.atan2(be - ae, bn - an)
+        return st.course
 
     def _loiter(self, item: MissionItem, st: NavState) -> LoiterTask:
         cmd = item.command
@@ -554,6 +644,8 @@ class MissionRunner:
         if text:
             self._say(ev, text)
         ev.reached.append(self.current)
+        if isinstance(self.task, WaypointTask):
+            self._last_leg = (self._last_pos or st.pos, self.task.target)
         self._last_pos = out.target if out.target is not None else st.pos
         self.task = None
         self.current += 1
@@ -574,17 +666,37 @@ class MissionRunner:
     def _run_do(self, item: MissionItem, st: NavState, ev: MissionEvents) -> None:
         self._announce(item, ev)
         cmd = item.command
+        if cmd == mavlink.MAV_CMD_CONDITION_DELAY:
+            self._condition = ("delay", item.param1, st.t, item.seq)  # completes when met
+        elif cmd == mavlink.MAV_CMD_CONDITION_DISTANCE:
+            self._condition = ("distance", item.param1, st.t, item.seq)
+        elif cmd in LIBRARY_DO:
+            self._library_do(item, ev)
+        elif cmd in SKIPPED_DO:
+            self._say(ev, f"Skipping invalid cmd #{cmd}", WARNING)
+            ev.reached.append(item.seq)
+        else:
+            self._plane_do(item, st, ev)
+            ev.reached.append(item.seq)  # ArduPlane's verify completes the DO items it starts at once
+
+    def _library_do(self, item: MissionItem, ev: MissionEvents) -> None:
+        if item.command == C.MAV_CMD_DO_SET_RESUME_REPEAT_DIST:
+            self.resume_repeat_dist = item.param1
+            self._say(ev, f"Resume repeat dist set to {int(item.param1)} m")
+        elif item.command == C.MAV_CMD_JUMP_TAG:
+            self.last_tag = int(item.param1)
+
+    def _plane_do(self, item: MissionItem, st: NavState, ev: MissionEvents) -> None:
+        cmd = item.command
         if cmd == mavlink.MAV_CMD_DO_CHANGE_SPEED:
             ev.actions.append(("speed", item.param1, item.param2, item.param3))
         elif cmd == mavlink.MAV_CMD_DO_SET_HOME:
             ev.actions.append(("home", self._new_home(item, st)))
-        elif cmd == mavlink.MAV_CMD_CONDITION_DELAY:
-            self._condition = ("delay", item.param1, st.t, item.seq)
-            return  # completes when met
-        elif cmd == mavlink.MAV_CMD_CONDITION_DISTANCE:
-            self._condition = ("distance", item.param1, st.t, item.seq)
-            return
-        ev.reached.append(item.seq)  # ArduPlane's verify completes the DO items it starts at once
+        elif cmd == C.MAV_CMD_DO_FENCE_ENABLE:
+            ev.actions.append(("fence", int(item.param1)))
+        elif cmd == C.MAV_CMD_DO_INVERTED_FLIGHT and item.param1 == 0:
+            # This flying wing does not fly inverted: it says what ArduPlane says only for upright.
+            self._say(ev, "Set inverted 0")
 
     def _new_home(self, item: MissionItem, st: NavState) -> Home:
         if item.param1 == 1 or (item.lat_deg == 0 and item.lon_deg == 0):

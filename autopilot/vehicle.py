@@ -36,6 +36,9 @@ FENCE_BREACH_SUFFIXES = (" fence breached", " fences breached")
 LANDED_TEXT = "Auto disarmed"
 # ArduPlane's new_airspeed_cm = -1: DO_CHANGE_SPEED's "back to AIRSPEED_CRUISE"
 SPEED_CRUISE = -2.0
+# Said once for each stored mission with items in the terrain frame: they are flown as heights
+# above level ground at home's altitude (the simulator's ground is level; there is no terrain data).
+TERRAIN_TEXT = "Terrain: none loaded, level ground at home alt"
 
 
 def failsafe_kind(text: str) -> str | None:
@@ -109,6 +112,8 @@ class Autopilot:
         self._last_t: float | None = None
         self._nav: tuple[NavOutput, object] | None = None  # the last navigation: (output, guidance)
         self._nav_due = -math.inf                          # sim time of the next navigation
+        self._mission_version = -1                         # the stored mission last looked at
+        self._fence_override: tuple[bool, float] | None = None  # DO_FENCE_ENABLE: (on, FENCE_ENABLE then)
         self._configure()
 
     # --- configuration ---------------------------------------------------------------------
@@ -271,6 +276,8 @@ class Autopilot:
         """Control step at simulator time t with the latest state."""
         if self.params.version != self._params_version:
             self._configure()
+        if self.plans.version(MISSION) != self._mission_version:
+            self._note_new_mission()
         dt = 0.02 if self._last_t is None else min(max(t - self._last_t, 1e-3), 0.2)
         self._last_t = t
         st = self.state
@@ -285,6 +292,11 @@ class Autopilot:
         act = self._fly(st, out, guidance, dt)
         self._landing_bookkeeping(st, out, t)
         return act
+
+    def _note_new_mission(self) -> None:
+        self._mission_version = self.plans.version(MISSION)
+        if any(it.frame == mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT for it in self.plans.get(MISSION)):
+            self.say(mavlink.MAV_SEVERITY_INFO, TERRAIN_TEXT)
 
     def _replan(self) -> None:
         """What is flown changed (mode, task, mission item, home): navigate at the next step."""
@@ -370,15 +382,42 @@ class Autopilot:
                 return
 
     def fence(self):
-        """The stored geofence in local coordinates, when enabled (rebuilt when it changes)."""
+        """The stored geofence in local coordinates, when enabled."""
+        return self._stored_fence() if self.fence_enabled else None
+
+    @property
+    def fence_enabled(self) -> bool:
+        """FENCE_ENABLE, unless a DO_FENCE_ENABLE has said otherwise since it was last set."""
+        if self._fence_override is not None and self._fence_override[1] == self.params["FENCE_ENABLE"]:
+            return self._fence_override[0]
+        return bool(self.params["FENCE_ENABLE"])
+
+    def _stored_fence(self):
+        """The stored fence plan with FENCE_ALT_MAX, in local coordinates (rebuilt when either
+        changes); None without a fence plan or a home."""
         items = self.plans.get(FENCE)
-        if not self.params["FENCE_ENABLE"] or self.home is None:
+        if self.home is None:
             return None
         key = (items, self.home, self.params["FENCE_ALT_MAX"])
         if getattr(self, "_fence_key", None) != key:
             self._fence_key = key
             self._fence = Fence.from_items(items, self.home, alt_max_m=self.params["FENCE_ALT_MAX"]) if items else None
         return self._fence
+
+    def enable_fence(self, action: int) -> None:
+        """DO_FENCE_ENABLE as AP_Mission runs it: 0 disables the fences, 1 enables them, 2
+        disables the floor, saying which ("Max Alt and Polygon fences disabled"). FENCE_ENABLE's
+        value is left as it is: setting the parameter again takes over."""
+        if action == 2:
+            self.say(mavlink.MAV_SEVERITY_NOTICE, fence_message(["Min Alt"], "disabled"))
+            return
+        if action not in (0, 1):
+            return
+        self._fence_override = (bool(action), self.params["FENCE_ENABLE"])
+        fence = self._stored_fence()
+        if fence is not None:
+            self.say(mavlink.MAV_SEVERITY_NOTICE, fence_message(fence.configured_types(),
+                                                                "enabled" if action else "disabled"))
 
     def gcs_lost(self) -> None:
         """Called by the ground-station service when FS_GCS_ENABL is set and heartbeats stopped."""

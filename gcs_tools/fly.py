@@ -17,6 +17,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot import modes as M
 from autopilot.mission import NAV_COMMANDS
+from autopilot.navigator import SKIPPED_NAV
 from autopilot.vehicle import LANDED_TEXT, failsafe_kind
 from uavmath.geodesy import Home, geodetic_to_ned
 
@@ -25,6 +26,9 @@ from .client import Client
 from harness.stack import Stack, free_port
 
 NAV = NAV_COMMANDS
+# The NAV items a report counts as waypoints: those the vehicle flies (ArduPlane skips VTOL
+# items and the like on a plain plane, and reports nothing reached for them).
+FLOWN_NAV = NAV_COMMANDS - SKIPPED_NAV
 # How a flight ends well: disarmed after a landing, the mission complete (ArduPlane then flies
 # RTL), or the mission's NAV_RETURN_TO_LAUNCH handing over to RTL mode.
 GOOD_ENDS = ("disarmed", "mission complete", "mission RTL")
@@ -82,7 +86,7 @@ def fly(path: str | Path, speedup: str = "max", wind=None, seed: int | None = No
         signing_key: bytes | None = None) -> Report:
     plan = missionfile.load(path)  # refused before anything starts
     report = Report(mission=str(path))
-    nav_seqs = [it.seq for it in plan.mission if it.command in NAV and it.seq > 0]
+    nav_seqs = [it.seq for it in plan.mission if it.command in FLOWN_NAV and it.seq > 0]
     report.waypoints_total = len(nav_seqs)
     lat, lon, alt = plan.home
     home = Home(lat, lon, alt)
@@ -228,7 +232,7 @@ class _Follower:
 
     def finish(self) -> None:
         r = self.r
-        nav_seqs = set(s for s, cmd in self.item_cmd.items() if cmd in NAV and s > 0)
+        nav_seqs = set(s for s, cmd in self.item_cmd.items() if cmd in FLOWN_NAV and s > 0)
         done = set(r.reached_sequence) | ({self.handed_over} if self.handed_over is not None else set())
         r.waypoints_reached = len(done & nav_seqs)
         failsafe = any(failsafe_kind(t) for t in r.statustext)

@@ -4,10 +4,11 @@ its own tool reads from it; the malformed ones, real or broken here on purpose, 
 file, the line or key, and what was expected.
 
 The counts, homes and item values below were read off each file by hand, not computed from it.
-`parse` is used throughout: many files use commands or frames the vehicle does not accept yet,
-which is `load`'s question (tested below only for files whose commands it accepts today)."""
+`parse` is used throughout; whether the vehicle takes a file's commands is `load`'s question: it
+takes what ArduPlane takes, and refuses the others with ArduPlane's answer (tested below)."""
 import json
 import math
+import re
 from pathlib import Path
 
 import pytest
@@ -87,17 +88,39 @@ CRLF = {
     "quadplane/ICEngineMission_mission.txt", "qgc/MissionPlanner.waypoints", "qgc/OldFileFormat.mission",
 }
 
-# Files whose commands and frames the vehicle accepts today (autopilot/mission.py): load() takes them.
+# Files whose commands and frames the vehicle accepts (autopilot/mission.py, ArduPlane's command set):
+# load() takes them.
 LOADS_TODAY = [
     "ardupilot/Circuit_ap-circuit.txt", "ardupilot/DO_CHANGE_SPEED_mission.txt",
     "ardupilot/DeepStall_plane-deepstall-mission.txt", "ardupilot/FenceAltCeilFloor_flaps.txt",
     "ardupilot/Landing-Drift_ap-circuit.txt", "ardupilot/MAV_CMD_DO_GO_AROUND_mission.txt",
     "ardupilot/MainFlight_ap1.txt", "ardupilot/MissionOpaqueID_jumpcount.txt", "ardupilot/Mission_CMAC-soar.txt",
     "ardupilot/TakeoffAuto4_catapult.txt", "ardupilot/ThrottleFailsafeFence_CMAC-fence.txt",
+    "ardupilot/MissionOpaqueID_justhome.txt",
+    # terrain frame 10 items, DO_SET_CAM_TRIGG_DIST, LOITER_TO_ALT: ArduPlane's own terrain missions
+    "ardupilot/TerrainAvoidAppletPitching_TopOfTheWorldShort.waypoints", "ardupilot/TerrainMission_ap-terrain.txt",
     "qgc/MissionPlanner.waypoints", "qgc/simple_square.plan", "mavsdk/mission_planner_sample.txt",
     "px4/FW_mission_1.plan", "mavproxy/cmac-foamy-mission-cw.txt", "mavproxy/cmac-foamy-rally.txt",
-    "mavproxy/springvalley-foamy-fence.txt",
+    "mavproxy/springvalley-foamy-fence.txt", "mavproxy/plane-mission-geometry.txt",
+    # QGroundControl: terrain frames, MAV_FRAME_MISSION positions, DO_MOUNT_CONTROL
+    "qgc/ArduPilotSITL-ArduPlane.plan", "qgc/OldFileFormat.mission", "qgc/SectionTest.plan",
+    "qgc/TerrainTest-ArduPlane.plan",
+    # quadplane missions: ArduPlane takes their VTOL items at upload (a plain plane skips them in flight)
+    "quadplane/FlyEachFrame_basic-quadplane.txt", "quadplane/ICEngineMission_mission.txt",
+    "quadplane/KalaupapaCanyonRun_mission.txt", "quadplane/Mission_Dalby-OBC2016.txt",
 ]
+
+# Files ArduPlane 4.5 refuses, and what it answers (the first problem found).
+REFUSED_BY_ARDUPLANE = {
+    # NAV_ARC_WAYPOINT is newer than the ArduPlane release emulated (4.6's AP_Mission takes it)
+    "ardupilot/MissionItemTypes_items.txt": ("MAV_MISSION_UNSUPPORTED", "seq 6: command MAV_CMD_NAV_ARC_WAYPOINT"),
+    "dronekit/mpmission.txt": ("MAV_MISSION_UNSUPPORTED", "seq 5: command MAV_CMD_CONDITION_CHANGE_ALT"),
+    # AP_Mission's sanity check: NaN is not a number ArduPilot stores in IMAGE_START_CAPTURE's param4
+    "mavsdk/fly_qgc_mission_qgroundcontrol_sample.plan":
+        ("MAV_MISSION_INVALID_PARAM4", "seq 4 MAV_CMD_IMAGE_START_CAPTURE: param4 (sequence number) is NaN"),
+    # a PX4 survey: ArduPilot has no mission item for the camera mode
+    "mavsdk/qgroundcontrol_sample_with_survey.plan": ("MAV_MISSION_UNSUPPORTED", "seq 1: command MAV_CMD_SET_CAMERA_MODE"),
+}
 
 
 def corpus_files() -> list[str]:
@@ -152,6 +175,18 @@ def test_load_takes_the_files_whose_commands_the_vehicle_accepts(name):
         with pytest.raises(MissionFileError, match=r": no mission in this file \(\d (fence|rally) items\): "
                                                    r"expected a mission, home first"):
             load(CORPUS / name)
+
+
+@pytest.mark.parametrize("name", sorted(REFUSED_BY_ARDUPLANE))
+def test_load_refuses_what_arduplane_refuses_with_its_answer(name):
+    result, words = REFUSED_BY_ARDUPLANE[name]
+    with pytest.raises(MissionFileError, match=re.escape(f"{result}: {words}")):
+        load(CORPUS / name)
+
+
+def test_every_mission_file_is_either_loaded_or_refused_as_arduplane_does():
+    missions = {n for n, (count, *_) in EXPECTED.items() if count > 0}
+    assert missions - {"ardupilot/MISSION_CHECKSUM_empty.txt"} == (set(LOADS_TODAY) | set(REFUSED_BY_ARDUPLANE)) & missions
 
 
 def commands(plan) -> list[int]:

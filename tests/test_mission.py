@@ -16,8 +16,8 @@ HOME = Home(47.397742, 8.545594, 488.0)
 REL = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT
 GLOBAL = mavlink.MAV_FRAME_GLOBAL
 NOPOS = mavlink.MAV_FRAME_MISSION
-BAD1, BAD2, BAD3 = (mavlink.MAV_MISSION_INVALID_PARAM1, mavlink.MAV_MISSION_INVALID_PARAM2,
-                    mavlink.MAV_MISSION_INVALID_PARAM3)
+BAD1, BAD2, BAD3, BAD4 = (mavlink.MAV_MISSION_INVALID_PARAM1, mavlink.MAV_MISSION_INVALID_PARAM2,
+                          mavlink.MAV_MISSION_INVALID_PARAM3, mavlink.MAV_MISSION_INVALID_PARAM4)
 SPEED = mavlink.MAV_CMD_DO_CHANGE_SPEED
 
 
@@ -71,9 +71,10 @@ def edit(index, **changes):
     (edit(2, alt_m=20000.0), 2, mavlink.MAV_MISSION_INVALID_PARAM7, "altitude"),
     (edit(2, param1=math.inf), 2, mavlink.MAV_MISSION_INVALID_PARAM1, "hold time"),
     (edit(2, param1=math.nan), 2, mavlink.MAV_MISSION_INVALID_PARAM1, "hold time"),
-    (edit(3, command=mavlink.MAV_CMD_DO_SET_SERVO), 3, mavlink.MAV_MISSION_UNSUPPORTED, "DO_SET_SERVO"),
+    (edit(3, command=mavlink.MAV_CMD_NAV_SPLINE_WAYPOINT), 3, mavlink.MAV_MISSION_UNSUPPORTED, "spline"),
+    (edit(3, command=mavlink.MAV_CMD_SET_CAMERA_MODE), 3, mavlink.MAV_MISSION_UNSUPPORTED, "SET_CAMERA_MODE"),
     (edit(3, frame=mavlink.MAV_FRAME_BODY_NED), 3, mavlink.MAV_MISSION_UNSUPPORTED_FRAME, "BODY_NED"),
-    (edit(3, frame=NOPOS), 3, mavlink.MAV_MISSION_UNSUPPORTED_FRAME, "MAV_FRAME_MISSION"),
+    (edit(3, frame=mavlink.MAV_FRAME_LOCAL_NED), 3, mavlink.MAV_MISSION_UNSUPPORTED_FRAME, "LOCAL_NED"),
     (edit(0, command=mavlink.MAV_CMD_NAV_TAKEOFF), 0, mavlink.MAV_MISSION_UNSUPPORTED, "home"),
     (edit(4, param1=17), 4, mavlink.MAV_MISSION_INVALID_PARAM1, "not in this plan"),
     (edit(4, param1=4), 4, mavlink.MAV_MISSION_INVALID_PARAM1, "itself"),
@@ -83,9 +84,12 @@ def edit(index, **changes):
     (edit(3, command=mavlink.MAV_CMD_NAV_LOITER_TURNS, param1=0.0), 3, BAD1, "turns"),
     (edit(3, command=mavlink.MAV_CMD_NAV_LOITER_TIME, param1=-5.0), 3, BAD1, "time"),
     (edit(3, command=mavlink.MAV_CMD_NAV_LOITER_UNLIM, param3=math.nan), 3, BAD3, "radius"),
-    (edit(4, command=SPEED, param1=0, param2=55.0), 4, BAD2, "speed"),
-    (edit(4, command=SPEED, param1=0, param2=0.0), 4, BAD2, "speed"),
-    (edit(4, command=SPEED, param1=2, param2=18.0), 4, BAD1, "speed type"),
+    # ArduPlane takes any DO_CHANGE_SPEED but NaN and infinity (what it then ignores is flown so)
+    (edit(4, command=SPEED, param1=0, param2=math.nan), 4, BAD2, "speed"),
+    (edit(4, command=SPEED, param1=math.inf, param2=18.0), 4, BAD1, "speed type"),
+    # AP_Mission's sanity check: NaN in param1..4 only where it gives NaN a meaning
+    (edit(4, param3=math.nan), 4, BAD3, "NaN"),
+    (edit(3, command=mavlink.MAV_CMD_NAV_LOITER_TURNS, param1=1, param4=math.nan), 3, BAD4, "xtrack"),
     (edit(4, command=mavlink.MAV_CMD_CONDITION_DELAY, param1=-1.0), 4, BAD1, "delay"),
     (edit(4, mission_type=RALLY), 4, mavlink.MAV_MISSION_ERROR, "mission_type"),
 ])
@@ -126,9 +130,11 @@ def test_all_supported_mission_commands_are_accepted():
     assert validate_plan(plan, MISSION, 100) == []
 
 
-def test_set_home_at_a_position_needs_a_global_frame():
-    item = MissionItem(1, mavlink.MAV_CMD_DO_SET_HOME, NOPOS, param1=0)
+def test_set_home_at_a_position_needs_a_location_frame():
+    item = MissionItem(1, mavlink.MAV_CMD_DO_SET_HOME, mavlink.MAV_FRAME_LOCAL_NED, param1=0)
     assert validate_item(item, MISSION)[0] == mavlink.MAV_MISSION_UNSUPPORTED_FRAME
+    # MAV_FRAME_MISSION is a location frame for AP_Mission: an absolute altitude
+    assert validate_item(dataclasses.replace(item, frame=NOPOS, alt_m=600.0), MISSION) is None
 
 
 def test_a_forever_jump_over_no_navigation_is_refused():

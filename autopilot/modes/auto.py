@@ -58,4 +58,6 @@ class Auto(NavigatedMode):
             elif kind == "home":
                 ap.set_home(args[0])
                 ap.runner.home = ap.home
+            elif kind == "fence":
+                ap.enable_fence(args[0])
         ap.reached.extend(ev.reached)

@@ -1,0 +1,249 @@
+"""ArduPlane's mission command set: what an upload takes and refuses (AP_Mission's
+mavlink_int_to_mission_cmd and sanity_check_params), and what the vehicle does with each item as
+the mission meets it (ArduPlane's start_command/verify_command, AP_Mission's own DO commands)."""
+import dataclasses
+import math
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from autopilot import modes as M
+from autopilot.mission import (MISSION, MISSION_COMMANDS, MissionItem, PlanStore, mission_type_name,
+                               validate_item, validate_plan)
+from autopilot.navigator import MissionRunner, NavState
+from autopilot.params import Params
+from autopilot.vehicle import TERRAIN_TEXT
+from harness.inprocess import fly
+from harness.plan import fence_box
+from sitl.simulator import DEFAULT_HOME
+from uavmath.geodesy import ned_to_geodetic
+
+C = mavlink
+NOPOS, REL, GLOBAL = C.MAV_FRAME_MISSION, C.MAV_FRAME_GLOBAL_RELATIVE_ALT, C.MAV_FRAME_GLOBAL
+TERRAIN, TERRAIN_INT = C.MAV_FRAME_GLOBAL_TERRAIN_ALT, C.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT
+TAKEOFF = (C.MAV_CMD_NAV_TAKEOFF, 0, 0, 40.0)
+
+
+def home_item():
+    h = DEFAULT_HOME
+    return MissionItem(0, C.MAV_CMD_NAV_WAYPOINT, GLOBAL, lat_deg=h.lat_deg, lon_deg=h.lon_deg, alt_m=h.alt_m)
+
+
+def located(seq, command, n=300.0, e=0.0, alt=60.0, frame=REL, **params):
+    lat, lon, _ = ned_to_geodetic(DEFAULT_HOME, n, e, 0.0)
+    return MissionItem(seq, command, frame, lat_deg=lat, lon_deg=lon, alt_m=alt, **params)
+
+
+def mission(home, *steps):
+    """As harness.plan.mission, for every command of the plane set: (command, north, east, alt, p1..p4)
+    for those with a location, (command, p1..p4) for the others."""
+    items = [home_item()]
+    for seq, (cmd, *rest) in enumerate(steps, start=1):
+        if MISSION_COMMANDS[cmd].position == "required":
+            n, e, alt, *p = rest
+            items.append(located(seq, cmd, n, e, alt, **{f"param{i}": v for i, v in enumerate(p, start=1)}))
+        else:
+            items.append(MissionItem(seq, cmd, NOPOS, *rest))
+    return tuple(items)
+
+
+# --- what an upload takes ------------------------------------------------------------------
+
+THE_PLANE_SET = {  # MAV_CMD: its AP_Mission name (ArduPlane's mission command set, notes section 3.1)
+    C.MAV_CMD_NAV_CONTINUE_AND_CHANGE_ALT: "ContinueAndChangeAlt", C.MAV_CMD_NAV_ALTITUDE_WAIT: "AltitudeWait",
+    C.MAV_CMD_NAV_DELAY: "Delay", C.MAV_CMD_NAV_GUIDED_ENABLE: "GuidedEnable", C.MAV_CMD_CONDITION_YAW: "CondYaw",
+    C.MAV_CMD_DO_SET_RELAY: "SetRelay", C.MAV_CMD_DO_REPEAT_RELAY: "RepeatRelay", C.MAV_CMD_DO_SET_SERVO: "SetServo",
+    C.MAV_CMD_DO_REPEAT_SERVO: "RepeatServo", C.MAV_CMD_DO_GO_AROUND: "Go Around", C.MAV_CMD_DO_SET_ROI: "SetROI",
+    C.MAV_CMD_DO_DIGICAM_CONFIGURE: "DigiCamCfg", C.MAV_CMD_DO_DIGICAM_CONTROL: "DigiCamCtrl",
+    C.MAV_CMD_DO_MOUNT_CONTROL: "MountControl", C.MAV_CMD_DO_SET_CAM_TRIGG_DIST: "SetCamTrigDst",
+    C.MAV_CMD_DO_FENCE_ENABLE: "FenceEnable", C.MAV_CMD_DO_PARACHUTE: "Parachute",
+    C.MAV_CMD_DO_INVERTED_FLIGHT: "InvertedFlight", C.MAV_CMD_DO_AUTOTUNE_ENABLE: "AutoTuneEnable",
+    C.MAV_CMD_DO_GUIDED_LIMITS: "GuidedLimits", C.MAV_CMD_DO_ENGINE_CONTROL: "EngineControl",
+    C.MAV_CMD_DO_SET_RESUME_REPEAT_DIST: "SetRepeatDist", C.MAV_CMD_DO_SET_REVERSE: "SetReverse",
+    C.MAV_CMD_JUMP_TAG: "Tag", C.MAV_CMD_DO_JUMP_TAG: "JumpToTag", C.MAV_CMD_NAV_VTOL_TAKEOFF: "VTOLTakeoff",
+    C.MAV_CMD_NAV_VTOL_LAND: "VTOLLand", C.MAV_CMD_DO_VTOL_TRANSITION: "VTOLTransition",
+    C.MAV_CMD_IMAGE_START_CAPTURE: "ImageStartCapture", C.MAV_CMD_IMAGE_STOP_CAPTURE: "ImageStopCapture",
+    C.MAV_CMD_VIDEO_START_CAPTURE: "VideoStartCapture", C.MAV_CMD_VIDEO_STOP_CAPTURE: "VideoStopCapture",
+}
+
+
+@pytest.mark.parametrize("command", sorted(THE_PLANE_SET))
+def test_every_plane_mission_command_is_taken_with_its_ap_mission_name(command):
+    spec = MISSION_COMMANDS[command]
+    item = (located(1, command) if spec.position == "required"
+            else MissionItem(1, command, NOPOS, param1=1.0))
+    assert validate_plan([home_item(), item], MISSION, 10) == []
+    assert mission_type_name(command) == THE_PLANE_SET[command]
+
+
+@pytest.mark.parametrize("command, words", [
+    (C.MAV_CMD_NAV_SPLINE_WAYPOINT, "ArduPlane does not fly spline waypoints"),
+    (C.MAV_CMD_SET_CAMERA_MODE, "MAV_CMD_SET_CAMERA_MODE is not supported"),
+    (C.MAV_CMD_CONDITION_CHANGE_ALT, "not supported"),
+])
+def test_what_arduplane_refuses_is_unsupported(command, words):
+    result, reason = validate_item(located(1, command), MISSION)
+    assert result == C.MAV_MISSION_UNSUPPORTED and words in reason
+
+
+@pytest.mark.parametrize("command, param, allowed", [
+    (C.MAV_CMD_NAV_WAYPOINT, 4, True), (C.MAV_CMD_NAV_LAND, 4, True), (C.MAV_CMD_NAV_TAKEOFF, 4, True),
+    (C.MAV_CMD_NAV_VTOL_TAKEOFF, 4, True), (C.MAV_CMD_NAV_VTOL_LAND, 3, True), (C.MAV_CMD_NAV_VTOL_LAND, 4, True),
+    (C.MAV_CMD_NAV_WAYPOINT, 1, False), (C.MAV_CMD_NAV_LOITER_TURNS, 4, False),
+    (C.MAV_CMD_DO_SET_SERVO, 3, False), (C.MAV_CMD_IMAGE_START_CAPTURE, 4, False),
+])
+def test_nan_only_where_ap_mission_allows_it(command, param, allowed):
+    base = {"param1": 1.0} if command == C.MAV_CMD_NAV_LOITER_TURNS else {}
+    item = located(1, command, **base)
+    item = dataclasses.replace(item, **{f"param{param}": math.nan})
+    bad = validate_item(item, MISSION)
+    assert (bad is None) == allowed, bad
+    if not allowed:
+        assert bad[0] == getattr(C, f"MAV_MISSION_INVALID_PARAM{param}")
+    infinite = validate_item(dataclasses.replace(item, **{f"param{param}": math.inf}), MISSION)
+    assert infinite[0] == getattr(C, f"MAV_MISSION_INVALID_PARAM{param}")  # infinity never
+
+
+def test_do_change_speed_is_taken_whatever_its_speed():
+    """ArduPlane checks no range at upload; what it ignores in flight is the vehicle's rule."""
+    for speed_type, speed in ((0, 55.0), (0, 0.0), (0, -1.0), (1, 3.0), (2, 18.0)):
+        item = MissionItem(1, C.MAV_CMD_DO_CHANGE_SPEED, NOPOS, param1=speed_type, param2=speed, param3=-1)
+        assert validate_item(item, MISSION) is None
+
+
+def test_terrain_and_mission_frames_read_as_ap_mission_reads_them():
+    h = DEFAULT_HOME
+    terrain = located(1, C.MAV_CMD_NAV_WAYPOINT, alt=80.0, frame=TERRAIN_INT)
+    assert terrain.frame == TERRAIN  # the *_INT form is stored as the plain one
+    assert terrain.height_above(h) == 80.0  # above the terrain = above home: level ground at home
+    absolute = located(1, C.MAV_CMD_NAV_WAYPOINT, alt=h.alt_m + 80.0, frame=NOPOS)
+    assert absolute.height_above(h) == pytest.approx(80.0)  # MAV_FRAME_MISSION: absolute, as AP_Mission
+    assert absolute.position_ned(h)[2] == pytest.approx(-80.0)
+    assert validate_plan([home_item(), terrain, dataclasses.replace(absolute, seq=2)], MISSION, 10) == []
+
+
+def test_an_altitude_below_the_ground_is_taken_as_arduplane_takes_it():
+    """A frame-0 30 m AMSL waypoint with home at 584 m: ArduPlane stores it and would fly down to
+    it (mission check refuses it: see test_mission_check)."""
+    item = located(1, C.MAV_CMD_NAV_WAYPOINT, alt=30.0, frame=GLOBAL)
+    assert validate_item(item, MISSION) is None
+    assert item.height_above(DEFAULT_HOME) == pytest.approx(30.0 - DEFAULT_HOME.alt_m)
+
+
+def test_a_refused_upload_of_a_new_command_leaves_the_stored_mission():
+    store = PlanStore()
+    good = [home_item(), located(1, C.MAV_CMD_NAV_WAYPOINT)]
+    assert store.replace(MISSION, good) == []
+    bad = good + [MissionItem(2, C.MAV_CMD_DO_SET_SERVO, NOPOS, param1=5, param2=1500, param3=math.nan)]
+    assert store.replace(MISSION, bad)[0].result == C.MAV_MISSION_INVALID_PARAM3
+    assert store.get(MISSION) == tuple(good) and store.version(MISSION) == 1
+
+
+# --- what the vehicle does with them, item by item ----------------------------------------
+
+def still(t=0.0, alt=50.0) -> NavState:
+    return NavState(t, (0.0, 0.0, -alt), (18.0, 0.0, 0.0), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 18.0)
+
+
+def walk(*steps):
+    """The runner's first update on `steps` (after home): (what it said, items reached, runner)."""
+    items = mission(DEFAULT_HOME, *steps)
+    runner = MissionRunner(Params(), items, DEFAULT_HOME)
+    _, ev = runner.update(still())
+    return [t for _, t in ev.messages], ev.reached, runner, ev
+
+
+def test_do_items_arduplane_cannot_start_are_skipped_with_its_words():
+    said, reached, _, _ = walk((C.MAV_CMD_CONDITION_YAW, 90), (C.MAV_CMD_DO_SET_REVERSE, 1),
+                               (C.MAV_CMD_NAV_WAYPOINT, 300, 0, 50.0))
+    assert said == ["Mission: 1 CondYaw", "Skipping invalid cmd #115", "Mission: 2 SetReverse",
+                    "Skipping invalid cmd #194", "Mission: 3 WP"]
+    assert reached == [1, 2]  # their verify completes them (MISSION_ITEM_REACHED)
+
+
+def test_ap_missions_own_do_items_are_passed_over_silently():
+    said, reached, runner, _ = walk((C.MAV_CMD_DO_SET_SERVO, 5, 1500), (C.MAV_CMD_DO_DIGICAM_CONTROL, 0, 0, 0, 0),
+                                    (C.MAV_CMD_DO_SET_CAM_TRIGG_DIST, 25, 0, 1), (C.MAV_CMD_IMAGE_START_CAPTURE, 0, 2),
+                                    (C.MAV_CMD_DO_SET_RESUME_REPEAT_DIST, 40),
+                                    (C.MAV_CMD_NAV_WAYPOINT, 300, 0, 50.0))
+    assert said == ["Mission: 1 SetServo", "Mission: 2 DigiCamCtrl", "Mission: 3 SetCamTrigDst",
+                    "Mission: 4 ImageStartCapture", "Mission: 5 SetRepeatDist", "Resume repeat dist set to 40 m",
+                    "Mission: 6 WP"]
+    assert reached == []  # AP_Mission verifies these itself: no MISSION_ITEM_REACHED
+    assert runner.resume_repeat_dist == 40
+
+
+def test_nav_items_a_plane_cannot_fly_are_skipped_at_once_and_nav_delay_completes():
+    said, reached, runner, _ = walk((C.MAV_CMD_NAV_VTOL_TAKEOFF, 0, 0, 30.0), (C.MAV_CMD_NAV_GUIDED_ENABLE, 1),
+                                    (C.MAV_CMD_NAV_DELAY, 5), (C.MAV_CMD_NAV_WAYPOINT, 300, 0, 50.0))
+    assert said == ["Mission: 1 VTOLTakeoff", "Mission: 2 GuidedEnable", "Mission: 3 Delay", "Delaying 5 sec",
+                    "Mission: 4 WP"]
+    assert reached == [3] and runner.current == 4  # armed, ArduPlane's NAV_DELAY completes at once
+
+
+def test_jump_tag_and_jump_to_tag():
+    items = mission(DEFAULT_HOME, (C.MAV_CMD_JUMP_TAG, 7), (C.MAV_CMD_NAV_WAYPOINT, 300, 0, 50.0),
+                    (C.MAV_CMD_DO_JUMP_TAG, 7, 1), (C.MAV_CMD_NAV_WAYPOINT, 300, 300, 50.0))
+    runner = MissionRunner(Params(), items, DEFAULT_HOME)
+    _, ev = runner.update(still())
+    assert [t for _, t in ev.messages] == ["Mission: 1 Tag", "Mission: 2 WP"] and runner.last_tag == 7
+    runner.task = None  # the waypoint done
+    runner.current = 3
+    _, ev = runner.update(still(1.0))
+    assert [t for _, t in ev.messages] == ["Mission: 3 Jump 1/1", "Mission: 1 Tag", "Mission: 2 WP"]
+    runner.task, runner.current = None, 3
+    _, ev = runner.update(still(2.0))
+    assert [t for _, t in ev.messages] == ["Mission: 4 WP"]  # the jump done: on past it
+
+
+def test_a_jump_to_a_missing_tag_ends_the_mission():
+    said, _, runner, ev = walk((C.MAV_CMD_DO_JUMP_TAG, 9, 1), (C.MAV_CMD_NAV_WAYPOINT, 300, 0, 50.0))
+    assert said == [] and runner.finished and ev.finished
+
+
+def test_do_fence_enable_and_inverted_flight():
+    said, reached, _, ev = walk((C.MAV_CMD_DO_FENCE_ENABLE, 0), (C.MAV_CMD_DO_INVERTED_FLIGHT, 0),
+                                (C.MAV_CMD_DO_INVERTED_FLIGHT, 1), (C.MAV_CMD_DO_AUTOTUNE_ENABLE, 1),
+                                (C.MAV_CMD_NAV_WAYPOINT, 300, 0, 50.0))
+    assert ("fence", 0) in ev.actions
+    # upright is what this flying wing flies; inverted and autotune it has not: passed over silently
+    assert said == ["Mission: 1 FenceEnable", "Mission: 2 InvertedFlight", "Set inverted 0",
+                    "Mission: 3 InvertedFlight", "Mission: 4 AutoTuneEnable", "Mission: 5 WP"]
+    assert reached == [1, 2, 3, 4]
+
+
+# --- flown --------------------------------------------------------------------------------
+
+def test_continue_and_change_alt_climbs_on_the_course_flown():
+    """After a leg north, NAV_CONTINUE_AND_CHANGE_ALT to 90 m flies on north, climbing, and is done
+    within 5 m of it (p1 0)."""
+    items = mission(DEFAULT_HOME, TAKEOFF, (C.MAV_CMD_NAV_WAYPOINT, 300, 0, 50.0),
+                    (C.MAV_CMD_NAV_CONTINUE_AND_CHANGE_ALT, 0, 0, 90.0), (C.MAV_CMD_NAV_WAYPOINT, 0, 0, 90.0))
+    f = fly(items, seed=1, max_s=200, stop_when=lambda ls: 3 in ls.ap.reached)
+    log = [s for s in f.lockstep.log if s.current == 3 and s.mode == M.AUTO]
+    assert 3 in f.ap.reached and not f.sim.crashed
+    assert all(abs(s.pos[1]) < 40.0 for s in log)          # held the leg's course (east within 40 m)
+    assert log[-1].pos[0] > log[0].pos[0] + 50.0           # ... flying on north
+    assert abs(-log[-1].pos[2] - 90.0) <= 6.0              # done within 5 m of the altitude
+    assert "Mission: 3 ContinueAndChangeAlt" in [t for _, t in f.ap.events]
+
+
+def test_terrain_frame_mission_flies_heights_above_home_and_says_so_once():
+    lat, lon, _ = ned_to_geodetic(DEFAULT_HOME, 300.0, 0.0, 0.0)
+    items = list(mission(DEFAULT_HOME, TAKEOFF, (C.MAV_CMD_NAV_WAYPOINT, 300, 0, 50.0)))
+    items[2] = dataclasses.replace(items[2], frame=TERRAIN_INT, alt_m=70.0)
+    f = fly(tuple(items), seed=1, max_s=200, stop_when=lambda ls: 2 in ls.ap.reached)
+    said = [t for _, t in f.ap.events]
+    assert said.count(TERRAIN_TEXT) == 1 and said.index(TERRAIN_TEXT) < said.index("Throttle armed")
+    end = f.lockstep.log[-1]
+    assert abs(-end.pos[2] - 70.0) < 8.0 and not f.sim.crashed
+
+
+def test_do_fence_enable_0_lets_the_mission_leave_the_fence():
+    fence = fence_box(DEFAULT_HOME, -300, -300, 500, 300)
+    items = mission(DEFAULT_HOME, TAKEOFF, (C.MAV_CMD_DO_FENCE_ENABLE, 0), (C.MAV_CMD_NAV_WAYPOINT, 300, 0, 60.0),
+                    (C.MAV_CMD_NAV_WAYPOINT, 900, 0, 60.0))
+    f = fly(items, seed=2, max_s=200, fence=fence, stop_when=lambda ls: 4 in ls.ap.reached)
+    said = [t for _, t in f.ap.events]
+    assert "Max Alt and Polygon fences disabled" in said
+    assert 4 in f.ap.reached and not any("breached" in t for t in said)
