@@ -147,3 +147,45 @@ def test_the_end_of_a_mission_is_rtl(jump_flight):
     assert ap.events[-1] == (INFO, MISSION_COMPLETE_TEXT)
     # MISSION_ITEM_REACHED for the takeoff, the waypoints and the DO_CHANGE_SPEED ArduPlane verifies
     assert ap.reached == [1, 2, 3, 2, 3, 5]
+
+
+# --- DO_CHANGE_SPEED as ArduPlane's do_change_speed --------------------------------------
+
+def test_an_airspeed_within_the_limits_is_flown_and_said():
+    ap = vehicle()
+    assert ap.set_mode(M.AUTO)[0] and ap.arm()[0]
+    assert ap.change_speed(16.0) == (True, "airspeed 16")
+    assert ap.airspeed_target == 16.0 and ap.events[-1] == (INFO, "Set airspeed 16 m/s")
+    assert ap.change_speed(21.7)[0] and ap.events[-1] == (INFO, "Set airspeed 21 m/s")  # %u: truncated
+
+
+@pytest.mark.parametrize("speed", [9.0, 0.0, -1.0, 40.0, float("nan")])
+def test_an_airspeed_outside_the_limits_is_ignored_not_clamped_and_nothing_said(speed):
+    ap = vehicle()
+    assert ap.set_mode(M.AUTO)[0] and ap.arm()[0] and ap.change_speed(16.0)[0]
+    said = len(ap.events)
+    ok, _ = ap.change_speed(speed)
+    assert not ok and ap.airspeed_target == 16.0 and ap.events[said:] == []
+
+
+def test_minus_two_goes_back_to_cruise_and_a_mode_change_or_disarm_clears_it():
+    ap = vehicle()
+    assert ap.set_mode(M.AUTO)[0] and ap.arm()[0]
+    assert ap.change_speed(16.0)[0] and ap.change_speed(-2.0)[0] and ap.airspeed_target is None
+    assert ap.change_speed(16.0)[0] and ap.set_mode(M.LOITER)[0] and ap.airspeed_target is None
+    assert ap.change_speed(16.0)[0] and ap.disarm()[0] and ap.airspeed_target is None
+
+
+def test_a_groundspeed_change_is_not_an_airspeed():
+    ap = vehicle()
+    assert not ap.change_speed(16.0, speed_type=1)[0] and ap.airspeed_target is None
+
+
+def test_a_mission_speed_below_the_minimum_is_ignored_in_flight():
+    items = mission(DEFAULT_HOME, (C.MAV_CMD_NAV_TAKEOFF, 0, 0, 40.0), (C.MAV_CMD_DO_CHANGE_SPEED, 0, 9, -1),
+                    (C.MAV_CMD_NAV_WAYPOINT, 300, 0, 50.0))
+    f = fly(items, seed=1, max_s=200, stop_when=lambda ls: 3 in ls.ap.reached)
+    said = texts(f.ap)
+    assert "Mission: 2 ChangeSpeed" in said and not any(t.startswith("Set airspeed") for t in said)
+    leg = [s for s in f.lockstep.log if s.current == 3]
+    assert all(s.airspeed_target == Params()["AIRSPEED_CRUISE"] for s in leg)
