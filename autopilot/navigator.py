@@ -120,6 +120,7 @@ class WaypointTask(Task):
                  airspeed: float | None) -> None:
         self.target = target
         self.airspeed = airspeed
+        self._alt_range = sorted((-start[2], -target[2]))
         radius = params["NAV_TURN_RAD"]
         if _dist2(start, target) < 1.0:  # already there: a zero-length leg
             start = (target[0] - 1.0, target[1], target[2])
@@ -148,10 +149,21 @@ class WaypointTask(Task):
     def update(self, st: NavState) -> NavOutput:
         path = self.manager.update(st.pos)
         done = 1 in self.manager.drain_events() or self.manager.finished
-        # On a line the altitude follows the line from waypoint to waypoint (B&M eq. 10.5), so a
-        # climb between waypoints is spread over the leg; on a fillet, the waypoint's altitude.
-        alt = -path.center[2] if isinstance(path, Orbit) else None
+        # On a fillet, the waypoint's altitude; on a line, the line's.
+        alt = -path.center[2] if isinstance(path, Orbit) else self._line_altitude(path, st.pos)
         return NavOutput(path=path, altitude=alt, airspeed=self.airspeed, done=done, target=self.target)
+
+    def _line_altitude(self, line: Line, pos: Vec3) -> float:
+        """The line's altitude abreast of the aircraft (B&M eq. 10.5: a climb or descent spread
+        over the leg), held between the leg's two altitudes: ArduPlane constrains the proportion
+        flown to 0..1 (set_target_altitude_proportion), so behind the leg's start (turning back
+        onto it after a takeoff that ended past the waypoint) or past its end the target is that
+        end's altitude, never an extrapolation into the ground."""
+        (rn, re, rd), (qn, qe, qd) = line.origin, line.direction
+        qh = math.hypot(qn, qe)
+        along = ((pos[0] - rn) * qn + (pos[1] - re) * qe) / qh
+        lo, hi = self._alt_range
+        return min(max(-rd - along * qd / qh, lo), hi)
 
 
 class LoiterTask(Task):

@@ -178,3 +178,24 @@ def test_navigation_at_10_hz_and_a_mode_change_acts_at_the_next_step():
     calls["rtl"] = 0
     ls.step()
     assert calls["rtl"] == 1
+
+
+def test_a_first_waypoint_behind_the_end_of_the_takeoff_is_climbed_to_not_dived_at():
+    """Reported by a user: the first waypoint 100 m past home, a takeoff to 30 m. The takeoff ends
+    beyond the waypoint, and on that leg the altitude target, interpolated from the takeoff's end to
+    the waypoint's altitude, was extrapolated behind the leg's start as the aircraft turned back:
+    NAV_CONTROLLER_OUTPUT's altitude error ran from -317 m to -957 m, the throttle went to 0 and it
+    flew into the ground. ArduPlane constrains the proportion flown along a leg to 0..1
+    (set_target_altitude_proportion) and the target between the leg's two altitudes."""
+    for wp_alt in (60.0, 100.0):
+        items = mission(DEFAULT_HOME, (C.MAV_CMD_NAV_TAKEOFF, 0, 0, 30.0), (C.MAV_CMD_NAV_WAYPOINT, 100, 0, wp_alt),
+                        (C.MAV_CMD_NAV_WAYPOINT, 400, 300, wp_alt), (C.MAV_CMD_NAV_WAYPOINT, 0, 0, wp_alt))
+        f = fly(items, seed=1, max_s=200, stop_when=lambda ls: 4 in ls.ap.reached)
+        assert not f.sim.crashed, (wp_alt, f.sim.crash_reason)
+        first_leg = [s for s in f.lockstep.log if s.current == 2 and s.mode == M.AUTO]
+        assert first_leg[0].pos[0] > 100.0  # the takeoff did end beyond the waypoint
+        assert min(s.alt_target for s in first_leg) >= 25.0  # never below the takeoff's end
+        assert max(s.alt_target for s in first_leg) <= wp_alt + 1e-6
+        airborne = [s for s in f.lockstep.log if s.t > first_leg[0].t]
+        assert min(-s.pos[2] for s in airborne) > 20.0
+        assert f.ap.reached == [1, 2, 3, 4]
