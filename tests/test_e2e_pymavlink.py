@@ -225,7 +225,7 @@ def test_ground_station_heartbeat_loss_triggers_rtl_and_it_flies_home(tmp_path):
             n, e, _ = geodetic_to_ned(DEFAULT_HOME, p.lat / 1e7, p.lon / 1e7, p.alt / 1000)
             near = near + [math.hypot(n, e)] if math.hypot(n, e) < 150 else []
         assert len(near) == 20, f"not home within the bound: {near}"
-        assert any("GCS heartbeat lost: RTL" in t for t in c.statustexts), c.statustexts[-5:]
+        assert "GCS Failsafe On: switched to RTL" in c.statustexts, c.statustexts[-5:]  # ArduPlane's words
         c.close()
     finally:
         st.stop()
