@@ -11,7 +11,7 @@ from autopilot import modes as M
 from autopilot.estimation import Estimator
 from autopilot.params import Params
 from autopilot.mission import FENCE, KIND_NAMES, MISSION, RALLY
-from autopilot.vehicle import Autopilot
+from autopilot.vehicle import LANDED_TEXT, Autopilot, failsafe_kind
 from sitl.simulator import Simulator
 from sitl.wind import WindModel
 
@@ -61,10 +61,6 @@ def fly(items, params: Params | None = None, seed: int = 0, wind: tuple[float, f
     return Flight(ls, time.perf_counter() - t0, sim.time_s)
 
 
-FAILSAFE_EVENTS = {"Battery low": "battery low", "Battery critical": "battery critical",
-                   "Fence breach": "fence breach", "GCS heartbeat lost": "gcs lost"}
-
-
 class Watch:
     """A `stop_when` for fly(): notes when and where each failsafe first acts and stops the flight
     once the mission is complete (it would otherwise loiter until max_s). Needs record=True."""
@@ -80,7 +76,7 @@ class Watch:
             return False
         new, self._seen_events = events[self._seen_events:], len(events)
         for _, text in new:
-            kind = next((k for prefix, k in FAILSAFE_EVENTS.items() if text.startswith(prefix)), None)
+            kind = failsafe_kind(text)  # ArduPlane's words, as the vehicle says them
             if kind is not None and ls.log:
                 s = ls.log[-2] if len(ls.log) > 1 else ls.log[-1]  # the step before it acted: what was flown
                 self.failsafes.append({  # the mission item only while the mission is flown
@@ -115,7 +111,7 @@ def summarize(flight: Flight, items, watch: Watch | None = None) -> dict:
     failsafes = watch.failsafes if watch is not None else []
     reached = set(ap.reached)
     crashed = sim.crashed
-    landed = not ap.armed and not crashed and any(t.startswith("Landed") for _, t in ap.events)
+    landed = not ap.armed and not crashed and any(t.startswith(LANDED_TEXT) for _, t in ap.events)
     ended = "crashed" if crashed else ("landed" if landed else (
         "mission complete" if watch is not None and watch.mission_complete else
         ("disarmed" if not ap.armed else "time limit")))

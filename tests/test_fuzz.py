@@ -134,9 +134,11 @@ def hostile_run(tmp_path_factory):
             "command_ack": c2.command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION),
             "telemetry_time_advances": None,
         }
-        a = c2.wait("GLOBAL_POSITION_INT", 5)
-        time.sleep(1.0)
-        b = c2.latest("GLOBAL_POSITION_INT")
+        # Asked for explicitly: the hostile REQUEST_DATA_STREAMs may have set (and, as ArduPlane
+        # does, saved) the position stream's rate to anything, 0 included.
+        c2.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 200_000)
+        a = c2.wait("GLOBAL_POSITION_INT", 30)
+        b = c2.wait("GLOBAL_POSITION_INT", 30, cond=lambda m: m.time_boot_ms >= a.time_boot_ms + 1000)
         answers["telemetry_time_advances"] = b.time_boot_ms - a.time_boot_ms
         c3 = Client(f"tcp:127.0.0.1:{tcp}")
         answers["tcp_heartbeat"] = c3.last_heartbeat.type
