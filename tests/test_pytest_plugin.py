@@ -42,7 +42,10 @@ def test_flies_once_and_reports_each_expectation_with_its_measured_figure(pytest
     out = result.stdout.str()
     assert "completed: expected True, got False" in out
     assert "sim_time_s = 4" in out and "exceeds 10.0" in out  # the measured figure, 40-41 s
-    assert out.count("simulated time limit 40 s") == 2  # why the flight ended, on each failure
+    # Why the flight ended, in each failure's own report (the short summary repeats it only as far
+    # as the terminal is wide, so it is not counted).
+    reports = [line for line in out.splitlines() if line.startswith("short.waypoints: ")]
+    assert len(reports) == 2 and all("simulated time limit 40 s" in line for line in reports)
 
 
 def test_uav_stack_and_uav_lockstep_fixtures(pytester):
