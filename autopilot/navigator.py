@@ -241,6 +241,51 @@ class TakeoffTask(Task):
         """The throw has happened: the motor runs up from here."""
 
 
+TKOFF_DIST_M = 200.0  # ArduPlane's TKOFF_DIST default: TAKEOFF mode loiters this far ahead
+
+
+class TakeoffModeTask(TakeoffTask):
+    """TAKEOFF mode, as ArduPlane's mode_takeoff: the hand launch and the climb to the altitude,
+    then a loiter at WP_LOITER_RAD about the point TKOFF_DIST_M ahead of where the climb began, at
+    that altitude (the climb also ends that far out). Entered already flying: loiter where it is
+    when above the altitude, else climb to it on the way to the point ahead."""
+    name = "takeoff mode"
+
+    def __init__(self, params: Params, altitude: float, st: NavState) -> None:
+        super().__init__(params, altitude, st.yaw)
+        self.params = params
+        self._start: Vec3 | None = None
+        self._course = st.course
+        self.then: Task | None = None  # the loiter the takeoff ends in
+        if not on_ground(st) and st.groundspeed > 3.0:
+            if st.altitude >= altitude:
+                self.say("Above TKOFF alt - loitering")
+                self.then = LoiterTask(st.pos, params["WP_LOITER_RAD"], 1)
+            else:
+                self.say("Climbing to TKOFF alt then loitering")
+                self.then = GotoTask(params, st.pos, self._ahead(st.pos, st.course), params["WP_LOITER_RAD"])
+
+    def _ahead(self, start: Vec3, course: float) -> Vec3:
+        return (start[0] + TKOFF_DIST_M * math.cos(course), start[1] + TKOFF_DIST_M * math.sin(course),
+                -self.altitude)
+
+    def on_airborne(self, st: NavState) -> None:
+        self._start, self._course = st.pos, st.course
+        self.say(f"Takeoff to {self.altitude:.0f}m for {TKOFF_DIST_M:.1f}m heading "
+                 f"{math.degrees(st.course) % 360.0:.1f} deg")
+
+    def update(self, st: NavState) -> NavOutput:
+        if self.then is not None:
+            return self.then.update(st)
+        out = super().update(st)
+        far = self._start is not None and _dist2(st.pos, self._start) >= TKOFF_DIST_M
+        if out.done or far:
+            self.then = GotoTask(self.params, st.pos, self._ahead(self._start or st.pos, self._course),
+                                 self.params["WP_LOITER_RAD"])
+        out.done = False  # a mode never completes
+        return out
+
+
 # A LAND item whose previous position is closer than this has no approach leg to line up on: the
 # landing then approaches from due south, wherever the aircraft is (a pre-flight check refuses it).
 MIN_APPROACH_M = 30.0

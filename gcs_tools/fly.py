@@ -54,6 +54,7 @@ class Report:
     landed_distance_from_home_m: float | None = None
     end_reason: str = ""
     telemetry_lost_frames: int = 0   # sequence gaps seen on the link (none on a healthy loopback)
+    notes: list[str] = field(default_factory=list)  # what `fly` did beyond upload, AUTO and arm
     statustext: list[str] = field(default_factory=list)
     track: list[tuple[float, float, float, float]] = field(default_factory=list, repr=False)  # t, n, e, alt
 
@@ -120,9 +121,11 @@ def fly(path: str | Path, speedup: str = "max", wind=None, seed: int | None = No
         # hundreds of times faster than at 1x, and these would be most of them.
         for name in UNREAD_STREAMS:
             c.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, getattr(mavlink, f"MAVLINK_MSG_ID_{name}"), -1)
+        if not starts_with_takeoff(plan.mission):
+            _take_off_first(c, report, progress)
         if c.set_mode(M.AUTO) != mavlink.MAV_RESULT_ACCEPTED:
             raise RuntimeError("AUTO refused: " + "; ".join(c.statustexts[-3:]))
-        if c.arm() != mavlink.MAV_RESULT_ACCEPTED:
+        if not c.last_heartbeat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED and c.arm() != mavlink.MAV_RESULT_ACCEPTED:
             raise RuntimeError("arming refused: " + "; ".join(c.statustexts[-3:]))
         _follow(c, report, home, plan, max_sim_s, t_wall0 + max_wall_s, progress)
         c.close()
@@ -132,6 +135,32 @@ def fly(path: str | Path, speedup: str = "max", wind=None, seed: int | None = No
             stack.stop()
             tmp.cleanup()
     return report
+
+
+def starts_with_takeoff(mission) -> bool:
+    """Whether the first NAV item the vehicle flies is a NAV_TAKEOFF (AP_Mission's
+    starts_with_takeoff_cmd, which steps over NAV_DELAY)."""
+    for it in mission[1:]:
+        if it.command in FLOWN_NAV and it.command != mavlink.MAV_CMD_NAV_DELAY:
+            return it.command == mavlink.MAV_CMD_NAV_TAKEOFF
+    return False
+
+
+def _take_off_first(c: Client, report: Report, progress) -> None:
+    """A mission with no NAV_TAKEOFF first would sit on the ground, armed at zero throttle, as
+    ArduPlane does (and this wing is hand-launched): take off first as ArduPilot's autotest does,
+    in TAKEOFF mode to TKOFF_ALT, and say so."""
+    alt = c.params().get("TKOFF_ALT", 50.0)
+    if c.set_mode(M.TAKEOFF) != mavlink.MAV_RESULT_ACCEPTED or c.arm() != mavlink.MAV_RESULT_ACCEPTED:
+        raise RuntimeError("TAKEOFF refused: " + "; ".join(c.statustexts[-3:]))
+    # TAKEOFF's climb ends 2 m short of TKOFF_ALT (ArduPlane's mode_takeoff)
+    up = c.wait("GLOBAL_POSITION_INT", 120.0, cond=lambda m: m.relative_alt / 1000.0 >= alt - 2.0)
+    if up is None:
+        raise RuntimeError(f"TAKEOFF did not climb to {alt:g} m: " + "; ".join(c.statustexts[-3:]))
+    note = f"no NAV_TAKEOFF first: took off in TAKEOFF mode to TKOFF_ALT {alt:g} m, then AUTO"
+    report.notes.append(note)
+    if progress is not None:
+        progress(note)
 
 
 UNREAD_STREAMS = ("ATTITUDE", "LOCAL_POSITION_NED", "GPS_RAW_INT", "SERVO_OUTPUT_RAW", "WIND",

@@ -46,9 +46,13 @@ class Mode:
         """Called when the vehicle arms in this mode."""
 
     def navigate(self, ap, st: NavState) -> NavOutput:
-        """At the navigation rate: what to fly now (the task's output, or hold this altitude)."""
+        """At the navigation rate: what to fly now (the task's output, or hold this altitude),
+        passing on what the task said."""
         if ap.task is not None:
-            return ap.task.update(st)
+            out = ap.task.update(st)
+            for severity, text in ap.task.drain_said():
+                ap.say(severity, text)
+            return out
         return NavOutput(altitude=st.altitude)
 
     def demand(self, ap, st: NavState, out: NavOutput, guidance, dt: float) -> AttitudeDemand:
