@@ -1,5 +1,7 @@
 """`uav-gcs mission check FILE`: before anything flies, refuse what cannot be flown and predict the
-flight by flying it, in lockstep in-process, faster than real time.
+flight by flying it, in lockstep in-process, faster than real time. It judges the mission as the
+vehicle will fly it: in the order its DO_JUMPs give (each repeat counted), with the limits that
+apply where they apply, and ArduPlane's rules for what it ignores.
 
 Refused (each problem names the item):
 - whatever the vehicle itself would refuse at upload (autopilot.mission.validate_plan: bad
@@ -7,23 +9,30 @@ Refused (each problem names the item):
 - a leg shorter than the turns at its two ends need at the minimum turn radius (the fillet
   tangents R tan(turn / 2)), when it is also shorter than the 3 R a Dubins path needs: the
   navigator then has no way to make the turn and overshoots. The minimum turn radius is the
-  guidance's (Va + W)^2 / (g tan(bank)) at the fastest commanded airspeed, the bank the roll limit
-  or the stall protection, whichever is smaller; a loiter tighter than it in still air is refused
-  too (tighter than it in the wind, or NAV_TURN_RAD below it, is a warning: flown wide downwind);
-- an altitude above the limit (FENCE_ALT_MAX) or below the terrain clearance (there is no terrain
-  model: the ground is taken level with home);
+  guidance's (Va + W)^2 / (g tan(bank)) at the fastest airspeed the mission flies, the bank the
+  roll limit or the stall protection, whichever is smaller; a loiter tighter than it in still air
+  is refused too (tighter than it in the wind, or NAV_TURN_RAD below it, is a warning: flown wide
+  downwind). A 0 m leg (a NAV item where the one before it is) is no leg: ArduPlane reaches such an
+  item at once and goes on, so the turn is judged between the legs either side of it;
+- an altitude below the terrain clearance (there is no terrain model: the ground is taken level
+  with home), or above FENCE_ALT_MAX where the fence is on (a fence plan stored, FENCE_ENABLE, and
+  no DO_FENCE_ENABLE 0 before it; with FENCE_ACTION 0 the breach is only reported: a warning);
 - a LAND with no approach: no earlier position to line up from, or one closer than the
-  navigator's MIN_APPROACH_M (it would then approach from due south, wherever it is);
-- a speed change outside ARSPD_FBW_MIN..ARSPD_FBW_MAX.
+  navigator's MIN_APPROACH_M (it would then approach from due south, wherever it is).
+Warnings, not refusals, for what ArduPlane ignores: a DO_CHANGE_SPEED outside
+ARSPD_FBW_MIN..ARSPD_FBW_MAX or not an airspeed (flown on at the speed it had). An endless mission
+(a DO_JUMP repeating for ever) is a finding too: it flies until the battery failsafe.
 Predicted (when nothing is refused): duration, energy, battery left at the end, and where each
 failsafe would act. A flight that crashes, does not complete, or ends by a failsafe is a problem
-too: that mission does not come home on this battery in this wind.
+too: that mission does not come home on this battery in this wind (an endless mission's battery
+failsafe is its expected end, so a finding, if it then comes down without a crash).
 """
 from __future__ import annotations
 
 import math
 import random
 import time
+from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -32,9 +41,9 @@ from autopilot.control.from_params import gains_from, limits_from
 from autopilot.control.stability import StabilityController
 from autopilot.guidance.follower import min_turn_radius
 from autopilot.mission import NAV_COMMANDS, MissionItem, command_name
-from autopilot.navigator import MIN_APPROACH_M
+from autopilot.navigator import MIN_APPROACH_M, SKIPPED_NAV
 from autopilot.params import Params
-from autopilot.vehicle import LANDED_TEXT, failsafe_kind
+from autopilot.vehicle import LANDED_TEXT, SPEED_CRUISE, failsafe_kind
 from uavmath.geodesy import Home
 
 from gcs_tools import missionfile
@@ -43,7 +52,9 @@ C = mavlink
 TERRAIN_CLEARANCE_M = 20.0  # lowest waypoint above the ground: trees, masts and the thrower's field
 _LOITERS = {C.MAV_CMD_NAV_LOITER_UNLIM, C.MAV_CMD_NAV_LOITER_TURNS, C.MAV_CMD_NAV_LOITER_TIME,
             C.MAV_CMD_NAV_LOITER_TO_ALT}
-_AT_ALTITUDE = {C.MAV_CMD_NAV_WAYPOINT, C.MAV_CMD_NAV_TAKEOFF} | _LOITERS
+_AT_ALTITUDE = {C.MAV_CMD_NAV_WAYPOINT, C.MAV_CMD_NAV_TAKEOFF, C.MAV_CMD_NAV_CONTINUE_AND_CHANGE_ALT} | _LOITERS
+SAME_PLACE_M = 1.0  # a NAV item this close to the one before it is reached at once (the navigator's)
+MAX_ITEMS_WALKED = 20_000  # a counted loop this long shows its legs many times over: the walk stops
 
 
 def check(path, wind=(0.0, 0.0, 0.0), battery_pct: float = 100.0, seed: int = 0, params: Params | None = None,
@@ -58,9 +69,11 @@ def check(path, wind=(0.0, 0.0, 0.0), battery_pct: float = 100.0, seed: int = 0,
         problems += [{"item": p.seq, "plan": name, "reason": p.reason} for p in found]
     radius = minimum_turn_radius(params, plan.mission, wind[0])
     warnings = []
+    route = None
     if not problems:
+        route = flight_order(plan.mission, has_fence=bool(plan.fence), fence_enabled=bool(params["FENCE_ENABLE"]))
         found, warnings = flyability(plan.mission, home, params, radius, clearance_m,
-                                     minimum_turn_radius(params, plan.mission, 0.0))
+                                     minimum_turn_radius(params, plan.mission, 0.0), route)
         problems += found
     result = {"file": str(path), "feasible": False, "problems": problems, "warnings": warnings,
               "conditions": {"wind_mps": wind[0], "wind_from_deg": wind[1], "turbulence_w20_mps": wind[2],
@@ -71,42 +84,81 @@ def check(path, wind=(0.0, 0.0, 0.0), battery_pct: float = 100.0, seed: int = 0,
               "battery_failsafe": None, "failsafes": [], "flight": None}
     if problems:
         return result
-    prediction, flight_problems = predict(plan, home, params, wind, battery_pct / 100.0, seed, max_s)
+    prediction, flight_problems, flight_warnings = predict(plan, home, params, wind, battery_pct / 100.0, seed,
+                                                           max_s, endless=route.endless is not None)
     result.update(prediction)
     result["problems"] = flight_problems
+    result["warnings"] = warnings + flight_warnings
     result["feasible"] = not flight_problems
     return result
 
 
+def applied_airspeed(params: Params, it: MissionItem) -> float | None:
+    """The airspeed a DO_CHANGE_SPEED sets, as ArduPlane's do_change_speed: type 0 within
+    ARSPD_FBW_MIN..ARSPD_FBW_MAX, or AIRSPEED_CRUISE for -2; None for one it ignores."""
+    if it.param1 != 0:
+        return None
+    if it.param2 == SPEED_CRUISE:
+        return params["AIRSPEED_CRUISE"]
+    return it.param2 if params["ARSPD_FBW_MIN"] <= it.param2 <= params["ARSPD_FBW_MAX"] else None
+
+
 def minimum_turn_radius(params: Params, items, wind_speed: float) -> float:
-    """At the fastest airspeed the mission commands, in the steady wind."""
-    speeds = [params["AIRSPEED_CRUISE"]] + [it.param2 for it in items
-                                            if it.command == C.MAV_CMD_DO_CHANGE_SPEED and it.param2 > 0]
+    """At the fastest airspeed the mission flies, in the steady wind."""
+    speeds = [params["AIRSPEED_CRUISE"]] + [v for it in items if it.command == C.MAV_CMD_DO_CHANGE_SPEED
+                                            and (v := applied_airspeed(params, it)) is not None]
     v = max(speeds)
     bank = min(params.si("ROLL_LIMIT_DEG"), StabilityController(gains_from(params), limits_from(params)).bank_limit(v))
     return min_turn_radius(v, wind_speed, bank)
 
 
-def flight_order(items) -> list[MissionItem]:
-    """NAV items in the order the mission flies them, each DO_JUMP taken once (repeating a loop
-    flies the same legs again, so once shows every leg)."""
-    order, jumped, k, budget = [], set(), 1, 4 * len(items)
-    while 0 < k < len(items) and budget > 0:
-        it, budget = items[k], budget - 1
-        if it.command in NAV_COMMANDS:
-            order.append(it)
-        elif it.command == C.MAV_CMD_DO_JUMP and it.param2 != 0 and it.seq not in jumped:
-            jumped.add(it.seq)
-            k = int(it.param1)
-            continue
+@dataclass
+class Route:
+    """The NAV items in the order the vehicle flies them, whether the fence is on at each, and the
+    DO_JUMP that repeats for ever, if one is met (the walk goes once round its loop)."""
+    order: list[MissionItem] = field(default_factory=list)
+    fence_on: list[bool] = field(default_factory=list)
+    endless: MissionItem | None = None
+
+
+def flight_order(items, has_fence: bool = False, fence_enabled: bool = True) -> Route:
+    """Walk the mission as the navigator does: DO_JUMPs (and DO_JUMP_TAGs) with their repeats
+    counted, a jump to nowhere ending it, NAV items the vehicle skips left out. The fence is on
+    where a fence plan is stored and it is enabled (FENCE_ENABLE, then each DO_FENCE_ENABLE)."""
+    route, runs, k, walked = Route(), {}, 1, 0
+    while 0 < k < len(items) and walked < MAX_ITEMS_WALKED:
+        it, walked = items[k], walked + 1
+        if it.command in (C.MAV_CMD_DO_JUMP, C.MAV_CMD_DO_JUMP_TAG):
+            target = _jump_target(items, it)
+            repeats = int(it.param2)
+            if repeats == -1 and route.endless is not None:
+                break  # once round the endless loop shows every leg
+            if repeats == -1 or runs.get(it.seq, 0) < repeats:
+                runs[it.seq] = runs.get(it.seq, 0) + 1
+                route.endless = it if repeats == -1 else route.endless
+                k = target
+                continue
+        elif it.command == C.MAV_CMD_DO_FENCE_ENABLE and it.param1 in (0, 1):
+            fence_enabled = bool(it.param1)
+        elif it.command in NAV_COMMANDS and it.command not in SKIPPED_NAV:
+            route.order.append(it)
+            route.fence_on.append(has_fence and fence_enabled)
         k += 1
-    return order
+    return route
+
+
+def _jump_target(items, it: MissionItem) -> int:
+    if it.command == C.MAV_CMD_DO_JUMP:
+        return int(it.param1)
+    return next((o.seq for o in items[1:] if o.command == C.MAV_CMD_JUMP_TAG and int(o.param1) == int(it.param1)), 0)
 
 
 def _position(it: MissionItem, home: Home):
-    """Local (north, east) of a NAV item, or None where it has none ("here", RTL)."""
+    """Local (north, east) of a NAV item, or None where it has none ("here", RTL, no location)."""
     if it.command == C.MAV_CMD_NAV_RETURN_TO_LAUNCH or (it.lat_deg == 0.0 and it.lon_deg == 0.0):
         return None
+    if it.command in (C.MAV_CMD_NAV_DELAY, C.MAV_CMD_NAV_ALTITUDE_WAIT, C.MAV_CMD_NAV_CONTINUE_AND_CHANGE_ALT):
+        return None  # no place of their own: the aircraft flies on from where it is
     n, e, _ = it.position_ned(home)
     return n, e
 
@@ -119,12 +171,14 @@ def _turn(p, w, n) -> float:
 
 
 def flyability(items, home: Home, params: Params, radius: float, clearance_m: float,
-               still_air_radius: float | None = None) -> tuple[list[dict], list[dict]]:
+               still_air_radius: float | None = None, route: Route | None = None) -> tuple[list[dict], list[dict]]:
     """(problems, warnings). `radius` is the minimum turn radius in the wind, at its worst
     (downwind); `still_air_radius` the one no wind helps with. A loiter tighter than the still-air
     radius cannot be flown; one tighter than the wind's, and NAV_TURN_RAD below it, are flown wide
-    downwind: warnings (uav-gcs fly completes missions/strong_wind in its 8 m/s wind so)."""
+    downwind: warnings (uav-gcs fly completes missions/strong_wind in its 8 m/s wind so).
+    `route` is flight_order's (by default with the fence off)."""
     still_air_radius = radius if still_air_radius is None else still_air_radius
+    route = route or flight_order(items)
     problems: dict[tuple, dict] = {}
     warnings: dict[tuple, dict] = {}
 
@@ -133,15 +187,14 @@ def flyability(items, home: Home, params: Params, radius: float, clearance_m: fl
     if params["NAV_TURN_RAD"] < radius - 0.5:
         add(None, f"NAV_TURN_RAD {params['NAV_TURN_RAD']:g} m is tighter than the minimum turn radius "
                   f"{radius:.0f} m in this wind: fillets are flown wide downwind", to=warnings)
-    for it in items[1:]:
+    if route.endless is not None:
+        j = route.endless
+        add(j.seq, f"item {j.seq} {command_name(j.command)}: endless: repeats for ever, so the mission flies "
+                   f"until the battery failsafe", to=warnings)
+    for it, fence_on in zip(route.order, route.fence_on):
         if it.command in _AT_ALTITUDE:
-            h = it.height_above(home)
-            if h > params["FENCE_ALT_MAX"]:
-                add(it.seq, f"item {it.seq} {command_name(it.command)}: altitude {h:.0f} m above home is above "
-                            f"the limit {params['FENCE_ALT_MAX']:g} m (FENCE_ALT_MAX)")
-            elif h < clearance_m:
-                add(it.seq, f"item {it.seq} {command_name(it.command)}: altitude {h:.0f} m above home is below the "
-                            f"terrain clearance {clearance_m:g} m (the ground taken level with home)")
+            _check_altitude(it, it.height_above(home), fence_on, params, clearance_m, add, warnings)
+    for it in items[1:]:
         if it.command in _LOITERS:
             r = abs(it.param2 if it.command == C.MAV_CMD_NAV_LOITER_TO_ALT else it.param3) or params["WP_LOITER_RAD"]
             if r < still_air_radius - 0.5:
@@ -150,13 +203,53 @@ def flyability(items, home: Home, params: Params, radius: float, clearance_m: fl
             elif r < radius - 0.5:
                 add(it.seq, f"item {it.seq} {command_name(it.command)}: loiter radius {r:.0f} m is tighter than the "
                             f"minimum turn radius {radius:.0f} m in this wind: flown wide downwind", to=warnings)
-        if it.command == C.MAV_CMD_DO_CHANGE_SPEED and it.param2 > 0 and not (
-                params["ARSPD_FBW_MIN"] <= it.param2 <= params["ARSPD_FBW_MAX"]):
-            add(it.seq, f"item {it.seq} DO_CHANGE_SPEED: {it.param2:g} m/s is outside ARSPD_FBW_MIN..MAX "
-                        f"({params['ARSPD_FBW_MIN']:g}..{params['ARSPD_FBW_MAX']:g} m/s)")
-    order = flight_order(items)
-    pos = [_position(it, home) for it in order]
+        if it.command == C.MAV_CMD_DO_CHANGE_SPEED and applied_airspeed(params, it) is None:
+            add(it.seq, _ignored_speed(it, params), to=warnings)
+    order, pos = _distinct_places(route.order, home)
+    _check_legs(order, pos, radius, add)
+    _check_landings(order, pos, add)
+    return list(problems.values()), list(warnings.values())
 
+
+def _check_altitude(it: MissionItem, h: float, fence_on: bool, params: Params, clearance_m: float, add,
+                    warnings) -> None:
+    where = f"item {it.seq} {command_name(it.command)}: altitude {h:.0f} m above home"
+    if h < 0.0:
+        add(it.seq, f"{where} is below the ground (the ground taken level with home): ArduPlane would fly "
+                    f"down to it")
+    elif h < clearance_m:
+        add(it.seq, f"{where} is below the terrain clearance {clearance_m:g} m (the ground taken level with home)")
+    elif fence_on and h > params["FENCE_ALT_MAX"]:
+        text = f"{where} is above the limit {params['FENCE_ALT_MAX']:g} m (FENCE_ALT_MAX)"
+        if params["FENCE_ACTION"] == 0:
+            add(it.seq, text + ": FENCE_ACTION 0 only reports the breach", to=warnings)
+        else:
+            add(it.seq, text)
+
+
+def _ignored_speed(it: MissionItem, params: Params) -> str:
+    where = f"item {it.seq} DO_CHANGE_SPEED"
+    if it.param1 != 0:
+        return f"{where}: speed type {it.param1:g} is not an airspeed: ignored (flown on at the speed it had)"
+    return (f"{where}: {it.param2:g} m/s is outside ARSPD_FBW_MIN..MAX ({params['ARSPD_FBW_MIN']:g}.."
+            f"{params['ARSPD_FBW_MAX']:g} m/s): ignored, as ArduPlane ignores it (flown on at the speed it had)")
+
+
+def _distinct_places(order, home: Home):
+    """The route without its 0 m legs: a NAV item where the one before it is gets reached at once
+    (ArduPlane, and the navigator), so it is no corner to turn at."""
+    kept, pos = [], []
+    for it in order:
+        p = _position(it, home)
+        if p is not None and pos and pos[-1] is not None and math.dist(p, pos[-1]) < SAME_PLACE_M \
+                and it.command == kept[-1].command == C.MAV_CMD_NAV_WAYPOINT:
+            continue
+        kept.append(it)
+        pos.append(p)
+    return kept, pos
+
+
+def _check_legs(order, pos, radius: float, add) -> None:
     def need(k: int) -> float:
         """Tangent length the turn at order[k] takes from each of its legs: the navigator turns on a
         fillet (or a Dubins path) at a waypoint followed by a waypoint; elsewhere it does not turn."""
@@ -175,6 +268,9 @@ def flyability(items, home: Home, params: Params, radius: float, clearance_m: fl
             add(b.seq, f"item {b.seq}: the leg from item {a.seq} is {length:.0f} m; the turns at its ends need "
                        f"{turns:.0f} m at the minimum turn radius {radius:.0f} m, and a Dubins path "
                        f"{3 * radius:.0f} m", key=("leg", a.seq, b.seq))
+
+
+def _check_landings(order, pos, add) -> None:
     for k, it in enumerate(order):
         if it.command != C.MAV_CMD_NAV_LAND:
             continue
@@ -188,11 +284,12 @@ def flyability(items, home: Home, params: Params, radius: float, clearance_m: fl
             if d < MIN_APPROACH_M:
                 add(it.seq, f"item {it.seq} LAND: no approach: item {order[prev].seq} is {d:.0f} m from the "
                             f"touchdown, at least {MIN_APPROACH_M:g} m are needed to line up")
-    return list(problems.values()), list(warnings.values())
 
 
-def predict(plan, home: Home, params: Params, wind, charge: float, seed: int, max_s: float) -> tuple[dict, list]:
-    """Fly it in lockstep in-process; (prediction, problems the flight shows)."""
+def predict(plan, home: Home, params: Params, wind, charge: float, seed: int, max_s: float,
+            endless: bool = False) -> tuple[dict, list, list]:
+    """Fly it in lockstep in-process; (prediction, problems the flight shows, findings). An
+    endless mission's battery failsafe is its expected end: a finding, unless the flight crashes."""
     from sitl.simulator import Simulator
     from sitl.wind import WindModel
     from harness.inprocess import fly
@@ -204,24 +301,25 @@ def predict(plan, home: Home, params: Params, wind, charge: float, seed: int, ma
     try:
         flight = fly(plan.mission, params, sim=sim, max_s=max_s, stop_when=watch, fence=plan.fence, rally=plan.rally)
     except RuntimeError as e:  # arming or AUTO refused (a battery below BATT_ARM_VOLT)
-        return {"wall_time_s": time.perf_counter() - t0}, [{"item": None, "reason": f"not flown: {e}"}]
+        return {"wall_time_s": time.perf_counter() - t0}, [{"item": None, "reason": f"not flown: {e}"}], []
     wall = time.perf_counter() - t0
     s = summarize_flight(flight, plan.mission, watch)
-    problems = []
+    problems, findings = [], []
     for f in s["failsafes"]:
-        problems.append({"item": f["item"], "reason": (
+        expected = endless and f["kind"].startswith("battery") and not s["crashed"]
+        (findings if expected else problems).append({"item": f["item"], "reason": (
             f"{f['kind']} failsafe {_where(f)}, t = {f['t_s']:.0f} s, {f['distance_home_m']:.0f} m from home "
-            f"with {f['battery_pct']:.0f} % left")})
+            f"with {f['battery_pct']:.0f} % left" + (" (the endless mission's end)" if expected else ""))})
     if s["crashed"]:
         problems.append({"item": None, "reason": f"crashed: {s['crash_reason']}"})
-    elif not s["completed"] and not s["failsafes"]:
+    elif not s["completed"] and not s["failsafes"] and not endless:
         problems.append({"item": None, "reason": f"not completed: {s['end_reason']}, "
                                                  f"{s['waypoints_reached']}/{s['waypoints_total']} NAV items reached"})
     battery = next((f for f in s["failsafes"] if f["kind"].startswith("battery")), None)
     return {"predicted_duration_s": s["duration_s"], "predicted_energy_wh": s["energy_wh"],
             "predicted_battery_left_pct": s["battery_left_pct"], "battery_failsafe": battery,
             "failsafes": s["failsafes"], "flight": s, "wall_time_s": wall,
-            "speedup": flight.sim_s / wall if wall > 0 else None}, problems
+            "speedup": flight.sim_s / wall if wall > 0 else None}, problems, findings
 
 
 def vehicle_watch():
@@ -270,7 +368,7 @@ def summarize_flight(flight, items, watch) -> dict:
     s = summarize(flight, items, watch)
     ap, log = flight.ap, flight.lockstep.log
     landed = not ap.armed and not s["crashed"] and any(t.startswith(LANDED_TEXT) for _, t in ap.events)
-    nav = {it.seq for it in items if it.command in NAV_COMMANDS and it.seq > 0}
+    nav = {it.seq for it in items if it.command in NAV_COMMANDS - SKIPPED_NAV and it.seq > 0}
     done = set(ap.reached) | ({watch.handed_over} if getattr(watch, "handed_over", None) else set())
     ended = "crashed" if s["crashed"] else ("landed" if landed else (
         "mission complete" if watch.mission_complete else ("disarmed" if not ap.armed else "time limit")))

@@ -1,15 +1,17 @@
 """`uav-gcs mission check`: what cannot be flown is refused with its item; the rest is predicted."""
+import dataclasses
 import json
 import random
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
+from autopilot.mission import MissionItem
 from autopilot.params import Params
 from gcs_tools import missionfile
 from harness.inprocess import fly
-from analysis.mission_check import check, summarize_flight, vehicle_watch
-from harness.plan import mission
+from analysis.mission_check import check, flight_order, summarize_flight, vehicle_watch
+from harness.plan import fence_box, mission
 from sitl.simulator import DEFAULT_HOME, Simulator
 from sitl.wind import WindModel
 from uavmath.geodesy import Home
@@ -32,14 +34,12 @@ def problems_at(result, item):
 @pytest.mark.parametrize("steps, item, words", [
     # 40 m leg between two right angles: the fillets need 2 x 33 m, a Dubins path 99 m
     ((TAKEOFF, (16, 300, 0, 50.0), (16, 300, 40, 50.0), (16, 0, 40, 50.0), *LANDING), 3, "leg from item 2"),
-    ((TAKEOFF, (16, 300, 0, 150.0), *LANDING), 2, "above the limit 120"),
     ((TAKEOFF, (16, 300, 0, 10.0), *LANDING), 2, "below the terrain clearance"),
     ((TAKEOFF, (16, 300, 0, 50.0), (16, 10, 0, 30.0), (21, 0, 0, 0.0)), 4, "LAND: no approach"),
     ((TAKEOFF, (21, 0, 0, 0.0)), 2, "no waypoint before it"),
     ((TAKEOFF, (16, 300, 0, 50.0), (C.MAV_CMD_DO_JUMP, 99, 1), *LANDING), 3, "not in this plan"),
     ((TAKEOFF, (16, 300, 0, 50.0), (C.MAV_CMD_NAV_LOITER_TURNS, 300, 0, 50.0, 2, 0, 15), *LANDING), 3,
      "loiter radius 15 m"),
-    ((TAKEOFF, (16, 300, 0, 50.0), (C.MAV_CMD_DO_CHANGE_SPEED, 0, 9), *LANDING), 3, "outside ARSPD_FBW_MIN"),
 ])
 def test_unflyable_missions_are_refused_with_the_item(tmp_path, steps, item, words):
     r = check(write(tmp_path, *steps))
@@ -77,9 +77,9 @@ def test_prediction_matches_a_flight_in_other_weather_of_the_same_wind():
 
 
 def test_battery_failsafe_is_located_and_makes_the_mission_infeasible(tmp_path):
-    # a square flown for ever: the low-battery failsafe (here at 45 % left, action: land) ends it
+    # a square flown 30 times: the low-battery failsafe (here at 45 % left, action: land) ends it
     path = write(tmp_path, TAKEOFF, (16, 300, 0, 60.0), (16, 300, 300, 60.0), (16, 0, 300, 60.0),
-                 (16, 0, 0, 60.0), (C.MAV_CMD_DO_JUMP, 2, -1), *LANDING)
+                 (16, 0, 0, 60.0), (C.MAV_CMD_DO_JUMP, 2, 30), *LANDING)
     p = Params({"BATT_LOW_MAH": 1000, "BATT_FS_LOW_ACT": 2})
     r = check(path, battery_pct=55.0, params=p)
     b = r["battery_failsafe"]
@@ -103,7 +103,7 @@ def test_cli_json_offline(uav_gcs):
 
 
 def test_cli_infeasible_exits_1_with_the_items(tmp_path, uav_gcs):
-    path = write(tmp_path, TAKEOFF, (16, 300, 0, 150.0), *LANDING)
+    path = write(tmp_path, TAKEOFF, (16, 300, 0, 10.0), *LANDING)
     p = uav_gcs("mission", "check", str(path), "--json")
     r = json.loads(p.stdout)
     assert p.returncode == 1 and r["feasible"] is False and r["problems"][0]["item"] == 2
@@ -126,3 +126,78 @@ def test_cli_malformed_file_names_the_line(tmp_path, uav_gcs):
     bad.write_text("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t23.1\t113.3\t20\t1\n1\t0\t3\t16\t0\t0\t0\t0\tx\t113.3\t20\t1\n")
     p = uav_gcs("mission", "check", str(bad))
     assert p.returncode == 2 and "line 3" in p.stderr
+
+
+# --- the check agrees with the vehicle -------------------------------------------------------
+
+def write_plan(tmp_path, steps, fence=(), home=DEFAULT_HOME, name="m.plan", fence_off_at=None):
+    """A .plan with a fence; `fence_off_at`: a DO_FENCE_ENABLE 0 inserted as that seq."""
+    items = list(mission(home, *steps))
+    if fence_off_at is not None:
+        items.insert(fence_off_at, MissionItem(fence_off_at, C.MAV_CMD_DO_FENCE_ENABLE, C.MAV_FRAME_MISSION))
+        items = [dataclasses.replace(it, seq=k) for k, it in enumerate(items)]
+    path = tmp_path / name
+    path.write_text(missionfile.format_plan_json(missionfile.Plan(items, list(fence), [])))
+    return path
+
+
+HIGH = (TAKEOFF, (16, 300, 0, 150.0), *LANDING)
+BIG_FENCE = fence_box(DEFAULT_HOME, -1500, -1500, 1500, 1500)
+
+
+def test_fence_alt_max_only_where_the_fence_is_on(tmp_path):
+    assert not any("FENCE_ALT_MAX" in p["reason"] for p in check(write(tmp_path, *HIGH))["problems"])  # no fence
+    fenced = check(write_plan(tmp_path, HIGH, BIG_FENCE))
+    assert not fenced["feasible"] and any("above the limit 120" in r for r in problems_at(fenced, 2))
+    r = check(write_plan(tmp_path, HIGH, BIG_FENCE, name="off.plan", fence_off_at=2))
+    assert not any("FENCE_ALT_MAX" in p["reason"] for p in r["problems"]), r["problems"]
+    report_only = check(write_plan(tmp_path, HIGH, BIG_FENCE), params=Params({"FENCE_ACTION": 0}))
+    assert any("FENCE_ACTION 0 only reports" in w["reason"] for w in report_only["warnings"])
+    assert not any("FENCE_ALT_MAX" in p["reason"] for p in report_only["problems"])
+
+
+def test_a_speed_arduplane_ignores_is_a_warning(tmp_path):
+    r = check(write(tmp_path, TAKEOFF, (16, 300, 0, 50.0), (C.MAV_CMD_DO_CHANGE_SPEED, 0, 9), *LANDING))
+    assert r["feasible"], r["problems"]
+    assert any("9 m/s is outside ARSPD_FBW_MIN..MAX" in w["reason"] and "ignored" in w["reason"]
+               for w in r["warnings"] if w["item"] == 3)
+    assert r["limits"]["min_turn_radius_m"] == check(write(tmp_path, TAKEOFF, (16, 300, 0, 50.0), *LANDING,
+                                                           name="n.waypoints"))["limits"]["min_turn_radius_m"]
+
+
+def test_a_0_m_leg_is_no_leg(tmp_path):
+    """A waypoint where the one before it is: reached at once, as ArduPlane reaches it."""
+    r = check(write(tmp_path, TAKEOFF, (16, 300, 0, 50.0), (16, 300, 0, 50.0), (16, 300, 300, 50.0), *LANDING))
+    assert r["feasible"], r["problems"]
+
+
+def test_an_altitude_below_the_ground_is_refused(tmp_path):
+    """Frame 0, 30 m AMSL with home at 584 m (CMAC): taken at upload, flown down into the ground."""
+    cmac = Home(-35.363262, 149.165237, 584.09)
+    steps = (TAKEOFF, (16, 300, 0, 50.0), (16, 300, 300, 50.0), *LANDING)
+    items = list(mission(cmac, *steps))
+    items[3] = dataclasses.replace(items[3], frame=C.MAV_FRAME_GLOBAL, alt_m=30.0)
+    path = tmp_path / "low.waypoints"
+    path.write_text(missionfile.format_waypoints(items))
+    r = check(path)
+    assert not r["feasible"] and any("below the ground" in x for x in problems_at(r, 3)), r["problems"]
+
+
+def test_flight_order_counts_repeats_and_follows_tags():
+    items = mission(DEFAULT_HOME, TAKEOFF, (16, 300, 0, 50.0), (16, 300, 300, 50.0), (C.MAV_CMD_DO_JUMP, 2, 2),
+                    (16, 0, 300, 50.0))
+    assert [it.seq for it in flight_order(items).order] == [1, 2, 3, 2, 3, 2, 3, 5]
+    route = flight_order(mission(DEFAULT_HOME, TAKEOFF, (16, 300, 0, 50.0), (C.MAV_CMD_DO_JUMP, 2, -1)))
+    assert [it.seq for it in route.order] == [1, 2, 2] and route.endless.seq == 3
+
+
+def test_an_endless_mission_flies_until_the_battery_failsafe_a_finding(tmp_path):
+    path = write(tmp_path, TAKEOFF, (16, 300, 0, 60.0), (16, 300, 300, 60.0), (16, 0, 300, 60.0),
+                 (16, 0, 0, 60.0), (C.MAV_CMD_DO_JUMP, 2, -1), *LANDING)
+    p = Params({"BATT_LOW_MAH": 1000, "BATT_FS_LOW_ACT": 2})
+    r = check(path, battery_pct=55.0, params=p)
+    assert r["feasible"], r["problems"]
+    assert any("endless" in w["reason"] and "battery failsafe" in w["reason"] for w in r["warnings"] if w["item"] == 6)
+    b = r["battery_failsafe"]
+    assert b["kind"] == "battery low" and b["item"] in (2, 3, 4, 5) and r["flight"]["landed"]
+    assert any("the endless mission's end" in w["reason"] for w in r["warnings"])
