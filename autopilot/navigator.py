@@ -543,7 +543,9 @@ class MissionRunner:
             if it.command in NAV_COMMANDS:
                 return it
             if it.command in JUMP_COMMANDS and self._jumps_now(it):
-                k = int(it.param1)
+                k = int(it.param1) if it.command == C.MAV_CMD_DO_JUMP else self._tag_index(int(it.param1))
+                if not 0 < k < len(self.items):
+                    return None  # a jump to nowhere: the mission ends there
             else:
                 k += 1
             budget -= 1
@@ -560,6 +562,7 @@ class MissionRunner:
         """Fly the current item afresh (AUTO entered again)."""
         self.task = None
         self.handed_over = False
+        self._landed = False
 
     def jump_to_land_start(self) -> bool:
         for it in self.items:

@@ -24,7 +24,7 @@ from .fence import Fence, fence_message
 from .guidance.follower import PathFollower, cross_track_error
 from .mission import FENCE, MISSION, MissionItem, PlanStore
 from .modes.base import Mode
-from .navigator import MISSION_COMPLETE_TEXT, MissionRunner, NavOutput, NavState, at_rest, on_ground  # noqa: F401
+from .navigator import MissionRunner, NavOutput, NavState, at_rest, on_ground
 from .params import Params
 
 # What the vehicle says when a failsafe acts, ArduPlane's words (AP_BattMonitor, Plane's events.cpp,
@@ -456,5 +456,6 @@ class Autopilot:
         self.runner = MissionRunner(self.params, landing, h, announce=False)
         self.mode = M.AUTO  # (not enter_mode: AUTO's entry would fly the stored mission instead)
         self.task = None
+        self.airspeed_target = None  # a mode change, as enter_mode's
         self.control.reset()
         self._replan()

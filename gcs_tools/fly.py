@@ -121,7 +121,7 @@ def fly(path: str | Path, speedup: str = "max", wind=None, seed: int | None = No
         # hundreds of times faster than at 1x, and these would be most of them.
         for name in UNREAD_STREAMS:
             c.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, getattr(mavlink, f"MAVLINK_MSG_ID_{name}"), -1)
-        if not starts_with_takeoff(plan.mission):
+        if needs_takeoff_first(plan.mission):
             _take_off_first(c, report, progress)
         if c.set_mode(M.AUTO) != mavlink.MAV_RESULT_ACCEPTED:
             raise RuntimeError("AUTO refused: " + "; ".join(c.statustexts[-3:]))
@@ -137,12 +137,12 @@ def fly(path: str | Path, speedup: str = "max", wind=None, seed: int | None = No
     return report
 
 
-def starts_with_takeoff(mission) -> bool:
-    """Whether the first NAV item the vehicle flies is a NAV_TAKEOFF (AP_Mission's
-    starts_with_takeoff_cmd, which steps over NAV_DELAY)."""
+def needs_takeoff_first(mission) -> bool:
+    """Whether the mission has something to fly but its first NAV item the vehicle flies is not a
+    NAV_TAKEOFF (AP_Mission's starts_with_takeoff_cmd, which steps over NAV_DELAY)."""
     for it in mission[1:]:
         if it.command in FLOWN_NAV and it.command != mavlink.MAV_CMD_NAV_DELAY:
-            return it.command == mavlink.MAV_CMD_NAV_TAKEOFF
+            return it.command != mavlink.MAV_CMD_NAV_TAKEOFF
     return False
 
 

@@ -11,7 +11,7 @@ from autopilot import modes as M
 from autopilot.mission import MISSION
 from autopilot.navigator import TKOFF_DIST_M
 from gcs_tools import missionfile
-from gcs_tools.fly import fly, starts_with_takeoff
+from gcs_tools.fly import fly, needs_takeoff_first
 from harness.inprocess import lockstep
 from harness.plan import mission
 from sitl.simulator import DEFAULT_HOME
@@ -54,9 +54,11 @@ def test_takeoff_mode_climbs_to_tkoff_alt_and_loiters_ahead():
     assert max(math.hypot(*s.pos[:2]) for s in last) < TKOFF_DIST_M + radius + 60.0
 
 
-def test_starts_with_takeoff_steps_over_do_items_and_delays():
-    assert starts_with_takeoff(mission(DEFAULT_HOME, (C.MAV_CMD_DO_CHANGE_SPEED, 0, 16), (C.MAV_CMD_NAV_TAKEOFF, 0, 0, 40)))
-    assert not starts_with_takeoff(mission(DEFAULT_HOME, *NO_TAKEOFF))
+def test_a_takeoff_first_is_found_past_do_items_and_an_empty_mission_needs_none():
+    assert not needs_takeoff_first(mission(DEFAULT_HOME, (C.MAV_CMD_DO_CHANGE_SPEED, 0, 16),
+                                           (C.MAV_CMD_NAV_TAKEOFF, 0, 0, 40)))
+    assert needs_takeoff_first(mission(DEFAULT_HOME, *NO_TAKEOFF))
+    assert not needs_takeoff_first(mission(DEFAULT_HOME))  # home alone: nothing to take off for
 
 
 def test_fly_takes_off_first_in_takeoff_mode_then_flies_the_mission(tmp_path):
