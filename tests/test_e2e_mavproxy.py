@@ -160,7 +160,7 @@ def test_mavproxy_loads_square_mission_arms_and_flies_it(tmp_path, signed):
         tail = "\n".join(mp.lines[-40:])
         assert reached >= {1, 2, 3, 4, 5, 6, 7}, f"reached {sorted(reached)}\n{tail}"
         assert disarmed, f"still armed after the landing\n{tail}"
-        assert mp.wait_for("Reached waypoint #7", 5), tail  # STATUSTEXT shown by MAVProxy
+        assert mp.wait_for("Auto disarmed", 5), tail  # ArduPlane's landing STATUSTEXT, shown by MAVProxy
         assert mp.p.poll() is None, f"MAVProxy exited\n{tail}"
     finally:
         if mp is not None:
