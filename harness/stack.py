@@ -32,6 +32,7 @@ class Stack:
         """`wait`: return only once the vehicle serves a position on its first udpin/tcpin link
         (see wait_ready), so whoever uses the stack next acts on a vehicle that can take it."""
         self.gcs = gcs or DEFAULT_GCS
+        self.hil_port = hil_port
         py = sys.executable
         out = subprocess.DEVNULL if quiet else None
         ap_cmd = [py, "-m", "autopilot", "--sim", f"udpin:127.0.0.1:{hil_port}", "--state-dir", state_dir]
@@ -123,6 +124,16 @@ class Stack:
 
     def __exit__(self, *exc) -> None:
         self.stop()
+
+
+def udp_and_tcp(speedup: str, state_dir: str, **kwargs) -> tuple[Stack, int, int]:
+    """A Stack serving two ground-station links on free loopback ports, a UDP one (as MAVProxy's
+    14550) and a TCP one (as SITL's 5760): (stack, udp_port, tcp_port). kwargs go to Stack."""
+    udp, tcp = free_port(), free_port(socket.SOCK_STREAM)
+    kwargs.setdefault("hil_port", free_port())
+    kwargs.setdefault("quiet", True)
+    stack = Stack(speedup, [f"udpin:127.0.0.1:{udp}", f"tcpin:127.0.0.1:{tcp}"], [], state_dir, **kwargs)
+    return stack, udp, tcp
 
 
 def up(args) -> int:

@@ -1,22 +1,19 @@
 """What QGroundControl and MAVProxy see of a real ArduPlane, seen here: the two programs over
 loopback and a pymavlink client, waiting for messages, never for fixed times."""
-import socket
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from autopilot.services import firmware
 from gcs_tools.client import Client
-from harness.stack import Stack, free_port
+from harness.stack import udp_and_tcp
 
 pytestmark = pytest.mark.slow  # two processes: not in `make test-fast`
 
 
 @pytest.fixture(scope="module")
 def stack(tmp_path_factory):
-    udp, tcp, hil = free_port(), free_port(socket.SOCK_STREAM), free_port()
-    st = Stack("1", [f"udpin:127.0.0.1:{udp}", f"tcpin:127.0.0.1:{tcp}"], [],
-               str(tmp_path_factory.mktemp("state")), hil_port=hil, quiet=True)
+    st, udp, tcp = udp_and_tcp("1", str(tmp_path_factory.mktemp("state")))
     yield st, udp, tcp
     st.stop()
 

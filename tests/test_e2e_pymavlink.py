@@ -9,7 +9,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 from autopilot import modes as M
 from gcs_tools.client import Client
 from harness.plan import square
-from harness.stack import Stack, free_port
+from harness.stack import Stack, free_port, udp_and_tcp
 from sitl.simulator import DEFAULT_HOME
 from uavmath.geodesy import geodetic_to_ned
 
@@ -17,9 +17,7 @@ from uavmath.geodesy import geodetic_to_ned
 
 @pytest.fixture(scope="module")
 def stack(tmp_path_factory):
-    udp, tcp, hil = free_port(), free_port(socket.SOCK_STREAM), free_port()
-    st = Stack("max", [f"udpin:127.0.0.1:{udp}", f"tcpin:127.0.0.1:{tcp}"], [],
-               str(tmp_path_factory.mktemp("state")), hil_port=hil, quiet=True)
+    st, udp, tcp = udp_and_tcp("max", str(tmp_path_factory.mktemp("state")))
     yield st, udp, tcp
     st.stop()
     assert st.sim.poll() is not None and st.autopilot.poll() is not None

@@ -17,7 +17,7 @@ from autopilot import modes as M
 from gcs_tools.client import Client
 from harness.hostile import CATEGORIES, Hostile
 from harness.plan import square
-from harness.stack import Stack, free_port
+from harness.stack import udp_and_tcp
 from sitl.simulator import DEFAULT_HOME
 
 SEED = 20240611
@@ -71,10 +71,9 @@ def paced(sock_for, frames, target):
 @pytest.fixture(scope="module")
 def hostile_run(tmp_path_factory):
     d = tmp_path_factory.mktemp("fuzz")
-    udp, tcp, hil = free_port(), free_port(socket.SOCK_STREAM), free_port()
     stats_path = d / "stats.json"
-    st = Stack("1", [f"udpin:127.0.0.1:{udp}", f"tcpin:127.0.0.1:{tcp}"], [], str(d / "state"), hil_port=hil,
-               quiet=os.environ.get("UAV_FUZZ_VERBOSE") is None, autopilot_args=["--stats", str(stats_path)])
+    st, udp, tcp = udp_and_tcp("1", str(d / "state"), quiet=os.environ.get("UAV_FUZZ_VERBOSE") is None,
+                               autopilot_args=["--stats", str(stats_path)])
     try:
         c = Client(f"udpout:127.0.0.1:{udp}")
         assert c.upload(list(square(DEFAULT_HOME, laps=20, land=False))) == mav.MAV_MISSION_ACCEPTED
@@ -114,7 +113,7 @@ def hostile_run(tmp_path_factory):
         hil_types = [mav.MAVLink_hil_state_quaternion_message, mav.MAVLink_hil_sensor_message,
                      mav.MAVLink_hil_gps_message, mav.MAVLink_battery_status_message]
         frames = [h.frame(h.rng.choice(hil_types)) or b"x" if i % 2 else h.random_bytes() for i in range(3000)]
-        sent["hil_port"] = paced(lambda i: senders[i % 48], frames, ("127.0.0.1", hil))
+        sent["hil_port"] = paced(lambda i: senders[i % 48], frames, ("127.0.0.1", st.hil_port))
         # the simulator's socket (connected to the autopilot's HIL port: the kernel keeps these out)
         frames = [h.frame(mav.MAVLink_hil_actuator_controls_message) or b"x" for _ in range(1000)]
         for addr, port in sim_socks:
