@@ -207,6 +207,7 @@ class Autopilot:
         """A ground station's mode change: refused when the mode cannot fly now."""
         new = M.MODES.get(mode)
         if new is None:
+            self.say(mavlink.MAV_SEVERITY_WARNING, f"No such mode {mode}")  # AP_Vehicle's words
             return False, f"unknown mode {mode}"
         if (why := new.refusal(self)) is not None:
             self.say(mavlink.MAV_SEVERITY_WARNING, "Flight mode change failed")

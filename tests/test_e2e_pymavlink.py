@@ -68,7 +68,8 @@ def test_qgroundcontrol_connect_sequence(stack):
     # ArduPilot's answer for a message it has no sender for (and SITL says which)
     assert c.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, 9999, 50_000) == mav.MAV_RESULT_DENIED
     ok = c.set_mode(M.AUTO)
-    assert ok == mav.MAV_RESULT_DENIED and any("no mission" in t for t in c.statustexts)
+    # ArduPilot's ack for a mode refused, and ArduPlane's one line (said once, not echoed)
+    assert ok == mav.MAV_RESULT_FAILED and c.statustexts.count("Flight mode change failed") == 1
     c.close()
 
 

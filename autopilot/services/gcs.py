@@ -251,9 +251,7 @@ class GcsSession:
         if kind == "FILE_TRANSFER_PROTOCOL":  # (after the _for_us check above: ours only)
             return self.ftp.handle(msg, now) if msg.target_component in (0, self.compid) else []
         if kind == "SET_MODE":
-            ok, why = ap.set_mode(int(msg.custom_mode))
-            if not ok:
-                hub.say(mavlink.MAV_SEVERITY_WARNING, f"Mode change refused: {why}")
+            ap.set_mode(int(msg.custom_mode))  # a refusal is said by the vehicle, in ArduPlane's words
             hub.collect()
             return []
         if kind == "REQUEST_DATA_STREAM":
@@ -340,10 +338,15 @@ class GcsSession:
         else:
             x, y, z = msg.param5, msg.param6, msg.param7
             frame = C.MAV_FRAME_GLOBAL_RELATIVE_ALT
-        def ok(r: tuple[bool, str]) -> tuple[int, list]:
-            if not r[0]:  # say why, as ArduPilot does: the ack alone cannot carry a reason
-                self.hub.say(C.MAV_SEVERITY_WARNING, r[1])
-            return (C.MAV_RESULT_ACCEPTED if r[0] else C.MAV_RESULT_DENIED), []
+        def ok(r: tuple[bool, str], refused: int = C.MAV_RESULT_FAILED) -> tuple[int, list]:
+            # The vehicle says what ArduPlane says on a refusal (or nothing, where ArduPlane is
+            # silent); the ack is ArduPilot's: FAILED when arming, a mode or a speed is refused.
+            return (C.MAV_RESULT_ACCEPTED if r[0] else refused), []
+        def bad_input(why: str, result: int) -> tuple[int, list]:
+            # Parameters no vehicle could take: ArduPilot's code, and what was wrong (ArduPilot
+            # is silent here; a user's script is better told which parameter).
+            self.hub.say(C.MAV_SEVERITY_WARNING, why)
+            return result, []
         if cmd == C.MAV_CMD_COMPONENT_ARM_DISARM:
             force = int(p[1]) == FORCE_MAGIC
             return ok(ap.arm(force) if p[0] >= 0.5 else ap.disarm(force))
@@ -361,16 +364,19 @@ class GcsSession:
             return ok(ap.set_mode(M.TAKEOFF))
         if cmd == C.MAV_CMD_DO_REPOSITION:
             if not (math.isfinite(x) and math.isfinite(y)) or (x == 0 and y == 0):
-                return ok((False, f"Reposition refused: position {x}, {y}"))
+                return bad_input(f"Reposition refused: position {x}, {y}", C.MAV_RESULT_DENIED)
             if math.isinf(z):
-                return ok((False, f"Reposition refused: altitude {z}"))
+                return bad_input(f"Reposition refused: altitude {z}", C.MAV_RESULT_DENIED)
             home_alt = ap.home.alt_m if ap.home else 0.0
             alt = z if frame in (C.MAV_FRAME_GLOBAL_RELATIVE_ALT, C.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT) else z - home_alt
             if math.isnan(alt):  # MAVLink's NaN: keep the present altitude
                 alt = ap.state.altitude if ap.state else 50.0
-            return ok(ap.guided_goto(x, y, alt))
+            done, why = ap.guided_goto(x, y, alt)
+            return (C.MAV_RESULT_ACCEPTED, []) if done else bad_input(f"Guided: {why}", C.MAV_RESULT_DENIED)
         if cmd == C.MAV_CMD_DO_CHANGE_SPEED:
-            return ok(ap.change_speed(p[1]))
+            if not (math.isfinite(p[0]) and math.isfinite(p[1])):
+                return bad_input(f"Change speed refused: type {p[0]}, speed {p[1]}", C.MAV_RESULT_FAILED)
+            return ok(ap.change_speed(p[1], p[0]))  # param1 the speed type, param2 the speed
         if cmd == C.MAV_CMD_DO_SET_HOME:
             from uavmath.geodesy import Home
             if p[0] >= 0.5:
@@ -381,7 +387,7 @@ class GcsSession:
             else:
                 if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)
                         and -90 <= x <= 90 and -180 <= y <= 180) or (x == 0 and y == 0):
-                    return ok((False, f"Set home refused: {x}, {y}, {z}"))
+                    return bad_input(f"Set home refused: {x}, {y}, {z}", C.MAV_RESULT_FAILED)
                 ap.set_home(Home(x, y, z))
             return C.MAV_RESULT_ACCEPTED, []
         if cmd == C.MAV_CMD_DO_SET_MISSION_CURRENT:
