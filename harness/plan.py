@@ -3,23 +3,29 @@ from __future__ import annotations
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.mission import FENCE, RALLY, MissionItem
+from autopilot.mission import FENCE, MISSION_COMMANDS, RALLY, MissionItem
 from uavmath.geodesy import Home, ned_to_geodetic
 
 REL = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT
-_NO_POSITION = {mavlink.MAV_CMD_DO_JUMP, mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_CMD_CONDITION_DELAY,
-                mavlink.MAV_CMD_CONDITION_DISTANCE, mavlink.MAV_CMD_DO_LAND_START,
-                mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH}
+
+
+def _has_position(step: tuple) -> bool:
+    """A command whose position AP_Mission ignores never has one; one whose position is optional
+    (DO_LAND_START, DO_SET_ROI, ...) has one when the step gives north, east and altitude."""
+    spec = MISSION_COMMANDS.get(step[0])
+    position = spec.position if spec is not None else "required"
+    return position == "required" or (position == "optional" and len(step) >= 4)
 
 
 def mission(home: Home, *steps: tuple) -> tuple[MissionItem, ...]:
     """Seq 0 is home; each step is (command, north_m, east_m, alt_above_home_m, p1, p2, p3, p4),
-    trailing fields optional. Commands without a position take (command, p1, p2, p3, p4)."""
+    trailing fields optional. Commands without a position (by autopilot.mission.MISSION_COMMANDS)
+    take (command, p1, p2, p3, p4)."""
     items = [MissionItem(0, mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL,
                          lat_deg=home.lat_deg, lon_deg=home.lon_deg, alt_m=home.alt_m)]
     for seq, step in enumerate(steps, start=1):
         cmd = step[0]
-        if cmd in _NO_POSITION:
+        if not _has_position(step):
             p = list(step[1:]) + [0.0] * (4 - len(step[1:]))
             items.append(MissionItem(seq, cmd, mavlink.MAV_FRAME_MISSION, *p[:4]))
             continue
