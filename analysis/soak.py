@@ -93,7 +93,7 @@ class Gcs:
     def upload(self, items, now: float) -> int:
         reply = self.send(mavlink.MAVLink_mission_count_message(1, 1, len(items), 0), now)
         for _ in range(len(items) + 1):
-            reqs = [m for m in reply if m.get_type() in ("MISSION_REQUEST_INT", "MISSION_ACK")]
+            reqs = [m for m in reply if m.get_type() in ("MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK")]
             if not reqs:
                 return -1
             if reqs[0].get_type() == "MISSION_ACK":

@@ -181,6 +181,17 @@ class MissionItem:
             int(self.autocontinue), self.param1, self.param2, self.param3, self.param4,
             x, y, self.alt_m, self.mission_type)
 
+    def to_mission_item(self, target_system: int, target_component: int, mav):
+        """The deprecated float MISSION_ITEM, converted from the MISSION_ITEM_INT as AP_Mission
+        converts it (x, y times 1e-7, except the camera commands, which keep their integers)."""
+        x, y = self._e7("lat_deg", self.lat_deg), self._e7("lon_deg", self.lon_deg)
+        if self.command not in (mavlink.MAV_CMD_DO_DIGICAM_CONTROL, mavlink.MAV_CMD_DO_DIGICAM_CONFIGURE):
+            x, y = x * 1e-7, y * 1e-7
+        return mav.mission_item_encode(
+            target_system, target_component, self.seq, self.frame, self.command, 0,
+            int(self.autocontinue), self.param1, self.param2, self.param3, self.param4,
+            x, y, self.alt_m, self.mission_type)
+
     def _e7(self, name: str, value: float) -> int:
         if not math.isfinite(value):
             if _position_use(self)[0]:

@@ -82,7 +82,7 @@ def test_a_bug_inside_the_mission_service_reaches_the_edge_and_the_stored_plan_i
     ap.plans.replace = broken_replace
     c = client()
     [req] = of_type(decoded(s.receive(mav.MAVLink_mission_count_message(1, 1, 1, 0).pack(c), 1.0)),
-                    "MISSION_REQUEST_INT")
+                    "MISSION_REQUEST")
     item = mav.MAVLink_mission_item_int_message(1, 1, 0, mav.MAV_FRAME_GLOBAL, mav.MAV_CMD_NAV_WAYPOINT, 0, 1,
                                                 0, 0, 0, 0, 473977420, 85455940, 50.0, 0)
     out = decoded(s.receive(item.pack(c), 1.1))

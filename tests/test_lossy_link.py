@@ -171,7 +171,7 @@ def test_download_after_a_late_duplicate_count_restarted_our_upload(lossy):
     _, rally = fence_and_rally()
     assert c.upload(rally, RALLY) == mav.MAV_MISSION_ACCEPTED
     c.m.mav.mission_count_send(*c.target, len(rally), RALLY)  # the late duplicate
-    assert c.wait("MISSION_REQUEST_INT", 5, cond=lambda m: m.mission_type == RALLY) is not None
+    assert c.wait("MISSION_REQUEST", 5, cond=lambda m: m.mission_type == RALLY) is not None
     assert wire(c.download(RALLY, timeout=20)) == wire(rally)
     c.close()
 

@@ -282,7 +282,7 @@ def test_the_vehicle_asks_for_each_item_in_order_and_acks_once():
     sent = mission_plan()
     out = svc.handle(w.up(count_msg(5, MISSION)), 0.0)
     for k in range(5):
-        req = w.down(only(out, "MISSION_REQUEST_INT"))
+        req = w.down(only(out, "MISSION_REQUEST"))
         assert (req.seq, req.mission_type, req.target_system, req.target_component) == (k, MISSION, *GCS)
         assert svc.uploading(MISSION)
         out = svc.handle(w.up(sent[k]), 0.1 * k)
@@ -309,11 +309,18 @@ def test_int_frames_are_stored_canonically_and_legacy_mission_item_is_accepted()
     # float32 degrees: the reason MISSION_ITEM is deprecated (about 0.2 m here)
     assert stored[3].lat_deg == pytest.approx(47.4, abs=4e-6)
     assert stored[3].lon_deg == pytest.approx(8.55, abs=1e-6)
-    # legacy MISSION_REQUEST is answered with MISSION_ITEM_INT, as the spec says
-    got = only(svc.handle(w.up(mavlink.MAVLink_mission_request_message(SYS, COMP, 3, MISSION)), 1.0),
-               "MISSION_ITEM_INT")
-    assert (got.x, got.y) == (round(stored[3].lat_deg * 1e7), round(stored[3].lon_deg * 1e7))
-    assert abs(got.x - 474000000) <= 40 and abs(got.y - 85500000) <= 10 and got.frame == REL
+    assert texts(svc).count("got MISSION_ITEM; GCS should send MISSION_ITEM_INT") == 1  # ArduPilot's, once
+    # The legacy MISSION_REQUEST is answered as ArduPilot answers it (dronekit's download waits
+    # for it): the legacy MISSION_ITEM, float degrees, with ArduPilot's warning the first time only.
+    for t in (1.0, 2.0):
+        got = only(svc.handle(w.up(mavlink.MAVLink_mission_request_message(SYS, COMP, 3, MISSION)), t),
+                   "MISSION_ITEM")
+    assert (got.x, got.y) == pytest.approx((stored[3].lat_deg, stored[3].lon_deg), abs=1e-5)
+    assert got.seq == 3 and got.frame == REL and got.command == mavlink.MAV_CMD_NAV_WAYPOINT
+    assert texts(svc).count("got MISSION_REQUEST; use MISSION_REQUEST_INT!") == 1
+    got_int = only(svc.handle(w.up(mavlink.MAVLink_mission_request_int_message(SYS, COMP, 3, MISSION)), 3.0),
+                   "MISSION_ITEM_INT")
+    assert (got_int.x, got_int.y) == (round(stored[3].lat_deg * 1e7), round(stored[3].lon_deg * 1e7))
 
 
 def test_refused_upload_keeps_the_previous_plan_and_version():
@@ -397,9 +404,9 @@ def test_duplicate_and_out_of_order_items_rerequest_the_expected_one():
     # a duplicate crossing our request on the link: nothing new to say
     assert svc.handle(sent[0], 0.15) == []
     # the GCS re-sent item 0 after its own timeout: our request for 1 was lost, ask again
-    assert only(svc.handle(sent[0], 1.0), "MISSION_REQUEST_INT").seq == 1
+    assert only(svc.handle(sent[0], 1.0), "MISSION_REQUEST").seq == 1
     # out of order: dropped, the expected one re-requested, nothing aborted
-    assert only(svc.handle(sent[3], 1.5), "MISSION_REQUEST_INT").seq == 1
+    assert only(svc.handle(sent[3], 1.5), "MISSION_REQUEST").seq == 1
     assert svc.uploading(MISSION)
     for k in range(1, 5):
         out = svc.handle(sent[k], 2.0 + k)
@@ -418,7 +425,7 @@ def test_timeouts_resend_the_request_then_cancel_keeping_the_old_plan():
     resent, cancel = [], None
     for k in range(1, 40):
         for m in svc.poll(t + 0.5 * k):
-            if m.get_type() == "MISSION_REQUEST_INT":
+            if m.get_type() == "MISSION_REQUEST":
                 assert (m.seq, m.mission_type) == (1, RALLY)
                 resent.append(t + 0.5 * k)
             else:
@@ -463,7 +470,7 @@ def test_restart_by_the_same_sender_and_denial_of_another():
     # the owner restarts with a new count: requests start again at 0
     short = mission_plan()[:3]
     out = svc.handle(a.up(count_msg(3, MISSION)), 0.4)
-    assert only(out, "MISSION_REQUEST_INT").seq == 0
+    assert only(out, "MISSION_REQUEST").seq == 0
     for m in short:
         out = svc.handle(a.up(m), 0.5)
     assert ack_of(out) == ACCEPTED and len(store.get(MISSION)) == 3
@@ -717,7 +724,7 @@ def test_wire_valid_garbage_items_through_pack_and_parse(seq, frame, command, pa
     for r in out:
         w.down(r)
     if seq != 0:
-        assert only(out, "MISSION_REQUEST_INT").seq == 0
+        assert only(out, "MISSION_REQUEST").seq == 0
     else:
         result = ack_of(out)
         assert (result == ACCEPTED) == (len(store.get(MISSION)) == 1)

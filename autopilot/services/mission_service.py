@@ -189,6 +189,9 @@ class MissionService:
         # How long a finished upload's ACK and an idle download snapshot are kept.
         self.linger_s = self.timeout_s * (self.max_retries + 1)
         self.events: list[tuple[int, str]] = []
+        # Kinds whose deprecated MISSION_REQUEST / MISSION_ITEM were warned about (once each).
+        self._request_warned: set[int] = set()
+        self._item_warned: set[int] = set()
         self._mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
         self._uploads: dict[int, _Upload] = {}
         self._finished: dict[int, _Finished] = {}
@@ -314,6 +317,9 @@ class MissionService:
                 up.retries += 1
                 return [self._request(up, now)]
             return []
+        if msg.get_type() == "MISSION_ITEM" and kind not in self._item_warned:
+            self._item_warned.add(kind)  # taken, as ArduPilot takes it, with its one warning
+            self._say(_WARNING, "got MISSION_ITEM; GCS should send MISSION_ITEM_INT")
         try:
             item = MissionItem.from_mavlink(msg)
         except (TypeError, ValueError, AttributeError, OverflowError) as e:
@@ -345,7 +351,10 @@ class MissionService:
 
     def _request(self, up: _Upload, now: float):
         up.request_t = now
-        return mavlink.MAVLink_mission_request_int_message(up.src[0], up.src[1], up.next_seq, up.kind)
+        # ArduPilot asks for an upload's items with the deprecated MISSION_REQUEST (MissionItemProtocol::
+        # queued_request_send); QGroundControl, MAVProxy and MAVSDK answer MISSION_ITEM_INT all the
+        # same, and dronekit answers nothing else.
+        return mavlink.MAVLink_mission_request_message(up.src[0], up.src[1], up.next_seq, up.kind)
 
     # --- download -------------------------------------------------------------------------
 
@@ -376,6 +385,14 @@ class MissionService:
         if seq is None or not 0 <= seq < len(items):
             return [self._ack(src, mavlink.MAV_MISSION_INVALID_SEQUENCE, kind)]
         try:
+            if msg.get_type() == "MISSION_REQUEST":
+                # ArduPilot answers the deprecated request with the deprecated MISSION_ITEM (as
+                # dronekit needs), warning once per mission type in its words.
+                reply = items[seq].to_mission_item(src[0], src[1], self._mav)
+                if kind not in self._request_warned:
+                    self._request_warned.add(kind)
+                    self._say(_WARNING, "got MISSION_REQUEST; use MISSION_REQUEST_INT!")
+                return [reply]
             return [items[seq].to_mission_item_int(src[0], src[1], self._mav)]
         except ValueError as e:  # a position that does not fit MISSION_ITEM_INT's 1e7 integers
             self._say(_ERROR, f"{_TITLE[kind]} seq {seq} cannot be sent: {e}")
