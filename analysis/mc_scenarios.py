@@ -89,7 +89,7 @@ def step_response_run(af: Airframe, x: dict, params: Params | None = None,
     sim = Simulator(af, seed=x["sim_seed"], wind=_wind(x), battery_charge=x["battery_charge"])
     trimmed = sim.start_in_trim(TRIM_AIRSPEED, altitude_agl=TRIM_ALTITUDE)  # ValueError: no trim
     t1 = time.thread_time()
-    c, travel = controller_for(params, sim.throttle)
+    c, mixer = controller_for(params, sim.throttle)
     d = math.radians
     c.start_at_trim(d(trimmed.pitch_deg), d(trimmed.roll_deg), d(trimmed.elevator_deg), d(trimmed.aileron_deg),
                     trimmed.throttle)
@@ -100,7 +100,7 @@ def step_response_run(af: Airframe, x: dict, params: Params | None = None,
     truth = sim.truth()
     v_true0, h_true0 = truth.airspeed, -truth.pos_ned[2]
     for _ in range(round(LEAD_S / CONTROL_DT)):
-        _control_step(sim, c, sensed, hold, travel)
+        _control_step(sim, c, sensed, hold, mixer)
     out = {"trim_throttle": trimmed.throttle, "trim_alpha_deg": trimmed.alpha_deg}
     series = {}
     for loop in LOOPS:
@@ -112,7 +112,7 @@ def step_response_run(af: Airframe, x: dict, params: Params | None = None,
         y0 = response(loop, tr, chi0)  # the response is measured from where the aircraft is at the step
         ts, ys, failed = [], [], False
         for k in range(round(windows[loop] / CONTROL_DT)):
-            tr = _control_step(s, cl, sn, cmd, travel)
+            tr = _control_step(s, cl, sn, cmd, mixer)
             ts.append(k * CONTROL_DT)
             ys.append(response(loop, tr, chi0))
             if diverged(tr, v_true0, h_true0):
@@ -129,10 +129,10 @@ def step_response_run(af: Airframe, x: dict, params: Params | None = None,
     return out
 
 
-def _control_step(sim: Simulator, c, sensed: Sensed, cmd: dict, travel: float):
+def _control_step(sim: Simulator, c, sensed: Sensed, cmd: dict, mixer):
     tr = sim.truth()
     m = sensed.measured(tr, sim.sample_sensors())
-    sim.set_controls(*control(c, m, cmd["airspeed"], cmd["course"], cmd["altitude"], travel))
+    sim.set_controls(*control(c, m, cmd["airspeed"], cmd["course"], cmd["altitude"], mixer))
     sim.advance(CONTROL_DT)
     return tr
 

@@ -14,11 +14,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import partial
+from typing import Callable
 
-from autopilot.control.stability import StabilityController, mix_elevons
+from autopilot.control.mixer import output_layout
+from autopilot.control.stability import StabilityController
 from autopilot.params import Params
 from autopilot.control.from_params import gains_from, limits_from
 from sitl.simulator import Simulator
+from uavmath.surfaces import mix_normalised
+
+# (elevator, aileron) in rad -> the normalised commands of output channels 1 and 2
+Mixer = Callable[[float, float], tuple[float, float]]
 
 PAPER_TABLE = {  # the paper's step-response table
     "airspeed": {"rise_time_s": 0.449, "peak_time_s": 1.058, "overshoot_pct": 0.0, "settling_time_s": 0.545,
@@ -97,13 +104,13 @@ def measured_truth(tr) -> Measured:
 
 
 def control(c: StabilityController, m: Measured, v_cmd: float, chi_cmd: float, h_cmd: float,
-            travel: float) -> tuple[float, float, float]:
-    """One 50 Hz step of the three outer loops and the attitude loops: (left, right, throttle)."""
+            mixer: Mixer) -> tuple[float, float, float]:
+    """One 50 Hz step of the three outer loops and the attitude loops: (surface 1, surface 2, throttle)."""
     roll_c = c.course_to_roll(CONTROL_DT, chi_cmd, m.course)
     pitch_c = c.altitude_to_pitch(CONTROL_DT, h_cmd, m.altitude, m.climb_rate, m.airspeed)
     thr = c.airspeed_to_throttle(CONTROL_DT, v_cmd, m.airspeed)
     e, a = c.attitude(CONTROL_DT, m.roll, m.pitch, m.p, m.q, m.r, m.airspeed, roll_c, pitch_c)
-    return (*mix_elevons(e, a, travel), thr)
+    return (*mixer(e, a), thr)
 
 
 def response(loop: str, tr, chi0: float) -> float:
@@ -119,18 +126,21 @@ def diverged(tr, v0: float, h0: float) -> bool:
     return tr.crashed or abs(tr.euler[0]) > math.radians(80) or abs(tr.airspeed - v0) > 8 or abs(-tr.pos_ned[2] - h0) > 50
 
 
-def controller_for(params: Params, trim_throttle: float) -> tuple[StabilityController, float]:
-    """The autopilot's loops from the parameter table, working about this trim's throttle; and the travel."""
+def controller_for(params: Params, trim_throttle: float) -> tuple[StabilityController, Mixer]:
+    """The autopilot's loops from the parameter table, working about this trim's throttle; and its
+    output mixer (SERVO1_FUNCTION, SERVO2_FUNCTION, SERVO_TRAVEL), as the vehicle mixes."""
     p = Params(params.as_dict())
     p.set("TRIM_THROTTLE", round(trim_throttle * 100.0, 1))
-    return StabilityController(gains_from(p), limits_from(p)), p.si("SERVO_TRAVEL")
+    mixer = partial(mix_normalised, output_layout(p["SERVO1_FUNCTION"], p["SERVO2_FUNCTION"]),
+                    travel=p.si("SERVO_TRAVEL"))
+    return StabilityController(gains_from(p), limits_from(p)), mixer
 
 
 def fly_step(loop: str, params: Params, step: float | None = None) -> StepRun:
     step = STEPS[loop] if step is None else step
     sim = Simulator()
     sim.start_in_trim(18.0, altitude_agl=100.0)
-    c, travel = controller_for(params, sim.throttle)
+    c, mixer = controller_for(params, sim.throttle)
     truth = sim.truth()
     v0, h0 = 18.0, -truth.pos_ned[2]
     chi0 = math.atan2(truth.vel_ned[1], truth.vel_ned[0])
@@ -144,7 +154,7 @@ def fly_step(loop: str, params: Params, step: float | None = None) -> StepRun:
         v_cmd = v0 + (step if on and loop == "airspeed" else 0.0)
         chi_cmd = chi0 + (step if on and loop == "course" else 0.0)
         h_cmd = h0 + (step if on and loop == "altitude" else 0.0)
-        sim.set_controls(*control(c, measured_truth(tr), v_cmd, chi_cmd, h_cmd, travel))
+        sim.set_controls(*control(c, measured_truth(tr), v_cmd, chi_cmd, h_cmd, mixer))
         sim.advance(CONTROL_DT)
         ts.append(t)
         ys.append(response(loop, tr, chi0))

@@ -157,7 +157,7 @@ class HilLink:
     def actuator_frame(self, act: Actuators) -> bytes:
         msg = self._actuator_msg  # refilled every exchange (building a pymavlink message costs)
         msg.time_usec = self.last_time_usec or 0
-        msg.controls = (act.left, act.right, 0.0, act.throttle, 1.0 if act.launch else 0.0) + _UNUSED_CONTROLS
+        msg.controls = (act.servo1, act.servo2, 0.0, act.throttle, 1.0 if act.launch else 0.0) + _UNUSED_CONTROLS
         msg.mode = _ARMED_MODE if self.ap.armed else _DISARMED_MODE
         self.last_answer = pack_frame(self.mav, msg)
         return self.last_answer

@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from .control.mixer import SERVO_FUNCTIONS
+
 D2R = math.pi / 180.0
 
 
@@ -23,10 +25,18 @@ class ParamDef:
     description: str
     integer: bool = False
     si_scale: float = 1.0  # multiply the value by this to get SI (deg -> rad, % -> fraction)
+    allowed: tuple[float, ...] = ()  # when given, the only values accepted
 
 
-def _p(name, default, lo, hi, units, desc, integer=False, scale=1.0) -> ParamDef:
-    return ParamDef(name, float(default), float(lo), float(hi), units, desc, integer, scale)
+def _p(name, default, lo, hi, units, desc, integer=False, scale=1.0, allowed=()) -> ParamDef:
+    return ParamDef(name, float(default), float(lo), float(hi), units, desc, integer, scale,
+                    tuple(float(v) for v in allowed))
+
+
+# SERVOn_FUNCTION: ArduPilot accepts any SRV_Channel function on any output; here channels 1 and 2
+# are the two surfaces of the HIL link's controls[0] and [1], so only the functions the surface
+# mixer can serve (autopilot/control/mixer.py) are accepted and anything else is refused.
+_SURFACE_FUNCTIONS = ", ".join(f"{n} {name}" for n, (name, _, _) in SERVO_FUNCTIONS.items())
 
 
 # The tuned gains come from successive loop closure on the linear model (`uav-gcs tune`);
@@ -63,7 +73,11 @@ TABLE: tuple[ParamDef, ...] = (
     _p("TECS_CLMB_MAX", 4.0, 0.5, 15, "m/s", "Maximum climb rate"),
     _p("TECS_SINK_MAX", 4.0, 0.5, 15, "m/s", "Maximum sink rate"),
     _p("ALT_HOLD_ZONE", 10.0, 1, 100, "m", "Altitude error beyond which the altitude loop saturates (zone scheme)"),
-    _p("SERVO_TRAVEL", 25.0, 5, 60, "deg", "Elevon travel at full command, as the airframe's servos are set up", scale=D2R),
+    _p("SERVO1_FUNCTION", 77, 0, 78, "", f"Output channel 1, HIL controls[0] (to match the airframe's [servos] layout): {_SURFACE_FUNCTIONS}", True,
+       allowed=SERVO_FUNCTIONS),
+    _p("SERVO2_FUNCTION", 78, 0, 78, "", f"Output channel 2, HIL controls[1]: {_SURFACE_FUNCTIONS}", True,
+       allowed=SERVO_FUNCTIONS),
+    _p("SERVO_TRAVEL", 25.0, 5, 60, "deg", "Surface travel at full command (channels 1 and 2), as the airframe's servos are set up", scale=D2R),
     _p("AIRSPEED_CRUISE", 18.0, 9, 30, "m/s", "Cruise airspeed"),
     _p("ARSPD_FBW_MIN", 12.0, 8, 30, "m/s", "Minimum airspeed commanded; below it pitch is relieved"),
     _p("ARSPD_FBW_MAX", 26.0, 10, 40, "m/s", "Maximum airspeed commanded"),
@@ -168,6 +182,8 @@ class Params:
             if abs(v - round(v)) > 1e-6:
                 raise ParamError(f"{name}: {v:g} must be an integer")
             v = float(round(v))
+        if p.allowed and v not in p.allowed:
+            raise ParamError(f"{name}: {v:g} is not one of {', '.join(f'{a:g}' for a in p.allowed)}")
         return v
 
     def set(self, name: str, value: float) -> float:

@@ -5,7 +5,8 @@ actuator commands; commands from ground stations are methods returning (accepted
 Everything a ground station sees (mode, armed, mission progress, events for STATUSTEXT) is
 readable state. No sockets, no clock: the MAVLink services and the HIL link drive it. What each
 mode does (on entry, at the navigation rate, at the control rate) is its class in
-`autopilot.modes`; the vehicle runs the current one and mixes its commands onto the elevons.
+`autopilot.modes`; the vehicle runs the current one and mixes its elevator and aileron onto
+output channels 1 and 2 as SERVO1_FUNCTION and SERVO2_FUNCTION say (control/mixer.py).
 """
 from __future__ import annotations
 
@@ -16,10 +17,12 @@ from typing import NamedTuple
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from uavmath.geodesy import Home, geodetic_to_ned, ned_to_geodetic
+from uavmath.surfaces import mix_normalised
 
 from . import modes as M
 from .control.from_params import gains_from, limits_from, retune
-from .control.stability import StabilityController, mix_elevons
+from .control.mixer import output_layout
+from .control.stability import StabilityController
 from .fence import Fence, fence_message
 from .guidance.follower import PathFollower, cross_track_error
 from .mission import FENCE, MISSION, MissionItem, PlanStore
@@ -64,8 +67,8 @@ class Battery:
 
 
 class Actuators(NamedTuple):
-    left: float      # -1..1 of elevon travel
-    right: float
+    servo1: float    # output channel 1, -1..1 of travel (+ trailing edge down): SERVO1_FUNCTION's
+    servo2: float    # output channel 2: SERVO2_FUNCTION's
     throttle: float  # 0..1
     launch: bool     # ask the simulator's thrower to launch
 
@@ -124,8 +127,10 @@ class Autopilot:
         else:
             retune(self.control, p)
         self.follower = PathFollower(p.si("NAV_CHI_INF_DEG"), p["NAV_K_PATH"], p["NAV_K_ORBIT"])
-        # rad, the elevons' travel: read every step, so looked up once per parameter change
+        # rad, the surfaces' travel, and what channels 1 and 2 drive: read every step, so looked
+        # up once per parameter change
         self.surface_travel = p.si("SERVO_TRAVEL")
+        self.output_layout = output_layout(p["SERVO1_FUNCTION"], p["SERVO2_FUNCTION"])
         self._params_version = p.version
 
     def say(self, severity: int, text: str) -> None:
@@ -326,8 +331,8 @@ class Autopilot:
         if not self.armed or self.landed_time is not None:  # landed: motor off until disarmed
             return Actuators(0.0, 0.0, 0.0, False)
         elevator, aileron, throttle, launch = self.flight_mode.fly(self, st, out, guidance, dt)
-        left, right = mix_elevons(elevator, aileron, self.surface_travel)
-        return Actuators(left, right, throttle, launch)
+        s1, s2 = mix_normalised(self.output_layout, elevator, aileron, self.surface_travel)
+        return Actuators(s1, s2, throttle, launch)
 
     def _landing_bookkeeping(self, st: NavState, out: NavOutput, t: float) -> None:
         """After a landing's touchdown the motor stays off; LAND_DISARMDELAY later the vehicle

@@ -12,6 +12,8 @@ from dataclasses import dataclass, field, fields, replace
 from importlib import resources
 from pathlib import Path
 
+from uavmath.surfaces import LAYOUTS
+
 DEFAULT_AIRFRAME = "wang2021_flying_wing.toml"
 
 
@@ -26,9 +28,9 @@ def _quantity(section: str, low: float, high: float, key: str | None = None):
     return field(metadata={"section": section, "key": key, "range": (low, high)})
 
 
-def _choice(section: str, allowed: tuple[str, ...]):
-    """A word read from `[section]`, one of `allowed`."""
-    return field(metadata={"section": section, "key": None, "choices": allowed})
+def _choice(section: str, allowed: tuple[str, ...], key: str | None = None):
+    """A word read from `[section] key` (the attribute's own name unless `key` is given), one of `allowed`."""
+    return field(metadata={"section": section, "key": key, "choices": allowed})
 
 
 _ON_RECORD = ("test_stand",)  # checked for shape only: not used by the model
@@ -111,6 +113,8 @@ class Airframe:
     servo_zeta: float = _quantity("servos", 0.1, 5.0, key="damping")
     servo_rate_limit: float = _quantity("servos", 0.1, 100.0, key="rate_limit")
     servo_travel: float = _quantity("servos", 0.02, 1.2, key="travel")
+    # what surfaces 1 and 2 are and how they make elevator and aileron (uavmath.surfaces)
+    surface_layout: str = _choice("servos", tuple(LAYOUTS), key="layout")
 
     ground_stiffness: float = _quantity("ground", 10.0, 1e6, key="stiffness")
     ground_damping: float = _quantity("ground", 0.0, 1e4, key="damping")

@@ -3,7 +3,7 @@
 The simulator and the trim and linearisation tools all call this one function, so what is trimmed
 and analysed is exactly what is flown. It and the integrator are compiled kernels (see jit.py):
 plain functions of the state tuple, the held inputs and one airframe's constants. The state's 19
-slots (rigid body, elevons, motor, battery charge) are named in state.py.
+slots (rigid body, the two surfaces, motor, battery charge) are named in state.py.
 """
 from __future__ import annotations
 
@@ -17,15 +17,16 @@ from .ground import GroundConstants, any_touching, contact_loads, ground_constan
 from .jit import jit, packed
 from .propulsion import PropulsionConstants, propulsion_constants, propulsion_state
 from .rigid_body import Inertia, dcm, inertia_of, normalized, rigid_body_derivative
-from .servos import ServoConstants, accel as servo_accel, clamp as servo_clamp, servo_constants
-from .state import (I_CHARGE, I_LEFT, I_LEFT_RATE, I_OMEGA, I_P, I_PD, I_PE, I_PN, I_Q, I_Q0, I_Q1, I_Q2,
-                    I_Q3, I_R, I_RIGHT, I_RIGHT_RATE, I_U, I_V, I_W)
+from .servos import (ServoConstants, SurfaceConstants, accel as servo_accel, clamp as servo_clamp, servo_constants,
+                     surface_constants)
+from .state import (I_CHARGE, I_OMEGA, I_P, I_PD, I_PE, I_PN, I_Q, I_Q0, I_Q1, I_Q2, I_Q3, I_R, I_SURF1,
+                    I_SURF1_RATE, I_SURF2, I_SURF2_RATE, I_U, I_V, I_W)
 
 
 class Inputs(NamedTuple):
     """What the environment and the autopilot impose over one physics step."""
-    left_cmd: float    # rad, commanded left elevon angle
-    right_cmd: float   # rad
+    surf1_cmd: float   # rad, commanded angle of surface 1 of the layout (elevon: left)
+    surf2_cmd: float   # rad, surface 2 (elevon: right)
     throttle: float    # 0..1
     v_battery: float   # V, terminal voltage held over the step
     wind_n: float      # m/s, NED wind at the aircraft
@@ -55,6 +56,7 @@ class ModelConstants(NamedTuple):
     propulsion: PropulsionConstants
     ground: GroundConstants
     servos: ServoConstants
+    surfaces: SurfaceConstants
     inertia: Inertia
     mass: float
     weight: float
@@ -63,7 +65,8 @@ class ModelConstants(NamedTuple):
 def model_constants(af: Airframe):
     """The airframe's ModelConstants, packed for the kernels (jit.packed): read as mc[0]."""
     return packed(ModelConstants(aero_constants(af), propulsion_constants(af), ground_constants(af),
-                                 servo_constants(af), inertia_of(af, af.rotor_inertia), float(af.mass),
+                                 servo_constants(af), surface_constants(af), inertia_of(af, af.rotor_inertia),
+                                 float(af.mass),
                                  float(af.mass * STANDARD_GRAVITY)))
 
 
@@ -73,13 +76,14 @@ def derivative(mc, x, inp: Inputs):
     m = mc[0]
     r = dcm(x[I_Q0], x[I_Q1], x[I_Q2], x[I_Q3])
     r0, r1, r2, r3, r4, r5, r6, r7, r8 = r
-    left_cmd, right_cmd, throttle, v_battery, wn, we, wd, rho = inp
+    surf1_cmd, surf2_cmd, throttle, v_battery, wn, we, wd, rho = inp
     # Air-relative velocity in body axes: body velocity minus the wind rotated into the body.
     ur = x[I_U] - (r0 * wn + r3 * we + r6 * wd)
     vr = x[I_V] - (r1 * wn + r4 * we + r7 * wd)
     wr = x[I_W] - (r2 * wn + r5 * we + r8 * wd)
-    left, right, omega = x[I_LEFT], x[I_RIGHT], x[I_OMEGA]
-    de, da = 0.5 * (left + right), 0.5 * (left - right)  # servos.unmix_elevons
+    s1, s2, omega = x[I_SURF1], x[I_SURF2], x[I_OMEGA]
+    k = m.surfaces  # the layout's unmixing (for elevons 0.5, 0.5, 0.5, -0.5: exactly 0.5 (l + r) etc.)
+    de, da = k.ke1 * s1 + k.ke2 * s2, k.ka1 * s1 + k.ka2 * s2
     fxa, fya, fza, la, ma, na, va, alpha, beta = aero_loads(
         m.aero, rho, ur, vr, wr, x[I_P], x[I_Q], x[I_R], de, da)
     omega_dot, thrust, motor_torque, _, motor_current, battery_current, _ = propulsion_state(
@@ -93,10 +97,10 @@ def derivative(mc, x, inp: Inputs):
         m.inertia, x, r,
         fx + mg * r6, fy + mg * r7, fz + mg * r8,
         la - motor_torque + glx, ma + gly, na + glz, omega)
-    left_rate, right_rate = x[I_LEFT_RATE], x[I_RIGHT_RATE]
+    s1_rate, s2_rate = x[I_SURF1_RATE], x[I_SURF2_RATE]
     dx = (b0, b1, b2, b3, b4, b5, b6, b7, b8, b9, b10, b11, b12,
-          left_rate, servo_accel(m.servos, left, left_rate, left_cmd),
-          right_rate, servo_accel(m.servos, right, right_rate, right_cmd),
+          s1_rate, servo_accel(m.servos, s1, s1_rate, surf1_cmd),
+          s2_rate, servo_accel(m.servos, s2, s2_rate, surf2_cmd),
           omega_dot, battery_current / 3600.0)
     mass = m.mass
     aux = Aux((fx / mass, fy / mass, fz / mass), va, alpha, beta, ur, thrust, motor_current,
@@ -130,11 +134,11 @@ def rk4(mc, x, inp: Inputs, dt: float):
 def _limits(m: ModelConstants, x):
     """After a step: unit quaternion, servo travel and rate limits, a motor that does not reverse."""
     q0, q1, q2, q3 = normalized(x[I_Q0], x[I_Q1], x[I_Q2], x[I_Q3])
-    left, left_rate = servo_clamp(m.servos, x[I_LEFT], x[I_LEFT_RATE])
-    right, right_rate = servo_clamp(m.servos, x[I_RIGHT], x[I_RIGHT_RATE])
+    s1, s1_rate = servo_clamp(m.servos, x[I_SURF1], x[I_SURF1_RATE])
+    s2, s2_rate = servo_clamp(m.servos, x[I_SURF2], x[I_SURF2_RATE])
     omega = x[I_OMEGA] if x[I_OMEGA] > 0.0 else 0.0
     return (x[I_PN], x[I_PE], x[I_PD], x[I_U], x[I_V], x[I_W], q0, q1, q2, q3, x[I_P], x[I_Q], x[I_R],
-            left, left_rate, right, right_rate, omega, x[I_CHARGE])
+            s1, s1_rate, s2, s2_rate, omega, x[I_CHARGE])
 
 
 @jit

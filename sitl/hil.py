@@ -7,9 +7,11 @@ integers happens here and nowhere else on the simulator side.
 Contract (docs/hil.md): every exchange step HIL_STATE_QUATERNION (ground truth) and HIL_SENSOR;
 BATTERY_STATUS at 5 Hz of simulator time (as a power module reports, at 5-10 Hz: in the first
 frame, then in the first frame at or after each multiple of 0.2 s); HIL_GPS when a new fix has
-arrived. Back comes HIL_ACTUATOR_CONTROLS echoing the frame's time_usec with controls[0] left
-elevon, [1] right elevon (-1..1 of travel, + trailing edge down), [3] throttle (0..1), [4] > 0.5
-asking the thrower to hand-launch.
+arrived. Back comes HIL_ACTUATOR_CONTROLS echoing the frame's time_usec with controls[0] surface 1
+and [1] surface 2 of the airframe's layout (servos.layout in the data file: for "elevon" the left
+and right elevon, for "conventional" aileron and elevator; -1..1 of travel, + trailing edge down;
+the autopilot's SERVO1_FUNCTION and SERVO2_FUNCTION must match it), [3] throttle (0..1), [4] > 0.5
+asking the thrower to hand-launch (PX4's HIL convention).
 """
 from __future__ import annotations
 
@@ -40,8 +42,8 @@ def _i16(x: float) -> int:
 
 class ActuatorCommand(NamedTuple):
     time_usec: int       # the frame this answers
-    left: float
-    right: float
+    surface1: float      # -1..1 of travel: controls[0]
+    surface2: float      # controls[1]
     throttle: float
     launch: bool
     armed: bool
@@ -49,7 +51,7 @@ class ActuatorCommand(NamedTuple):
     def apply(self, sim: "Simulator") -> None:
         """What the command means for the aircraft: a disarmed autopilot gets no thrust, and only an
         armed one can ask for the throw."""
-        sim.set_controls(self.left, self.right, self.throttle if self.armed else 0.0)
+        sim.set_controls(self.surface1, self.surface2, self.throttle if self.armed else 0.0)
         if self.launch and self.armed:
             sim.hand_launch()
 

@@ -14,10 +14,11 @@ import math
 import numpy as np
 
 from uavmath.rotations import euler_to_quat, quat_to_euler
+from uavmath.surfaces import mix
 
 from .airframe import Airframe
 from .dynamics import Model
-from .state import I_LEFT, I_OMEGA, I_RIGHT, I_U, QUAT, RATES, VEL_BODY
+from .state import I_OMEGA, I_SURF1, I_SURF2, I_U, QUAT, RATES, VEL_BODY
 from .trim import TrimCondition, trimmed_point
 
 STATE_NAMES = ("u", "v", "w", "p", "q", "r", "roll", "pitch", "yaw")
@@ -58,7 +59,7 @@ def control_derivatives(af: Airframe, cond: TrimCondition) -> np.ndarray:
     tens of milliseconds, far faster than the airspeed loop it serves).
     """
     from .propulsion import steady_omega
-    from .servos import mix_elevons
+    from .servos import surface_layout
     result, model, x0, inp0 = trimmed_point(af, cond)
     y0 = np.array([*x0[VEL_BODY], *x0[RATES], *quat_to_euler(*x0[QUAT])])
     z = result.unknowns
@@ -66,7 +67,7 @@ def control_derivatives(af: Airframe, cond: TrimCondition) -> np.ndarray:
 
     def f(de: float, da: float, thr: float) -> np.ndarray:
         x = list(x0)
-        x[I_LEFT], x[I_RIGHT] = mix_elevons(de, da)
+        x[I_SURF1], x[I_SURF2] = mix(surface_layout(af), de, da)
         x[I_OMEGA] = steady_omega(af, thr, inp0.v_battery, x0[I_U], inp0.rho)
         return _euler_derivative(model, x, inp0._replace(throttle=thr), y0)
 

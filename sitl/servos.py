@@ -1,11 +1,15 @@
-"""Elevon servos: second-order response with rate and travel limits (values assumed, see airframe).
+"""Surface servos: second-order response with rate and travel limits (values assumed, see airframe).
 
 `servo_constants(af)` gathers one airframe's servo constants once; `accel` and `clamp` are the
 compiled kernels (see jit.py) the dynamics use; `servo_accel` and `clamp_servo` are one-offs.
+`surface_constants(af)` holds how the airframe's two surfaces unmix into elevator and aileron
+(its layout, uavmath.surfaces).
 """
 from __future__ import annotations
 
 from typing import NamedTuple
+
+from uavmath.surfaces import LAYOUTS, Layout, unmix_coefficients
 
 from .airframe import Airframe
 from .jit import jit
@@ -16,6 +20,22 @@ class ServoConstants(NamedTuple):
     damping: float     # 1/s
     rate_limit: float  # rad/s
     travel: float      # rad
+
+
+class SurfaceConstants(NamedTuple):
+    """de = ke1 s1 + ke2 s2, da = ka1 s1 + ka2 s2 for surface angles s1, s2: the layout's unmixing."""
+    ke1: float
+    ke2: float
+    ka1: float
+    ka2: float
+
+
+def surface_layout(af: Airframe) -> Layout:
+    return LAYOUTS[af.surface_layout]
+
+
+def surface_constants(af: Airframe) -> SurfaceConstants:
+    return SurfaceConstants(*unmix_coefficients(surface_layout(af)))
 
 
 def servo_constants(af: Airframe) -> ServoConstants:
@@ -57,12 +77,3 @@ def clamp_servo(af: Airframe, pos: float, rate: float) -> tuple[float, float]:
     """Apply travel and rate limits after an integration step."""
     return clamp(servo_constants(af), pos, rate)
 
-
-def mix_elevons(elevator: float, aileron: float) -> tuple[float, float]:
-    """(left, right) surface angles from elevator and aileron angles (rad)."""
-    return elevator + aileron, elevator - aileron
-
-
-def unmix_elevons(left: float, right: float) -> tuple[float, float]:
-    """(elevator, aileron) from the two surface angles: the paper's de and da."""
-    return 0.5 * (left + right), 0.5 * (left - right)

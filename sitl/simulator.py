@@ -24,8 +24,8 @@ from .battery import terminal_voltage
 from .dynamics import Aux, Inputs, derivative, integrate, model_constants
 from .ground import crash_reason, resting_depth
 from .sensors import Sensors
-from .state import (I_CHARGE, I_LEFT_RATE, I_OMEGA, I_P, I_PD, I_Q, I_Q0, I_Q1, I_Q2, I_Q3, I_R,
-                    I_RIGHT_RATE, I_U, I_V, I_W, N_STATE, POS, QUAT, RATES, VEL_BODY)
+from .state import (I_CHARGE, I_OMEGA, I_P, I_PD, I_Q, I_Q0, I_Q1, I_Q2, I_Q3, I_R, I_SURF1_RATE,
+                    I_SURF2_RATE, I_U, I_V, I_W, N_STATE, POS, QUAT, RATES, VEL_BODY)
 from .wind import WindModel
 
 DEFAULT_HOME = Home(23.1586, 113.3540, 20.0)  # South China Agricultural University, Guangzhou
@@ -85,7 +85,7 @@ class Simulator:
         # One rng per consumer, derived from the seed, so enabling turbulence does not change noise.
         self.sensors = Sensors(self.af, home, random.Random(f"{seed}/sensors"))
         self.wind = wind or WindModel(random.Random(f"{seed}/wind"))
-        self.left_cmd = self.right_cmd = self.throttle = 0.0
+        self.surf1_cmd = self.surf2_cmd = self.throttle = 0.0
         self.crashed = False
         # Until the throw the thrower holds the wing still: resting unheld in a stiff breeze it
         # would lift a wingtip and cartwheel, which is not how a hand-launched aircraft waits.
@@ -107,16 +107,17 @@ class Simulator:
     def time_s(self) -> float:
         return self.steps * self.dt
 
-    def set_controls(self, left: float, right: float, throttle: float) -> None:
-        """Normalised commands: elevons -1..1 of full travel (positive trailing edge down), throttle 0..1.
+    def set_controls(self, surface1: float, surface2: float, throttle: float) -> None:
+        """Normalised commands: the airframe's surfaces 1 and 2 (servos.layout; elevons: left, right)
+        -1..1 of full travel (positive trailing edge down), throttle 0..1.
         Non-finite values are refused and the previous commands kept."""
-        if not math.isfinite(left + right + throttle):  # one test per exchange; name it only then
-            for name, v in (("left", left), ("right", right), ("throttle", throttle)):
+        if not math.isfinite(surface1 + surface2 + throttle):  # one test per exchange; name it only then
+            for name, v in (("surface1", surface1), ("surface2", surface2), ("throttle", throttle)):
                 if not math.isfinite(v):
                     raise ValueError(f"control {name} = {v!r} is not finite")
         t = self.af.servo_travel
-        self.left_cmd = max(-1.0, min(1.0, left)) * t
-        self.right_cmd = max(-1.0, min(1.0, right)) * t
+        self.surf1_cmd = max(-1.0, min(1.0, surface1)) * t
+        self.surf2_cmd = max(-1.0, min(1.0, surface2)) * t
         self.throttle = max(0.0, min(1.0, throttle))
 
     def hand_launch(self) -> bool:
@@ -177,7 +178,7 @@ class Simulator:
         x[I_V] += wv
         x[I_W] += ww
         t = self.af.servo_travel
-        self.set_controls(inp.left_cmd / t, inp.right_cmd / t, inp.throttle)
+        self.set_controls(inp.surf1_cmd / t, inp.surf2_cmd / t, inp.throttle)
         self.held = False
         self.x = x
         self._state_changed()
@@ -208,7 +209,7 @@ class Simulator:
         """Inputs' fields as a plain tuple (what the compiled integrator takes)."""
         # An empty pack delivers nothing: the throttle has no effect.
         thr = self.throttle if env[0] > 0.0 else 0.0
-        return (self.left_cmd, self.right_cmd, thr, *env)  # floats: set_controls makes them so
+        return (self.surf1_cmd, self.surf2_cmd, thr, *env)  # floats: set_controls makes them so
 
     def _evaluate(self) -> Aux:
         return derivative(self.model, tuple(map(float, self.x)), self._inputs())[1]
@@ -266,7 +267,7 @@ class Simulator:
         if reason is not None:
             self.crashed = True
             self.crash_reason = f"t={self.time_s:.2f} s: {reason}"
-            for i in (I_U, I_V, I_W, I_P, I_Q, I_R, I_OMEGA, I_LEFT_RATE, I_RIGHT_RATE):
+            for i in (I_U, I_V, I_W, I_P, I_Q, I_R, I_OMEGA, I_SURF1_RATE, I_SURF2_RATE):
                 x[i] = 0.0
             self._state_changed()
 

@@ -13,9 +13,11 @@ I_PN, I_PE, I_PD = 0, 1, 2
 I_U, I_V, I_W = 3, 4, 5
 I_Q0, I_Q1, I_Q2, I_Q3 = 6, 7, 8, 9
 I_P, I_Q, I_R = 10, 11, 12
-# Actuators and power: elevon angles (rad) and rates (rad/s), motor speed (rad/s), charge drawn (A h).
-I_LEFT, I_LEFT_RATE = 13, 14
-I_RIGHT, I_RIGHT_RATE = 15, 16
+# Actuators and power: the two control surfaces' angles (rad) and rates (rad/s), surface 1 and 2 of
+# the airframe's layout (servos.layout: for the elevon layout left and right), motor speed (rad/s),
+# charge drawn (A h).
+I_SURF1, I_SURF1_RATE = 13, 14
+I_SURF2, I_SURF2_RATE = 15, 16
 I_OMEGA = 17
 I_CHARGE = 18
 N_STATE = 19

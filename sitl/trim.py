@@ -16,13 +16,14 @@ from scipy.optimize import least_squares
 from uavmath.atmosphere import isa
 from uavmath.constants import STANDARD_GRAVITY
 from uavmath.rotations import euler_to_quat
+from uavmath.surfaces import mix
 
 from .airframe import Airframe
 from .aerodynamics import coefficients
 from .battery import terminal_voltage
 from .dynamics import Inputs, Model
-from .servos import mix_elevons
-from .state import I_CHARGE, I_LEFT, I_OMEGA, I_P, I_PD, I_Q, I_R, I_RIGHT, I_U, I_V, I_W, N_STATE, QUAT
+from .servos import surface_layout
+from .state import I_CHARGE, I_OMEGA, I_P, I_PD, I_Q, I_R, I_SURF1, I_SURF2, I_U, I_V, I_W, N_STATE, QUAT
 
 TRIM_ALTITUDE_AGL = 100.0  # m: clear of the ground; density is taken at home altitude + this
 
@@ -111,12 +112,12 @@ def trim_state(af: Airframe, cond: TrimCondition, z) -> tuple[list[float], Input
     x[I_P] = -psi_dot * math.sin(theta)
     x[I_Q] = psi_dot * math.sin(phi) * math.cos(theta)
     x[I_R] = psi_dot * math.cos(phi) * math.cos(theta)
-    left, right = mix_elevons(de, da)
-    x[I_LEFT], x[I_RIGHT] = left, right
+    s1, s2 = mix(surface_layout(af), de, da)
+    x[I_SURF1], x[I_SURF2] = s1, s2
     x[I_OMEGA] = omega
     x[I_CHARGE] = (1.0 - cond.battery_charge) * af.batt_C
     _, _, rho = isa(cond.altitude_amsl)
-    return x, Inputs(left, right, thr, 0.0, 0.0, 0.0, 0.0, rho)
+    return x, Inputs(s1, s2, thr, 0.0, 0.0, 0.0, 0.0, rho)
 
 
 def _with_voltage(af: Airframe, model: Model, x, inp: Inputs) -> Inputs:
@@ -169,8 +170,9 @@ def trim(af: Airframe, cond: TrimCondition) -> TrimResult:
     if not 0.0 <= thr <= 1.0:
         problems.append(f"needs throttle {thr:.2f}, outside 0..1")
     travel = af.servo_travel
-    if abs(de) + abs(da) > travel:
-        problems.append(f"needs {math.degrees(abs(de) + abs(da)):.1f} deg of elevon, travel is {math.degrees(travel):.1f}")
+    needed = max(map(abs, mix(surface_layout(af), de, da)))  # the surface that moves most
+    if needed > travel:
+        problems.append(f"needs {math.degrees(needed):.1f} deg of surface, travel is {math.degrees(travel):.1f}")
     if alpha > af.alpha_stall:
         problems.append(f"alpha {math.degrees(alpha):.1f} deg is past the stall ({math.degrees(af.alpha_stall):.1f})")
     p_motor = thr * prop.motor_current / af.esc_efficiency * inp.v_battery

@@ -79,6 +79,9 @@ def _broken(mutate):
     (lambda d: d["geometry"]["b"].update(value=1.2), "disagrees with b^2/S"),
     (lambda d: d["servos"]["travel"].pop("assumed"), "needs a 'source'"),
     (lambda d: d["aero_model"]["CDde_form"].update(value="cubic"), "expected one of"),
+    (lambda d: d["servos"]["layout"].update(value="canard"),
+     "servos.layout = 'canard'; expected one of elevon, conventional"),
+    (lambda d: d["servos"].pop("layout"), "missing key servos.layout"),
 ])
 def test_refuses_bad_files_naming_key_and_file(mutate, message):
     with pytest.raises(AirframeError) as e:

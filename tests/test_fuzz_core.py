@@ -125,14 +125,14 @@ def test_hil_link_ends_survive_hostile_frames():
             continue
         ap_link.receive(f)
         for cmd in sim_link.receive(f):
-            assert all(math.isfinite(v) for v in (cmd.left, cmd.right, cmd.throttle))
+            assert all(math.isfinite(v) for v in (cmd.surface1, cmd.surface2, cmd.throttle))
         b = ap_link.ap.battery
         assert all(math.isfinite(v) for v in (b.voltage, b.current, b.consumed_mah, b.remaining))
         if ap_link.ap.state is not None:
             s = ap_link.ap.state
             assert all(math.isfinite(v) for v in (*s.pos, *s.vel, s.roll, s.pitch, s.yaw, s.airspeed)), s
             act = ap_link.ap.step(ap_link._t())
-            assert all(math.isfinite(v) for v in (act.left, act.right, act.throttle)), act
+            assert all(math.isfinite(v) for v in (act.servo1, act.servo2, act.throttle)), act
     assert ap_link.bad_frames > 100 and sim_link.bad_frames > 100
 
 
@@ -180,7 +180,7 @@ def test_non_finite_command_parameters_are_refused_or_harmless(cmd, params, as_i
     for _ in range(3):  # what was accepted flies with finite commands
         ls.step()
     act = ls.ap.step(ls.sim.time_s)
-    assert all(math.isfinite(v) for v in (act.left, act.right, act.throttle)), (cmd, p)
+    assert all(math.isfinite(v) for v in (act.servo1, act.servo2, act.throttle)), (cmd, p)
     if not hub.ap.armed or hub.ap.mode not in (10,):  # put it back to a known state for the next case
         hub.ap.set_mode(10)
         hub.ap.arm(force=True)

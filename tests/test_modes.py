@@ -111,7 +111,7 @@ def test_manual_passes_the_sticks_to_the_elevons_and_fbwa_asks_for_the_limits():
     assert ap.set_mode(M.MANUAL)[0] and ap.arm()[0]
     ap.set_stick(0.0, 0.0, -1.0, 0.5)  # full nose-down stick: both trailing edges fully down
     act = ap.step(0.02)
-    assert (act.left, act.right, act.throttle) == (1.0, 1.0, 0.5)
+    assert (act.servo1, act.servo2, act.throttle) == (1.0, 1.0, 0.5)
     assert ap.set_mode(M.FBWA)[0]
     ap.set_stick(0.0, 1.0, 1.0, 0.5)  # full right roll and nose-up stick
     ap.step(0.04)
@@ -130,7 +130,7 @@ def test_a_new_mode_is_one_class_in_the_registry(monkeypatch):
     assert ap.set_mode(99) == (True, "HOLD") and ap.arm()[0]
     act = ap.step(0.02)
     travel = ap.params.si("SERVO_TRAVEL")
-    assert (act.left, act.right, act.throttle) == pytest.approx((0.1 / travel, -0.1 / travel, 0.3))
+    assert (act.servo1, act.servo2, act.throttle) == pytest.approx((0.1 / travel, -0.1 / travel, 0.3))
 
 
 def test_parse_mode_takes_names_in_any_case_and_numbers():

@@ -5,7 +5,7 @@ import statistics
 
 import pytest
 
-from sitl.dynamics import I_LEFT
+from sitl.dynamics import I_SURF1
 from sitl.simulator import Simulator
 from sitl.wind import WindModel
 from uavmath.geodesy import geodetic_to_ned
@@ -27,7 +27,7 @@ def test_hand_launch_then_trimmed_controls_fly(af):
     sim = Simulator(af)
     trim_sim = Simulator(af)
     trim_sim.start_in_trim(14.0)
-    left, right, thr = (trim_sim.left_cmd / af.servo_travel, trim_sim.right_cmd / af.servo_travel,
+    left, right, thr = (trim_sim.surf1_cmd / af.servo_travel, trim_sim.surf2_cmd / af.servo_travel,
                         trim_sim.throttle)
     sim.set_controls(left, right, 0.8)
     sim.advance(1.0)
@@ -55,7 +55,7 @@ def test_falling_from_height_is_a_crash_with_a_reason(af):
 def test_gentle_belly_landing_survives(af):
     sim = Simulator(af)
     sim.start_in_trim(12.0, altitude_agl=0.3)
-    sim.set_controls(sim.left_cmd / af.servo_travel, sim.right_cmd / af.servo_travel, 0.0)
+    sim.set_controls(sim.surf1_cmd / af.servo_travel, sim.surf2_cmd / af.servo_travel, 0.0)
     sim.advance(8.0)
     t = sim.truth()
     assert not t.crashed, t.crash_reason
@@ -79,12 +79,12 @@ def test_servo_rate_and_travel_limits(af):
     sim = Simulator(af)
     sim.start_in_trim(18.0)
     sim.set_controls(1.0, 1.0, 0.5)
-    start = sim.x[I_LEFT]
+    start = sim.x[I_SURF1]
     sim.advance(0.02)
-    assert sim.x[I_LEFT] - start <= af.servo_rate_limit * 0.02 + 1e-9
+    assert sim.x[I_SURF1] - start <= af.servo_rate_limit * 0.02 + 1e-9
     sim.advance(1.0)
-    assert sim.x[I_LEFT] == pytest.approx(af.servo_travel, abs=1e-3)
-    assert sim.x[I_LEFT] <= af.servo_travel
+    assert sim.x[I_SURF1] == pytest.approx(af.servo_travel, abs=1e-3)
+    assert sim.x[I_SURF1] <= af.servo_travel
 
 
 def test_battery_drains_and_sags(af):

@@ -6,7 +6,7 @@
 
 Seven loops, one PID class. Elevator follows the paper's sign (positive = trailing edge down,
 nose down), so the pitch-rate loop's "nose up" output is negated. Aileron is positive for a right
-roll. The two are mixed onto the elevons by `mix_elevons` (the one place the mixing lives).
+roll. The vehicle mixes the two onto its output channels (uavmath.surfaces, control/mixer.py).
 Every gain and limit comes in through `LoopGains` and `Limits`, built from the parameter table.
 """
 from __future__ import annotations
@@ -39,7 +39,7 @@ class LoopGains:
 
 @dataclass(frozen=True)
 class Limits:
-    surface: float           # rad, elevon travel available to each of elevator and aileron
+    surface: float           # rad, surface travel available to each of elevator and aileron
     roll: float              # rad, bank limit
     pitch_max: float         # rad
     pitch_min: float         # rad (negative)
@@ -59,17 +59,6 @@ class Surfaces:
     elevator: float  # rad, + nose down
     aileron: float   # rad, + roll right
     throttle: float  # 0..1
-
-
-def mix_elevons(elevator: float, aileron: float, travel: float) -> tuple[float, float]:
-    """Normalised (left, right) elevon commands, -1..1 of travel, from elevator and aileron angles.
-
-    Elevator has priority: when the sum exceeds the travel the aileron share is reduced.
-    """
-    e = max(-travel, min(travel, elevator))
-    room = travel - abs(e)
-    a = max(-room, min(room, aileron))
-    return (e + a) / travel, (e - a) / travel
 
 
 class StabilityController:

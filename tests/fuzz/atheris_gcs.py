@@ -94,7 +94,7 @@ def TestOneInput(data: bytes) -> None:
         if not (math.isfinite(v) and d.min <= v <= d.max):
             raise RuntimeError(f"parameter {name} = {v}")
     act = LS.ap.step(LS.sim.time_s)
-    if not all(math.isfinite(x) for x in (act.left, act.right, act.throttle)):
+    if not all(math.isfinite(x) for x in (act.servo1, act.servo2, act.throttle)):
         raise RuntimeError(f"non-finite actuators {act}")
 
 
