@@ -23,6 +23,7 @@ class ParamDef:
     description: str
     integer: bool = False
     si_scale: float = 1.0  # multiply the value by this to get SI (deg -> rad, % -> fraction)
+    read_only: bool = False  # calibration data that is what the simulated sensor is: PARAM_SET refused
 
 
 def _p(name, default, lo, hi, units, desc, integer=False, scale=1.0) -> ParamDef:
@@ -104,7 +105,7 @@ TABLE: tuple[ParamDef, ...] = (
     _p("FENCE_ENABLE", 1, 0, 1, "", "Geofence: 0 off, 1 on when a fence is stored", True),
     _p("FENCE_ACTION", 1, 0, 2, "", "Fence breach action: 0 report only, 1 RTL, 2 land", True),
     _p("FENCE_ALT_MAX", 120.0, 10, 1000, "m", "Maximum altitude above home"),
-    _p("ARMING_CHECK", 1, 0, 1, "", "Arming checks: 0 none (not advised), 1 all", True),
+    _p("ARMING_CHECK", 1, 0, (1 << 21) - 1, "", "Arming checks, AP_Arming's bits: 0 none (not advised), 1 all; else 16 INS/AHRS, 64 RC, 256 battery (the only ones this vehicle has; others are accepted and skip nothing)", True),
     # telemetry streams, ArduPlane's groups and defaults (autopilot/services/streams.py); a link
     # takes them when it starts (ArduPlane: reboot required), REQUEST_DATA_STREAM sets and saves them
     _p("SR0_EXT_STAT", 1, 0, 50, "Hz", "Stream rate of SYS_STATUS, POWER_STATUS, MISSION_CURRENT, GPS_RAW_INT, NAV_CONTROLLER_OUTPUT", True),
@@ -117,6 +118,72 @@ TABLE: tuple[ParamDef, ...] = (
     _p("SYSID_THISMAV", 1, 1, 255, "", "MAVLink system id of this vehicle", True),
     _p("SYSID_MYGCS", 255, 1, 255, "", "System id of the ground station whose heartbeat counts for the failsafe", True),
 )
+
+
+
+def _ro(name, default, units, desc, integer=False) -> ParamDef:
+    """A read-only row: calibration data, honestly what the simulated sensor is."""
+    return ParamDef(name, float(default), float(default), float(default), units, desc, integer, 1.0, True)
+
+
+def _rc_and_setup_rows() -> tuple[ParamDef, ...]:
+    """What QGroundControl's ArduPlane setup pages read (Radio, Flight Modes, Sensors, Power,
+    Safety): RC input (autopilot/rc_input.py), the mode switch, the throttle failsafe, and the
+    calibration data. Defaults as ArduPlane SITL ships them (Tools/autotest/default_params/plane.parm
+    over Parameters.cpp): RC1-8 calibrated 1000-2000 (RC3_TRIM 1000), RC9-16 the firmware's 1100-1900."""
+    rows = [
+        _p("RCMAP_ROLL", 1, 1, 16, "", "RC channel of the roll input", True),
+        _p("RCMAP_PITCH", 2, 1, 16, "", "RC channel of the pitch input", True),
+        _p("RCMAP_THROTTLE", 3, 1, 16, "", "RC channel of the throttle input", True),
+        _p("RCMAP_YAW", 4, 1, 16, "", "RC channel of the yaw (rudder) input", True),
+        _p("RC_OVERRIDE_TIME", 3.0, -1, 120, "s", "RC_CHANNELS_OVERRIDE lapses this long after it was sent: -1 never, 0 overrides ignored"),
+    ]
+    for n in range(1, 17):
+        lo, hi, trim = (1000, 2000, 1000 if n == 3 else 1500) if n <= 8 else (1100, 1900, 1500)
+        rows += [
+            _p(f"RC{n}_MIN", lo, 800, 2200, "PWM", f"RC channel {n} minimum PWM", True),
+            _p(f"RC{n}_MAX", hi, 800, 2200, "PWM", f"RC channel {n} maximum PWM", True),
+            _p(f"RC{n}_TRIM", trim, 800, 2200, "PWM", f"RC channel {n} centre PWM (a stick's zero)", True),
+            _p(f"RC{n}_REVERSED", 0, 0, 1, "", f"RC channel {n} reversed: 0 normal, 1 reversed", True),
+            # ArduPlane's init_rc_in sets a default dead zone of 30 on its roll, pitch, throttle, rudder
+            _p(f"RC{n}_DZ", 30 if n <= 4 else 0, 0, 200, "PWM", f"RC channel {n} dead zone about TRIM (throttle: above MIN)", True),
+            _p(f"RC{n}_OPTION", 0, 0, 0, "", f"RC channel {n} auxiliary function: 0 only (do nothing); this vehicle has none of ArduPilot's", True),
+        ]
+    rows += [
+        _p("FLTMODE_CH", 8, 1, 16, "", "RC channel of the flight-mode switch (six PWM bands, FLTMODE1..6)", True),
+        *(_p(f"FLTMODE{i}", m, 0, 25, "", f"Flight mode of switch position {i} (ArduPlane's mode numbers)", True)
+          for i, m in enumerate((10, 11, 12, 5, 2, 0), start=1)),
+        _p("THR_FAILSAFE", 1, 0, 1, "", "RC failsafe (throttle PWM below THR_FS_VALUE, or no RC for 1 s) once RC input has been seen: 0 off, 1 on", True),
+        _p("THR_FS_VALUE", 950, 925, 2200, "PWM", "Throttle-channel PWM at or below which the RC failsafe starts", True),
+        _p("FS_SHORT_ACTN", 0, 0, 3, "", "RC short failsafe: 0 CIRCLE from manual modes (AUTO, GUIDED, LOITER carry on), 1 CIRCLE, 2 FBWA, 3 none", True),
+        # Calibration data. The compass: the simulated magnetometer reads the field less ArduPilot
+        # SITL's hard-iron offset SIM_MAG1_OFS (5, 13, -18) mGauss, which COMPASS_OFS adds back
+        # (as ArduPilot SITL writes it) in the field the vehicle reports (RAW_IMU).
+        _ro("COMPASS_DEV_ID", 97539, "", "Compass 1 device id (ArduPilot SITL's)", True),
+        _ro("COMPASS_DEV_ID2", 0, "", "Compass 2 device id: none simulated", True),
+        _ro("COMPASS_DEV_ID3", 0, "", "Compass 3 device id: none simulated", True),
+        _ro("COMPASS_USE", 1, "", "Compass 1 used (ArduPilot's default); heading is the simulator's truth (AHRS_EKF_TYPE 10)", True),
+        _ro("COMPASS_USE2", 1, "", "Compass 2 used (ArduPilot's default; there is none)", True),
+        _ro("COMPASS_USE3", 1, "", "Compass 3 used (ArduPilot's default; there is none)", True),
+        _p("COMPASS_OFS_X", 5, -3000, 3000, "mGauss", "Compass 1 offset added to its reading (RAW_IMU); 5 cancels the simulator's hard iron"),
+        _p("COMPASS_OFS_Y", 13, -3000, 3000, "mGauss", "Compass 1 offset added to its reading (RAW_IMU); 13 cancels the simulator's hard iron"),
+        _p("COMPASS_OFS_Z", -18, -3000, 3000, "mGauss", "Compass 1 offset added to its reading (RAW_IMU); -18 cancels the simulator's hard iron"),
+        *(_ro(f"COMPASS_OFS{k}_{a}", 0, "mGauss", f"Compass {k} offset: none simulated") for k in (2, 3) for a in "XYZ"),
+        _ro("COMPASS_DEC", 0, "rad", "Declination: 0, as ArduPilot's COMPASS_AUTODEC leaves it unset; not used, heading is the truth"),
+        # The accelerometer and gyro: ArduPilot SITL's nominal calibration (its plane.parm: small
+        # offsets "so INS is recognised as being calibrated"); they act on the IMU reading the vehicle
+        # reports (RAW_IMU: (raw - offset) * scale). The simulator's seeded turn-on biases are not
+        # measured by any calibration here: the loops fly on the truth or the raw gyro.
+        *(_p(f"INS_ACCOFFS_{a}", 0.001, -3.5, 3.5, "m/s/s", f"Accelerometer {a} offset subtracted from its reading (RAW_IMU)") for a in "XYZ"),
+        *(_p(f"INS_ACCSCAL_{a}", 1.001, 0.8, 1.2, "", f"Accelerometer {a} scale applied to its reading (RAW_IMU)") for a in "XYZ"),
+        *(_p(f"INS_GYROFFS_{a}", 0.0, -0.5, 0.5, "rad/s", f"Gyro {a} offset subtracted from its reading (RAW_IMU)") for a in "XYZ"),
+        _ro("AHRS_ORIENTATION", 0, "", "Board orientation: 0 (none), the simulated IMU's axes are the body axes", True),
+        _ro("BATT_MONITOR", 4, "", "Battery monitor: 4, analog voltage and current (the simulator's BATTERY_STATUS), as ArduPilot SITL", True),
+    ]
+    return tuple(rows)
+
+
+TABLE += _rc_and_setup_rows()
 
 BY_NAME: dict[str, ParamDef] = {p.name: p for p in TABLE}
 assert len(BY_NAME) == len(TABLE), "duplicate parameter name"
@@ -162,6 +229,8 @@ class Params:
             raise ParamError(f"{name}: {value!r} is not a number") from None
         if not math.isfinite(v):
             raise ParamError(f"{name}: {v!r} is not finite")
+        if p.read_only and v != p.default:
+            raise ParamError(f"{name} is read-only: {p.description}"[:120])
         if not p.min <= v <= p.max:
             raise ParamError(f"{name}: {v:g} is outside [{p.min:g}, {p.max:g}] {p.units}".rstrip())
         if p.integer:
@@ -187,5 +256,6 @@ def markdown_table() -> str:
              "| name | default | min | max | units | description |", "| --- | --- | --- | --- | --- | --- |"]
     for p in TABLE:
         fmt = (lambda x: f"{int(x)}") if p.integer else (lambda x: f"{x:g}")
-        lines.append(f"| `{p.name}` | {fmt(p.default)} | {fmt(p.min)} | {fmt(p.max)} | {p.units} | {p.description} |")
+        desc = f"read-only: {p.description}" if p.read_only else p.description
+        lines.append(f"| `{p.name}` | {fmt(p.default)} | {fmt(p.min)} | {fmt(p.max)} | {p.units} | {desc} |")
     return "\n".join(lines) + "\n"

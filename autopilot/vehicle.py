@@ -24,13 +24,15 @@ from .fence import Fence, fence_message
 from .guidance.follower import PathFollower, cross_track_error
 from .mission import FENCE, MISSION, MissionItem, PlanStore
 from .modes.base import Mode
-from .navigator import MissionRunner, NavOutput, NavState, at_rest, on_ground
+from .navigator import LandTask, MissionRunner, NavOutput, NavState, at_rest, on_ground
 from .params import Params
+from .rc_input import RcInput
 
 # What the vehicle says when a failsafe acts, ArduPlane's words (AP_BattMonitor, Plane's events.cpp,
 # AC_Fence): tools that follow a flight from its STATUSTEXTs key on these.
 FAILSAFE_PREFIXES = {"Battery 1 is low": "battery low", "Battery 1 is critical": "battery critical",
-                     "GCS Failsafe On": "gcs lost"}
+                     "GCS Failsafe On": "gcs lost", "RC Short Failsafe On": "rc short",
+                     "RC Short Failsafe:": "rc short", "RC Long Failsafe On": "rc long"}
 FENCE_BREACH_SUFFIXES = (" fence breached", " fences breached")
 # Said when a landing has ended and the vehicle disarms itself (Plane::disarm_if_autoland_complete).
 LANDED_TEXT = "Auto disarmed"
@@ -53,6 +55,11 @@ def failsafe_kind(text: str) -> str | None:
 # stabilising loops every step (50 Hz): ArduPlane's schedule (navigate and the failsafe checks at
 # 10 Hz, stabilize in its 50 Hz fast loop). A command that changes what is flown re-plans at once.
 NAV_PERIOD_S = 0.1
+
+# ARMING_CHECK's bits (AP_Arming.h, ArduPilot 4.5) that this vehicle's checks fall under; the
+# others (baro 2, compass 4, GPS 8, parameters 32, voltage 128, airspeed 512, logging 1024, safety
+# switch 2048, GPS config 4096, system 8192, mission 16384 ...) are accepted and skip nothing.
+ARMING_CHECK_ALL, ARMING_CHECK_INS, ARMING_CHECK_RC, ARMING_CHECK_BATTERY = 1, 1 << 4, 1 << 6, 1 << 8
 
 
 @dataclass(frozen=True)
@@ -105,6 +112,10 @@ class Autopilot:
         self.stick_time: float | None = None
         self.airspeed_target: float | None = None  # DO_CHANGE_SPEED override
         self.failsafe: set[str] = set()
+        self.rc = RcInput()                       # RC_CHANNELS_OVERRIDE / MANUAL_CONTROL (rc_input.py)
+        self.rc_failsafe: str | None = None       # ArduPlane's failsafe.state for RC: "short", "long"
+        self._rc_fs_modes: tuple[int, int] | None = None  # (mode before, mode the short failsafe chose)
+        self._rc_fs_t = 0.0                       # failsafe.short_timer_ms
         self.landed_time: float | None = None
         self.touchdown = None                     # the land point of the landing that touched down
         self.throttle_suppressed = True           # until airborne (ArduPlane's throttle_suppressed)
@@ -154,18 +165,32 @@ class Autopilot:
 
     # --- commands ---------------------------------------------------------------------------
     def arming_problems(self) -> list[str]:
-        """Why the vehicle may not arm, each in AP_Arming's words (said as "Arm: <reason>")."""
+        """Why the vehicle may not arm, each in AP_Arming's words (said as "Arm: <reason>"): the
+        checks ARMING_CHECK enables (bit 1 all; ARMING_CHECK_BITS), and those ArduPlane always makes."""
         p, probs = self.params, []
-        if self.state is None:
-            probs.append("AHRS: not healthy")
-        if self.home is None:
-            probs.append("AHRS: waiting for home")
-        if self.battery_time is None:
-            probs.append("Battery 1 unhealthy")
-        elif self.battery.voltage < p["BATT_ARM_VOLT"]:
-            probs.append("Battery 1 below minimum arming voltage")
+        mask = int(p["ARMING_CHECK"])
+        def enabled(bit: int) -> bool:  # AP_Arming::check_enabled
+            return bool(mask & ARMING_CHECK_ALL or mask & bit)
+        if enabled(ARMING_CHECK_INS):  # AP_Arming_Plane::ins_checks: "AHRS: ..."
+            if self.state is None:
+                probs.append("AHRS: not healthy")
+            if self.home is None:
+                probs.append("AHRS: waiting for home")
+        if enabled(ARMING_CHECK_RC):  # AP_Arming::rc_calibration_checks, channels with input
+            for n in range(1, 17):
+                if not self.rc.has_override(n - 1, self._last_t or 0.0, p):
+                    continue
+                if p[f"RC{n}_MIN"] > p[f"RC{n}_TRIM"]:
+                    probs.append(f"RC{n}_MIN is greater than RC{n}_TRIM")
+                if p[f"RC{n}_MAX"] < p[f"RC{n}_TRIM"]:
+                    probs.append(f"RC{n}_MAX is less than RC{n}_TRIM")
+        if enabled(ARMING_CHECK_BATTERY):  # AP_Arming::battery_checks
+            if self.battery_time is None:
+                probs.append("Battery 1 unhealthy")
+            elif self.battery.voltage < p["BATT_ARM_VOLT"]:
+                probs.append("Battery 1 below minimum arming voltage")
         if (why := self.flight_mode.arming_problem(self)) is not None:
-            probs.append(why)
+            probs.append(why)  # (ArduPlane's mode checks have no bit: always made)
         return probs
 
     def arm(self, force: bool = False) -> tuple[bool, str]:
@@ -280,6 +305,7 @@ class Autopilot:
             self._note_new_mission()
         dt = 0.02 if self._last_t is None else min(max(t - self._last_t, 1e-3), 0.2)
         self._last_t = t
+        self._read_radio(t)
         st = self.state
         if st is None:
             return Actuators(0.0, 0.0, 0.0, False)
@@ -346,6 +372,8 @@ class Autopilot:
 
     # --- failsafes --------------------------------------------------------------------------
     def _failsafes(self, t: float) -> None:
+        self._read_mode_switch(t)
+        self._rc_failsafes(t)  # (ArduPlane's RC failsafe acts armed or not, flying or not)
         if not self.armed or self.state is None or on_ground(self.state):
             return
         self._fence_failsafe()
@@ -431,6 +459,87 @@ class Autopilot:
         if "gcs" in self.failsafe:
             self.failsafe.discard("gcs")
             self.say(mavlink.MAV_SEVERITY_WARNING, "GCS Failsafe Cleared")
+
+    # --- RC input (rc_input.py): the sticks, the mode switch, the RC failsafe ---------------------
+    def _read_radio(self, t: float) -> None:
+        """Plane::read_radio at the control rate (50 Hz), once RC override input has been seen:
+        the throttle failsafe's counter and the sticks the modes fly (trim, zero throttle, in
+        failsafe)."""
+        rc, p = self.rc, self.params
+        if not rc.has_had_override:
+            return
+        if (text := rc.update_failsafe(t, p)) is not None:
+            self.say(mavlink.MAV_SEVERITY_WARNING, text)
+        s = rc.sticks(t, p)
+        self.stick = (s.roll, s.pitch, s.throttle, s.yaw) if s is not None else (0.0, 0.0, 0.0, 0.0)
+        self.stick_time = t
+
+    def _read_mode_switch(self, t: float) -> None:
+        """RC_Channel::read_mode_switch: a new switch position changes the mode as a ground
+        station's request would (ArduPlane's set_mode_by_number with ModeReason::RC_COMMAND)."""
+        mode = self.rc.mode_switch(t, self.params)
+        if mode is not None and mode != self.mode:
+            self.set_mode(mode)
+
+    def _in_landing(self) -> bool:
+        """Plane::failsafe_in_landing_sequence: flying a landing (or landed)."""
+        runner = self.runner
+        return self.landed_time is not None or (self.mode == M.AUTO and runner is not None
+                                                and isinstance(runner.task, LandTask))
+
+    def _failsafe_mode(self, mode: int) -> None:
+        """Plane::set_mode from a failsafe: refused (no position) it leaves the mode as it is."""
+        if self.mode != mode and M.MODES[mode].refusal(self) is None:
+            self.enter_mode(mode)
+
+    def _rc_failsafes(self, t: float) -> None:
+        """Plane::check_short_failsafe and check_long_failsafe, ArduPlane's words (events.cpp)."""
+        rc, p = self.rc, self.params
+        short_action = int(p["FS_SHORT_ACTN"])
+        if self.rc_failsafe is None and "gcs" not in self.failsafe and rc.failsafe and short_action != 3 \
+                and not self._in_landing():
+            self._rc_short_on(t, short_action)
+        if self.rc_failsafe == "short" and (not rc.failsafe or short_action == 3):
+            self.rc_failsafe = None
+            self.say(mavlink.MAV_SEVERITY_WARNING, "RC Short Failsafe Cleared")
+            if self._rc_fs_modes is not None and self.mode == self._rc_fs_modes[1]:
+                self.enter_mode(self._rc_fs_modes[0])
+                self.say(mavlink.MAV_SEVERITY_INFO, f"Flight mode {self.flight_mode.long_name} restored")
+            self._rc_fs_modes = None
+        if self.rc_failsafe != "long" and "gcs" not in self.failsafe and not self._in_landing():
+            since = self._rc_fs_t if self.rc_failsafe == "short" else rc.last_valid_t
+            if rc.failsafe and since is not None and t - since > p["FS_LONG_TIMEOUT"]:
+                self._rc_long_on()
+        elif self.rc_failsafe == "long" and not rc.failsafe:
+            self.rc_failsafe = None
+            self.say(mavlink.MAV_SEVERITY_WARNING, "RC Long Failsafe Cleared")
+
+    def _rc_short_on(self, t: float, action: int) -> None:
+        """Plane::rc_failsafe_short_on_event: CIRCLE (FBWA with FS_SHORT_ACTN 2) from the pilot's
+        modes, and from AUTO, GUIDED, LOITER unless FS_SHORT_ACTN is 0; the others carry on."""
+        self.rc_failsafe, self._rc_fs_t = "short", t
+        before = self.mode
+        target = M.FBWA if action == 2 else M.CIRCLE
+        if before in (M.MANUAL, M.STABILIZE, M.FBWA) or (
+                before in (M.AUTO, M.GUIDED, M.LOITER) and action != 0):
+            self._failsafe_mode(target)
+        if self.mode != before:
+            self._rc_fs_modes = (before, self.mode)
+            self.say(mavlink.MAV_SEVERITY_WARNING, f"RC Short Failsafe: switched to {self.flight_mode.long_name}")
+        else:
+            self.say(mavlink.MAV_SEVERITY_WARNING, "RC Short Failsafe On")
+
+    def _rc_long_on(self) -> None:
+        """Plane::failsafe_long_on_event for RC: overrides cleared; from the pilot's modes, CIRCLE,
+        LOITER and TAKEOFF, RTL (FS_LONG_ACTN 2: land); from AUTO and GUIDED, FS_LONG_ACTN."""
+        self.rc.clear_overrides()
+        self.rc_failsafe = "long"
+        action = int(self.params["FS_LONG_ACTN"])
+        if self.mode in (M.MANUAL, M.STABILIZE, M.FBWA, M.CIRCLE, M.LOITER, M.TAKEOFF):
+            self._failsafe_action(2 if action == 2 and self.home is not None else 1)
+        elif self.mode in (M.AUTO, M.GUIDED):
+            self._failsafe_action(action)
+        self.say(mavlink.MAV_SEVERITY_WARNING, f"RC Long Failsafe On: switched to {self.flight_mode.long_name}")
 
     def _failsafe_action(self, action: int) -> None:
         """0 carry on, 1 RTL, 2 land (the parameters' values). ArduPlane says nothing of its own

@@ -18,6 +18,9 @@ from uavmath.geodesy import Home, ned_to_geodetic
 
 from .airframe import Airframe
 
+# The magnetometer's hard-iron offset, ArduPilot SITL's SIM_MAG1_OFS (5, 13, -18) milligauss,
+# subtracted from the field as AP_Compass_SITL does (the autopilot's COMPASS_OFS adds it back).
+MAG_HARD_IRON_T = (5e-7, 13e-7, -18e-7)
 # Centred dipole of IGRF-13 at 2020: geomagnetic north pole and field at the equator.
 _DIPOLE_POLE_LAT, _DIPOLE_POLE_LON, _DIPOLE_B0 = 80.65, -72.68, 29.40e-6
 
@@ -99,9 +102,10 @@ class Sensors:
         accel = (fx + abx + an * n3, fy + aby + an * n4, fz + abz + an * n5)
         fn, fe, fd = self.field_ned
         r = dcm
-        mag = (r[0] * fn + r[3] * fe + r[6] * fd + mn * n6,
-               r[1] * fn + r[4] * fe + r[7] * fd + mn * n7,
-               r[2] * fn + r[5] * fe + r[8] * fd + mn * n8)
+        hx, hy, hz = MAG_HARD_IRON_T
+        mag = (r[0] * fn + r[3] * fe + r[6] * fd + mn * n6 - hx,
+               r[1] * fn + r[4] * fe + r[7] * fd + mn * n7 - hy,
+               r[2] * fn + r[5] * fe + r[8] * fd + mn * n8 - hz)
         temp, p_static, rho = isa(self.home.alt_m - pos_ned[2])
         p_abs = p_static + self.baro_bias + af.baro_noise * n9
         q_pitot = 0.5 * rho * u_rel * abs(u_rel)

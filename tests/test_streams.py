@@ -231,11 +231,12 @@ def test_rc_channels_report_the_stick_input_with_no_receiver():
     link = Link()
     [rc] = [m for m in link.command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_RC_CHANNELS)[1]
             if m.get_type() == "RC_CHANNELS"]
-    assert rc.chancount == 0 and rc.rssi == 255 and rc.chan1_raw == rc.chan3_raw == 0
+    assert rc.chancount == 0 and rc.rssi == 0 and rc.chan1_raw == rc.chan3_raw == 0  # (ArduPilot's RSSI_TYPE 0)
     link.send(mav.MAVLink_rc_channels_override_message(1, 1, 1700, 1400, 1600, 65535, *[65535] * 4))
     [rc] = [m for m in link.command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_RC_CHANNELS)[1]
             if m.get_type() == "RC_CHANNELS"]
-    assert (rc.chancount, rc.chan1_raw, rc.chan2_raw, rc.chan3_raw, rc.chan4_raw) == (0, 1700, 1400, 1600, 1500)
+    # the raw PWM of each channel, as ArduPilot reports overrides; chan4's UINT16_MAX left it alone
+    assert (rc.chancount, rc.chan1_raw, rc.chan2_raw, rc.chan3_raw, rc.chan4_raw) == (0, 1700, 1400, 1600, 0)
 
 
 def test_the_truth_reported_as_arduplane_sitl_reports_it():
@@ -289,8 +290,9 @@ def test_raw_imu_and_scaled_pressure_report_the_readings_in_arduplanes_units():
     r = link.hub.sensors
     msgs = {m.get_type(): m for m in link.parse(link.s.stream(1e9))}
     imu, baro = msgs["RAW_IMU"], msgs["SCALED_PRESSURE"]
-    assert abs(imu.zacc - r.accel[2] * 1000 / 9.80665) <= 0.5 and imu.zacc < -900  # about -1 g at rest
-    assert abs(imu.xgyro - r.gyro[0] * 1000) <= 0.5 and abs(imu.xmag - r.mag[0] * 1e7) <= 0.5
+    # calibrated as ArduPilot's IMU reports it: (raw - INS_ACCOFFS) * INS_ACCSCAL, field + COMPASS_OFS
+    assert abs(imu.zacc - (r.accel[2] - 0.001) * 1.001 * 1000 / 9.80665) <= 0.5 and imu.zacc < -900  # about -1 g
+    assert abs(imu.xgyro - r.gyro[0] * 1000) <= 0.5 and abs(imu.xmag - (r.mag[0] * 1e7 + 5)) <= 0.5
     assert imu.time_usec == int(r.time_s * 1e6)
     assert abs(baro.press_abs - r.abs_pressure_pa / 100) < 1e-3 and 900 < baro.press_abs < 1100
     assert abs(baro.temperature - (r.temperature_k - 273.15) * 100) <= 0.5 and baro.temperature_press_diff == 0

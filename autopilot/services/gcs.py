@@ -259,17 +259,15 @@ class GcsSession:
         if kind == "REQUEST_DATA_STREAM":
             self._request_data_stream(msg)
             return []
-        if kind == "MANUAL_CONTROL":
-            ap.set_stick(ap.state_time or 0.0, msg.y / 1000.0, msg.x / 1000.0, msg.z / 1000.0, msg.r / 1000.0)
-            return []
-        if kind == "RC_CHANNELS_OVERRIDE":
-            def norm(pwm, centre=1500.0):
-                return None if pwm in (0, 65535, 65534) else (pwm - centre) / 500.0
-            roll, pitch = norm(msg.chan1_raw), norm(msg.chan2_raw)
-            thr = None if msg.chan3_raw in (0, 65535, 65534) else (msg.chan3_raw - 1000) / 1000.0
-            r0, p0, t0, y0 = ap.stick
-            ap.set_stick(ap.state_time or 0.0, r0 if roll is None else roll, p0 if pitch is None else -pitch,
-                         t0 if thr is None else thr, y0)
+        if kind in ("MANUAL_CONTROL", "RC_CHANNELS_OVERRIDE"):
+            # RC input (autopilot/rc_input.py), from our ground station only, as ArduPilot's
+            # handle_rc_channels_override and handle_manual_control ("Only accept control from our gcs")
+            if msg.get_srcSystem() == int(hub.params["SYSID_MYGCS"]):
+                t = ap.state_time or 0.0
+                if kind == "MANUAL_CONTROL":
+                    ap.rc.manual_control(t, msg.x, msg.y, msg.z, msg.r, hub.params)
+                else:
+                    ap.rc.override(t, [getattr(msg, f"chan{i}_raw", 0) for i in range(1, 19)], hub.params)
             return []
         return []
 

@@ -162,17 +162,13 @@ def send_power_status(link):
 
 @sender("RC_CHANNELS")
 def send_rc_channels(link):
-    """No RC receiver (chancount 0, RSSI unknown); channels 1-4 are the stick input the autopilot
-    flies on, from RC_CHANNELS_OVERRIDE or MANUAL_CONTROL (ArduPlane's RCMAP: roll, pitch,
-    throttle, yaw; pitch stick forward is a low PWM), as ArduPilot reports overrides. Before any
-    stick input every channel is 0, as ArduPilot's with no input."""
+    """GCS_MAVLINK::send_rc_channels with no receiver: each channel's PWM as RC input has set it
+    (RC_CHANNELS_OVERRIDE, MANUAL_CONTROL: autopilot/rc_input.py; 0 before any), chancount 0 (the
+    receiver's channel count) and RSSI 0 (AP_RSSI with RSSI_TYPE 0 reads 0, which ArduPilot sends;
+    MAVLink's "unknown" would be 255)."""
     ap = link.hub.ap
-    pwm = [0] * 18
-    if ap.stick_time is not None:
-        roll, pitch, throttle, yaw = ap.stick
-        pwm[:4] = [round(1500 + 500 * roll), round(1500 - 500 * pitch), round(1000 + 1000 * throttle),
-                   round(1500 + 500 * max(-1.0, min(1.0, yaw)))]
-    return mavlink.MAVLink_rc_channels_message(_time_ms(ap), 0, *pwm, 255)
+    pwm = list(ap.rc.radio_in) + [0, 0]
+    return mavlink.MAVLink_rc_channels_message(_time_ms(ap), 0, *pwm, 0)
 
 
 @sender("AHRS")
@@ -308,9 +304,11 @@ def send_raw_imu(link):
     r = link.hub.sensors
     if r is None:
         return None
-    acc = [_int16(a * 1000.0 / STANDARD_GRAVITY) for a in r.accel]
-    gyro = [_int16(g * 1000.0) for g in r.gyro]
-    mag = [_int16(m * 1e7) for m in r.mag]  # tesla -> milligauss
+    p = link.hub.params  # the calibration (autopilot/params.py): (raw - offset) * scale, compass + offset
+    acc = [_int16((a - p[f"INS_ACCOFFS_{x}"]) * p[f"INS_ACCSCAL_{x}"] * 1000.0 / STANDARD_GRAVITY)
+           for a, x in zip(r.accel, "XYZ")]
+    gyro = [_int16((g - p[f"INS_GYROFFS_{x}"]) * 1000.0) for g, x in zip(r.gyro, "XYZ")]
+    mag = [_int16(m * 1e7 + p[f"COMPASS_OFS_{x}"]) for m, x in zip(r.mag, "XYZ")]  # tesla -> milligauss
     return mavlink.MAVLink_raw_imu_message(int(r.time_s * 1e6), *acc, *gyro, *mag, 0,
                                            _int16((r.temperature_k - 273.15) * 100))
 
