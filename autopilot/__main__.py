@@ -28,6 +28,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="MAVLink 2 signing key: 32 raw bytes, 64 hex digits, or a passphrase (SHA-256, as "
                          "MAVProxy's 'signing setup'). Unsigned writes are then refused. Without it, a key set "
                          "by SETUP_SIGNING is kept in STATE_DIR/signing.key")
+    ap.add_argument("--no-logs", action="store_true",
+                    help="write no onboard logs (by default each armed flight writes STATE_DIR/logs/NNNNNNNN.BIN, "
+                         "as ArduPilot SITL's logs/)")
     ap.add_argument("-v", "--verbose", action="store_true")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
@@ -52,7 +55,7 @@ def main(argv: list[str] | None = None) -> int:
     from .process import run
     try:
         return run(sim, gcs, params, plans, args.stats, key, args.signing_key is not None,
-                   state / "signing.state")
+                   state / "signing.state", None if args.no_logs else state / "logs")
     except StoreError as e:
         print(f"uav-autopilot: error: --signing-key: {e}", file=sys.stderr)
         return 2

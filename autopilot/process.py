@@ -31,7 +31,9 @@ from uavlink.endpoints import TcpServer, UdpEndpoint
 from uavlink.lifetime import watch_parent
 from uavlink.urls import Url
 
+from .flight_log import FlightLogger
 from .hil import HilLink
+from .log_store import LogStore
 from .mission import PlanStore
 from .params import Params
 from .persistence import (StoreError, load_params, load_plans, load_signing_key, load_signing_state, save_params,
@@ -52,10 +54,12 @@ LOGGED_INTERNAL_ERRORS = 10  # tracebacks beyond these are only counted: a flood
 class AutopilotProcess:
     def __init__(self, sim_url: Url, gcs_urls: list[Url], params_path: Path | None, plans_path: Path | None,
                  key_path: Path | None = None, key_fixed: bool = False,
-                 signing_state_path: Path | None = None) -> None:
+                 signing_state_path: Path | None = None, log_dir: Path | None = None) -> None:
         """`key_path`: the signing key file; `key_fixed`: it was given as --signing-key (it must be
         good, and MAVLink cannot change it); otherwise it is where SETUP_SIGNING keeps a key.
-        `signing_state_path`: where the signing timestamp and replay table outlive a restart."""
+        `signing_state_path`: where the signing timestamp and replay table outlive a restart.
+        `log_dir`: where each armed flight's onboard log (DataFlash .BIN) is written and served
+        from (None: no onboard logs)."""
         self.params_path, self.plans_path, self.key_path = params_path, plans_path, key_path
         params, plans, problems = self._load()
         key, key_problem = self._load_key(key_fixed)
@@ -67,7 +71,9 @@ class AutopilotProcess:
         self._next_signing_save = now + SIGNING_SAVE_S
         self.hub = VehicleHub(self.ap, now, on_param_set=self._save_params,
                               on_plans_changed=lambda kind: self._save_plans(), signing=self.signing,
-                              on_signing_key=self._save_key, on_input_dropped=self._gcs_input_dropped)
+                              on_signing_key=self._save_key, on_input_dropped=self._gcs_input_dropped,
+                              logs=LogStore(log_dir) if log_dir is not None else None)
+        self.flight_log = FlightLogger(self.ap, self.hub.logs) if log_dir is not None else None
         for short, text in problems + ([key_problem] if key_problem else []):
             self.hub.problem_at_boot(mavlink.MAV_SEVERITY_ERROR, short)
             log.error(text)
@@ -194,6 +200,8 @@ class AutopilotProcess:
             self.last_hil_wall = now
             t = self.hil._t()
             act = self.ap.step(t)
+            if self.flight_log is not None:  # buffered: a file write only every CHUNK_BYTES
+                self.flight_log.step(t, act, self.hil.last_sensor)
             self.hub.actuators = act
             self.hub.take_hil(None, self.hil.last_sensor)  # RAW_IMU, SCALED_PRESSURE, VIBRATION
             self.hub.collect()
@@ -289,6 +297,8 @@ class AutopilotProcess:
                 pass
         for ep in self.endpoints + [self.hil_endpoint]:
             ep.close()
+        if self.flight_log is not None:
+            self.flight_log.close()  # stopped while armed: the log as far as it went
         self._save_signing()
 
     def _watchdogs(self, now: float) -> None:
@@ -333,7 +343,7 @@ def loop_stats(periods) -> dict:
 
 
 def run(sim_url: Url, gcs_urls: list[Url], params_path, plans_path, stats_path=None,
-        key_path=None, key_fixed: bool = False, signing_state_path=None) -> int:
+        key_path=None, key_fixed: bool = False, signing_state_path=None, log_dir=None) -> int:
     async def main() -> None:
         stop = asyncio.Event()
         loop = asyncio.get_running_loop()
@@ -341,7 +351,7 @@ def run(sim_url: Url, gcs_urls: list[Url], params_path, plans_path, stats_path=N
             loop.add_signal_handler(sig, stop.set)
         watcher = watch_parent(stop)  # noqa: F841 - kept: a task nobody holds may be collected
         proc = AutopilotProcess(sim_url, gcs_urls, params_path, plans_path, key_path, key_fixed,
-                                signing_state_path)
+                                signing_state_path, log_dir)
         await proc.run(stop)
         if stats_path is not None:
             import json

@@ -114,6 +114,7 @@ class Autopilot:
         self._nav_due = -math.inf                          # sim time of the next navigation
         self._mission_version = -1                         # the stored mission last looked at
         self._fence_override: tuple[bool, float] | None = None  # DO_FENCE_ENABLE: (on, FENCE_ENABLE then)
+        self.on_text = None  # called with (severity, text) for each event: the onboard log's MSG
         self._configure()
 
     # --- configuration ---------------------------------------------------------------------
@@ -130,6 +131,8 @@ class Autopilot:
 
     def say(self, severity: int, text: str) -> None:
         self.events.append((severity, text[:50]))
+        if self.on_text is not None:
+            self.on_text(severity, text[:50])
 
     # --- inputs -----------------------------------------------------------------------------
     def set_state(self, state: NavState) -> None:

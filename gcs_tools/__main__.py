@@ -467,6 +467,23 @@ def watch(args) -> int:
     return logs.watch(args.connect, args.once, args.key)
 
 
+@subcommand("logs", "the vehicle's onboard logs (DataFlash .BIN): list them, download one",
+            arg("action", choices=["list", "download"]), arg("id", nargs="?", type=int, help="log id (download)"),
+            arg("file", nargs="?", help="where to write it (download)"), CONNECT, JSON)
+@_reported
+def logs(args) -> int:
+    from . import logs as onboard
+    if args.action == "download" and (args.id is None or args.file is None):
+        raise ValueError("download needs a log id and a file: uav-gcs logs download ID FILE")
+    c = _client(args)
+    try:
+        if args.action == "list":
+            return onboard.onboard_list(c, args.json)
+        return onboard.onboard_download(c, args.id, args.file)
+    finally:
+        c.close()
+
+
 # --- many flights ---------------------------------------------------------------------------------
 
 @subcommand("regress", "fly every mission in a directory against its expectations; a table",

@@ -228,3 +228,67 @@ class Client:
         if ack is None:
             raise ClientError("no MISSION_ACK for the clear")
         return ack.type
+
+    # --- onboard logs (LOG_REQUEST_LIST / LOG_REQUEST_DATA, as MAVProxy's `log list`, `log download`) ---
+    def log_list(self, timeout: float = 10.0) -> list:
+        """The vehicle's LOG_ENTRY messages (id, num_logs, last_log_num, time_utc, size), by id;
+        empty when it has no logs (its one entry then has id 0)."""
+        entries: dict[int, object] = {}
+        deadline = time.monotonic() + timeout
+        total = None
+        while time.monotonic() < deadline and (total is None or len(entries) < total):
+            self.m.mav.log_request_list_send(*self.target, 0, 0xFFFF)
+            while True:
+                msg = self.wait("LOG_ENTRY", self.retry_s)
+                if msg is None:
+                    break
+                total = msg.num_logs
+                if msg.id == 0 and msg.num_logs == 0:
+                    return []
+                entries[msg.id] = msg
+                if len(entries) >= total:
+                    break
+        if total is None or len(entries) < total:
+            raise ClientError(f"log list incomplete: {len(entries)} of {total}")
+        return [entries[k] for k in sorted(entries)]
+
+    def log_download(self, log_id: int, size: int, timeout: float = 120.0, progress=None) -> bytes:
+        """Log `log_id`'s `size` bytes, asking again for what did not arrive (as MAVProxy fills gaps),
+        then LOG_REQUEST_END."""
+        chunks: dict[int, bytes] = {}
+        have = 0
+        deadline = time.monotonic() + timeout
+        missing = [(0, size)] if size else []
+        while missing and time.monotonic() < deadline:
+            ofs, count = missing[0]
+            self.m.mav.log_request_data_send(*self.target, log_id, ofs, count)
+            while True:
+                msg = self.wait("LOG_DATA", self.retry_s, cond=lambda m: m.id == log_id)
+                if msg is None:
+                    break
+                if msg.ofs not in chunks and msg.count:
+                    chunks[msg.ofs] = bytes(msg.data[:msg.count])
+                    have += msg.count
+                    if progress is not None:
+                        progress(have, size)
+                if msg.count < 90 or msg.ofs + msg.count >= ofs + count:
+                    break
+            missing = self._log_gaps(chunks, size)
+        self.m.mav.log_request_end_send(*self.target)
+        if missing:
+            raise ClientError(f"log {log_id} download incomplete: {have} of {size} bytes")
+        return b"".join(chunks[k] for k in sorted(chunks))
+
+    @staticmethod
+    def _log_gaps(chunks: dict[int, bytes], size: int) -> list[tuple[int, int]]:
+        gaps, at = [], 0
+        for ofs in sorted(chunks):
+            if ofs > at:
+                gaps.append((at, ofs - at))
+            at = max(at, ofs + len(chunks[ofs]))
+        if at < size:
+            gaps.append((at, size - at))
+        return gaps
+
+    def log_erase(self) -> None:
+        self.m.mav.log_erase_send(*self.target)

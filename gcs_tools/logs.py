@@ -1,4 +1,5 @@
-"""`uav-gcs record`, `plot` and `watch`: telemetry to a .tlog, a .tlog to a figure, a live view.
+"""`uav-gcs record`, `plot` and `watch`: telemetry to a .tlog, a .tlog to a figure, a live view;
+`uav-gcs logs list|download`: the vehicle's onboard DataFlash logs (.BIN) over LOG_* messages.
 
 Logs are .tlog as MAVProxy and QGroundControl write them (8-byte big-endian microsecond timestamp
 before each raw frame), written and read by pymavlink's mavutil, so mavlogdump.py reads them too.
@@ -143,3 +144,35 @@ def watch(connect: str, once: bool = False, signing_key: bytes | None = None) ->
                     return 0
     except KeyboardInterrupt:
         return 0
+
+
+# --- the vehicle's onboard logs -----------------------------------------------------------------
+
+def onboard_list(c: Client, as_json: bool = False) -> int:
+    """`uav-gcs logs list`: the vehicle's onboard logs, as MAVProxy's `log list` shows them."""
+    entries = c.log_list()
+    if as_json:
+        import json
+        print(json.dumps([{"id": e.id, "size": e.size, "time_utc": e.time_utc} for e in entries], indent=2))
+        return 0
+    if not entries:
+        print("no onboard logs")
+    for e in entries:
+        when = time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime(e.time_utc)) if e.time_utc else "-"
+        print(f"log {e.id:<4} {e.size:>10} bytes  {when} UTC")
+    return 0
+
+
+def onboard_download(c: Client, log_id: int, path: str) -> int:
+    """`uav-gcs logs download ID FILE`: one log (by its list id) to FILE (.BIN, for MAVExplorer
+    or mavlogdump.py)."""
+    entries = {e.id: e for e in c.log_list()}
+    if log_id not in entries:
+        raise ValueError(f"no log {log_id} on the vehicle (it has {sorted(entries) or 'none'})")
+    size = entries[log_id].size
+    t0 = time.monotonic()
+    data = c.log_download(log_id, size)
+    Path(path).write_bytes(data)
+    dt = time.monotonic() - t0
+    print(f"wrote {path}: log {log_id}, {len(data)} bytes in {dt:.1f} s ({len(data) / 1024 / max(dt, 1e-3):.0f} kB/s)")
+    return 0

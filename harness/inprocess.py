@@ -36,10 +36,11 @@ class Flight:
 def fly(items, params: Params | None = None, seed: int = 0, wind: tuple[float, float, float] = (0.0, 0.0, 0.0),
         max_s: float = 1800.0, sim: Simulator | None = None, battery_charge: float = 1.0,
         record: bool = True, stop_when=None, estimator: Estimator | None = None, fence=(),
-        rally=()) -> Flight:
+        rally=(), log_dir=None) -> Flight:
     """Upload `items`, arm in AUTO and fly until disarmed, crashed, `stop_when(lockstep)` is true or
     max_s of simulated time. wind = (speed m/s, from deg, W20 turbulence m/s); `estimator` is the
-    autopilot's (autopilot.estimation; by default the ground truth)."""
+    autopilot's (autopilot.estimation; by default the ground truth). `log_dir`: write the onboard
+    log (DataFlash .BIN) there, as the autopilot process does; by default none."""
     if sim is None:
         sim = simulator(seed, wind, battery_charge=battery_charge)
     ap = Autopilot(params or Params())
@@ -47,7 +48,7 @@ def fly(items, params: Params | None = None, seed: int = 0, wind: tuple[float, f
         problems = ap.plans.replace(kind, plan) if plan or kind == MISSION else []
         if problems:
             raise ValueError(f"{KIND_NAMES[kind]} refused: " + "; ".join(str(p) for p in problems))
-    ls = Lockstep(sim, ap, estimator=estimator)
+    ls = Lockstep(sim, ap, estimator=estimator, log_dir=log_dir)
     ls.record = record
     ls.run(1.0)
     ok, why = ap.set_mode(M.AUTO)
@@ -58,6 +59,8 @@ def fly(items, params: Params | None = None, seed: int = 0, wind: tuple[float, f
         raise RuntimeError(why)
     t0 = time.perf_counter()
     ls.run(max_s, until=lambda l: not l.ap.armed or l.sim.crashed or (stop_when is not None and stop_when(l)))
+    if ls.flight_log is not None:
+        ls.flight_log.close()  # a flight stopped while armed: its log as far as it went
     return Flight(ls, time.perf_counter() - t0, sim.time_s)
 
 

@@ -34,9 +34,10 @@ class Sample:
 
 class Lockstep:
     def __init__(self, sim: Simulator, autopilot: Autopilot, exchange_hz: float = 50.0,
-                 estimator: Estimator | None = None) -> None:
+                 estimator: Estimator | None = None, log_dir=None) -> None:
         """`estimator`: what the autopilot makes of the frames (autopilot.estimation; by default
-        the ground truth)."""
+        the ground truth). `log_dir`: write the onboard logs (DataFlash .BIN, one per armed
+        flight) there, as the autopilot process does in its state directory; by default none."""
         self.sim = sim
         self.ap = autopilot
         self.sim_link = SimLink()
@@ -47,6 +48,11 @@ class Lockstep:
         self.exchange_dt = steps * sim.dt
         self.log: list[Sample] = []
         self.record = True
+        self.flight_log = None
+        if log_dir is not None:
+            from autopilot.flight_log import FlightLogger
+            from autopilot.log_store import LogStore
+            self.flight_log = FlightLogger(autopilot, LogStore(log_dir))
 
     def step(self) -> None:
         sim, ap = self.sim, self.ap
@@ -54,6 +60,8 @@ class Lockstep:
         frames = self.sim_link.frames(truth, sim.sample_sensors(truth))
         if self.ap_link.receive(frames):
             act = ap.step(truth.time_s)
+            if self.flight_log is not None:
+                self.flight_log.step(truth.time_s, act, self.ap_link.last_sensor)
             for cmd in self.sim_link.receive(self.ap_link.actuator_frame(act)):
                 cmd.apply(sim)
         if self.record:

@@ -35,7 +35,7 @@ def uav_gcs():
 # mission files collected by the plugin are slow too. One list, so a new module is fast unless
 # it is named here (or marks itself with @pytest.mark.slow).
 SLOW_MODULES = {
-    "test_cli", "test_compare_paths", "test_docker", "test_e2e_mavproxy", "test_e2e_mavsdk", "test_e2e_persistence",
+    "test_cli", "test_compare_paths", "test_docker", "test_e2e_logs", "test_e2e_mavproxy", "test_e2e_mavsdk", "test_e2e_persistence",
     "test_e2e_pymavlink", "test_e2e_signing", "test_failsafes_lockstep", "test_fuzz", "test_link_drops",
     "test_lossy_link", "test_mission_check", "test_missions_lockstep", "test_montecarlo", "test_pytest_plugin",
     "test_security", "test_sim_link_loss", "test_soak", "test_trim_modes", "test_up",

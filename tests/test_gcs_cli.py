@@ -5,7 +5,7 @@ import pytest
 from gcs_tools.__main__ import SUBCOMMANDS, main
 
 ORDER = ["step-response", "tune", "compare-paths", "bench", "fly", "montecarlo", "mission", "param", "arm",
-         "disarm", "mode", "rtl", "takeoff", "goto", "record", "plot", "watch", "regress", "soak", "params-doc", "up"]
+         "disarm", "mode", "rtl", "takeoff", "goto", "record", "plot", "watch", "logs", "regress", "soak", "params-doc", "up"]
 
 
 def test_the_help_lists_every_subcommand_in_order(capsys):
@@ -27,6 +27,7 @@ def test_the_help_lists_every_subcommand_in_order(capsys):
      "uav-gcs montecarlo: error: --noise-scale '2,1': expected finite 0 <= LO <= HI"),
     (["fly", "missions/nope.waypoints", "--check"],
      "uav-gcs fly: error: missions/nope.waypoints: no expectations file missions/nope.expect.toml"),
+    (["logs", "download", "3"], "uav-gcs logs: error: download needs a log id and a file: uav-gcs logs download ID FILE"),
     (["--signing-key", "/nonexistent", "arm"], "uav-gcs: error: /nonexistent: no such signing key file"),
 ])
 def test_errors_are_one_line_and_exit_code_2(argv, error, capsys):

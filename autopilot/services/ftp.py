@@ -23,6 +23,11 @@ PARAM_VALUE per parameter. Behaviour follows libraries/GCS_MAVLink/GCS_FTP.cpp:
   payload is InvalidDataSize, as is a path whose length does not match its size.
 - ListDirectory: the root holds @PARAM (ArduPilot's virtual directories); @PARAM itself cannot
   be listed (AP_Filesystem_Param has no directory listing): FileNotFound.
+- The onboard logs are `logs/` at the root, where ArduPilot SITL keeps them (its log directory is
+  `logs` in the directory it runs in, which its MAVFTP root lists; on a board it is `APM/LOGS`
+  on the SD card): what MAVProxy's `ftp list logs` and QGroundControl's file browser show, as
+  `F00000001.BIN\t<size>` and `FLASTLOG.TXT\t<size>` entries, as many as fit in a reply from the
+  request's entry offset on. They can be opened, read, burst-read and CRC'd; not changed here.
 - CalcFileCRC32: ArduPilot's AP_Filesystem::crc32 (64-byte reads, its CRC-32 with no inversion).
 
 Requests come in through `handle(msg, now)` (decoded FILE_TRANSFER_PROTOCOL for this vehicle,
@@ -117,6 +122,9 @@ def _param_name(path: str) -> str | None:
 
 
 def _exists(path: str) -> bool:
+    """Is `path` one of the parameter files (for the read-only answers; logs/ paths count too)."""
+    if _log_file_name(path) is not None or path.strip("/") == LOGS_DIR:
+        return True
     name = _param_name(path)
     return path.rstrip("/") == param_pck.PARAM_DIR or (name is not None and param_pck.is_param_file(name))
 
@@ -126,11 +134,41 @@ def _arduPilot_crc32(data: bytes) -> int:
     return ~zlib.crc32(data, 0xFFFFFFFF) & 0xFFFFFFFF
 
 
+LOGS_DIR = "logs"
+
+
+def _log_file_name(path: str) -> str | None:
+    """The file name under logs/ (with or without a leading /), or None for a path elsewhere."""
+    path = path.lstrip("/")
+    prefix = LOGS_DIR + "/"
+    if not path.startswith(prefix):
+        return None
+    name = path[len(prefix):]
+    return name if name and "/" not in name and name not in (".", "..") else None
+
+
+class _DiskFile:
+    """An open file of the log directory: reads as ParamFile's, FileError on failure."""
+
+    def __init__(self, store, name: str) -> None:
+        try:
+            self.file = store.open_file(name)
+        except OSError as e:
+            raise FileError(e.errno or errno.EIO) from None
+        self.size = self.file.size
+
+    def read(self, offset: int, size: int) -> bytes:
+        try:
+            return self.file.read(offset, size)
+        except OSError as e:
+            raise FileError(e.errno or errno.EIO) from None
+
+
 @dataclass
 class _Session:
     session_id: int = -1
     client: tuple[int, int] = (0, 0)
-    file: ParamFile | None = None
+    file: ParamFile | _DiskFile | None = None
     last_send: float = 0.0  # 0: not active
 
     def close(self) -> None:
@@ -142,6 +180,7 @@ class _Session:
 class FtpServer:
     params: Params
     events: list = field(default_factory=list)
+    logs: object = None  # the onboard logs' LogStore (autopilot.log_store), served under logs/
 
     def __post_init__(self) -> None:
         self._sessions = [_Session() for _ in range(MAX_SESSIONS)]
@@ -239,6 +278,14 @@ class FtpServer:
         if not _name_len_ok(request):
             return _nak(reply, Err.INVALID_DATA_SIZE)
         path = request.path()
+        log_file = self._log_file(path)
+        if log_file is not None:
+            try:
+                session.file = _DiskFile(self.logs, log_file)
+            except FileError as e:
+                return _nak(reply, Err.FAIL_ERRNO, e.errno)
+            reply.data, reply.size = struct.pack("<I", session.file.size & 0xFFFFFFFF), 4
+            return reply
         name = _param_name(path)
         if name is None or not param_pck.is_param_file(name):
             return _nak(reply, Err.FAIL_ERRNO, errno.ENOENT)
@@ -289,11 +336,13 @@ class FtpServer:
     def _crc32(self, session: _Session, request: Packet, reply: Packet, now: float) -> Packet:
         if not _name_len_ok(request):
             return _nak(reply, Err.INVALID_DATA_SIZE)
+        log_file = self._log_file(request.path())
         name = _param_name(request.path())
-        if name is None or not param_pck.is_param_file(name):
+        if log_file is None and (name is None or not param_pck.is_param_file(name)):
             return _nak(reply, Err.FAIL_ERRNO, errno.ENOENT)
         try:
-            handle, data, offset = ParamFile(self.params, name), b"", 0
+            handle = _DiskFile(self.logs, log_file) if log_file is not None else ParamFile(self.params, name)
+            data, offset = b"", 0
             while chunk := handle.read(offset, CRC_READ_SIZE):
                 data, offset = data + chunk, offset + len(chunk)
         except FileError as e:
@@ -308,14 +357,37 @@ class FtpServer:
         path = request.path()
         if len(path) > 1:
             path = path.rstrip("/") or "/"
-        if path not in ("/", ""):
+        if path in ("/", ""):
+            entries = [f"D{param_pck.PARAM_DIR}\0".encode()]
+            if self.logs is not None:
+                entries.append(f"D{LOGS_DIR}\0".encode())
+        elif self.logs is not None and path.lstrip("/") == LOGS_DIR:
+            entries = self._log_entries()
+        else:
             return _nak(reply, Err.FAIL_ERRNO, errno.ENOENT)
-        entries = [f"D{param_pck.PARAM_DIR}\0".encode()][request.offset:]
+        entries = entries[request.offset:]
         if not entries:
             return _nak(reply, Err.END_OF_FILE)
-        reply.data = b"".join(entries)
+        data = b""
+        for entry in entries:  # as many whole entries as fit
+            if len(data) + len(entry) > DATA_SIZE:
+                break
+            data += entry
+        reply.data = data
         reply.size = len(reply.data)
         return reply
+
+    # --- the onboard logs ---
+    def _log_file(self, path: str) -> str | None:
+        """The name of the file a logs/ path names, if it is there (a log or LASTLOG.TXT)."""
+        name = _log_file_name(path)
+        if self.logs is None or name is None:
+            return None
+        return name if name in dict(self.logs.files()) else None
+
+    def _log_entries(self) -> list[bytes]:
+        """logs/ as ArduPilot lists a directory: F<name>\\t<size> per file, sorted by name."""
+        return [f"F{name}\t{size}\0".encode() for name, size in self.logs.files()]
 
     # --- this vehicle's files are read-only ---
     def _open_for_writing(self, session: _Session, request: Packet, reply: Packet, now: float) -> Packet:

@@ -24,7 +24,7 @@ from .. import modes as M
 from ..mission import MISSION, MissionItem
 from ..params import Params
 from ..vehicle import Autopilot
-from . import firmware, ftp
+from . import firmware, ftp, log_service
 from .mission_service import MissionService, is_guided_request
 from .param_service import ParamService
 from .signing import Signing
@@ -54,10 +54,12 @@ class VehicleHub:
     """What every session shares: the autopilot, its parameters and plans, the event log."""
 
     def __init__(self, autopilot: Autopilot, boot_wall: float, on_param_set=None, on_plans_changed=None,
-                 signing: Signing | None = None, on_signing_key=None, on_input_dropped=None) -> None:
-        """`on_signing_key(key or None)`: persist a key set by SETUP_SIGNING (raise OSError to
-        refuse it). `on_input_dropped(kind, error)`: a session dropped a message of type `kind`
-        because handling it raised `error`."""
+                 signing: Signing | None = None, on_signing_key=None, on_input_dropped=None,
+                 logs=None) -> None:
+        """`logs`: the onboard logs' LogStore (autopilot.log_store), served by LOG_* and MAVFTP
+        (None: no onboard logs; LOG_* requests are not answered). `on_signing_key(key or None)`:
+        persist a key set by SETUP_SIGNING (raise OSError to refuse it). `on_input_dropped(kind,
+        error)`: a session dropped a message of type `kind` because handling it raised `error`."""
         self.ap = autopilot
         self.boot_wall = boot_wall
         self.statustexts: deque[tuple[int, int, str]] = deque(maxlen=200)  # (serial, severity, text)
@@ -76,6 +78,8 @@ class VehicleHub:
         self.on_signing_key = on_signing_key or (lambda key: None)
         self.on_input_dropped = on_input_dropped or (lambda kind, error: None)
         self.boot_problems: list[tuple[int, str]] = []  # told to every session when it starts
+        self.logs = logs
+        self.log_transfer = log_service.LogTransfer(logs) if logs is not None else None
 
     def take_hil(self, truth: HilState | None, sensors: SensorReadings | None) -> None:
         """The driver hands over each exchange's ground truth and the latest sensor readings (as
@@ -155,7 +159,7 @@ class GcsSession:
         hub.signing.attach(self.mav)
         self.params_svc = ParamService(p, self.sysid, self.compid, on_set=hub.on_param_set,
                                        batch_interval_s=params_batch_interval_s(p[SR_PREFIX + PARAMS_STREAM]))
-        self.ftp = ftp.FtpServer(p)
+        self.ftp = ftp.FtpServer(p, logs=hub.logs)
         self.mission_svc = MissionService(hub.ap.plans, self.sysid, self.compid, hub.home_item,
                                           on_changed=hub.plans_changed, set_current=hub.ap.set_current,
                                           mission_state=self._mission_state, max_retries=10)
@@ -248,6 +252,9 @@ class GcsSession:
             return []
         if kind in ("COMMAND_LONG", "COMMAND_INT"):
             return self._command(msg, kind)
+        if kind in log_service.OWNED:
+            transfer = hub.log_transfer
+            return transfer.handle(msg, self, ap.armed) if transfer is not None else []
         if kind == "FILE_TRANSFER_PROTOCOL":  # (after the _for_us check above: ours only)
             return self.ftp.handle(msg, now) if msg.target_component in (0, self.compid) else []
         if kind == "SET_MODE":
@@ -469,6 +476,8 @@ class GcsSession:
             self.next_heartbeat = now + self.heartbeat_s
         out += self.params_svc.poll(now)
         out += self.mission_svc.poll(now)
+        if self.hub.log_transfer is not None:  # a log download's next burst, if it is on this link
+            out += self.hub.log_transfer.poll(self, self.hub.ap.armed)
         for svc in (self.params_svc, self.mission_svc, self.ftp):
             for sev, text in svc.events:
                 out.append(_statustext(sev, text))

@@ -1,0 +1,150 @@
+"""DataFlash binary logs (.BIN) as ArduPilot's AP_Logger writes them, pure.
+
+A log is a stream of messages, each `0xA3 0x95 TYPE` and then the packed fields of that type,
+little-endian, no padding. The log describes itself: FMT (type 128) messages declare every type's
+length, name (4 chars), format (16 format characters) and column names (64 chars), so a reader
+(pymavlink's DFReader, MAVExplorer, mavlogdump.py, Mission Planner) needs no table of its own.
+The type numbers are this log's own; a reader takes them from the FMT messages.
+
+The format characters and what they store (AP_Logger/LogStructure.h): b B h H i I f d q Q as C's
+int8 .. uint64 and float/double; n N Z are char[4], char[16], char[64]; c C are int16/uint16 of
+the value times 100, e E int32/uint32 of the value times 100; L is a latitude or longitude times
+1e7 in an int32; M a flight mode number in a uint8. `Format.pack` takes the values in the units
+a reader shows (degrees for c/C/L, metres for e) and does the scaling.
+
+`DataFlashWriter` takes the time of each message as an argument (no clock of its own) and writes
+to the file object it is given in chunks (CHUNK_BYTES, as AP_Logger_File writes its buffer out in
+chunks), so the flight loop pays for a bytearray append, not a system call, per message.
+"""
+from __future__ import annotations
+
+import math
+import struct
+from dataclasses import dataclass, field
+from typing import BinaryIO
+
+HEAD = b"\xa3\x95"
+FMT_TYPE = 128                      # LOG_FORMAT_MSG: must remain 128
+CHUNK_BYTES = 16 * 1024             # written to the file once this much is buffered
+
+# format character -> (struct code, scale applied before packing; None: bytes or passed as is)
+FORMAT_CHARS: dict[str, tuple[str, float | None]] = {
+    "b": ("b", 1), "B": ("B", 1), "h": ("h", 1), "H": ("H", 1), "i": ("i", 1), "I": ("I", 1),
+    "f": ("f", None), "d": ("d", None), "q": ("q", 1), "Q": ("Q", 1),
+    "n": ("4s", None), "N": ("16s", None), "Z": ("64s", None),
+    "c": ("h", 100), "C": ("H", 100), "e": ("i", 100), "E": ("I", 100),
+    "L": ("i", 1e7), "M": ("B", 1),
+}
+_INT_RANGES = {"b": (-1 << 7, (1 << 7) - 1), "B": (0, 255), "h": (-1 << 15, (1 << 15) - 1), "H": (0, 65535),
+               "i": (-1 << 31, (1 << 31) - 1), "I": (0, (1 << 32) - 1), "q": (-1 << 63, (1 << 63) - 1),
+               "Q": (0, (1 << 64) - 1)}
+
+
+def _to_int(value: float, scale: float, code: str) -> int:
+    """Round a scaled value into its integer field (saturating, as a C cast of an in-range value;
+    NaN, which an integer cannot hold, as 0)."""
+    v = value * scale if scale != 1 else value
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            return 0
+        v = int(round(v))
+    lo, hi = _INT_RANGES[code]
+    return lo if v < lo else hi if v > hi else v
+
+
+@dataclass
+class Format:
+    """One message type: its number in this log, name, format characters and column names."""
+    type: int
+    name: str
+    format: str
+    columns: str
+    _struct: struct.Struct = field(init=False, repr=False)
+    _conv: tuple = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        cols = self.columns.split(",")
+        if len(self.name) > 4 or len(self.format) > 16 or len(self.columns) > 64:
+            raise ValueError(f"{self.name}: name, format or columns too long for FMT")
+        if len(cols) != len(self.format):
+            raise ValueError(f"{self.name}: {len(self.format)} format characters, {len(cols)} columns")
+        try:
+            codes = [FORMAT_CHARS[c] for c in self.format]
+        except KeyError as e:
+            raise ValueError(f"{self.name}: unknown format character {e}") from None
+        self._struct = struct.Struct("<3B" + "".join(code for code, _ in codes))
+        self._conv = tuple((code, scale) for code, scale in codes)
+
+    @property
+    def length(self) -> int:
+        """The whole message's bytes, header included (FMT's Length)."""
+        return self._struct.size
+
+    def pack(self, values) -> bytes:
+        if len(values) != len(self._conv):
+            raise ValueError(f"{self.name}: {len(values)} values for {len(self._conv)} columns")
+        out = []
+        for v, (code, scale) in zip(values, self._conv):
+            if scale is None:
+                out.append(v.encode("ascii", "replace") if isinstance(v, str) else v)
+            else:
+                out.append(_to_int(v, scale, code[-1]))
+        return self._struct.pack(0xA3, 0x95, self.type, *out)
+
+
+FMT = Format(FMT_TYPE, "FMT", "BBnNZ", "Type,Length,Name,Format,Columns")
+
+
+class DataFlashWriter:
+    """Writes one log to `out` (a binary file object). `define` the types, `start()` (their FMT
+    messages, FMT's own first, as ArduPilot's), then `write(name, time_s, *values)` for the
+    messages whose first column is TimeUS, `write_raw(name, *values)` for the rest."""
+
+    def __init__(self, out: BinaryIO, chunk_bytes: int = CHUNK_BYTES) -> None:
+        self.out = out
+        self.chunk_bytes = chunk_bytes
+        self.formats: dict[str, Format] = {"FMT": FMT}
+        self._buf = bytearray()
+        self.bytes_written = 0       # to the file object so far
+        self._next_type = 1
+
+    def define(self, name: str, fmt: str, columns: str, type: int | None = None) -> Format:
+        if type is None:
+            while self._next_type in {f.type for f in self.formats.values()}:
+                self._next_type += 1
+            type = self._next_type
+        f = Format(type, name, fmt, columns)
+        self.formats[name] = f
+        return f
+
+    def start(self) -> None:
+        """The FMT messages of every defined type: the log describes itself from its first bytes."""
+        for f in self.formats.values():
+            self._append(FMT.pack((f.type, f.length, f.name, f.format, f.columns)))
+
+    def write(self, name: str, time_s: float, *values) -> None:
+        """A message at `time_s` (seconds since boot, as TimeUS microseconds)."""
+        self._append(self.formats[name].pack((int(round(time_s * 1e6)),) + values))
+
+    def write_raw(self, name: str, *values) -> None:
+        self._append(self.formats[name].pack(values))
+
+    @property
+    def size(self) -> int:
+        """The log's length so far, buffered bytes included."""
+        return self.bytes_written + len(self._buf)
+
+    def _append(self, data: bytes) -> None:
+        self._buf += data
+        if len(self._buf) >= self.chunk_bytes:
+            self.flush()
+
+    def flush(self) -> None:
+        if self._buf:
+            self.out.write(self._buf)
+            self.bytes_written += len(self._buf)
+            self._buf.clear()
+
+    def close(self) -> None:
+        self.flush()
+        self.out.close()
