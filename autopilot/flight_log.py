@@ -62,10 +62,6 @@ def _deg180(rad: float) -> float:
     return math.degrees(math.remainder(rad, 2 * math.pi))
 
 
-def _pwm(v: float) -> int:
-    return int(1500 + 500 * max(-1.0, min(1.0, v)))
-
-
 class FlightLogger:
     def __init__(self, autopilot, store: LogStore) -> None:
         self.ap = autopilot
@@ -214,18 +210,10 @@ class FlightLogger:
         if ap.battery_time is not None:
             b = ap.battery
             log.write("BAT", t, 0, b.voltage, b.current, b.consumed_mah, round(100 * b.remaining))
-        # RC input as RC_CHANNELS reports it (the stick input, 0 before there is any); outputs as
-        # SERVO_OUTPUT_RAW (1 and 2 the elevons, 4 the throttle)
-        if ap.stick_time is not None:
-            roll, pitch, throttle, yaw = ap.stick
-            rc = (round(1500 + 500 * roll), round(1500 - 500 * pitch), round(1000 + 1000 * throttle),
-                  round(1500 + 500 * max(-1.0, min(1.0, yaw))))
-        else:
-            rc = (0, 0, 0, 0)
-        log.write("RCIN", t, *rc, *_NO_CHANNELS)
+        # RC input and outputs as RC_CHANNELS and SERVO_OUTPUT_RAW report them
+        log.write("RCIN", t, *ap.rc.radio_in[:14])
         if actuators is not None:
-            a = actuators
-            log.write("RCOU", t, _pwm(a.left), _pwm(a.right), 0, int(1000 + 1000 * a.throttle), *_NO_CHANNELS)
+            log.write("RCOU", t, *actuators.pwm(ap.params), *_NO_CHANNELS)
 
     def _gps(self, t: float, fix) -> None:
         vn, ve, vd = fix.vel_ned

@@ -79,6 +79,15 @@ class Actuators(NamedTuple):
     throttle: float  # 0..1
     launch: bool     # ask the simulator's thrower to launch
 
+    def pwm(self, params) -> tuple[int, int, int, int]:
+        """Output channels 1-4 in microseconds, as SERVO_OUTPUT_RAW and the log's RCOU report
+        them: 1 and 2 the SERVOn_FUNCTION surfaces (0, no pulse, when Disabled), 3 unused, 4 the
+        throttle (the channels of HIL_ACTUATOR_CONTROLS)."""
+        def surface(v: float, function: float) -> int:
+            return int(1500 + 500 * max(-1.0, min(1.0, v))) if function else 0
+        return (surface(self.servo1, params["SERVO1_FUNCTION"]), surface(self.servo2, params["SERVO2_FUNCTION"]),
+                0, int(1000 + 1000 * self.throttle))
+
 
 @dataclass
 class Telemetry:

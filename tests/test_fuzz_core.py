@@ -141,6 +141,9 @@ FINITE_OR_NOT = st.one_of(st.floats(allow_nan=True, allow_infinity=True, width=3
                           st.sampled_from([math.nan, math.inf, -math.inf]))
 
 
+_READS = {mav.MAV_CMD_COMPONENT_ARM_DISARM: (0, 1)}  # the parameters a command reads, where not all
+
+
 @settings(max_examples=150, deadline=None)
 @given(cmd=st.sampled_from([mav.MAV_CMD_DO_REPOSITION, mav.MAV_CMD_DO_SET_HOME, mav.MAV_CMD_NAV_TAKEOFF,
                             mav.MAV_CMD_DO_CHANGE_SPEED, mav.MAV_CMD_SET_MESSAGE_INTERVAL,
@@ -175,7 +178,10 @@ def test_non_finite_command_parameters_are_refused_or_harmless(cmd, params, as_i
     if not accepted:
         assert after == before
         unsupported = ack[0].get_type() == "COMMAND_ACK" and ack[0].result == mav.MAV_RESULT_UNSUPPORTED
-        if any(not math.isfinite(v) for v in p) and not unsupported:
+        # A refusal for a non-finite value the command reads says why; one for the vehicle's
+        # state is ArduPlane's (disarming in flight, refused as ArduPlane refuses it, silently).
+        read = _READS.get(cmd, range(7))
+        if any(not math.isfinite(p[i]) for i in read) and not unsupported:
             assert any(m.get_type() == "STATUSTEXT" for m in out), (cmd, p)  # the reason
     for _ in range(3):  # what was accepted flies with finite commands
         ls.step()

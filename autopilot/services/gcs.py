@@ -33,7 +33,9 @@ from .streams import (BY_DATA_STREAM, MAX_RATE_HZ, MAX_INTERVAL_MS, MIN_INTERVAL
 from .telemetry import SENDERS
 from .vibration import VibrationMonitor
 
-FORCE_MAGIC = 21196  # MAV_CMD_COMPONENT_ARM_DISARM param2 that forces arm or disarm
+# MAV_CMD_COMPONENT_ARM_DISARM param2 that skips the checks (GCS.h): 2989 forces arming, 21196
+# arming or disarming.
+FORCE_ARM, FORCE_ARM_DISARM = 2989.0, 21196.0
 INPUT_WARNING_S = 10.0  # at most one STATUSTEXT per session this often about refused or broken input
 
 # What MAV_CMD_REQUEST_MESSAGE and SET_MESSAGE_INTERVAL can name: every message with a sender.
@@ -353,8 +355,11 @@ class GcsSession:
             self.hub.say(C.MAV_SEVERITY_WARNING, why)
             return result, []
         if cmd == C.MAV_CMD_COMPONENT_ARM_DISARM:
-            force = int(p[1]) == FORCE_MAGIC
-            return ok(ap.arm(force) if p[0] >= 0.5 else ap.disarm(force))
+            if p[0] not in (0.0, 1.0):  # ArduPilot: param1 is 1 (arm) or 0 (disarm), else unsupported
+                return C.MAV_RESULT_UNSUPPORTED, []
+            if p[0] == 1.0:
+                return ok(ap.arm(force=p[1] in (FORCE_ARM, FORCE_ARM_DISARM)))
+            return ok(ap.disarm(force=p[1] == FORCE_ARM_DISARM))
         if cmd == C.MAV_CMD_DO_SET_MODE:
             return ok(ap.set_mode(int(p[1])))
         if cmd == C.MAV_CMD_MISSION_START:

@@ -260,14 +260,8 @@ def send_servo_output_raw(link):
     a = link.hub.actuators
     if a is None:
         return None
-    pwm = lambda v: int(1500 + 500 * max(-1.0, min(1.0, v)))  # noqa: E731
-    # Channels as in HIL_ACTUATOR_CONTROLS: 1 and 2 the SERVOn_FUNCTION surfaces (0, no pulse, when
-    # Disabled), 3 unused, 4 the throttle.
-    p = link.hub.ap.params
-    s1 = pwm(a.servo1) if p["SERVO1_FUNCTION"] else 0
-    s2 = pwm(a.servo2) if p["SERVO2_FUNCTION"] else 0
-    return mavlink.MAVLink_servo_output_raw_message(_time_ms(link.hub.ap) * 1000 & 0xFFFFFFFF, 0, s1, s2, 0,
-                                                    int(1000 + 1000 * a.throttle), 0, 0, 0, 0)
+    return mavlink.MAVLink_servo_output_raw_message(_time_ms(link.hub.ap) * 1000 & 0xFFFFFFFF, 0,
+                                                    *a.pwm(link.hub.ap.params), 0, 0, 0, 0)
 
 
 @sender("WIND", located=True)
