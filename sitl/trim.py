@@ -149,7 +149,9 @@ def trim(af: Airframe, cond: TrimCondition) -> TrimResult:
     # from more throttle before calling the condition untrimmable.
     for throttle0 in (0.4, 0.6, 0.8):
         z0 = [0.06, 0.0, 0.0, -0.05, 0.0, throttle0, omega0]
-        attempt = least_squares(residual, z0, xtol=1e-14, ftol=1e-14, gtol=1e-14, max_nfev=2000, bounds=bounds)
+        # A trim converges in 10-25 evaluations and a near-stall residual settles in about 150;
+        # only a condition with no trim runs to the limit (2000 took 15 s to say so).
+        attempt = least_squares(residual, z0, xtol=1e-14, ftol=1e-14, gtol=1e-14, max_nfev=300, bounds=bounds)
         if sol is None or np.linalg.norm(attempt.fun) < np.linalg.norm(sol.fun):
             sol = attempt
         if np.linalg.norm(sol.fun) <= 1e-6:
