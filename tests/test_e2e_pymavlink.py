@@ -67,9 +67,13 @@ def test_qgroundcontrol_connect_sequence(stack):
     assert c.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_ATTITUDE, 50_000) == mav.MAV_RESULT_ACCEPTED
     # ArduPilot's answer for a message it has no sender for (and SITL says which)
     assert c.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, 9999, 50_000) == mav.MAV_RESULT_DENIED
-    ok = c.set_mode(M.AUTO)
-    # ArduPilot's ack for a mode refused, and ArduPlane's one line (said once, not echoed)
-    assert ok == mav.MAV_RESULT_FAILED and c.statustexts.count("Flight mode change failed") == 1
+    # AUTO with no mission: taken, then RTL at once, in ArduPlane's words
+    assert c.set_mode(M.AUTO) == mav.MAV_RESULT_ACCEPTED
+    assert c.wait("HEARTBEAT", 30, cond=lambda m: m.custom_mode == M.RTL) is not None
+    def said(text: str) -> bool:
+        return text in c.statustexts or c.wait("STATUSTEXT", 30, cond=lambda m: m.text == text) is not None
+    assert said("Aircraft in auto without a running mission")
+    assert c.set_mode(99) == mav.MAV_RESULT_FAILED and said("No such mode 99")  # ArduPilot's ack and words
     c.close()
 
 

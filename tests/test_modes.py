@@ -83,11 +83,14 @@ def test_entering_each_mode_from_the_registry(number):
         assert all(math.isfinite(x) for x in act[:3])
 
 
-def test_auto_is_refused_without_a_mission_and_arming_in_it_too():
+def test_auto_without_a_mission_is_taken_and_turns_to_rtl_as_arduplane():
+    # ArduPlane's ModeAuto: entered whatever the mission; its first update finds no running
+    # mission and returns home, saying so.
     ap = flying(mission=False)
-    assert ap.set_mode(M.AUTO) == (False, "AUTO: no mission stored")
-    ap.enter_mode(M.AUTO)
-    assert "AUTO with no mission" in ap.arming_problems()
+    assert ap.set_mode(M.AUTO)[0] and ap.mode == M.AUTO
+    ap.step(0.02)
+    assert ap.mode == M.RTL
+    assert [t for _, t in ap.events].count("Aircraft in auto without a running mission") == 1
 
 
 def test_rtl_flies_to_the_rtl_altitude_above_home():

@@ -1,6 +1,7 @@
 """AUTO: fly the stored mission (autopilot.navigator.MissionRunner). At its end, as ArduPlane:
 RTL, saying "Mission complete, changing mode to RTL"; a NAV_RETURN_TO_LAUNCH item hands over to
-RTL mode; a mission ending in a landing never completes (it lands and disarms)."""
+RTL mode; a mission ending in a landing never completes (it lands and disarms). With no mission,
+AUTO is taken and turns to RTL at once, as ArduPlane's."""
 from __future__ import annotations
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -10,18 +11,12 @@ from ..navigator import MISSION_COMPLETE_TEXT, MissionEvents, MissionRunner, Nav
 from .base import NavigatedMode
 from .rtl import Rtl
 
+NO_MISSION_TEXT = "Aircraft in auto without a running mission"  # ModeAuto::update's words
+
 
 class Auto(NavigatedMode):
     number = 10
     name = "AUTO"
-
-    def refusal(self, ap) -> str | None:
-        if (why := super().refusal(ap)) is not None:
-            return why
-        return "AUTO: no mission stored" if len(ap.plans.get(MISSION)) <= 1 else None
-
-    def arming_problem(self, ap) -> str | None:
-        return "AUTO with no mission" if len(ap.plans.get(MISSION)) <= 1 else None
 
     def enter(self, ap) -> None:
         """Go on with the mission where it was left (its current item afresh), or start it: a new
@@ -36,7 +31,13 @@ class Auto(NavigatedMode):
         ap.enter_mode(self.number)  # armed in AUTO: the mission starts (or goes on) from here
 
     def navigate(self, ap, st: NavState) -> NavOutput:
-        if ap.runner is None or not ap.armed:
+        if len(ap.runner.items) <= 1:
+            # ArduPlane enters AUTO with no mission (AP_Mission starts and completes at once) and
+            # its first update turns to RTL (ModeAuto::update), armed or not.
+            ap.enter_mode(Rtl.number)
+            ap.say(mavlink.MAV_SEVERITY_INFO, NO_MISSION_TEXT)
+            return ap.flight_mode.navigate(ap, st)
+        if not ap.armed:
             return super().navigate(ap, st)
         out, ev = ap.runner.update(st)
         self._apply(ap, ev)
