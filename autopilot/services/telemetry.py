@@ -120,6 +120,15 @@ def send_sys_status(link):
     present |= fence
     if "fence" not in ap.failsafe:
         health |= fence
+    # The prearm checks, as GCS::update_sensor_status_flags gives them: present always, enabled
+    # when any arming check is (ARMING_CHECK not 0), healthy when armed or the checks pass
+    # (QGroundControl's "Ready To Fly" / "Not Ready" is this bit: Vehicle::_handleSysStatus).
+    prearm = mavlink.MAV_SYS_STATUS_PREARM_CHECK
+    present |= prearm
+    if ap.params["ARMING_CHECK"]:
+        enabled |= prearm
+        if ap.armed or not ap.arming_problems():
+            health |= prearm
     b = ap.battery
     return mavlink.MAVLink_sys_status_message(present, enabled, health, 0, int(b.voltage * 1000),
                                               int(b.current * 100), int(round(b.remaining * 100)),
