@@ -108,7 +108,7 @@ TABLE: tuple[ParamDef, ...] = (
     _p("FS_LONG_TIMEOUT", 5.0, 1, 300, "s", "Ground-station silence before the failsafe acts"),
     _p("FS_LONG_ACTN", 1, 0, 2, "", "Ground-station failsafe action: 0 continue, 1 RTL, 2 land", True),
     _p("FS_SIM_TIMEOUT", 1.0, 0.1, 30, "s", "Simulator-link (HIL) silence before it is reported lost: STATUSTEXT, sensors unhealthy in SYS_STATUS, state CRITICAL (the simulator's own receiver failsafe idles the motor)"),
-    _p("BATT_CAPACITY", 2191, 100, 100000, "mAh", "Pack capacity (the paper's 2.191 Ah)"),
+    _p("BATT_CAPACITY", 2191, 100, 100000, "mAh", "Pack capacity (the paper's 2.191 Ah)", True),
     _p("BATT_LOW_VOLT", 14.4, 0, 60, "V", "Battery low voltage (3.6 V/cell on 4S)"),
     _p("BATT_CRT_VOLT", 13.6, 0, 60, "V", "Battery critical voltage (3.4 V/cell)"),
     _p("BATT_LOW_MAH", 438, 0, 100000, "mAh", "Battery low when this much capacity is left (20 %)"),
