@@ -37,7 +37,7 @@ def uav_gcs():
 SLOW_MODULES = {
     "test_cli", "test_compare_paths", "test_docker", "test_e2e_dronekit", "test_e2e_logs", "test_e2e_mavproxy",
     "test_e2e_mavsdk", "test_e2e_persistence", "test_e2e_pymavlink", "test_e2e_signing", "test_failsafes_lockstep",
-    "test_fuzz", "test_link_drops",
+    "test_fuzz", "test_link_drops", "test_qgc_connect",
     "test_lossy_link", "test_mission_check", "test_missions_lockstep", "test_montecarlo", "test_pytest_plugin",
     "test_security", "test_sim_link_loss", "test_soak", "test_trim_modes", "test_up",
 }
