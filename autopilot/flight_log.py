@@ -42,7 +42,9 @@ FORMATS = (
     # GMS, GWk 0: no GPS time (AP_GPS's before it has one; the simulator's GPS has no clock)
     ("GPS", "QBBIHBcLLefff", "TimeUS,I,Status,GMS,GWk,NSats,HDop,Lat,Lng,Alt,Spd,GCrs,VZ"),
     ("BARO", "QBffcIB", "TimeUS,I,Alt,Press,Temp,SMS,Health"),
-    ("CTUN", "Qcccchf", "TimeUS,NavRoll,Roll,NavPitch,Pitch,ThrOut,Aspd"),
+    # ThO: throttle output in percent, As: the airspeed estimate (ArduPlane's CTUN.As, the column
+    # MAVExplorer's and Mission Planner's airspeed graphs read)
+    ("CTUN", "Qccccff", "TimeUS,NavRoll,Roll,NavPitch,Pitch,ThO,As"),
     ("NTUN", "QfcccffLLii", "TimeUS,Dist,TBrg,NavBrg,AltErr,XT,AspdE,TLat,TLng,TAlt,TAspd"),
     ("CMD", "QHHHffffLLfB", "TimeUS,CTot,CNum,CId,Prm1,Prm2,Prm3,Prm4,Lat,Lng,Alt,Frame"),
     ("BAT", "QBfffB", "TimeUS,Inst,Volt,Curr,CurrTot,RemPct"),
@@ -194,7 +196,7 @@ class FlightLogger:
         if st is not None:
             thr = actuators.throttle if actuators is not None else 0.0
             log.write("CTUN", t, _deg(tel.nav_roll), _deg(st.roll), _deg(tel.nav_pitch), _deg(st.pitch),
-                      round(100 * thr), st.airspeed)
+                      100.0 * thr, st.airspeed)
             nav = getattr(ap, "_nav", None)
             target = nav[0].target if nav is not None else None
             if target is not None and ap.home is not None and ap.mode != M.MANUAL:
