@@ -450,8 +450,8 @@ def record(args) -> int:
     return logs.record(args.connect, args.file, args.duration, args.key)
 
 
-@subcommand("plot", "ground track, altitude, airspeed and battery from a .tlog",
-            arg("log"), arg("--out", required=True, help="PNG file"),
+@subcommand("plot", "ground track, altitude, airspeed, battery and modes from a .tlog or an onboard .BIN",
+            arg("log", help="a .tlog (uav-gcs record) or a DataFlash .BIN (uav-gcs logs download)"), arg("--out", required=True, help="PNG file"),
             arg("--mission", help="mission file whose waypoints to draw (if the log has no upload)"))
 @_reported
 def plot(args) -> int:

@@ -1,9 +1,11 @@
-"""`uav-gcs record`, `plot` and `watch`: telemetry to a .tlog, a .tlog to a figure, a live view;
+"""`uav-gcs record`, `plot` and `watch`: telemetry to a .tlog, a .tlog or .BIN to a figure, a live view;
 `uav-gcs logs list|download`: the vehicle's onboard DataFlash logs (.BIN) over LOG_* messages.
 
 Logs are .tlog as MAVProxy and QGroundControl write them (8-byte big-endian microsecond timestamp
 before each raw frame), written and read by pymavlink's mavutil, so mavlogdump.py reads them too.
-Plotting reads logs; it never sits inside a flight loop.
+Plotting reads logs, one series reader per format (`read_tlog`, `read_bin`: the onboard DataFlash
+log, with pymavlink's DFReader) filling the same series for one plot; it never sits inside a
+flight loop.
 """
 from __future__ import annotations
 
@@ -38,17 +40,50 @@ def record(connect: str, path: str, duration: float | None = None, signing_key: 
     return 0
 
 
-def read_log(path: str) -> dict:
-    """Series from a .tlog: track, altitude, airspeed, battery, waypoints seen in mission uploads."""
+DATAFLASH_HEAD = b"\xa3\x95"       # every DataFlash message starts so, the first FMT too
+MAVLINK_STX = (0xFE, 0xFD)         # MAVLink 1 and 2: a .tlog's 9th byte, after the timestamp
+
+
+def log_kind(path: str) -> str:
+    """"bin" or "tlog", from the file's first bytes (not its name)."""
+    with open(path, "rb") as f:
+        head = f.read(9)
+    if head[:2] == DATAFLASH_HEAD:
+        return "bin"
+    if len(head) == 9 and head[8] in MAVLINK_STX:
+        return "tlog"
+    raise ValueError(f"{path}: neither a DataFlash log (.BIN: starts with 0xA3 0x95) nor a telemetry log "
+                     f"(.tlog: an 8-byte timestamp, then a MAVLink frame starting 0xFE or 0xFD)")
+
+
+def _series() -> dict:
+    """What the plot draws, whichever log it came from: times in seconds since boot, altitude above
+    home, waypoints by mission sequence number, mode changes as (time, name)."""
+    return {"t": [], "lat": [], "lon": [], "alt": [], "as_t": [], "airspeed": [], "batt_t": [], "batt": [],
+            "volt": [], "home": None, "wps": {}, "modes": []}
+
+
+def _mode_change(out: dict, t: float, mode: int) -> None:
+    name = M.mode_name(mode)
+    if not out["modes"] or out["modes"][-1][1] != name:
+        out["modes"].append((t, name))
+
+
+def read_tlog(path: str) -> dict:
+    """Series from a .tlog: track, altitude, airspeed, battery, waypoints seen in mission uploads,
+    the vehicle's mode from its HEARTBEAT."""
     m = mavutil.mavlink_connection(path)
-    out = {"t": [], "lat": [], "lon": [], "alt": [], "as_t": [], "airspeed": [], "batt_t": [], "batt": [],
-           "home": None, "wps": {}}
+    out = _series()
+    mode = None  # the vehicle's mode from its last HEARTBEAT, placed at the next position's time
     while True:
         msg = m.recv_match(blocking=False)
         if msg is None:
             break
         kind = msg.get_type()
         if kind == "GLOBAL_POSITION_INT":
+            if mode is not None:
+                _mode_change(out, msg.time_boot_ms / 1000.0, mode)
+                mode = None
             out["t"].append(msg.time_boot_ms / 1000.0)
             out["lat"].append(msg.lat / 1e7)
             out["lon"].append(msg.lon / 1e7)
@@ -59,6 +94,10 @@ def read_log(path: str) -> dict:
         elif kind == "BATTERY_STATUS" and out["t"]:
             out["batt_t"].append(out["t"][-1])
             out["batt"].append(msg.battery_remaining)
+            out["volt"].append(msg.voltages[0] / 1000.0 if msg.voltages[0] != 0xFFFF else math.nan)
+        elif kind == "HEARTBEAT" and msg.type != mavlink.MAV_TYPE_GCS \
+                and msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID:
+            mode = msg.custom_mode
         elif kind == "HOME_POSITION":
             out["home"] = (msg.latitude / 1e7, msg.longitude / 1e7)
         elif kind == "MISSION_ITEM_INT" and msg.mission_type == mavlink.MAV_MISSION_TYPE_MISSION and msg.seq > 0:
@@ -67,6 +106,67 @@ def read_log(path: str) -> dict:
     if not out["t"]:
         raise ValueError(f"{path}: no GLOBAL_POSITION_INT in the log: nothing to plot")
     return out
+
+
+# ArduPlane logs its airspeed estimate as CTUN.As (the airspeed sensor's own reading as ARSP.Airspeed,
+# which a log from a vehicle without CTUN.As may still have); this autopilot wrote CTUN.Aspd before
+# it used ArduPlane's column names
+_AIRSPEED = (("CTUN", "As"), ("CTUN", "Aspd"), ("ARSP", "Airspeed"))
+
+
+def read_bin(path: str) -> dict:
+    """Series from a DataFlash log (.BIN) as ArduPlane and this autopilot write them: GPS (track,
+    altitude above home), CTUN.As (airspeed), BAT (remaining, voltage), CMD (the mission: item 0
+    is home; "New mission" starts a new one) and MODE."""
+    from pymavlink.DFReader import DFReader_binary
+    r = DFReader_binary(path)
+    out = _series()
+    home_alt = None
+    gps_alt: list[float] = []
+    airspeed_source = None  # the first of _AIRSPEED the log has, so two sources never interleave
+    while True:
+        msg = r.recv_match(type=["GPS", "CTUN", "ARSP", "BAT", "CMD", "MODE", "MSG"])
+        if msg is None:
+            break
+        kind, t = msg.get_type(), msg.TimeUS / 1e6
+        if kind == "GPS":
+            if msg.Status >= 3 and (msg.Lat or msg.Lng):  # a 3D fix; ArduPilot logs the fixless too
+                out["t"].append(t)
+                out["lat"].append(msg.Lat)
+                out["lon"].append(msg.Lng)
+                gps_alt.append(msg.Alt)
+        elif kind in ("CTUN", "ARSP"):
+            if airspeed_source is None:
+                airspeed_source = next(((k, col) for k, col in _AIRSPEED
+                                        if k == kind and col in msg.get_fieldnames()), None)
+            if airspeed_source is not None and airspeed_source[0] == kind:
+                out["as_t"].append(t)
+                out["airspeed"].append(getattr(msg, airspeed_source[1]))
+        elif kind == "BAT":
+            if getattr(msg, "Inst", getattr(msg, "Instance", 0)) == 0:
+                out["batt_t"].append(t)
+                out["batt"].append(msg.RemPct)
+                out["volt"].append(msg.Volt)
+        elif kind == "MODE":
+            _mode_change(out, t, msg.ModeNum if "ModeNum" in msg.get_fieldnames() else msg.Mode)
+        elif kind == "MSG" and msg.Message == "New mission":
+            out["wps"] = {}
+        elif kind == "CMD":
+            if msg.CNum == 0:
+                out["home"] = (msg.Lat, msg.Lng)
+                home_alt = msg.Alt
+            elif msg.Lat or msg.Lng:
+                out["wps"][msg.CNum] = (msg.Lat, msg.Lng)
+    if not out["t"]:
+        raise ValueError(f"{path}: no GPS fix in the log: nothing to plot")
+    base = home_alt if home_alt is not None else gps_alt[0]
+    out["alt"] = [a - base for a in gps_alt]
+    return out
+
+
+def read_log(path: str) -> dict:
+    """The plot's series from a .tlog or a .BIN, told apart by their first bytes."""
+    return read_bin(path) if log_kind(path) == "bin" else read_tlog(path)
 
 
 def plot(path: str, out_png: str, mission: str | None = None) -> int:
@@ -91,6 +191,11 @@ def plot(path: str, out_png: str, mission: str | None = None) -> int:
         ax[0][0].plot([(w[1] - lon0) * k_e for w in wps], [(w[0] - lat0) * k_n for w in wps], "o--",
                       color="tab:red", lw=0.8, ms=5, label="mission")
     ax[0][0].plot([0], [0], "k^", label="home")
+    for t, name in d["modes"]:  # where each mode began, on the track
+        k = min(range(len(d["t"])), key=lambda i: abs(d["t"][i] - t))
+        ax[0][0].annotate(name, (east[k], north[k]), fontsize=8, color="tab:purple",
+                          xytext=(4, 4), textcoords="offset points")
+        ax[0][0].plot([east[k]], [north[k]], "d", color="tab:purple", ms=4)
     ax[0][0].set_aspect("equal", adjustable="datalim")
     ax[0][0].set(xlabel="east (m)", ylabel="north (m)", title="ground track")
     ax[0][0].legend()
@@ -100,6 +205,17 @@ def plot(path: str, out_png: str, mission: str | None = None) -> int:
     ax[1][0].set(xlabel="time (s)", ylabel="airspeed (m/s)", title="airspeed")
     ax[1][1].plot([t - t0 for t in d["batt_t"]], d["batt"])
     ax[1][1].set(xlabel="time (s)", ylabel="battery remaining (%)", title="battery")
+    if any(math.isfinite(v) for v in d["volt"]):
+        volts = ax[1][1].twinx()
+        volts.plot([t - t0 for t in d["batt_t"]], d["volt"], color="tab:orange", lw=0.8)
+        volts.set_ylabel("voltage (V)", color="tab:orange")
+    for a in (ax[0][1], ax[1][0], ax[1][1]):  # mode changes on the time plots
+        for t, name in d["modes"]:
+            a.axvline(t - t0, color="tab:purple", lw=0.6, ls=":")
+    for t, name in d["modes"]:
+        ax[0][1].annotate(name, (t - t0, 1.0), xycoords=("data", "axes fraction"), xytext=(2, -3),
+                          textcoords="offset points", fontsize=8, color="tab:purple", rotation=90,
+                          ha="left", va="top")
     for a in ax.flat:
         a.grid(alpha=0.3)
     fig.suptitle(Path(path).name)
