@@ -20,7 +20,7 @@ Refused (each problem names the item):
 - a LAND with no approach: no earlier position to line up from, or one closer than the
   navigator's MIN_APPROACH_M (it would then approach from due south, wherever it is).
 Warnings, not refusals, for what ArduPlane ignores: a DO_CHANGE_SPEED outside
-ARSPD_FBW_MIN..ARSPD_FBW_MAX or not an airspeed (flown on at the speed it had). An endless mission
+AIRSPEED_MIN..AIRSPEED_MAX or not an airspeed (flown on at the speed it had). An endless mission
 (a DO_JUMP repeating for ever) is a finding too: it flies until the battery failsafe.
 Predicted (when nothing is refused): duration, energy, battery left at the end, and where each
 failsafe would act. A flight that crashes, does not complete, or ends by a failsafe is a problem
@@ -95,12 +95,12 @@ def check(path, wind=(0.0, 0.0, 0.0), battery_pct: float = 100.0, seed: int = 0,
 
 def applied_airspeed(params: Params, it: MissionItem) -> float | None:
     """The airspeed a DO_CHANGE_SPEED sets, as ArduPlane's do_change_speed: type 0 within
-    ARSPD_FBW_MIN..ARSPD_FBW_MAX, or AIRSPEED_CRUISE for -2; None for one it ignores."""
+    AIRSPEED_MIN..AIRSPEED_MAX, or AIRSPEED_CRUISE for -2; None for one it ignores."""
     if it.param1 != 0:
         return None
     if it.param2 == SPEED_CRUISE:
         return params["AIRSPEED_CRUISE"]
-    return it.param2 if params["ARSPD_FBW_MIN"] <= it.param2 <= params["ARSPD_FBW_MAX"] else None
+    return it.param2 if params["AIRSPEED_MIN"] <= it.param2 <= params["AIRSPEED_MAX"] else None
 
 
 def minimum_turn_radius(params: Params, items, wind_speed: float) -> float:
@@ -231,8 +231,8 @@ def _ignored_speed(it: MissionItem, params: Params) -> str:
     where = f"item {it.seq} DO_CHANGE_SPEED"
     if it.param1 != 0:
         return f"{where}: speed type {it.param1:g} is not an airspeed: ignored (flown on at the speed it had)"
-    return (f"{where}: {it.param2:g} m/s is outside ARSPD_FBW_MIN..MAX ({params['ARSPD_FBW_MIN']:g}.."
-            f"{params['ARSPD_FBW_MAX']:g} m/s): ignored, as ArduPlane ignores it (flown on at the speed it had)")
+    return (f"{where}: {it.param2:g} m/s is outside AIRSPEED_MIN..MAX ({params['AIRSPEED_MIN']:g}.."
+            f"{params['AIRSPEED_MAX']:g} m/s): ignored, as ArduPlane ignores it (flown on at the speed it had)")
 
 
 def _distinct_places(order, home: Home):

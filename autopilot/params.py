@@ -80,8 +80,8 @@ TABLE: tuple[ParamDef, ...] = (
        allowed=SERVO_FUNCTIONS),
     _p("SERVO_TRAVEL", 25.0, 5, 60, "deg", "Surface travel at full command (channels 1 and 2), as the airframe's servos are set up", scale=D2R),
     _p("AIRSPEED_CRUISE", 18.0, 9, 30, "m/s", "Cruise airspeed"),
-    _p("ARSPD_FBW_MIN", 12.0, 8, 30, "m/s", "Minimum airspeed commanded; below it pitch is relieved"),
-    _p("ARSPD_FBW_MAX", 26.0, 10, 40, "m/s", "Maximum airspeed commanded"),
+    _p("AIRSPEED_MIN", 12.0, 8, 30, "m/s", "Minimum airspeed commanded; below it pitch is relieved"),
+    _p("AIRSPEED_MAX", 26.0, 10, 40, "m/s", "Maximum airspeed commanded"),
     _p("THR_MAX", 100, 0, 100, "%", "Maximum throttle", scale=0.01),
     _p("THR_MIN", 0, 0, 100, "%", "Minimum throttle in flight", scale=0.01),
     _p("TRIM_THROTTLE", 53, 0, 100, "%", "Throttle at cruise, the airspeed loop works about it", scale=0.01),
@@ -198,6 +198,10 @@ def _rc_and_setup_rows() -> tuple[ParamDef, ...]:
 
 
 TABLE += _rc_and_setup_rows()
+
+# Names ArduPlane 4.5 changed, with the same meaning and units: a saved file that still has the old
+# name is read under the new one, as ArduPilot converts its stored parameters (PARAMETER_CONVERSION).
+RENAMED = {"ARSPD_FBW_MIN": "AIRSPEED_MIN", "ARSPD_FBW_MAX": "AIRSPEED_MAX"}
 
 BY_NAME: dict[str, ParamDef] = {p.name: p for p in TABLE}
 assert len(BY_NAME) == len(TABLE), "duplicate parameter name"

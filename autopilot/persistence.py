@@ -25,11 +25,11 @@ import os
 import re
 import stat
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Mapping
 
-from autopilot.params import BY_NAME, TABLE, ParamError, Params
+from autopilot.params import BY_NAME, RENAMED, TABLE, ParamError, Params
 
 if TYPE_CHECKING:  # mission imports pymavlink, which is slow: only the plan functions need it
     from autopilot.mission import PlanStore
@@ -237,6 +237,10 @@ def load_params(path) -> tuple[Params, list[str]]:
     first_line: dict[str, int] = {}
     warnings: list[str] = []
     for pl in parse_param_lines(text, str(path)):
+        if pl.name in RENAMED:
+            new = RENAMED[pl.name]
+            warnings.append(f"{path}:{pl.lineno}: {pl.name} is {new} since ArduPlane 4.5: read as {new}")
+            pl = replace(pl, name=new)
         try:
             values[pl.name] = checker.check(pl.name, pl.value)
         except ParamError as e:

@@ -273,7 +273,7 @@ class Autopilot:
         return M.MODES[M.GUIDED].goto(self, lat, lon, alt_rel)
 
     def change_speed(self, airspeed: float, speed_type: float = 0.0) -> tuple[bool, str]:
-        """DO_CHANGE_SPEED as ArduPlane takes it: an airspeed within ARSPD_FBW_MIN..ARSPD_FBW_MAX
+        """DO_CHANGE_SPEED as ArduPlane takes it: an airspeed within AIRSPEED_MIN..AIRSPEED_MAX
         is flown until the next mode change or disarm ("Set airspeed 16 m/s"); -2 goes back to
         AIRSPEED_CRUISE; anything else is ignored, not clamped, and nothing is said."""
         p = self.params
@@ -284,8 +284,8 @@ class Autopilot:
         if airspeed == SPEED_CRUISE:
             self.airspeed_target = None
             return True, "airspeed: cruise"
-        if not (math.isfinite(airspeed) and p["ARSPD_FBW_MIN"] <= airspeed <= p["ARSPD_FBW_MAX"]):
-            return False, f"speed {airspeed:g} m/s outside ARSPD_FBW_MIN..ARSPD_FBW_MAX: ignored"
+        if not (math.isfinite(airspeed) and p["AIRSPEED_MIN"] <= airspeed <= p["AIRSPEED_MAX"]):
+            return False, f"speed {airspeed:g} m/s outside AIRSPEED_MIN..AIRSPEED_MAX: ignored"
         self.airspeed_target = airspeed
         self.say(mavlink.MAV_SEVERITY_INFO, f"Set airspeed {int(airspeed)} m/s")
         return True, f"airspeed {airspeed:g}"

@@ -159,7 +159,7 @@ def test_fence_alt_max_only_where_the_fence_is_on(tmp_path):
 def test_a_speed_arduplane_ignores_is_a_warning(tmp_path):
     r = check(write(tmp_path, TAKEOFF, (16, 300, 0, 50.0), (C.MAV_CMD_DO_CHANGE_SPEED, 0, 9), *LANDING))
     assert r["feasible"], r["problems"]
-    assert any("9 m/s is outside ARSPD_FBW_MIN..MAX" in w["reason"] and "ignored" in w["reason"]
+    assert any("9 m/s is outside AIRSPEED_MIN..MAX" in w["reason"] and "ignored" in w["reason"]
                for w in r["warnings"] if w["item"] == 3)
     assert r["limits"]["min_turn_radius_m"] == check(write(tmp_path, TAKEOFF, (16, 300, 0, 50.0), *LANDING,
                                                            name="n.waypoints"))["limits"]["min_turn_radius_m"]

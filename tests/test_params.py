@@ -19,7 +19,7 @@ def test_docs_are_generated_from_the_table():
 
 
 def test_arduplane_names_where_the_meaning_is_the_same():
-    for name in ("WP_RADIUS", "WP_LOITER_RAD", "RTL_ALTITUDE", "AIRSPEED_CRUISE", "ARSPD_FBW_MIN",
+    for name in ("WP_RADIUS", "WP_LOITER_RAD", "RTL_ALTITUDE", "AIRSPEED_CRUISE", "AIRSPEED_MIN",
                  "FS_GCS_ENABL", "FS_LONG_ACTN", "BATT_LOW_VOLT", "PTCH_RATE_P", "RLL_RATE_P", "TRIM_THROTTLE"):
         assert name in BY_NAME
 

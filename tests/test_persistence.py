@@ -320,3 +320,13 @@ def test_plans_file_not_utf8_refused(tmp_path):
     path.write_bytes(b"\x80\x81{}")
     with pytest.raises(StoreError, match="plans.json"):
         load_plans(path)
+
+
+def test_a_saved_file_with_arduplane_4_4_airspeed_names_is_read_under_the_4_5_names(tmp_path):
+    # ArduPlane 4.5 renamed ARSPD_FBW_MIN/MAX to AIRSPEED_MIN/MAX and converts what it had stored;
+    # a state file from before the rename keeps its values the same way.
+    f = tmp_path / "params.parm"
+    f.write_text("ARSPD_FBW_MIN 13\nARSPD_FBW_MAX 24\n")
+    params, warnings = load_params(f)
+    assert (params["AIRSPEED_MIN"], params["AIRSPEED_MAX"]) == (13.0, 24.0)
+    assert any("ARSPD_FBW_MIN is AIRSPEED_MIN since ArduPlane 4.5" in w for w in warnings)
