@@ -36,6 +36,15 @@ def rss_kb(pid: int) -> int:
 
 def udp_sockets(pid: int) -> list[tuple[str, int]]:
     """(local address, port) of the process's UDP sockets, from /proc."""
+    return [(addr, port) for addr, port, _ in _udp_table(pid)]
+
+
+def udp_drops(pid: int, port: int) -> int:
+    """Datagrams the kernel dropped for the process's socket on `port` (its receive buffer full)."""
+    return sum(drops for _, p, drops in _udp_table(pid) if p == port)
+
+
+def _udp_table(pid: int) -> list[tuple[str, int, int]]:
     inodes = set()
     for fd in os.listdir(f"/proc/{pid}/fd"):
         try:
@@ -52,7 +61,7 @@ def udp_sockets(pid: int) -> list[tuple[str, int]]:
             if cols[9] in inodes:
                 hexaddr, hexport = cols[1].split(":")
                 addr = socket.inet_ntoa(bytes.fromhex(hexaddr)[::-1])
-                out.append((addr, int(hexport, 16)))
+                out.append((addr, int(hexport, 16), int(cols[12])))
     return out
 
 
@@ -88,11 +97,13 @@ def hostile_run(tmp_path_factory):
         sent: dict[str, int] = {}
         t0 = time.monotonic()
         gcs = ("127.0.0.1", udp)
+        gcs_drops0 = udp_drops(st.autopilot.pid, udp)
         for cat in ("random_bytes", "truncated", "bad_crc"):
             sent[f"gcs/{cat}"] = paced(lambda i: senders[i % 48], (h.sample(cat) for _ in range(3000)), gcs)
         for v1 in (False, True):
             frames = list(h.every_message(10, v1))
             sent[f"gcs/every_message_mavlink{1 if v1 else 2}"] = paced(lambda i: senders[i % 48], frames, gcs)
+        gcs_paced_drops = udp_drops(st.autopilot.pid, udp) - gcs_drops0
         # a flood: as fast as one socket sends, valid requests among junk
         flood = [h.sample(random.Random(i).choice(CATEGORIES)) for i in range(2000)]
         flood = [f for f in flood if f] + [mav.MAVLink_param_request_list_message(1, 1).pack(h.mav)] * 200
@@ -113,6 +124,7 @@ def hostile_run(tmp_path_factory):
         hil_types = [mav.MAVLink_hil_state_quaternion_message, mav.MAVLink_hil_sensor_message,
                      mav.MAVLink_hil_gps_message, mav.MAVLink_battery_status_message]
         frames = [h.frame(h.rng.choice(hil_types)) or b"x" if i % 2 else h.random_bytes() for i in range(3000)]
+        drops0 = udp_drops(st.autopilot.pid, st.hil_port)
         sent["hil_port"] = paced(lambda i: senders[i % 48], frames, ("127.0.0.1", st.hil_port))
         # the simulator's socket (connected to the autopilot's HIL port: the kernel keeps these out)
         frames = [h.frame(mav.MAVLink_hil_actuator_controls_message) or b"x" for _ in range(1000)]
@@ -124,6 +136,8 @@ def hostile_run(tmp_path_factory):
         for s in senders:
             s.close()
         rss1 = {"autopilot": rss_kb(st.autopilot.pid), "simulator": rss_kb(st.sim.pid)}
+        # what the kernel threw away before the autopilot could read it (a loaded machine)
+        hil_kernel_drops = udp_drops(st.autopilot.pid, st.hil_port) - drops0
         alive = st.alive()
         # the services still answer, on a fresh connection
         c2 = Client(f"udpout:127.0.0.1:{udp}")
@@ -148,6 +162,7 @@ def hostile_run(tmp_path_factory):
         st.stop()
     stats = json.loads(stats_path.read_text())
     return {"sent": sent, "fuzz_s": fuzz_s, "rss0": rss0, "rss1": rss1, "alive": alive, "answers": answers,
+            "hil_kernel_drops": hil_kernel_drops, "gcs_paced_drops": gcs_paced_drops,
             "stats": stats, "sim_socks": sim_socks, "ap_socks": ap_socks}
 
 
@@ -179,10 +194,18 @@ def test_both_processes_alive_and_memory_bounded(hostile_run):
 def test_nothing_reached_the_catch_alls(hostile_run):
     s = hostile_run["stats"]
     assert s["internal_errors"] == 0 and s["gcs_handler_errors_open_sessions"] == 0
-    # Thousands of each reach the session (on a loaded machine the kernel drops part of the flood
-    # before the autopilot reads it: 3158 good frames of 6000 sent were read in one run)
-    assert s["gcs_bad_frames"] > 2000 and s["gcs_frames"] > 2000
-    assert s["hil_foreign_datagrams"] > 1000  # the stranger on the HIL port was not listened to
+    # Thousands of each reach the session: 2000 of each at least, in the share of the paced
+    # datagrams the kernel delivered (a loaded machine's full receive buffer drops some before the
+    # autopilot reads them: 3158 good frames of 6000 sent were read in one run).
+    paced = sum(n for k, n in hostile_run["sent"].items() if k.startswith("gcs/") and k != "gcs/flood")
+    share = (paced - hostile_run["gcs_paced_drops"]) / paced
+    assert s["gcs_bad_frames"] >= 2000 * share and s["gcs_frames"] >= 2000 * share, share
+    # The stranger on the HIL port was not listened to: each of its datagrams the kernel delivered
+    # (all but what a loaded machine's full receive buffer dropped: 2800 of 3000 in one CI run)
+    # was counted foreign and dropped.
+    delivered = hostile_run["sent"]["hil_port"] - hostile_run["hil_kernel_drops"]
+    assert s["hil_foreign_datagrams"] > 0 and s["hil_foreign_datagrams"] >= 0.9 * delivered, (
+        s["hil_foreign_datagrams"], delivered)
 
 
 def test_control_loop_kept_its_rate(hostile_run):
