@@ -175,6 +175,8 @@ def bench(args) -> int:
             arg("--seed", type=int),
             arg("--connect", help="fly on a running stack at this URL instead of starting one"),
             arg("--check", nargs="?", const="auto", help="expectations file (default: FILE's .expect.toml)"),
+            arg("--param", action="append", default=[], metavar="NAME=VALUE",
+                help="set a vehicle parameter before the flight (repeatable; over the file's [params])"),
             JSON, arg("--plot", metavar="FILE.png"))
 def fly(args) -> int:
     from pathlib import Path
@@ -192,8 +194,15 @@ def fly(args) -> int:
         wind = _wind(args.wind) if args.wind else cond.get("wind")
         seed = args.seed if args.seed is not None else cond.get("seed")
         progress = None if args.json else (lambda line: print(line, flush=True))
+        params = dict(doc.get("params", {}))
+        for setting in args.param:
+            name, sep, value = setting.partition("=")
+            try:
+                params[name.strip()] = float(value)
+            except ValueError:
+                raise ValueError(f"--param {setting!r}: expected NAME=VALUE with a number") from None
         report = fly_mission(mission, args.speedup, wind, seed, args.connect, cond.get("max_sim_s", 1800.0),
-                     progress=progress, signing_key=args.key)
+                     progress=progress, signing_key=args.key, params=params)
     except (MissionFileError, ValueError, RuntimeError) as e:
         print(f"uav-gcs fly: error: {e}", file=sys.stderr)
         return 2

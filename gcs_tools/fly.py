@@ -22,7 +22,7 @@ from autopilot.vehicle import LANDED_TEXT, failsafe_kind
 from uavmath.geodesy import Home, geodetic_to_ned
 
 from . import missionfile
-from .client import Client
+from .client import Client, ClientError
 from harness.stack import Stack, free_port
 
 NAV = NAV_COMMANDS
@@ -71,8 +71,12 @@ def load_expectations(path: str | Path) -> dict:
     except (OSError, tomllib.TOMLDecodeError) as e:
         raise ValueError(f"{path}: cannot read expectations: {e}") from None
     for key in doc:
-        if key not in ("description", "conditions", "expect"):
-            raise ValueError(f"{path}: unknown table or key {key!r} (expected description, [conditions], [expect])")
+        if key not in ("description", "conditions", "params", "expect"):
+            raise ValueError(f"{path}: unknown table or key {key!r} "
+                             "(expected description, [conditions], [params], [expect])")
+    for name, value in doc.get("params", {}).items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"{path}: [params] {name} = {value!r} is not a number")
     for key in doc.get("expect", {}):
         if key not in EXPECT_KEYS:
             raise ValueError(f"{path}: [expect] {key!r} is not an expectation (known: {', '.join(EXPECT_KEYS)})")
@@ -84,7 +88,9 @@ def load_expectations(path: str | Path) -> dict:
 
 def fly(path: str | Path, speedup: str = "max", wind=None, seed: int | None = None, connect: str | None = None,
         max_sim_s: float = 1800.0, max_wall_s: float = 900.0, progress=None,
-        signing_key: bytes | None = None) -> Report:
+        signing_key: bytes | None = None, params: dict[str, float] | None = None) -> Report:
+    """Fly the mission file and report. `params` are set on the vehicle first (PARAM_SET, as
+    ArduPilot's autotest sets them before a flight); one the vehicle refuses stops the flight."""
     plan = missionfile.load(path)  # refused before anything starts
     report = Report(mission=str(path))
     nav_seqs = [it.seq for it in plan.mission if it.command in FLOWN_NAV and it.seq > 0]
@@ -108,6 +114,14 @@ def fly(path: str | Path, speedup: str = "max", wind=None, seed: int | None = No
         # Generous waits: a stack just started on a loaded machine takes seconds to import and bind.
         c = Client(connect, signing_key=signing_key, connect_timeout=60.0)
         c.wait_ready(60.0)
+        for name, value in (params or {}).items():
+            try:
+                got = c.set_param(name, value)
+            except ClientError:  # ArduPilot answers nothing for a name it does not have
+                raise RuntimeError(f"parameter {name}: no answer (not a parameter of this vehicle)") from None
+            if got != float(value):
+                why = "; ".join(c.statustexts[-2:]) or "no PARAM_VALUE with the new value"
+                raise RuntimeError(f"parameter {name} = {value:g} refused ({why})")
         for kind, items in ((mavlink.MAV_MISSION_TYPE_FENCE, plan.fence), (mavlink.MAV_MISSION_TYPE_RALLY, plan.rally),
                             (mavlink.MAV_MISSION_TYPE_MISSION, plan.mission)):
             if items or kind == mavlink.MAV_MISSION_TYPE_MISSION:
@@ -375,7 +389,7 @@ def fly_with_expectations(mission: Path, expect: Path | None = None, speedup: st
     doc = load_expectations(expect) if expect else {}
     cond = doc.get("conditions", {})
     report = fly(mission, speedup, wind=cond.get("wind"), seed=cond.get("seed"),
-                 max_sim_s=cond.get("max_sim_s", 1800.0), progress=progress)
+                 max_sim_s=cond.get("max_sim_s", 1800.0), progress=progress, params=doc.get("params"))
     return report, check(report, doc) if doc else []
 
 

@@ -63,7 +63,8 @@ class MissionFile(pytest.File):
             cond = self.doc.get("conditions", {})
             try:
                 report = fly(self.path, self.config.getoption("uav_speedup"), wind=cond.get("wind"),
-                             seed=cond.get("seed"), max_sim_s=cond.get("max_sim_s", 1800.0))
+                             seed=cond.get("seed"), max_sim_s=cond.get("max_sim_s", 1800.0),
+                             params=self.doc.get("params"))
                 self._flight = (report, {o.key: o for o in evaluate(report, self.doc)}, None)
             except Exception as e:  # the flight could not be flown: every item says why
                 self._flight = (None, {}, f"{type(e).__name__}: {e}")

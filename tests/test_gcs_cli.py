@@ -27,6 +27,8 @@ def test_the_help_lists_every_subcommand_in_order(capsys):
      "uav-gcs montecarlo: error: --noise-scale '2,1': expected finite 0 <= LO <= HI"),
     (["fly", "missions/nope.waypoints", "--check"],
      "uav-gcs fly: error: missions/nope.waypoints: no expectations file missions/nope.expect.toml"),
+    (["fly", "missions/square.waypoints", "--param", "WP_RADIUS"],
+     "uav-gcs fly: error: --param 'WP_RADIUS': expected NAME=VALUE with a number"),
     (["logs", "download", "3"], "uav-gcs logs: error: download needs a log id and a file: uav-gcs logs download ID FILE"),
     (["--signing-key", "/nonexistent", "arm"], "uav-gcs: error: /nonexistent: no such signing key file"),
 ])
@@ -41,3 +43,13 @@ def test_a_usage_error_is_argparse_s_exit_code_2(capsys):
         main(["takeoff", "abc"])
     assert e.value.code == 2
     assert "uav-gcs takeoff: error: argument alt: invalid float value: 'abc'" in capsys.readouterr().err
+
+
+def test_an_expectations_file_s_params_must_be_numbers(tmp_path):
+    from gcs_tools.fly import load_expectations
+    f = tmp_path / "m.expect.toml"
+    f.write_text('[params]\nBATT_LOW_MAH = 1500\nWP_RADIUS = "far"\n')
+    with pytest.raises(ValueError, match=r"m.expect.toml: \[params\] WP_RADIUS = 'far' is not a number"):
+        load_expectations(f)
+    f.write_text('[params]\nBATT_LOW_MAH = 1500\n')
+    assert load_expectations(f)["params"] == {"BATT_LOW_MAH": 1500}
