@@ -10,6 +10,7 @@ banner (MSG "ArduPlane V4.5.7 (...)"), "New mission" and the stored mission (CMD
     ATT, IMU           25 Hz        CTUN, NTUN, RCIN, RCOU, BARO, BAT   10 Hz
     GPS                each new fix MODE on a change, MSG each STATUSTEXT, PARM each change,
     CMD                each mission item started, and the whole mission when a new one is stored
+    CAM                each camera shot (autopilot/camera.py)
 
 Names and columns are ArduPilot's (LogStructure.h, ArduPlane/Log.cpp); a column this vehicle
 cannot fill honestly is left out (the FMT says which columns there are), e.g. CTUN's RdrOut (a
@@ -50,10 +51,13 @@ FORMATS = (
     ("BAT", "QBfffB", "TimeUS,Inst,Volt,Curr,CurrTot,RemPct"),
     ("RCIN", "QHHHHHHHHHHHHHH", "TimeUS,C1,C2,C3,C4,C5,C6,C7,C8,C9,C10,C11,C12,C13,C14"),
     ("RCOU", "QHHHHHHHHHHHHHH", "TimeUS,C1,C2,C3,C4,C5,C6,C7,C8,C9,C10,C11,C12,C13,C14"),
+    ("RCO2", "QHHHH", "TimeUS,C15,C16,C17,C18"),
+    # each camera shot (AP_Camera_Logging's Write_Camera, 4.5's columns: R and P centidegrees,
+    # Y 0..360 centidegrees); GPSTime, GPSWeek 0: the simulated GPS has no clock
+    ("CAM", "QBHIHLLeeeccC", "TimeUS,I,Img,GPSTime,GPSWeek,Lat,Lng,Alt,RelAlt,GPSAlt,R,P,Y"),
 )
 FAST_US = 40_000     # 25 Hz
 MEDIUM_US = 100_000  # 10 Hz
-_NO_CHANNELS = (0,) * 10
 
 
 def _deg(rad: float) -> float:
@@ -78,6 +82,8 @@ class FlightLogger:
         self._mission_version = -1
         self._current = None
         self._gps_time = None
+        self._gps_alt = 0.0   # the last fix's altitude (CAM's GPSAlt)
+        self._shot_idx = autopilot.payload.camera.image_index  # the last shot logged
         autopilot.on_text = self.text
 
     @property
@@ -145,6 +151,7 @@ class FlightLogger:
         self._sync()
         log = self.log
         if log is None:
+            self._shot_idx = self.ap.payload.camera.image_index  # (a shot disarmed is not this log's)
             return
         ap = self.ap
         t_us = int(round(t * 1e6))
@@ -168,6 +175,7 @@ class FlightLogger:
         if sensors is not None and sensors.gps is not None and sensors.gps.time_s != self._gps_time:
             self._gps_time = sensors.gps.time_s
             self._gps(t, sensors.gps)
+        self._shots()
         if self._due_now("fast", t_us, FAST_US):
             self._fast(t, sensors)
         if self._due_now("medium", t_us, MEDIUM_US):
@@ -215,9 +223,23 @@ class FlightLogger:
         # RC input and outputs as RC_CHANNELS and SERVO_OUTPUT_RAW report them
         log.write("RCIN", t, *ap.rc.radio_in[:14])
         if actuators is not None:
-            log.write("RCOU", t, *actuators.pwm(ap.params), *_NO_CHANNELS)
+            pwm = ap.output_pwm(actuators)
+            log.write("RCOU", t, *pwm[:14])
+            log.write("RCO2", t, *pwm[14:], 0, 0)  # (no channels 17 and 18)
+
+    def _shots(self) -> None:
+        camera = self.ap.payload.camera
+        if camera.image_index != self._shot_idx:
+            for shot in camera.since(self._shot_idx):
+                self._cam(shot)
+            self._shot_idx = camera.image_index
+
+    def _cam(self, shot) -> None:
+        self.log.write("CAM", shot.t, 0, shot.img_idx & 0xFFFF, 0, 0, shot.lat_deg, shot.lon_deg, shot.alt_msl_m,
+                       shot.alt_rel_m, self._gps_alt, _deg(shot.roll), _deg(shot.pitch), _deg(wrap_2pi(shot.yaw)))
 
     def _gps(self, t: float, fix) -> None:
+        self._gps_alt = fix.alt_m
         vn, ve, vd = fix.vel_ned
         log = self.log
         log.write("GPS", t, 0, fix.fix_type, 0, 0, fix.satellites, fix.eph_m, fix.lat_deg, fix.lon_deg, fix.alt_m,

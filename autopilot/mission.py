@@ -101,6 +101,11 @@ def _integer(name: str, value) -> int:
     return int(value)
 
 
+# Commands whose x and y are integers (camera settings), not 1e7 degrees: a float MISSION_ITEM
+# carries them as they are (AP_Mission's mavlink_to_mission_cmd), stored as x * 1e-7 "degrees".
+_INTEGER_XY = (mavlink.MAV_CMD_DO_DIGICAM_CONTROL, mavlink.MAV_CMD_DO_DIGICAM_CONFIGURE)
+
+
 @dataclass(frozen=True)
 class MissionItem:
     """One item of a mission, fence or rally plan. Constructible with any values of the right
@@ -160,6 +165,8 @@ class MissionItem:
         kind = msg.get_type()
         if kind == "MISSION_ITEM_INT":
             lat, lon = msg.x / 1e7, msg.y / 1e7
+        elif kind == "MISSION_ITEM" and msg.command in _INTEGER_XY:
+            lat, lon = msg.x / 1e7, msg.y / 1e7  # (AP_Mission keeps the camera commands' integers)
         elif kind == "MISSION_ITEM":
             lat, lon = float(msg.x), float(msg.y)
         else:
@@ -185,7 +192,7 @@ class MissionItem:
         """The deprecated float MISSION_ITEM, converted from the MISSION_ITEM_INT as AP_Mission
         converts it (x, y times 1e-7, except the camera commands, which keep their integers)."""
         x, y = self._e7("lat_deg", self.lat_deg), self._e7("lon_deg", self.lon_deg)
-        if self.command not in (mavlink.MAV_CMD_DO_DIGICAM_CONTROL, mavlink.MAV_CMD_DO_DIGICAM_CONFIGURE):
+        if self.command not in _INTEGER_XY:
             x, y = x * 1e-7, y * 1e-7
         return mav.mission_item_encode(
             target_system, target_component, self.seq, self.frame, self.command, 0,

@@ -23,6 +23,7 @@ from .guidance.manager import DubinsManager, FilletManager, RadiusSwitchManager
 from .guidance.paths import Line, Orbit
 from .mission import NAV_COMMANDS, MissionItem, mission_type_name
 from .params import Params
+from .payload import PAYLOAD_COMMANDS
 
 C = mavlink
 INFO, NOTICE, WARNING = C.MAV_SEVERITY_INFO, C.MAV_SEVERITY_NOTICE, C.MAV_SEVERITY_WARNING
@@ -445,9 +446,11 @@ JUMP_COMMANDS = frozenset({C.MAV_CMD_DO_JUMP, C.MAV_CMD_DO_JUMP_TAG})
 # or scripting: AP_Mission says "Mission: N <type>" and goes on to the next item at once.
 SKIPPED_NAV = frozenset({C.MAV_CMD_NAV_GUIDED_ENABLE, C.MAV_CMD_NAV_VTOL_TAKEOFF, C.MAV_CMD_NAV_VTOL_LAND,
                          C.MAV_CMD_NAV_PAYLOAD_PLACE, C.MAV_CMD_NAV_SET_YAW_SPEED, C.MAV_CMD_NAV_ATTITUDE_TIME})
-# DO items AP_Mission runs itself: done at once and silently, no MISSION_ITEM_REACHED. This vehicle
-# has no servo, relay, camera, gripper, sprayer, parachute, gimbal or script to drive: they are
-# passed over as ArduPlane passes over what it has not got (their verify completes them).
+# DO items AP_Mission runs itself: done at once and silently, no MISSION_ITEM_REACHED. The servo,
+# relay and camera ones (payload.PAYLOAD_COMMANDS) act: the vehicle runs them (autopilot/payload.py)
+# as a ("payload", item) action. This vehicle has no gripper, sprayer, parachute, gimbal, video
+# or script to drive: those are passed over as ArduPlane passes over what it has not got (their
+# verify completes them).
 LIBRARY_DO = frozenset({
     C.MAV_CMD_DO_SET_RELAY, C.MAV_CMD_DO_REPEAT_RELAY, C.MAV_CMD_DO_SET_SERVO, C.MAV_CMD_DO_REPEAT_SERVO,
     C.MAV_CMD_DO_DIGICAM_CONFIGURE, C.MAV_CMD_DO_DIGICAM_CONTROL, C.MAV_CMD_DO_SET_CAM_TRIGG_DIST,
@@ -475,7 +478,8 @@ class MissionEvents:
     """What one mission update did. `actions` are in the order the items asked for them, so the
     vehicle's words interleave with the mission's as ArduPlane's do: ("say", severity, text),
     ("speed", speed type, m/s, throttle %) for DO_CHANGE_SPEED, ("home", Home) for DO_SET_HOME,
-    ("fence", 0 disable | 1 enable | 2 disable the floor) for DO_FENCE_ENABLE."""
+    ("fence", 0 disable | 1 enable | 2 disable the floor) for DO_FENCE_ENABLE, ("payload", item)
+    for a servo, relay or camera item (autopilot/payload.py)."""
     reached: list[int] = field(default_factory=list)   # seq of items completed (MISSION_ITEM_REACHED)
     current_changed: bool = False
     actions: list[tuple] = field(default_factory=list)
@@ -740,7 +744,9 @@ class MissionRunner:
             ev.reached.append(item.seq)  # ArduPlane's verify completes the DO items it starts at once
 
     def _library_do(self, item: MissionItem, ev: MissionEvents) -> None:
-        if item.command == C.MAV_CMD_DO_SET_RESUME_REPEAT_DIST:
+        if item.command in PAYLOAD_COMMANDS:
+            ev.actions.append(("payload", item))
+        elif item.command == C.MAV_CMD_DO_SET_RESUME_REPEAT_DIST:
             self.resume_repeat_dist = item.param1
             self._say(ev, f"Resume repeat dist set to {int(item.param1)} m")
         elif item.command == C.MAV_CMD_JUMP_TAG:

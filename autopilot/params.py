@@ -199,6 +199,30 @@ def _rc_and_setup_rows() -> tuple[ParamDef, ...]:
 
 TABLE += _rc_and_setup_rows()
 
+
+def _payload_rows() -> tuple[ParamDef, ...]:
+    """The payload: output channels a mission sets (autopilot/servo_relay.py), relays, and the
+    camera (autopilot/camera.py), ArduPilot 4.5's names and defaults; only those that act here."""
+    rows = [_p(f"SERVO{n}_TRIM", 1500, 800, 2200, "PWM",
+               f"Output channel {n} trim: the other half of a DO_REPEAT_SERVO cycle", True)
+            for n in (3, *range(5, 17))]
+    rows += [_p(f"RELAY{n}_FUNCTION", 0, 0, 1, "",
+                f"Relay {n} (MAVLink relay instance {n - 1}): 0 None (DO_SET_RELAY refused), 1 Relay", True)
+             for n in range(1, 7)]
+    rows += [
+        _p("CAM1_TYPE", 0, 0, 1, "", "Camera 1 trigger type: 0 None (no shots), 1 Servo (a shot per trigger; no "
+           "output channel carries the shutter here)", True),
+        _p("CAM1_TRIGG_DIST", 0, 0, 1000, "m", "Camera 1 shot every this many metres moved (0 off); "
+           "DO_SET_CAM_TRIGG_DIST sets it"),
+        _p("CAM1_INTRVAL_MIN", 0, 0, 10, "s", "Camera 1 minimum time between shots: a trigger sooner waits"),
+        _p("CAM_MAX_ROLL", 0, 0, 180, "deg", "Distance triggering postponed while banked more than this (0 never)"),
+        _p("CAM_AUTO_ONLY", 0, 0, 1, "", "Distance triggering: 0 in every mode, 1 in AUTO only", True),
+    ]
+    return tuple(rows)
+
+
+TABLE += _payload_rows()
+
 # Names ArduPlane 4.5 changed, with the same meaning and units: a saved file that still has the old
 # name is read under the new one, as ArduPilot converts its stored parameters (PARAMETER_CONVERSION).
 RENAMED = {"ARSPD_FBW_MIN": "AIRSPEED_MIN", "ARSPD_FBW_MAX": "AIRSPEED_MAX"}

@@ -29,6 +29,7 @@ from .mission import FENCE, MISSION, MissionItem, PlanStore
 from .modes.base import Mode
 from .navigator import LandTask, MissionRunner, NavOutput, NavState, at_rest, on_ground
 from .params import Params
+from .payload import Payload
 from .rc_input import RcInput
 
 # What the vehicle says when a failsafe acts, ArduPlane's words (AP_BattMonitor, Plane's events.cpp,
@@ -79,14 +80,19 @@ class Actuators(NamedTuple):
     throttle: float  # 0..1
     launch: bool     # ask the simulator's thrower to launch
 
-    def pwm(self, params) -> tuple[int, int, int, int]:
-        """Output channels 1-4 in microseconds, as SERVO_OUTPUT_RAW and the log's RCOU report
-        them: 1 and 2 the SERVOn_FUNCTION surfaces (0, no pulse, when Disabled), 3 unused, 4 the
-        throttle (the channels of HIL_ACTUATOR_CONTROLS)."""
+    def pwm(self, params, payload=None) -> tuple[int, ...]:
+        """Output channels 1-16 in microseconds, as SERVO_OUTPUT_RAW and the log's RCOU report
+        them, from this one place: 1 and 2 the SERVOn_FUNCTION surfaces (0, no pulse, when
+        Disabled), 3 unused, 4 the throttle (the channels of HIL_ACTUATOR_CONTROLS); what a
+        DO_SET_SERVO or DO_REPEAT_SERVO set (`payload`: the vehicle's servo_relay.ServoRelay)
+        on a channel nothing else drives; 0 on the channels never set."""
         def surface(v: float, function: float) -> int:
             return int(1500 + 500 * max(-1.0, min(1.0, v))) if function else 0
-        return (surface(self.servo1, params["SERVO1_FUNCTION"]), surface(self.servo2, params["SERVO2_FUNCTION"]),
-                0, int(1000 + 1000 * self.throttle))
+        own = (surface(self.servo1, params["SERVO1_FUNCTION"]), surface(self.servo2, params["SERVO2_FUNCTION"]),
+               0, int(1000 + 1000 * self.throttle)) + (0,) * 12
+        if payload is None or not payload.pwm:
+            return own
+        return tuple(payload.output(ch, v) for ch, v in enumerate(own, start=1))
 
 
 @dataclass
@@ -138,6 +144,7 @@ class Autopilot:
         self._mission_version = -1                         # the stored mission last looked at
         self._fence_override: tuple[bool, float] | None = None  # DO_FENCE_ENABLE: (on, FENCE_ENABLE then)
         self.on_text = None  # called with (severity, text) for each event: the onboard log's MSG
+        self.payload = Payload()  # output channels 3, 5-16, relays, the camera (payload.py)
         self._configure()
 
     # --- configuration ---------------------------------------------------------------------
@@ -290,6 +297,20 @@ class Autopilot:
         self.say(mavlink.MAV_SEVERITY_INFO, f"Set airspeed {int(airspeed)} m/s")
         return True, f"airspeed {airspeed:g}"
 
+    def payload_command(self, cmd: int, p: list[float], x: int) -> int:
+        """A servo, relay or camera command (payload.py), from the mission or a ground station:
+        ArduPilot's MAV_RESULT; what ArduPilot says on a refusal is said."""
+        t = self.state_time if self.state_time is not None else (self._last_t or 0.0)
+        result, text = self.payload.command(cmd, p, x, t, self.state, self.home, self.params)
+        if text:
+            self.say(mavlink.MAV_SEVERITY_INFO, text)
+        return result
+
+    def output_pwm(self, actuators: Actuators | None) -> tuple[int, ...]:
+        """Output channels 1-16 as reported (SERVO_OUTPUT_RAW, RCOU)."""
+        act = actuators if actuators is not None else Actuators(0.0, 0.0, 0.0, False)
+        return act.pwm(self.params, self.payload.servos)
+
     def set_home(self, home: Home) -> None:
         old = self.home
         self.home = home
@@ -333,6 +354,7 @@ class Autopilot:
             out = self.flight_mode.navigate(self, st)
             self._nav = (out, self._guide(st, out))
         out, guidance = self._nav
+        self.payload.update(t, st, self.home, self.params, self.mode == M.AUTO)
         act = self._fly(st, out, guidance, dt)
         self._landing_bookkeeping(st, out, t)
         return act

@@ -20,7 +20,7 @@ from harness.inprocess import fly, lockstep
 from harness.plan import square
 from sitl.simulator import DEFAULT_HOME
 
-TYPES = {"FMT", "PARM", "MSG", "MODE", "ATT", "GPS", "BARO", "IMU", "CTUN", "NTUN", "CMD", "BAT", "RCIN", "RCOU"}
+TYPES = {"FMT", "PARM", "MSG", "MODE", "ATT", "GPS", "BARO", "IMU", "CTUN", "NTUN", "CMD", "BAT", "RCIN", "RCOU", "RCO2"}
 
 
 def _messages(path):
@@ -66,7 +66,7 @@ def test_a_flight_writes_every_message_type_in_arduPilot_s_order(flown):
     # FMT first (FMT's own first of all), then the parameters, the banner, the mission
     assert order[0] == "FMT" and msgs[0].Name == "FMT"
     first_parm = order.index("PARM")
-    assert set(order[:first_parm]) == {"FMT"} and kinds["FMT"] == len(TYPES)
+    assert set(order[:first_parm]) == {"FMT"} and kinds["FMT"] == len(TYPES) + 1  # (CAM: no shot taken)
     texts = [m.Message for m in msgs if m.get_type() == "MSG"]
     assert texts[0] == "ArduPlane V4.5.7 (00000000)" and texts[2] == "New mission"
     assert "Throttle armed" in texts and texts[-1] == "Throttle disarmed"

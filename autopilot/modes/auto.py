@@ -61,4 +61,9 @@ class Auto(NavigatedMode):
                 ap.runner.home = ap.home
             elif kind == "fence":
                 ap.enable_fence(args[0])
+            elif kind == "payload":
+                it = args[0]
+                # AP_Mission goes on whatever the answer (a refusal says why, where ArduPilot does)
+                ap.payload_command(it.command, [it.param1, it.param2, it.param3, it.param4],
+                                   round(it.lat_deg * 1e7))
         ap.reached.extend(ev.reached)

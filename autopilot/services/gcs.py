@@ -23,6 +23,7 @@ from uavmath.geodesy import ned_to_geodetic
 from .. import modes as M
 from ..mission import MISSION, MissionItem
 from ..params import Params
+from ..payload import PAYLOAD_COMMANDS
 from ..vehicle import Autopilot
 from . import firmware, ftp, log_service
 from .mission_service import MissionService, is_guided_request
@@ -30,7 +31,7 @@ from .param_service import ParamService
 from .signing import Signing
 from .streams import (BY_DATA_STREAM, MAX_RATE_HZ, MAX_INTERVAL_MS, MIN_INTERVAL_MS, PARAMS_STREAM, SR_PREFIX,
                       STREAMS, StreamSchedule, params_batch_interval_s)
-from .telemetry import SENDERS
+from .telemetry import SENDERS, camera_feedback
 from .vibration import VibrationMonitor
 
 # MAV_CMD_COMPONENT_ARM_DISARM param2 that skips the checks (GCS.h): 2989 forces arming, 21196
@@ -66,6 +67,8 @@ class VehicleHub:
         self.boot_wall = boot_wall
         self.statustexts: deque[tuple[int, int, str]] = deque(maxlen=200)  # (serial, severity, text)
         self.reached: deque[tuple[int, int]] = deque(maxlen=200)            # (serial, seq)
+        self.shots: deque[tuple[int, object]] = deque(maxlen=200)           # (serial, camera.Shot)
+        self._shot_idx = autopilot.payload.camera.image_index               # the last shot collected
         self._serial = 0
         self.on_param_set = on_param_set or (lambda name, value: None)
         self.on_plans_changed = on_plans_changed or (lambda kind: None)
@@ -112,6 +115,12 @@ class VehicleHub:
             self._serial += 1
             self.reached.append((self._serial, seq))
         self.ap.reached.clear()
+        camera = self.ap.payload.camera
+        if camera.image_index != self._shot_idx:  # each shot's CAMERA_FEEDBACK, to every link
+            for shot in camera.since(self._shot_idx):
+                self._serial += 1
+                self.shots.append((self._serial, shot))
+            self._shot_idx = camera.image_index
 
     def say(self, severity: int, text: str) -> None:
         self.ap.say(severity, text)
@@ -410,6 +419,11 @@ class GcsSession:
             if p[0] != 1:  # ArduPilot: param1 must be 1 ("request autopilot version")
                 return C.MAV_RESULT_FAILED, []
             return C.MAV_RESULT_ACCEPTED, [self._message("AUTOPILOT_VERSION")]
+        if cmd in PAYLOAD_COMMANDS:
+            # servos, relays, the camera (autopilot/payload.py): DO_DIGICAM_CONTROL's shooting
+            # command is param5, COMMAND_INT's x
+            shoot = msg.x if kind == "COMMAND_INT" else (int(msg.param5) if math.isfinite(msg.param5) else 0)
+            return ap.payload_command(cmd, p, shoot), []
         if cmd == C.MAV_CMD_SET_MESSAGE_INTERVAL:
             return self._set_message_interval(p), []
         if cmd == C.MAV_CMD_GET_MESSAGE_INTERVAL:
@@ -511,6 +525,9 @@ class GcsSession:
             for serial, seq in self.hub.reached:
                 if serial > self.sent_serial:
                     out.append(mavlink.MAVLink_mission_item_reached_message(seq))
+            for serial, shot in self.hub.shots:
+                if serial > self.sent_serial:
+                    out.append(camera_feedback(shot))
             self.sent_serial = self.hub._serial
         current = self.hub.ap.mission_current
         if current != self.sent_current:  # as ArduPilot: MISSION_CURRENT at once when it changes

@@ -269,8 +269,32 @@ def send_servo_output_raw(link):
     a = link.hub.actuators
     if a is None:
         return None
+    # channels 1-8 and the extension's 9-16, from the one place that knows them all
     return mavlink.MAVLink_servo_output_raw_message(_time_ms(link.hub.ap) * 1000 & 0xFFFFFFFF, 0,
-                                                    *a.pwm(link.hub.ap.params), 0, 0, 0, 0)
+                                                    *link.hub.ap.output_pwm(a))
+
+
+@sender("RELAY_STATUS")
+def send_relay_status(link):
+    """AP_Relay::send_relay_status (ArduPilot 4.5): which relays are there (RELAYn_FUNCTION 1) and
+    which are on. ArduPlane streams it in no group: sent when asked (REQUEST_MESSAGE,
+    SET_MESSAGE_INTERVAL)."""
+    ap = link.hub.ap
+    on, present = ap.payload.servos.relay_masks(ap.params)
+    return mavlink.MAVLink_relay_status_message(_time_ms(ap), on, present)
+
+
+def camera_feedback(shot):
+    """AP_Camera_Backend::send_camera_feedback for one shot (sent to every link as it is taken,
+    not streamed): camera 0, ArduPilot's image index, where the vehicle was and its attitude in
+    degrees (yaw 0..360, as its yaw_sensor), no focal length, a photo. completed_captures counts
+    the camera's hot-shoe feedback, which ArduPilot leaves 0 without a feedback pin; there is none
+    here. time_usec: ArduPilot stamps the GPS's UTC; the simulated GPS has no clock, so this is
+    the time since boot (the simulator's), as the log's TimeUS."""
+    return mavlink.MAVLink_camera_feedback_message(
+        int(round(shot.t * 1e6)), 0, 0, shot.img_idx & 0xFFFF, int(round(shot.lat_deg * 1e7)),
+        int(round(shot.lon_deg * 1e7)), shot.alt_msl_m, shot.alt_rel_m, math.degrees(shot.roll),
+        math.degrees(shot.pitch), math.degrees(wrap_2pi(shot.yaw)), 0.0, mavlink.CAMERA_FEEDBACK_PHOTO, 0)
 
 
 @sender("WIND", located=True)
