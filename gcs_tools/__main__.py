@@ -207,7 +207,7 @@ def fly(args) -> int:
     else:
         for k in ("completed", "crashed", "landed", "waypoints_reached", "waypoints_total", "xtrack_rms_m",
                   "xtrack_max_m", "alt_err_rms_m", "airspeed_err_rms_mps", "sim_time_s", "wall_time_s",
-                  "battery_used_mAh", "battery_remaining_pct", "end_reason"):
+                  "battery_used_mAh", "battery_remaining_pct", "end_reason", "geotag_count"):
             v = result[k]
             print(f"{k:<24} {v:.2f}" if isinstance(v, float) else f"{k:<24} {v}")
         for f in result.get("check_failures", []):

@@ -55,6 +55,7 @@ class Client:
         self.retry_s = 1.5  # how long a transfer waits for an answer before asking again
         self._hb_next = 0.0
         self.statustexts: list[str] = []
+        self.camera_feedback: list = []  # every CAMERA_FEEDBACK received (a shot each)
         self.heartbeat()
         connect_timeout = timeout if connect_timeout is None else connect_timeout
         hb = self.wait("HEARTBEAT", connect_timeout,
@@ -100,6 +101,8 @@ class Client:
         kind = msg.get_type()
         if kind == "STATUSTEXT":
             self.statustexts.append(msg.text)
+        elif kind == "CAMERA_FEEDBACK":  # each shot once, whoever reads it (the geotags)
+            self.camera_feedback.append(msg)
         elif kind == "HEARTBEAT" and msg.get_srcComponent() == mavlink.MAV_COMP_ID_AUTOPILOT1:
             self.last_heartbeat = msg
 

@@ -56,6 +56,9 @@ class Report:
     telemetry_lost_frames: int = 0   # sequence gaps seen on the link (none on a healthy loopback)
     notes: list[str] = field(default_factory=list)  # what `fly` did beyond upload, AUTO and arm
     statustext: list[str] = field(default_factory=list)
+    # one per CAMERA_FEEDBACK received: {img_idx, t_s (the vehicle's time_usec, s), lat, lon, alt (m AMSL)}
+    geotags: list[dict] = field(default_factory=list)
+    geotag_count: int = 0
     track: list[tuple[float, float, float, float]] = field(default_factory=list, repr=False)  # t, n, e, alt
 
     def as_dict(self) -> dict:
@@ -306,6 +309,20 @@ def _follow(c: Client, r: Report, home: Home, plan, max_sim_s: float, wall_deadl
             break
         getattr(f, "on_" + msg.get_type())(msg)
     f.finish()
+    r.geotags = geotags(c.camera_feedback)
+    r.geotag_count = len(r.geotags)
+
+
+def geotags(feedback) -> list[dict]:
+    """The CAMERA_FEEDBACK messages as geotags, one per image (a repeated one counted once)."""
+    seen, out = set(), []
+    for m in feedback:
+        if m.img_idx in seen:
+            continue
+        seen.add(m.img_idx)
+        out.append({"img_idx": m.img_idx, "t_s": m.time_usec / 1e6, "lat": m.lat / 1e7, "lon": m.lng / 1e7,
+                    "alt": float(m.alt_msl)})
+    return out
 
 
 @dataclass(frozen=True)

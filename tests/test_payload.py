@@ -253,3 +253,20 @@ def test_image_start_capture_answers_as_arduplane():
     assert ack(command(s, C.MAV_CMD_IMAGE_START_CAPTURE, 0, 0, 5)) == C.MAV_RESULT_DENIED  # no interval
     assert ack(command(s, C.MAV_CMD_IMAGE_START_CAPTURE, 0, 0, 1)) == C.MAV_RESULT_ACCEPTED
     assert s.hub.ap.payload.camera.image_index == 1
+
+
+# --- uav-gcs fly's report ------------------------------------------------------------------------
+
+def test_fly_report_lists_the_geotags_once_each_and_json_has_them():
+    from gcs_tools.fly import Report, geotags
+    from autopilot.services.telemetry import camera_feedback
+    from autopilot.camera import Shot
+    shots = [Shot(k, 10.0 + k, 23.1 + k * 1e-4, 113.2, 80.0, 50.0, 0.0, 0.0, 0.0) for k in (1, 2)]
+    msgs = [camera_feedback(s) for s in shots]
+    tags = geotags(msgs + msgs[1:])  # a repeated message counts once
+    assert [t["img_idx"] for t in tags] == [1, 2]
+    assert tags[1] == {"img_idx": 2, "t_s": 12.0, "lat": pytest.approx(23.1002), "lon": pytest.approx(113.2),
+                       "alt": 80.0}
+    r = Report("m", geotags=tags, geotag_count=len(tags))
+    d = r.as_dict()
+    assert d["geotag_count"] == 2 and d["geotags"][0]["img_idx"] == 1
