@@ -1,16 +1,30 @@
-"""The two processes over loopback, driven with MAVSDK-Python (its bundled mavsdk_server), as a
-user's script would: connect, telemetry, mission_raw upload/download, arm, start, follow progress.
+"""The two processes over loopback, driven with MAVSDK as a user's script would: connect,
+telemetry, mission_raw upload/download, arm, start, follow progress; and a QGroundControl plan
+imported by MAVSDK's own importer, uploaded as is and downloaded back unchanged.
 
-Skipped when `mavsdk` is not installed (CI does not install it): `pip install "mavsdk<4"`."""
+Both MAVSDK packages users have today, each driven the way its own documentation does:
+- `mavsdk` 4.x (`pip install mavsdk`): the native C++ library through ctypes, no server process;
+  `mavsdk.asyncio.Mavsdk` with a ground-station Configuration, `first_autopilot()`, one
+  `...Async` plugin object per plugin, streams as `subscribe_*()` and the latest value as `*()`.
+- `mavsdk` 3.x (`pip install "mavsdk<4"`, now also `mavsdk-grpc`): MAVSDK-Python, a gRPC client
+  of its bundled mavsdk_server; `System().connect()`, streams as `drone.telemetry.position()`.
+
+Skipped when `mavsdk` is not installed.
+
+As ArduPlane, the vehicle does not stream HOME_POSITION (it sends it when home is set and when it
+arms): a client that wants to watch home asks for it with SET_MESSAGE_INTERVAL, MAVSDK's
+`set_rate_home`, as QGroundControl does."""
 import asyncio
+import importlib.metadata
 import logging
 import math
 import socket
-import time
+from pathlib import Path
 
 import pytest
 
 mavsdk = pytest.importorskip("mavsdk")
+MAJOR = int(importlib.metadata.version("mavsdk").split(".")[0])
 
 from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
 
@@ -19,6 +33,9 @@ from harness.stack import Stack, free_port  # noqa: E402
 from sitl.simulator import DEFAULT_HOME  # noqa: E402
 from uavmath.geodesy import geodetic_to_ned  # noqa: E402
 
+# QGroundControl's own ArduPlane test plan (missions/corpus/SOURCES.md); MAVSDK's samples have a version 1
+# geofence section, which its importer now refuses
+QGC_PLAN = Path(__file__).resolve().parent.parent / "missions" / "corpus" / "qgc" / "simple_square.plan"
 
 
 class _Collect(logging.Handler):
@@ -30,90 +47,203 @@ class _Collect(logging.Handler):
         self.lines.append(f"{record.levelname}: {record.getMessage()}")
 
 
+class _Client:
+    """One vehicle connection, MAVSDK 4 or 3: the plugins by their names, and the streams
+    (`stream("position")`) by the name both versions share."""
+
+    async def connect(self, url, grpc_port, log):
+        raise NotImplementedError
+
+    def stream(self, name):
+        raise NotImplementedError
+
+    def close(self):
+        raise NotImplementedError
+
+
+class _Mavsdk4(_Client):
+    async def connect(self, url, grpc_port, log):
+        from mavsdk import LogLevel, log_subscribe
+        from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+        from mavsdk.asyncio.plugins.action import ActionAsync
+        from mavsdk.asyncio.plugins.info import InfoAsync
+        from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
+        from mavsdk.asyncio.plugins.param import ParamAsync
+        from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+
+        def on_log(level, message, file, line):
+            log.lines.append(f"{LogLevel(level).name}: {message} ({file}:{line})")
+            return True  # kept here, shown on failure
+        log_subscribe(on_log)
+        self.mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+        await self.mavsdk.add_any_connection(url)
+        system = await self.mavsdk.first_autopilot(timeout_s=30.0)
+        assert system is not None, "no autopilot within 30 s"
+        self.telemetry = TelemetryAsync(system)
+        self.action = ActionAsync(system)
+        self.param = ParamAsync(system)
+        self.info = InfoAsync(system)
+        self.mission_raw = MissionRawAsync(system)
+
+    def stream(self, name):
+        if name == "mission_progress":
+            return self.mission_raw.subscribe_mission_progress()
+        return getattr(self.telemetry, "subscribe_" + name)()
+
+    def close(self):
+        from mavsdk import log_unsubscribe
+        self.mavsdk.destroy()
+        log_unsubscribe()
+
+
+class _Mavsdk3(_Client):
+    async def connect(self, url, grpc_port, log):
+        from mavsdk import System
+        self.drone = System(mavsdk_server_address=None, port=grpc_port)
+        await self.drone.connect(system_address=url)
+        await _first(self.drone.core.connection_state(), lambda s: s.is_connected, 30)
+        d = self.drone
+        self.telemetry, self.action, self.param = d.telemetry, d.action, d.param
+        self.info, self.mission_raw = d.info, d.mission_raw
+
+    def stream(self, name):
+        if name == "mission_progress":
+            return self.mission_raw.mission_progress()
+        return getattr(self.telemetry, name)()
+
+    def close(self):
+        self.drone._stop_mavsdk_server()
+
+
+def _raw_item(*fields):
+    """A mission_raw MissionItem, MISSION_ITEM_INT's fields in order (both versions take them so)."""
+    if MAJOR >= 4:
+        from mavsdk.plugins.mission_raw import MissionItem
+    else:
+        from mavsdk.mission_raw import MissionItem
+    return MissionItem(*fields)
+
+
 def _raw_items(items):
-    from mavsdk.mission_raw import MissionItem as RawItem
-    return [RawItem(i.seq, i.frame, i.command, 1 if i.seq == 0 else 0, int(i.autocontinue),
-                    i.param1, i.param2, i.param3, i.param4,
-                    int(round(i.lat_deg * 1e7)), int(round(i.lon_deg * 1e7)), float(i.alt_m),
-                    mav.MAV_MISSION_TYPE_MISSION)
+    return [_raw_item(i.seq, i.frame, i.command, 1 if i.seq == 0 else 0, int(i.autocontinue),
+                      i.param1, i.param2, i.param3, i.param4,
+                      int(round(i.lat_deg * 1e7)), int(round(i.lon_deg * 1e7)), float(i.alt_m),
+                      mav.MAV_MISSION_TYPE_MISSION)
             for i in items]
 
 
-async def _first(aiter, cond=lambda x: True, timeout=15.0):
+def _fields(it):
+    """What a download must give back of an uploaded item (NaN, "the default", compared as such)."""
+    return tuple("NaN" if isinstance(v, float) and math.isnan(v) else v
+                 for v in (it.seq, it.frame, it.command, it.autocontinue, it.param1, it.param2, it.param3,
+                           it.param4, it.x, it.y, it.z, it.mission_type))
+
+
+async def _first(aiter, cond=lambda x: True, timeout=30.0):
+    """The first item of the stream meeting `cond`, within `timeout` s (generous: a loaded
+    two-core machine)."""
     async def get():
         async for x in aiter:
             if cond(x):
                 return x
-    return await asyncio.wait_for(get(), timeout)
-
-
-async def _fly(mavsdk_port, grpc_port, log):
-    from mavsdk import System
-    drone = System(mavsdk_server_address=None, port=grpc_port)
-    await drone.connect(system_address=f"udpin://127.0.0.1:{mavsdk_port}")
     try:
-        await _first(drone.core.connection_state(), lambda s: s.is_connected, 20)
-        info = await drone.info.get_identification()  # AUTOPILOT_VERSION answered
-        assert info is not None
+        return await asyncio.wait_for(get(), timeout)
+    finally:
+        if hasattr(aiter, "aclose"):
+            await aiter.aclose()
 
-        # telemetry: where it sits, and its battery
-        await _first(drone.telemetry.health(), lambda h: h.is_global_position_ok, 30)
-        pos = await _first(drone.telemetry.position())
-        assert abs(pos.latitude_deg - DEFAULT_HOME.lat_deg) < 1e-3
-        assert abs(pos.longitude_deg - DEFAULT_HOME.lon_deg) < 1e-3
-        home = await _first(drone.telemetry.home())
-        assert abs(home.latitude_deg - DEFAULT_HOME.lat_deg) < 1e-5
-        bat = await _first(drone.telemetry.battery())
-        assert bat.voltage_v > 5 and (math.isnan(bat.remaining_percent) or bat.remaining_percent > 50)
-        armed = await _first(drone.telemetry.armed())
-        assert armed is False
 
-        # parameters, through MAVSDK's param plugin
-        assert await drone.param.get_param_float("WP_RADIUS") > 0
+async def _fly(c, log):
+    info = await c.info.get_identification()  # AUTOPILOT_VERSION answered
+    assert info is not None
 
-        # the mission: ArduPilot convention, home at seq 0, uploaded as raw items
-        items = list(square(DEFAULT_HOME))
-        await drone.mission_raw.upload_mission(_raw_items(items))
-        back = await drone.mission_raw.download_mission()
-        assert [(b.seq, b.command, b.x, b.y) for b in back] == \
-               [(i.seq, i.command, int(round(i.lat_deg * 1e7)), int(round(i.lon_deg * 1e7))) for i in items]
-        for b, i in zip(back[1:], items[1:]):
-            assert abs(b.z - i.alt_m) < 1e-3 and b.frame == i.frame
+    # telemetry: where it sits, and its battery
+    await _first(c.stream("health"), lambda h: h.is_global_position_ok and h.is_home_position_ok, 60)
+    pos = await _first(c.stream("position"))
+    assert abs(pos.latitude_deg - DEFAULT_HOME.lat_deg) < 1e-3
+    assert abs(pos.longitude_deg - DEFAULT_HOME.lon_deg) < 1e-3
+    await c.telemetry.set_rate_home(1.0)  # SET_MESSAGE_INTERVAL: ArduPlane does not stream it
+    home = await _first(c.stream("home"))
+    assert abs(home.latitude_deg - DEFAULT_HOME.lat_deg) < 1e-5
+    bat = await _first(c.stream("battery"))
+    assert bat.voltage_v > 5 and (math.isnan(bat.remaining_percent) or bat.remaining_percent > 50)
+    armed = await _first(c.stream("armed"))
+    assert armed is False
 
-        # follow progress from before the start: in lockstep the flight is quick
-        total = len(items)
-        progress = []
+    # parameters, through MAVSDK's param plugin
+    assert await c.param.get_param_float("WP_RADIUS") > 0
 
-        async def follow():
-            async for p in drone.mission_raw.mission_progress():
+    # a QGroundControl plan through MAVSDK's own importer, uploaded as is: the same items back
+    imported = await c.mission_raw.import_qgroundcontrol_mission(str(QGC_PLAN))
+    plan = imported.mission_items
+    assert len(plan) == 6 and plan[0].command == mav.MAV_CMD_NAV_WAYPOINT  # home first, for ArduPilot
+    await c.mission_raw.upload_mission(plan)
+    back = await c.mission_raw.download_mission()
+    assert [_fields(b) for b in back[1:]] == [_fields(p) for p in plan[1:]]
+    # seq 0, home: MAVSDK writes it in MAV_FRAME_GLOBAL_INT (5); it comes back in MAV_FRAME_GLOBAL
+    # (0), the frame ArduPilot gives an absolute altitude (AP_Mission keeps no frame, only the
+    # altitude's reference)
+    assert plan[0].frame == mav.MAV_FRAME_GLOBAL_INT and back[0].frame == mav.MAV_FRAME_GLOBAL
+    assert _fields(back[0])[2:] == _fields(plan[0])[2:]
+
+    # the flight's mission: ArduPilot convention, home at seq 0, uploaded as raw items
+    items = list(square(DEFAULT_HOME))
+    await c.mission_raw.upload_mission(_raw_items(items))
+    back = await c.mission_raw.download_mission()
+    assert [(b.seq, b.command, b.x, b.y) for b in back] == \
+           [(i.seq, i.command, int(round(i.lat_deg * 1e7)), int(round(i.lon_deg * 1e7))) for i in items]
+    for b, i in zip(back[1:], items[1:]):
+        assert abs(b.z - i.alt_m) < 1e-3 and b.frame == i.frame
+
+    # follow progress from before the start: in lockstep the flight is quick
+    total = len(items)
+    progress = []
+    started = asyncio.Event()
+
+    async def follow():
+        aiter = c.stream("mission_progress")
+        try:
+            started.set()
+            async for p in aiter:
                 progress.append((p.current, p.total))
                 if p.current >= total - 1:
                     return
-        follower = asyncio.ensure_future(follow())
+        finally:
+            await aiter.aclose()
+    follower = asyncio.ensure_future(follow())
+    await started.wait()
 
-        # arm, start the mission (MAVSDK sets AUTO for an ArduPilot vehicle)
-        await drone.action.arm()
-        await _first(drone.telemetry.armed(), lambda a: a, 10)
-        await drone.mission_raw.start_mission()
-        await _first(drone.telemetry.flight_mode(), lambda m: m == m.MISSION, 10)
-        await asyncio.wait_for(follower, 90)
-        seen = {c for c, _ in progress}
-        assert {t for _, t in progress} == {total}, progress  # seq 0 (home) counted, as ArduPilot
-        assert {1, 2, 3, 4, 5, 6, total - 1} <= seen, progress
-        assert [c for c, _ in progress] == sorted(c for c, _ in progress), progress  # only forward
+    # arm, start the mission (MAVSDK sets AUTO for an ArduPilot vehicle)
+    await c.action.arm()
+    await _first(c.stream("armed"), lambda a: a)
+    await c.mission_raw.start_mission()
+    await _first(c.stream("flight_mode"), lambda m: m == m.MISSION)
+    await asyncio.wait_for(follower, 120)
+    seen = {cur for cur, _ in progress}
+    assert {t for _, t in progress} == {total}, progress  # seq 0 (home) counted, as ArduPilot
+    assert {1, 2, 3, 4, 5, 6, total - 1} <= seen, progress
+    assert [cur for cur, _ in progress] == sorted(cur for cur, _ in progress), progress  # only forward
 
-        # the landing at the end: on the ground near home, and disarmed
-        await _first(drone.telemetry.armed(), lambda a: not a, 60)
-        pos = await _first(drone.telemetry.position())
-        n, e, _ = geodetic_to_ned(DEFAULT_HOME, pos.latitude_deg, pos.longitude_deg, pos.absolute_altitude_m)
-        assert math.hypot(n, e) < 80 and pos.relative_altitude_m < 2
+    # the landing at the end: on the ground near home, and disarmed
+    await _first(c.stream("armed"), lambda a: not a, 90)
+    pos = await _first(c.stream("position"))
+    n, e, _ = geodetic_to_ned(DEFAULT_HOME, pos.latitude_deg, pos.longitude_deg, pos.absolute_altitude_m)
+    assert math.hypot(n, e) < 80 and pos.relative_altitude_m < 2
+
+
+async def _run(url, grpc_port, log):
+    c = _Mavsdk4() if MAJOR >= 4 else _Mavsdk3()
+    try:
+        await c.connect(url, grpc_port, log)
+        await _fly(c, log)
     finally:
-        drone._stop_mavsdk_server()
+        if hasattr(c, "mavsdk") or hasattr(c, "drone"):
+            c.close()
 
 
 def test_mavsdk_mission_flight(tmp_path):
     log = _Collect()
-    lg = logging.getLogger("mavsdk_server")
+    lg = logging.getLogger("mavsdk_server")  # MAVSDK 3: mavsdk_server's output
     lg.setLevel(logging.DEBUG)
     lg.addHandler(log)
     udp, tcp, hil, mavsdk_port = free_port(), free_port(socket.SOCK_STREAM), free_port(), free_port()
@@ -121,12 +251,13 @@ def test_mavsdk_mission_flight(tmp_path):
     st = Stack("max", [f"udpin:127.0.0.1:{udp}", f"tcpin:127.0.0.1:{tcp}", f"udpout:127.0.0.1:{mavsdk_port}"],
                [], str(tmp_path / "state"), hil_port=hil, quiet=True)
     try:
-        asyncio.run(asyncio.wait_for(_fly(mavsdk_port, grpc, log), 150))
+        asyncio.run(asyncio.wait_for(_run(f"udpin://127.0.0.1:{mavsdk_port}", grpc, log), 300))
     except BaseException:
-        print("\n".join(log.lines[-60:]))
+        print(f"MAVSDK {importlib.metadata.version('mavsdk')}")
+        print("\n".join(log.lines[-80:]))
         raise
     finally:
         lg.removeHandler(log)
         st.stop()
     assert st.sim.poll() is not None and st.autopilot.poll() is not None
-    print("\n".join(l for l in log.lines if l.startswith(("WARNING", "ERROR"))))
+    print("\n".join(l for l in log.lines if l.startswith(("WARN", "ERROR"))))
