@@ -4,7 +4,9 @@ square mission from a QGC WPL file, arm, switch to AUTO; a pymavlink listener on
 vehicle's --signing-key file holds the passphrase MAVProxy's `signing key` hashes); and an
 unsigned MAVProxy against a signed vehicle is refused.
 
-Skipped when MAVProxy is not installed (CI does not install it): `pip install mavproxy`.
+Skipped when MAVProxy is not installed: `pip install MAVProxy`. CI does not install it, as its
+dependencies bring opencv-python and vtk (some 220 MB of binary wheels, about a minute to install)
+and this module takes about a minute.
 
 MAVProxy's `--non-interactive` ignores stdin (it only sleeps in its main thread), so it runs in
 its normal interactive mode with commands written to a stdin pipe."""
@@ -13,6 +15,7 @@ import shutil
 import signal
 import socket
 import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -20,7 +23,9 @@ from pathlib import Path
 import pytest
 
 pytest.importorskip("MAVProxy")
-MAVPROXY = shutil.which("mavproxy.py")
+# beside this Python first: a venv's scripts, whether or not the venv is activated
+MAVPROXY = shutil.which("mavproxy.py", path=os.pathsep.join([str(Path(sys.executable).parent),
+                                                             os.environ.get("PATH", "")]))
 if MAVPROXY is None:
     pytest.skip("mavproxy.py not on PATH", allow_module_level=True)
 
@@ -38,7 +43,10 @@ class _MAVProxy:
 
     def __init__(self, master, out, cwd):
         self.lines = []
-        self.p = subprocess.Popen([MAVPROXY, f"--master={master}", f"--out={out}"], cwd=cwd,
+        # --streamrate 1 (MAVProxy asks 4 Hz by default): the vehicle streams on simulator time,
+        # and at --speedup max 4 Hz of every stream is more than MAVProxy reads on a loaded
+        # machine: its TCP link backs up by seconds and a mission upload times out item by item.
+        self.p = subprocess.Popen([MAVPROXY, f"--master={master}", f"--out={out}", "--streamrate=1"], cwd=cwd,
                                   stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                   stderr=subprocess.STDOUT, text=True, bufsize=1,
                                   start_new_session=True)
@@ -97,6 +105,7 @@ def _wait(m, types, timeout, cond=lambda msg: True, reached=None):
     return None
 
 
+PARAMS_FETCHED = "parameters to mav.parm"  # "Saved N parameters to mav.parm", after either fetch
 PASSPHRASE = "mavproxy-and-uav-sitl"  # one word: MAVProxy takes the first argument only
 
 
@@ -124,7 +133,8 @@ def test_mavproxy_loads_square_mission_arms_and_flies_it(tmp_path, signed):
         hb = _wait(tele, "HEARTBEAT", 30, lambda m: m.type == mav.MAV_TYPE_FIXED_WING)
         assert hb is not None, "no vehicle heartbeat through MAVProxy's --out:\n" + "\n".join(mp.lines)
         assert hb.autopilot == mav.MAV_AUTOPILOT_ARDUPILOTMEGA
-        time.sleep(3.0)  # let MAVProxy finish its connect chatter (param fetch, streams)
+        # MAVProxy's connect chatter (the parameter fetch, by MAVFTP) done before the upload
+        assert mp.wait_for(PARAMS_FETCHED, 90), "no parameter fetch:\n" + "\n".join(mp.lines)
         if signed:  # once connected: mavutil replaces its MAVLink object when it first sees MAVLink 2
             mp.send("module load signing")
             mp.send(f"signing key {PASSPHRASE}")
@@ -134,7 +144,6 @@ def test_mavproxy_loads_square_mission_arms_and_flies_it(tmp_path, signed):
         ack = _wait(tele, "MISSION_ACK", 30)
         assert ack is not None and ack.type == mav.MAV_MISSION_ACCEPTED, "\n".join(mp.lines)
         assert mp.wait_for("Loaded 8 waypoints", 5), "\n".join(mp.lines)
-        time.sleep(1.0)
 
         reached = set()
         t0 = time.monotonic()
@@ -142,7 +151,6 @@ def test_mavproxy_loads_square_mission_arms_and_flies_it(tmp_path, signed):
         armed = _wait(tele, "HEARTBEAT", 15, lambda m: m.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED,
                       reached)
         assert armed is not None, "not armed:\n" + "\n".join(mp.lines)
-        time.sleep(1.0)
         mp.send("mode AUTO")
         auto = _wait(tele, "HEARTBEAT", 15, lambda m: m.custom_mode == AUTO, reached)
         assert auto is not None, "not in AUTO:\n" + "\n".join(mp.lines)
@@ -180,7 +188,7 @@ def test_unsigned_mavproxy_is_refused_by_a_signed_vehicle(tmp_path):
     try:
         mp = _MAVProxy(f"tcp:127.0.0.1:{tcp}", f"udpout:127.0.0.1:{watch}", str(tmp_path))
         assert _wait(tele, "HEARTBEAT", 30, lambda m: m.type == mav.MAV_TYPE_FIXED_WING) is not None
-        time.sleep(3.0)
+        assert mp.wait_for("online system 1", 30), "\n".join(mp.lines)  # MAVProxy took the vehicle
         mp.send(f"wp load {MISSION}")
         mp.send("arm throttle")
         ack = _wait(tele, "MISSION_ACK", 8)
