@@ -9,7 +9,8 @@ Both MAVSDK packages users have today, each driven the way its own documentation
 - `mavsdk` 3.x (`pip install "mavsdk<4"`, now also `mavsdk-grpc`): MAVSDK-Python, a gRPC client
   of its bundled mavsdk_server; `System().connect()`, streams as `drone.telemetry.position()`.
 
-Skipped when `mavsdk` is not installed.
+`mavsdk` 4.x is in the test extras, so CI runs this with it; 3.x is checked by hand in a venv of
+its own (README). Skipped when `mavsdk` is not installed.
 
 As ArduPlane, the vehicle does not stream HOME_POSITION (it sends it when home is set and when it
 arms): a client that wants to watch home asks for it with SET_MESSAGE_INTERVAL, MAVSDK's
