@@ -34,8 +34,10 @@ from harness.stack import Stack, free_port  # noqa: E402
 from sitl.simulator import DEFAULT_HOME  # noqa: E402
 from uavmath.geodesy import geodetic_to_ned  # noqa: E402
 
-# QGroundControl's own ArduPlane test plan (missions/corpus/SOURCES.md); MAVSDK's samples have a version 1
-# geofence section, which its importer now refuses
+# A plan from QGroundControl's own tests (missions/corpus/SOURCES.md): takeoff and four waypoints.
+# Not MAVSDK's fly_qgc_mission sample: its version 1 geofence section is refused by MAVSDK 4's
+# importer. Not ArduPilotSITL-ArduPlane.plan: its LOITER_TURNS has a null altitude ("above
+# terrain"), which MAVSDK imports as NaN and the vehicle refuses (MAV_MISSION_INVALID_PARAM7).
 QGC_PLAN = Path(__file__).resolve().parent.parent / "missions" / "corpus" / "qgc" / "simple_square.plan"
 
 
