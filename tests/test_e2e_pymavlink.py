@@ -97,7 +97,8 @@ def test_mission_flight_over_udp(stack):
     assert len(c.download()) == len(items)  # the refused upload left the stored mission
     assert c.set_mode(M.AUTO) == mav.MAV_RESULT_ACCEPTED
     assert c.arm() == mav.MAV_RESULT_ACCEPTED
-    assert c.command(mav.MAV_CMD_DO_SET_SERVO, 1, 1500) == mav.MAV_RESULT_UNSUPPORTED
+    # channel 1 is an elevon's: ArduPilot's AP_ServoRelayEvents refuses a channel in use
+    assert c.command(mav.MAV_CMD_DO_SET_SERVO, 1, 1500) == mav.MAV_RESULT_FAILED
     reached = set()
     deadline = time.monotonic() + 120
     pos = None

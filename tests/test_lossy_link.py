@@ -151,7 +151,10 @@ def test_missions_round_trip_exactly_every_time_at_30_percent_loss(lossy):
     for rep, items in enumerate(plans()):
         attempts = upload(c, list(items), MISSION)
         back = c.download(MISSION, timeout=90)
-        assert wire(back) == wire(items), f"repetition {rep}"
+        # seq 0 comes back as the vehicle's home (its first GPS fix), whatever was uploaded there,
+        # as ArduPilot's AP_Mission gives it; the rest exactly
+        assert wire(back[1:]) == wire(items[1:]), f"repetition {rep}"
+        assert abs(back[0].lat_deg - items[0].lat_deg) < 1e-5 and abs(back[0].alt_m - items[0].alt_m) < 5
         print(f"mission {rep}: {len(items)} items up ({attempts} attempt(s)) and down, identical")
     fence, rally = fence_and_rally()
     for kind, items in ((FENCE, fence), (RALLY, rally)):

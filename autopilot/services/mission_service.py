@@ -399,15 +399,17 @@ class MissionService:
             return [self._ack(src, mavlink.MAV_MISSION_ERROR, kind)]
 
     def _plan_to_send(self, kind: int) -> tuple[MissionItem, ...]:
+        """The plan as a download gives it. The mission's seq 0 is the vehicle's home as it is now,
+        whatever was uploaded there (AP_Mission reads command 0 from the AHRS's home)."""
         items = self.plans.get(kind)
-        if kind == MISSION and not items:
+        if kind == MISSION:
             try:
                 home = self.home_item()
             except Exception as e:
                 self._say(_ERROR, f"home_item callback failed: {e}")
                 home = None
             if isinstance(home, MissionItem):
-                items = (dataclasses.replace(home, seq=0, mission_type=MISSION),)
+                items = (dataclasses.replace(home, seq=0, mission_type=MISSION),) + tuple(items[1:])
         return items
 
     def _on_ack(self, msg, src, now):
