@@ -183,11 +183,12 @@ async def _fly(c, log):
     await c.mission_raw.upload_mission(plan)
     back = await c.mission_raw.download_mission()
     assert [_fields(b) for b in back[1:]] == [_fields(p) for p in plan[1:]]
-    # seq 0, home: MAVSDK writes it in MAV_FRAME_GLOBAL_INT (5); it comes back in MAV_FRAME_GLOBAL
-    # (0), the frame ArduPilot gives an absolute altitude (AP_Mission keeps no frame, only the
-    # altitude's reference)
+    # seq 0, home: MAVSDK writes the plan's planned home in MAV_FRAME_GLOBAL_INT (5); it comes back
+    # as the vehicle's own home in MAV_FRAME_GLOBAL (0), as AP_Mission gives command 0 (the AHRS's
+    # home, an absolute altitude)
     assert plan[0].frame == mav.MAV_FRAME_GLOBAL_INT and back[0].frame == mav.MAV_FRAME_GLOBAL
-    assert _fields(back[0])[2:] == _fields(plan[0])[2:]
+    assert abs(back[0].x / 1e7 - DEFAULT_HOME.lat_deg) < 1e-5 and abs(back[0].y / 1e7 - DEFAULT_HOME.lon_deg) < 1e-5
+    assert abs(back[0].z - DEFAULT_HOME.alt_m) < 1.0
 
     # the flight's mission: ArduPilot convention, home at seq 0, uploaded as raw items
     items = list(square(DEFAULT_HOME))
