@@ -176,3 +176,15 @@ def lockstep(seed: int = 0, wind: tuple[float, float, float] = (0.0, 0.0, 0.0), 
     disarmed: for tests that script the flight themselves (the pytest fixture uav_lockstep)."""
     sim = simulator(seed, wind) if home is None else simulator(seed, wind, home=home)
     return Lockstep(sim, Autopilot(params or Params()))
+
+
+def airborne(mode: int = M.FBWA, seed: int = 3, airspeed: float = 18.0, altitude_agl: float = 150.0) -> Lockstep:
+    """A Lockstep with the aircraft in trimmed level flight, armed in `mode` a fifth of a second
+    in: for tests of what the vehicle does in the air (stick input, failsafes, modes)."""
+    sim = Simulator(seed=seed)
+    sim.start_in_trim(airspeed, altitude_agl=altitude_agl)
+    ls = Lockstep(sim, Autopilot())
+    ls.run(0.2)
+    if not (ls.ap.set_mode(mode)[0] and ls.ap.arm()[0]):
+        raise RuntimeError(f"could not arm in mode {mode}: {ls.ap.events[-3:]}")
+    return ls

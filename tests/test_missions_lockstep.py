@@ -134,15 +134,9 @@ def test_narrow_lawnmower_turns_on_dubins_paths_where_fillets_do_not_fit():
 
 def test_fbwa_stick_banks_and_manual_moves_the_surfaces():
     """MANUAL_CONTROL-style stick input: FBWA holds the commanded bank, MANUAL drives the elevons."""
-    from autopilot.vehicle import Autopilot
-    from harness.lockstep import Lockstep
-    from sitl.simulator import Simulator
-    sim = Simulator(seed=3)
-    sim.start_in_trim(18.0, altitude_agl=100.0)
-    ap = Autopilot()
-    ls = Lockstep(sim, ap)
-    ls.run(0.2)
-    assert ap.set_mode(M.FBWA)[0] and ap.arm()[0]
+    from harness.inprocess import airborne
+    ls = airborne(M.FBWA, altitude_agl=100.0)
+    sim, ap = ls.sim, ls.ap
     ap.set_stick(0.0, 0.5, 0.0, 0.55)  # half right roll stick, level pitch, 55 % throttle
     ls.run(6.0)
     roll = math.degrees(sim.truth().euler[0])

@@ -11,8 +11,7 @@ from autopilot.params import BY_NAME, ParamError, Params
 from autopilot.rc_input import RcInput, switch_position
 from autopilot.services.param_service import ParamService
 from autopilot.vehicle import Autopilot, failsafe_kind
-from harness.lockstep import Lockstep
-from sitl.simulator import Simulator
+from harness.inprocess import airborne
 
 KEEP = 65535  # chan1-8: leave the channel as it is
 
@@ -99,12 +98,8 @@ def texts(ap, since=0):
 
 
 def test_throttle_failsafe_short_then_long_with_arduplanes_words():
-    sim = Simulator(seed=3)
-    sim.start_in_trim(18.0, altitude_agl=150.0)
-    ap = Autopilot()
-    ls = Lockstep(sim, ap)
-    ls.run(0.2)
-    assert ap.set_mode(M.FBWA)[0] and ap.arm()[0]
+    ls = airborne(M.FBWA)
+    sim, ap = ls.sim, ls.ap
     feed(ls, 2.0, 1600)
     assert ap.mode == M.FBWA and not ap.rc.failsafe and ap.stick[2] == pytest.approx(570 / 970)
     n = len(ap.events)
@@ -129,12 +124,8 @@ def test_throttle_failsafe_short_then_long_with_arduplanes_words():
 
 
 def test_no_rc_failsafe_before_any_rc_input_and_the_switch_changes_mode_in_flight():
-    sim = Simulator(seed=3)
-    sim.start_in_trim(18.0, altitude_agl=150.0)
-    ap = Autopilot()
-    ls = Lockstep(sim, ap)
-    ls.run(0.2)
-    assert ap.set_mode(M.FBWA)[0] and ap.arm()[0]
+    ls = airborne(M.FBWA)
+    ap = ls.ap
     ls.run(3.0)
     assert not any("failsafe" in t.lower() for t in texts(ap)) and ap.mode == M.FBWA
     feed(ls, 1.0, 1500, ch8=1700)  # position 5: FLTMODE5 = STABILIZE
