@@ -8,9 +8,12 @@ from pathlib import Path
 
 from uavlink.urls import parse_url
 
+from .params import GCS_LINKS
+
 # Native runs serve this machine only; other interfaces are opted in by URL (the Docker image does).
 DEFAULT_SIM = "udpin:127.0.0.1:14560"
-DEFAULT_GCS = ["udpout:127.0.0.1:14550", "tcpin:127.0.0.1:5760"]
+# Link 0 (SR0_) is TCP 5760, as SERIAL0 in ArduPilot SITL; link 1 (SR1_) the UDP a GCS listens on.
+DEFAULT_GCS = ["tcpin:127.0.0.1:5760", "udpout:127.0.0.1:14550"]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -18,7 +21,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sim", default=DEFAULT_SIM, help="where the HIL link listens (udpin:ADDR:PORT)")
     ap.add_argument("--gcs", action="append", default=None,
                     help="ground-station link, repeatable: udpout:HOST:PORT, udpin:ADDR:PORT, tcpin:ADDR:PORT "
-                         "(default: udpout:127.0.0.1:14550 and tcpin:127.0.0.1:5760)")
+                         "(default: tcpin:127.0.0.1:5760 and udpout:127.0.0.1:14550); the n-th link's stream "
+                         "rates are SRn_")
     ap.add_argument("--state-dir", default=".uav-state", help="where parameters and plans persist")
     ap.add_argument("--params", help="parameter file (default STATE_DIR/params.parm)")
     ap.add_argument("--plans", help="mission/fence/rally file (default STATE_DIR/plans.json)")
@@ -40,6 +44,9 @@ def main(argv: list[str] | None = None) -> int:
         if sim.kind != "udpin":
             raise ValueError(f"--sim {args.sim}: the HIL link must be udpin:ADDR:PORT")
         gcs = [parse_url(u) for u in (args.gcs or DEFAULT_GCS)]
+        if len(gcs) > GCS_LINKS:
+            raise ValueError(f"--gcs given {len(gcs)} times: at most {GCS_LINKS} links (SR0_ .. SR{GCS_LINKS - 1}_, "
+                             "as ArduPlane's MAVLink channels)")
         for u in gcs:
             if u.kind == "tcp":
                 raise ValueError(f"--gcs {u}: use tcpin:ADDR:PORT to serve TCP ground stations")

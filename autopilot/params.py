@@ -120,15 +120,6 @@ TABLE: tuple[ParamDef, ...] = (
     _p("FENCE_ACTION", 1, 0, 2, "", "Fence breach action: 0 report only, 1 RTL, 2 land", True),
     _p("FENCE_ALT_MAX", 120.0, 10, 1000, "m", "Maximum altitude above home"),
     _p("ARMING_CHECK", 1, 0, (1 << 21) - 1, "", "Arming checks, AP_Arming's bits: 0 none (not advised), 1 all; else 16 INS/AHRS, 64 RC, 256 battery (the only ones this vehicle has; others are accepted and skip nothing)", True),
-    # telemetry streams, ArduPlane's groups and defaults (autopilot/services/streams.py); a link
-    # takes them when it starts (ArduPlane: reboot required), REQUEST_DATA_STREAM sets and saves them
-    _p("SR0_EXT_STAT", 1, 0, 50, "Hz", "Stream rate of SYS_STATUS, POWER_STATUS, MISSION_CURRENT, GPS_RAW_INT, NAV_CONTROLLER_OUTPUT", True),
-    _p("SR0_RC_CHAN", 1, 0, 50, "Hz", "Stream rate of SERVO_OUTPUT_RAW, RC_CHANNELS", True),
-    _p("SR0_POSITION", 1, 0, 50, "Hz", "Stream rate of GLOBAL_POSITION_INT, LOCAL_POSITION_NED", True),
-    _p("SR0_EXTRA1", 1, 0, 50, "Hz", "Stream rate of ATTITUDE, SIMSTATE", True),
-    _p("SR0_EXTRA2", 1, 0, 50, "Hz", "Stream rate of VFR_HUD", True),
-    _p("SR0_EXTRA3", 1, 0, 50, "Hz", "Stream rate of AHRS, WIND, SYSTEM_TIME, BATTERY_STATUS, EKF_STATUS_REPORT", True),
-    _p("SR0_PARAMS", 10, 0, 50, "Hz", "Batches of PARAM_VALUE per second in a parameter list download (0: 10 per second, as ArduPilot never stops it)", True),
     _p("SYSID_THISMAV", 1, 1, 255, "", "MAVLink system id of this vehicle", True),
     _p("SYSID_MYGCS", 255, 1, 255, "", "System id of the ground station whose heartbeat counts for the failsafe", True),
 )
@@ -222,6 +213,25 @@ def _payload_rows() -> tuple[ParamDef, ...]:
 
 
 TABLE += _payload_rows()
+
+# Telemetry streams, ArduPlane's groups and defaults (autopilot/services/streams.py), one set per
+# ground-station link as ArduPlane has one per MAVLink channel (SR0_ .. SR6_): the n-th --gcs link
+# takes SRn_'s when it starts (ArduPlane: reboot required); REQUEST_DATA_STREAM sets and saves them.
+_STREAM_ROWS = (
+    ("EXT_STAT", 1, "SYS_STATUS, POWER_STATUS, MISSION_CURRENT, GPS_RAW_INT, NAV_CONTROLLER_OUTPUT"),
+    ("RC_CHAN", 1, "SERVO_OUTPUT_RAW, RC_CHANNELS"),
+    ("POSITION", 1, "GLOBAL_POSITION_INT, LOCAL_POSITION_NED"),
+    ("EXTRA1", 1, "ATTITUDE, SIMSTATE"),
+    ("EXTRA2", 1, "VFR_HUD"),
+    ("EXTRA3", 1, "AHRS, WIND, SYSTEM_TIME, BATTERY_STATUS, EKF_STATUS_REPORT"),
+)
+GCS_LINKS = 7
+TABLE += tuple(
+    row for n in range(GCS_LINKS) for row in (
+        *(_p(f"SR{n}_{name}", default, 0, 50, "Hz", f"Link {n}: stream rate of {what}", True)
+          for name, default, what in _STREAM_ROWS),
+        _p(f"SR{n}_PARAMS", 10, 0, 50, "Hz", f"Link {n}: batches of PARAM_VALUE per second in a parameter "
+           "list download (0: 10 per second, as ArduPilot never stops it)", True)))
 
 # Names ArduPlane 4.5 changed, with the same meaning and units: a saved file that still has the old
 # name is read under the new one, as ArduPilot converts its stored parameters (PARAMETER_CONVERSION).

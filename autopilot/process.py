@@ -242,7 +242,8 @@ class AutopilotProcess:
         if entry is None:
             if endpoint.url.kind == "udpin":
                 self._make_room(str(endpoint.url))
-            session = GcsSession(self.hub, now, name=str(key), datagram=endpoint.url.kind != "tcpin")
+            session = GcsSession(self.hub, now, name=str(key), datagram=endpoint.url.kind != "tcpin",
+                                 link=self.endpoints.index(endpoint))
             self.sessions[key] = entry = (session, endpoint, peer)
             log.info("ground station connected: %s", key)
         return entry[0]

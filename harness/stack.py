@@ -7,9 +7,9 @@ import subprocess
 import sys
 import time
 
+from autopilot.__main__ import DEFAULT_GCS
 from uavlink.lifetime import child_environment
 
-DEFAULT_GCS = ["udpout:127.0.0.1:14550", "tcpin:127.0.0.1:5760"]
 HIL_PORT = 14560
 READY_TIMEOUT_S = 60.0  # a stack starting on a loaded two-core machine can take many seconds
 

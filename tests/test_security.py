@@ -16,7 +16,6 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from autopilot.__main__ import DEFAULT_GCS, DEFAULT_SIM
 from autopilot.process import AutopilotProcess
-from harness import stack
 from harness.hostile import CATEGORIES, Hostile
 from uavlink.urls import Url, parse_url
 
@@ -35,7 +34,7 @@ def _proc_net(pid: int, kind: str) -> list[tuple[str, int, str]]:
 
 
 def test_default_urls_are_loopback():
-    urls = [DEFAULT_SIM, *DEFAULT_GCS, *stack.DEFAULT_GCS]
+    urls = [DEFAULT_SIM, *DEFAULT_GCS]
     import sitl.__main__ as sitl_main
     src = Path(sitl_main.__file__).read_text()
     urls.append(src.split('"--autopilot", default="', 1)[1].split('"', 1)[0])

@@ -324,3 +324,17 @@ def test_simstate_reports_the_truth_handed_over_not_the_estimate():
              if m.get_type() == "SIMSTATE"]
     assert abs(sim.roll - 0.5236) < 1e-3 and (sim.lat, sim.lng) == (471000000, 82000000)
     assert abs(sim.xgyro - 0.1) < 1e-6 and abs(sim.zgyro - 0.3) < 1e-6
+
+
+def test_each_link_has_its_own_stream_parameters_as_arduplane_s_channels():
+    """REQUEST_DATA_STREAM on link 1 saves SR1_, not SR0_; a link starts from its own SRn_."""
+    from autopilot.services.gcs import GcsSession, VehicleHub
+    from autopilot.vehicle import Autopilot
+    from autopilot.params import GCS_LINKS, Params
+    hub = VehicleHub(Autopilot(Params({"SR1_POSITION": 4})), 0.0)
+    zero, one = GcsSession(hub, 0.0, link=0), GcsSession(hub, 0.0, link=1)
+    assert one.streams.group_hz["POSITION"] == 4 and zero.streams.group_hz["POSITION"] == 1
+    client = mav.MAVLink(None, srcSystem=255, srcComponent=190)
+    one.receive(mav.MAVLink_request_data_stream_message(1, 1, mav.MAV_DATA_STREAM_EXTRA1, 7, 1).pack(client), 0.0)
+    assert hub.params["SR1_EXTRA1"] == 7 and hub.params["SR0_EXTRA1"] == 1
+    assert f"SR{GCS_LINKS - 1}_PARAMS" in hub.params and f"SR{GCS_LINKS}_PARAMS" not in hub.params

@@ -29,7 +29,7 @@ from . import firmware, ftp, log_service
 from .mission_service import MissionService, is_guided_request
 from .param_service import ParamService
 from .signing import Signing
-from .streams import (BY_DATA_STREAM, MAX_RATE_HZ, MAX_INTERVAL_MS, MIN_INTERVAL_MS, PARAMS_STREAM, SR_PREFIX,
+from .streams import (BY_DATA_STREAM, MAX_RATE_HZ, MAX_INTERVAL_MS, MIN_INTERVAL_MS, PARAMS_STREAM, sr_prefix,
                       STREAMS, StreamSchedule, params_batch_interval_s)
 from .telemetry import SENDERS, camera_feedback
 from .vibration import VibrationMonitor
@@ -157,9 +157,11 @@ class VehicleHub:
 
 
 class GcsSession:
-    def __init__(self, hub: VehicleHub, now: float, name: str = "gcs", datagram: bool = True) -> None:
-        """`datagram`: each receive() is one UDP datagram, parsed on its own (TCP: a byte stream)."""
+    def __init__(self, hub: VehicleHub, now: float, name: str = "gcs", datagram: bool = True, link: int = 0) -> None:
+        """`datagram`: each receive() is one UDP datagram, parsed on its own (TCP: a byte stream).
+        `link`: which ground-station link it came in on, whose SRn_ stream rates it takes."""
         self.hub = hub
+        self.sr = sr_prefix(link)
         self.name = name
         self.datagram = datagram
         p = hub.params
@@ -169,12 +171,12 @@ class GcsSession:
         self.mav.robust_parsing = True
         hub.signing.attach(self.mav)
         self.params_svc = ParamService(p, self.sysid, self.compid, on_set=hub.on_param_set,
-                                       batch_interval_s=params_batch_interval_s(p[SR_PREFIX + PARAMS_STREAM]))
+                                       batch_interval_s=params_batch_interval_s(p[self.sr + PARAMS_STREAM]))
         self.ftp = ftp.FtpServer(p, logs=hub.logs)
         self.mission_svc = MissionService(hub.ap.plans, self.sysid, self.compid, hub.home_item,
                                           on_changed=hub.plans_changed, set_current=hub.ap.set_current,
                                           mission_state=self._mission_state, max_retries=10)
-        self.streams = StreamSchedule({st.name: p[SR_PREFIX + st.name] for st in STREAMS if st.has_parameter})
+        self.streams = StreamSchedule({st.name: p[self.sr + st.name] for st in STREAMS if st.has_parameter})
         self.heartbeat_s: float | None = HEARTBEAT_S  # None: stopped by SET_MESSAGE_INTERVAL -1
         self.next_heartbeat = now
         self.sent_home = hub.ap.home  # as the last HOME_POSITION on this link said
@@ -289,7 +291,7 @@ class GcsSession:
 
     def _request_data_stream(self, msg) -> None:
         """GCS_MAVLINK::handle_request_data_stream: a group's rate (ALL: every group but the
-        parameters') for this link, saved as its SR0_ parameter (Plane persists stream rates).
+        parameters') for this link, saved as its link's SRn_ parameter (Plane persists stream rates).
         An unknown stream or start_stop is ignored, as ArduPilot does: the message has no answer."""
         if msg.start_stop not in (0, 1):
             return
@@ -299,7 +301,7 @@ class GcsSession:
         for group in groups:
             self.streams.set_group_rate(group, hz)
             if group.has_parameter:
-                self._save_stream_rate(SR_PREFIX + group.name, hz)
+                self._save_stream_rate(self.sr + group.name, hz)
 
     def _save_stream_rate(self, name: str, hz: float) -> None:
         params = self.hub.params

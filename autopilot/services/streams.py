@@ -7,9 +7,10 @@ one message's interval. `STREAMS` lists the groups with the messages this vehicl
 honestly from what it has; `StreamSchedule` is one link's schedule, on simulator time (as in
 ArduPilot SITL, a flight at 10x speed streams ten times the messages per wall second).
 
-This vehicle has one set of stream parameters, SR0_, for every link: which serial port a link is
-(ArduPilot's SR1_, SR2_ ...) is not known here. A session takes its rates from SR0_ when it starts
-(ArduPilot reads them at boot: "reboot required"), and keeps its own from then on.
+Each ground-station link has its set of stream parameters, as each ArduPilot MAVLink channel has:
+the n-th `--gcs` link's are SRn_ (`uav-gcs up`: TCP 5760 is link 0, SR0_, as SERIAL0 in ArduPilot
+SITL; UDP 14550 link 1). A session takes its rates from its SRn_ when it starts (ArduPilot reads
+them at boot: "reboot required"), and keeps its own from then on.
 """
 from __future__ import annotations
 
@@ -17,7 +18,11 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-SR_PREFIX = "SR0_"
+def sr_prefix(link: int) -> str:
+    """The stream parameters' prefix of ground-station link `link` (0 .. params.GCS_LINKS - 1)."""
+    return f"SR{link}_"
+
+
 MAX_RATE_HZ = 50
 # GCS_MAVLINK::cap_message_interval: no interval shorter than 1/(0.8 x the main loop rate);
 # ArduPlane's loop (SCHED_LOOP_RATE) and this autopilot's control step both run at 50 Hz.
