@@ -277,9 +277,9 @@ class AutopilotProcess:
                 ep.on_close = lambda peer, u=str(url): self.sessions.pop((u, id(peer)), None)
                 ep.on_connect = lambda peer, e=ep, u=str(url): self._session((u, id(peer)), e, peer, time.monotonic())
             await ep.start()
+            self.endpoints.append(ep)  # (before its first session: its place is its link number)
             if url.kind == "udpout":  # a ground station listens there: talk to it from the start
                 self._session((str(url), ep.default_peer), ep, ep.default_peer, time.monotonic())
-            self.endpoints.append(ep)
 
     async def run(self, stop: asyncio.Event) -> None:
         await self.start()
