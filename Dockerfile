@@ -29,12 +29,13 @@ RUN python3 -m venv /opt/venv \
 USER uav
 ENV PATH=/opt/venv/bin:$PATH \
     UAV_SPEEDUP=1 \
-    UAV_GCS="udpin:0.0.0.0:14550 tcpin:0.0.0.0:5760" \
+    UAV_GCS="tcpin:0.0.0.0:5760 udpin:0.0.0.0:14550" \
     UAV_SIM_ARGS=""
 EXPOSE 14550/udp 5760/tcp
 VOLUME /data
 
 # The container opts in to all interfaces explicitly (UAV_GCS); native runs bind to loopback.
+# Link order as natively: TCP 5760 is link 0 (SR0_ stream rates), UDP 14550 link 1 (SR1_).
 HEALTHCHECK --interval=10s --timeout=5s --start-period=10s --retries=3 \
   CMD python3 -c "import socket,sys; s=socket.create_connection(('127.0.0.1',5760),2); s.settimeout(3); sys.exit(0 if s.recv(1) else 1)"
 
