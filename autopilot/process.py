@@ -243,7 +243,7 @@ class AutopilotProcess:
             if endpoint.url.kind == "udpin":
                 self._make_room(str(endpoint.url))
             session = GcsSession(self.hub, now, name=str(key), datagram=endpoint.url.kind != "tcpin",
-                                 link=self.endpoints.index(endpoint))
+                                 link=getattr(endpoint, "link", 0))
             self.sessions[key] = entry = (session, endpoint, peer)
             log.info("ground station connected: %s", key)
         return entry[0]
@@ -270,14 +270,15 @@ class AutopilotProcess:
     async def start(self) -> None:
         self.hil_endpoint = UdpEndpoint(self.sim_url, self._on_hil_datagram)
         await self.hil_endpoint.start()
-        for url in self.gcs_urls:
+        for link, url in enumerate(self.gcs_urls):
             ep = UdpEndpoint(url) if url.kind in ("udpin", "udpout") else TcpServer(url)
+            ep.link = link  # its place among the --gcs links: its sessions' SRn_ stream rates
             ep.on_data = functools.partial(self._on_gcs, ep)
             if url.kind == "tcpin":  # a TCP client gets heartbeats from the moment it connects
                 ep.on_close = lambda peer, u=str(url): self.sessions.pop((u, id(peer)), None)
                 ep.on_connect = lambda peer, e=ep, u=str(url): self._session((u, id(peer)), e, peer, time.monotonic())
             await ep.start()
-            self.endpoints.append(ep)  # (before its first session: its place is its link number)
+            self.endpoints.append(ep)
             if url.kind == "udpout":  # a ground station listens there: talk to it from the start
                 self._session((str(url), ep.default_peer), ep, ep.default_peer, time.monotonic())
 

@@ -287,3 +287,13 @@ def test_garbage_never_raises_and_never_stores_an_invalid_value(name, value, pty
             assert math.isfinite(v) and p.min <= v <= p.max
             assert not p.integer or v == int(v)
     assert all(sev in (mavlink.MAV_SEVERITY_WARNING,) for sev, _ in svc.events), svc.events
+
+
+def test_a_float32_near_its_largest_is_read_without_overflow():
+    # Found by the fuzz test: 3.4028231e38's shorter decimals round past float32's largest, which
+    # struct cannot pack; the reading takes more digits instead of failing the PARAM_SET.
+    import struct
+    from autopilot.services.param_service import from_wire_float
+    f = 3.4028231288542364e+38
+    v = from_wire_float(f)
+    assert struct.pack("<f", v) == struct.pack("<f", f)

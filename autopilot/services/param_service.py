@@ -79,8 +79,11 @@ def from_wire_float(value):
         return f
     for digits in range(1, 10):
         candidate = float(f"{f:.{digits}g}")
-        if struct.pack("<f", candidate) == bits:
-            return candidate
+        try:
+            if struct.pack("<f", candidate) == bits:
+                return candidate
+        except (OverflowError, struct.error):  # rounded past float32's largest: more digits
+            continue
     return struct.unpack("<f", bits)[0]
 
 
