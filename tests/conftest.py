@@ -42,6 +42,9 @@ SLOW_MODULES = {
     "test_security", "test_sim_link_loss", "test_soak", "test_trim_modes", "test_up",
 }
 SLOW_TESTS = (
+    "tests/test_takeoff_first.py::test_fly_takes_off_first_in_takeoff_mode_then_flies_the_mission",  # two processes
+    "tests/test_plot_logs.py::test_uav_gcs_plot_draws_a_bin_and_tells_it_by_its_content",  # a uav-gcs subprocess
+    "tests/test_locations.py::test_uav_sitl_takes_a_southern_home_and_refuses_an_unknown_name",  # uav-sitl ones
     "tests/test_wind.py::test_dryden_psd_matches_analytic",
     "tests/test_wind.py::test_dryden_std_matches_sigma",
     "tests/test_simulator.py::test_compiled_and_python_physics_fly_the_same_flight",
