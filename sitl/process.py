@@ -4,7 +4,8 @@ Real time (`--speedup N`): every exchange step the frames go out, the physics ad
 with the latest commands received, and the loop sleeps to the wall clock times N. Lockstep
 (`--speedup max`): the simulator owns time and advances only when the autopilot has answered the
 current frame (HIL_ACTUATOR_CONTROLS echoing its time_usec), resending the frame if the answer is
-late, so the run goes exactly as fast as the two processes can exchange.
+late, so the run goes exactly as fast as the two processes can exchange: the answer's arrival
+advances the physics and sends the next frame, in the one callback.
 """
 from __future__ import annotations
 
@@ -36,7 +37,10 @@ class SimProcess:
         self.speedup = speedup  # None: lockstep
         self.steps_per_exchange = max(1, round(1.0 / (EXCHANGE_HZ * sim.dt)))
         self.exchange_dt = self.steps_per_exchange * sim.dt
-        self._answered = asyncio.Event()
+        self._stop: asyncio.Event | None = None
+        self._duration_s: float | None = None
+        self._out = b""    # lockstep: the frame waiting for its answer
+        self._sent = 0     # lockstep: frames sent (resends not counted)
         self._frame_usec = -1
         self._last_cmd_wall: float | None = None
         self._failsafe = False
@@ -48,9 +52,10 @@ class SimProcess:
                 self._failsafe = False
                 log.warning("autopilot commands resumed")
             if self.speedup is None:
-                if cmd.time_usec == self._frame_usec:
+                if cmd.time_usec == self._frame_usec:  # the answer to the frame out: step on
                     cmd.apply(self.sim)
-                    self._answered.set()
+                    self.sim.advance(self.exchange_dt)
+                    self._send_next()
             else:
                 cmd.apply(self.sim)
 
@@ -69,40 +74,59 @@ class SimProcess:
         await self.endpoint.start()
         log.info("streaming HIL to %s, %s", self.endpoint.url,
                  "lockstep" if self.speedup is None else f"{self.speedup:g}x real time")
+        self._stop, self._duration_s = stop, duration_s
+        if self.speedup is None:
+            await self._lockstep(stop)
+        else:
+            await self._real_time(stop, duration_s)
+        self.endpoint.close()
+
+    def _finished(self) -> bool:
+        return self._stop.is_set() or (self._duration_s is not None and self.sim.time_s >= self._duration_s)
+
+    def _send_next(self) -> None:
+        """Lockstep: the next frame goes out from the callback that received the last answer, so
+        an exchange costs two datagrams and no event-loop round trip of its own."""
+        if self._finished():
+            self._stop.set()
+            return
+        self._out = self._frames()
+        self._sent += 1
+        self.endpoint.send(self._out)
+
+    async def _lockstep(self, stop: asyncio.Event) -> None:
+        self._sent = 0
+        self._send_next()
+        while not stop.is_set():  # resend a frame whose answer is late (lost, or nobody listens yet)
+            sent = self._sent
+            try:
+                await asyncio.wait_for(stop.wait(), RESEND_S)
+            except asyncio.TimeoutError:
+                if self._sent == sent and not self._finished():
+                    self.endpoint.send(self._out)
+
+    async def _real_time(self, stop: asyncio.Event, duration_s: float | None) -> None:
         t_wall0 = time.monotonic()
         t_sim0 = self.sim.time_s
         while not stop.is_set():
             if duration_s is not None and self.sim.time_s >= duration_s:
                 break
-            frames = self._frames()
-            if self.speedup is None:
-                self._answered.clear()
-                while not stop.is_set():
-                    self.endpoint.send(frames)
-                    try:
-                        await asyncio.wait_for(self._answered.wait(), RESEND_S)
-                        break
-                    except asyncio.TimeoutError:
-                        continue
-                self.sim.advance(self.exchange_dt)
+            self.endpoint.send(self._frames())
+            self._receiver_failsafe(time.monotonic())
+            self.sim.advance(self.exchange_dt)
+            due = t_wall0 + (self.sim.time_s - t_sim0) / self.speedup
+            delay = due - time.monotonic()
+            if delay < -MAX_LAG_S:
+                log.warning("%.1f s behind real time: resuming from now", -delay)
+                t_wall0, t_sim0 = time.monotonic(), self.sim.time_s
+                await asyncio.sleep(0)
+            elif delay > 0:
+                try:
+                    await asyncio.wait_for(stop.wait(), delay)
+                except asyncio.TimeoutError:
+                    pass
             else:
-                self.endpoint.send(frames)
-                self._receiver_failsafe(time.monotonic())
-                self.sim.advance(self.exchange_dt)
-                due = t_wall0 + (self.sim.time_s - t_sim0) / self.speedup
-                delay = due - time.monotonic()
-                if delay < -MAX_LAG_S:
-                    log.warning("%.1f s behind real time: resuming from now", -delay)
-                    t_wall0, t_sim0 = time.monotonic(), self.sim.time_s
-                    await asyncio.sleep(0)
-                elif delay > 0:
-                    try:
-                        await asyncio.wait_for(stop.wait(), delay)
-                    except asyncio.TimeoutError:
-                        pass
-                else:
-                    await asyncio.sleep(0)  # let datagrams in even when behind schedule
-        self.endpoint.close()
+                await asyncio.sleep(0)  # let datagrams in even when behind schedule
 
 
 def run(sim: Simulator, autopilot: Url, speedup: float | None, duration_s: float | None = None) -> int:
