@@ -200,12 +200,14 @@ class AutopilotProcess:
             self.last_hil_wall = now
             t = self.hil._t()
             act = self.ap.step(t)
+            # The answer first: in lockstep the simulator steps its physics while this process
+            # logs and streams to the ground stations, each on its own core.
+            self.hil_endpoint.send(self.hil.actuator_frame(act), peer)
             if self.flight_log is not None:  # buffered: a file write only every CHUNK_BYTES
                 self.flight_log.step(t, act, self.hil.last_sensor)
             self.hub.actuators = act
             self.hub.take_hil(None, self.hil.last_sensor)  # RAW_IMU, SCALED_PRESSURE, VIBRATION
             self.hub.collect()
-            self.hil_endpoint.send(self.hil.actuator_frame(act), peer)
             for session, ep, gcs_peer in list(self.sessions.values()):
                 ep.send(session.stream(t), gcs_peer)
         elif self.hil.repeated and peer == self.hil_peer:

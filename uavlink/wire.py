@@ -82,6 +82,12 @@ def _numeric(cls) -> bool:
 LAYOUTS: dict[int, Layout] = {i: Layout(c) for i, c in mavlink.mavlink_map.items() if _numeric(c)}
 
 
+def _fill_header(h, incompat: int, compat: int, mlen: int, seq: int, system: int, component: int) -> None:
+    """What pymavlink would put in a new MAVLink_header, in the message's own (its id stays)."""
+    h.incompat_flags, h.compat_flags, h.mlen, h.seq, h.srcSystem, h.srcComponent = (
+        incompat, compat, mlen, seq, system, component)
+
+
 def pack(mav, msg) -> bytes | None:
     """The frame mav.send would write for msg (with mav's sequence number, not advanced), or None
     where pymavlink must do it (signing, a text field)."""
@@ -98,7 +104,7 @@ def pack(mav, msg) -> bytes | None:
     frame = header + payload + _CRC.pack(crc)
     # What pymavlink's pack leaves on the message, for anyone who reads it back (get_msgbuf, get_seq).
     msg._payload = payload
-    msg._header = mavlink.MAVLink_header(msgid, 0, 0, plen, mav.seq, mav.srcSystem, mav.srcComponent)
+    _fill_header(msg._header, 0, 0, plen, mav.seq, mav.srcSystem, mav.srcComponent)
     msg._msgbuf = frame
     msg._crc = crc
     return frame
@@ -132,7 +138,7 @@ def parse(mav, data: bytes) -> list | None:
         m._msgbuf = frame
         m._payload = frame[6:-2]  # (sic: pymavlink's decode slices from 6 in MAVLink 2 too)
         m._crc = crc
-        m._header = mavlink.MAVLink_header(msgid, incompat, compat, mlen, seq, system, component)
+        _fill_header(m._header, incompat, compat, mlen, seq, system, component)  # the one its constructor made
         out.append(m)
         i = end
     mav.total_bytes_received += n

@@ -14,6 +14,7 @@ them at boot: "reboot required"), and keeps its own from then on.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -98,6 +99,7 @@ class StreamSchedule:
         self.group_hz = {s.name: float(group_rates_hz.get(s.name, s.default_hz)) for s in STREAMS}
         self.interval_ms: dict[str, int] = {}
         self.next_due: dict[str, float] = {}
+        self._earliest = 0.0  # no message is due before this (simulator s)
         for s in STREAMS:
             self.set_group_rate(s, self.group_hz[s.name])
 
@@ -120,10 +122,13 @@ class StreamSchedule:
             return
         self.interval_ms[message] = interval_ms
         self.next_due[message] = 0.0  # the first one at once, then at the new interval
+        self._earliest = 0.0
 
     def due(self, sim_t: float) -> list[str]:
         """The messages due at simulator time sim_t, each rescheduled one interval on (or from
         now, when it fell more than an interval behind: no catching up in a burst)."""
+        if sim_t < self._earliest:  # most steps: nothing is due (called after every step)
+            return []
         out = []
         for name, ms in self.interval_ms.items():
             due = self.next_due[name]
@@ -131,6 +136,7 @@ class StreamSchedule:
                 period = ms / 1000.0
                 out.append(name)
                 self.next_due[name] = due + period if sim_t - due < period else sim_t + period
+        self._earliest = min(self.next_due.values(), default=math.inf)
         return out
 
     def interval_us(self, message: str) -> int:
