@@ -9,10 +9,28 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from enum import IntEnum
 
 from .control.mixer import SERVO_FUNCTIONS
 
 D2R = math.pi / 180.0
+
+
+class ApType(IntEnum):
+    """AP_Param's scalar types (AP_Param.h's ap_var_type): AP_Int8, AP_Int16, AP_Int32, AP_Float.
+    The numbers are the type codes param.pck carries; PARAM_VALUE carries the MAV_PARAM_TYPE of the
+    same width (services/param_service.py)."""
+    INT8 = 1
+    INT16 = 2
+    INT32 = 3
+    FLOAT = 4
+
+
+INT8, INT16, INT32, FLOAT = ApType.INT8, ApType.INT16, ApType.INT32, ApType.FLOAT
+# the values an integer type can hold: a PARAM_SET outside them is refused whatever the row says
+TYPE_RANGE = {INT8: (-(1 << 7), (1 << 7) - 1), INT16: (-(1 << 15), (1 << 15) - 1),
+              INT32: (-(1 << 31), (1 << 31) - 1)}
+TYPE_BYTES = {INT8: 1, INT16: 2, INT32: 4, FLOAT: 4}
 
 
 @dataclass(frozen=True)
@@ -23,14 +41,18 @@ class ParamDef:
     max: float
     units: str
     description: str
-    integer: bool = False
+    type: ApType = FLOAT  # as ArduPlane declares it (its own parameters: the smallest that fits)
     si_scale: float = 1.0  # multiply the value by this to get SI (deg -> rad, % -> fraction)
     allowed: tuple[float, ...] = ()  # when given, the only values accepted
     read_only: bool = False  # calibration data that is what the simulated sensor is: PARAM_SET refused
 
+    @property
+    def integer(self) -> bool:
+        return self.type != FLOAT
 
-def _p(name, default, lo, hi, units, desc, integer=False, scale=1.0, allowed=()) -> ParamDef:
-    return ParamDef(name, float(default), float(lo), float(hi), units, desc, integer, scale,
+
+def _p(name, default, lo, hi, units, desc, type=FLOAT, scale=1.0, allowed=()) -> ParamDef:
+    return ParamDef(name, float(default), float(lo), float(hi), units, desc, ApType(type), scale,
                     tuple(float(v) for v in allowed))
 
 
@@ -43,7 +65,7 @@ _SURFACE_FUNCTIONS = ", ".join(f"{n} {name}" for n, (name, _, _) in SERVO_FUNCTI
 # The tuned gains come from successive loop closure on the linear model (`uav-gcs tune`);
 # CTRL_GAIN_SET = 0 flies the paper's Appendix B gains instead, whatever these say.
 TABLE: tuple[ParamDef, ...] = (
-    _p("CTRL_GAIN_SET", 1, 0, 1, "", "Gain set: 0 = the paper's Appendix B gains, 1 = the PTCH_/RLL_/ALT_/CRS_/ARSPD_ gains below", True),
+    _p("CTRL_GAIN_SET", 1, 0, 1, "", "Gain set: 0 = the paper's Appendix B gains, 1 = the PTCH_/RLL_/ALT_/CRS_/ARSPD_ gains below", INT8),
     _p("PTCH_RATE_P", 0.06644, 0, 5, "rad/(rad/s)", "Pitch-rate loop P: elevator per pitch-rate error"),
     _p("PTCH_RATE_I", 0.1993, 0, 50, "rad/rad", "Pitch-rate loop I"),
     _p("PTCH_RATE_D", 0.0, 0, 1, "rad/(rad/s^2)", "Pitch-rate loop D"),
@@ -74,22 +96,22 @@ TABLE: tuple[ParamDef, ...] = (
     _p("TECS_CLMB_MAX", 4.0, 0.5, 15, "m/s", "Maximum climb rate"),
     _p("TECS_SINK_MAX", 4.0, 0.5, 15, "m/s", "Maximum sink rate"),
     _p("ALT_HOLD_ZONE", 10.0, 1, 100, "m", "Altitude error beyond which the altitude loop saturates (zone scheme)"),
-    _p("SERVO1_FUNCTION", 77, 0, 78, "", f"Output channel 1, HIL controls[0] (to match the airframe's [servos] layout): {_SURFACE_FUNCTIONS}", True,
+    _p("SERVO1_FUNCTION", 77, 0, 78, "", f"Output channel 1, HIL controls[0] (to match the airframe's [servos] layout): {_SURFACE_FUNCTIONS}", INT16,
        allowed=SERVO_FUNCTIONS),
-    _p("SERVO2_FUNCTION", 78, 0, 78, "", f"Output channel 2, HIL controls[1]: {_SURFACE_FUNCTIONS}", True,
+    _p("SERVO2_FUNCTION", 78, 0, 78, "", f"Output channel 2, HIL controls[1]: {_SURFACE_FUNCTIONS}", INT16,
        allowed=SERVO_FUNCTIONS),
     _p("SERVO_TRAVEL", 25.0, 5, 60, "deg", "Surface travel at full command (channels 1 and 2), as the airframe's servos are set up", scale=D2R),
     _p("AIRSPEED_CRUISE", 18.0, 9, 30, "m/s", "Cruise airspeed"),
     _p("AIRSPEED_MIN", 12.0, 8, 30, "m/s", "Minimum airspeed commanded; below it pitch is relieved"),
     _p("AIRSPEED_MAX", 26.0, 10, 40, "m/s", "Maximum airspeed commanded"),
-    _p("THR_MAX", 100, 0, 100, "%", "Maximum throttle", scale=0.01),
-    _p("THR_MIN", 0, 0, 100, "%", "Minimum throttle in flight", scale=0.01),
+    _p("THR_MAX", 100, 0, 100, "%", "Maximum throttle", INT8, scale=0.01),
+    _p("THR_MIN", 0, 0, 100, "%", "Minimum throttle in flight", INT8, scale=0.01),
     _p("TRIM_THROTTLE", 53, 0, 100, "%", "Throttle at cruise, the airspeed loop works about it", scale=0.01),
     # guidance
     _p("NAV_CHI_INF_DEG", 60, 5, 90, "deg", "Vector-field approach angle far from a line", scale=D2R),
     _p("NAV_K_PATH", 0.02, 0.001, 1, "1/m", "Vector-field gain: how sharply a line is approached"),
     _p("NAV_K_ORBIT", 2.0, 0.1, 20, "1", "Vector-field gain for orbits"),
-    _p("NAV_PATH_MGR", 1, 0, 1, "", "Path manager: 0 = the paper's switch within WP_RADIUS, 1 = fillets with half-plane switching", True),
+    _p("NAV_PATH_MGR", 1, 0, 1, "", "Path manager: 0 = the paper's switch within WP_RADIUS, 1 = fillets with half-plane switching", INT8),
     _p("NAV_TURN_RAD", 50.0, 10, 500, "m", "Turn radius used for fillets between legs (33 deg bank at 18 m/s)"),
     _p("WP_RADIUS", 20.0, 1, 500, "m", "Waypoint acceptance radius (the paper's switching radius)"),
     _p("WP_LOITER_RAD", 60.0, 20, 1000, "m", "Loiter radius (RTL, LOITER, CIRCLE, loiter items without one)"),
@@ -97,38 +119,39 @@ TABLE: tuple[ParamDef, ...] = (
     # takeoff and landing
     _p("TKOFF_ALT", 50.0, 5, 500, "m", "Takeoff altitude above home for the TAKEOFF mode"),
     _p("TKOFF_LVL_PITCH", 15.0, 0, 30, "deg", "Pitch held during the takeoff climb", scale=D2R),
-    _p("TKOFF_THR_MAX", 100, 0, 100, "%", "Throttle during the takeoff climb", scale=0.01),
+    _p("TKOFF_THR_MAX", 100, 0, 100, "%", "Throttle during the takeoff climb", INT8, scale=0.01),
     _p("LAND_GLIDE_DEG", 5.0, 1, 15, "deg", "Glide-slope angle of the final approach", scale=D2R),
     _p("LAND_FLARE_ALT", 2.0, 0.5, 10, "m", "Height above ground at which the flare starts"),
     _p("TECS_LAND_SINK", 0.5, 0.1, 3, "m/s", "Sink rate held in the flare, down to touchdown"),
     _p("LAND_AIRSPEED", 14.0, 9, 25, "m/s", "Approach airspeed (1.25 x the trimmed stall speed)"),
     _p("LAND_DISARMDELAY", 2.0, 0, 60, "s", "Disarm this long after touchdown"),
     # failsafes
-    _p("FS_GCS_ENABL", 0, 0, 1, "", "Ground-station heartbeat failsafe: 0 off, 1 on", True),
+    _p("FS_GCS_ENABL", 0, 0, 1, "", "Ground-station heartbeat failsafe: 0 off, 1 on", INT8),
     _p("FS_LONG_TIMEOUT", 5.0, 1, 300, "s", "Ground-station silence before the failsafe acts"),
-    _p("FS_LONG_ACTN", 1, 0, 2, "", "Ground-station failsafe action: 0 continue, 1 RTL, 2 land", True),
+    _p("FS_LONG_ACTN", 1, 0, 2, "", "Ground-station failsafe action: 0 continue, 1 RTL, 2 land", INT8),
     _p("FS_SIM_TIMEOUT", 1.0, 0.1, 30, "s", "Simulator-link (HIL) silence before it is reported lost: STATUSTEXT, sensors unhealthy in SYS_STATUS, state CRITICAL (the simulator's own receiver failsafe idles the motor)"),
-    _p("BATT_CAPACITY", 2191, 100, 100000, "mAh", "Pack capacity (the paper's 2.191 Ah)", True),
+    _p("BATT_CAPACITY", 2191, 100, 100000, "mAh", "Pack capacity (the paper's 2.191 Ah)", INT32),
     _p("BATT_LOW_VOLT", 14.4, 0, 60, "V", "Battery low voltage (3.6 V/cell on 4S)"),
     _p("BATT_CRT_VOLT", 13.6, 0, 60, "V", "Battery critical voltage (3.4 V/cell)"),
     _p("BATT_LOW_MAH", 438, 0, 100000, "mAh", "Battery low when this much capacity is left (20 %)"),
     _p("BATT_CRT_MAH", 219, 0, 100000, "mAh", "Battery critical when this much is left (10 %)"),
-    _p("BATT_FS_LOW_ACT", 1, 0, 2, "", "Battery low action: 0 none, 1 RTL, 2 land", True),
-    _p("BATT_FS_CRT_ACT", 2, 0, 2, "", "Battery critical action: 0 none, 1 RTL, 2 land", True),
+    _p("BATT_FS_LOW_ACT", 1, 0, 2, "", "Battery low action: 0 none, 1 RTL, 2 land", INT8),
+    _p("BATT_FS_CRT_ACT", 2, 0, 2, "", "Battery critical action: 0 none, 1 RTL, 2 land", INT8),
     _p("BATT_ARM_VOLT", 15.2, 0, 60, "V", "Arming refused below this battery voltage"),
-    _p("FENCE_ENABLE", 1, 0, 1, "", "Geofence: 0 off, 1 on when a fence is stored", True),
-    _p("FENCE_ACTION", 1, 0, 2, "", "Fence breach action: 0 report only, 1 RTL, 2 land", True),
+    _p("FENCE_ENABLE", 1, 0, 1, "", "Geofence: 0 off, 1 on when a fence is stored", INT8),
+    _p("FENCE_ACTION", 1, 0, 2, "", "Fence breach action: 0 report only, 1 RTL, 2 land", INT8),
     _p("FENCE_ALT_MAX", 120.0, 10, 1000, "m", "Maximum altitude above home"),
-    _p("ARMING_CHECK", 1, 0, (1 << 21) - 1, "", "Arming checks, AP_Arming's bits: 0 none (not advised), 1 all; else 16 INS/AHRS, 64 RC, 256 battery (the only ones this vehicle has; others are accepted and skip nothing)", True),
-    _p("SYSID_THISMAV", 1, 1, 255, "", "MAVLink system id of this vehicle", True),
-    _p("SYSID_MYGCS", 255, 1, 255, "", "System id of the ground station whose heartbeat counts for the failsafe", True),
+    _p("ARMING_CHECK", 1, 0, (1 << 21) - 1, "", "Arming checks, AP_Arming's bits: 0 none (not advised), 1 all; else 16 INS/AHRS, 64 RC, 256 battery (the only ones this vehicle has; others are accepted and skip nothing)", INT32),
+    _p("SYSID_THISMAV", 1, 1, 255, "", "MAVLink system id of this vehicle", INT16),
+    _p("SYSID_MYGCS", 255, 1, 255, "", "System id of the ground station whose heartbeat counts for the failsafe", INT16),
 )
 
 
 
-def _ro(name, default, units, desc, integer=False) -> ParamDef:
+def _ro(name, default, units, desc, type=FLOAT) -> ParamDef:
     """A read-only row: calibration data, honestly what the simulated sensor is."""
-    return ParamDef(name, float(default), float(default), float(default), units, desc, integer, 1.0, read_only=True)
+    return ParamDef(name, float(default), float(default), float(default), units, desc, ApType(type), 1.0,
+                    read_only=True)
 
 
 def _rc_and_setup_rows() -> tuple[ParamDef, ...]:
@@ -137,39 +160,39 @@ def _rc_and_setup_rows() -> tuple[ParamDef, ...]:
     calibration data. Defaults as ArduPlane SITL ships them (Tools/autotest/default_params/plane.parm
     over Parameters.cpp): RC1-8 calibrated 1000-2000 (RC3_TRIM 1000), RC9-16 the firmware's 1100-1900."""
     rows = [
-        _p("RCMAP_ROLL", 1, 1, 16, "", "RC channel of the roll input", True),
-        _p("RCMAP_PITCH", 2, 1, 16, "", "RC channel of the pitch input", True),
-        _p("RCMAP_THROTTLE", 3, 1, 16, "", "RC channel of the throttle input", True),
-        _p("RCMAP_YAW", 4, 1, 16, "", "RC channel of the yaw (rudder) input", True),
+        _p("RCMAP_ROLL", 1, 1, 16, "", "RC channel of the roll input", INT8),
+        _p("RCMAP_PITCH", 2, 1, 16, "", "RC channel of the pitch input", INT8),
+        _p("RCMAP_THROTTLE", 3, 1, 16, "", "RC channel of the throttle input", INT8),
+        _p("RCMAP_YAW", 4, 1, 16, "", "RC channel of the yaw (rudder) input", INT8),
         _p("RC_OVERRIDE_TIME", 3.0, -1, 120, "s", "RC_CHANNELS_OVERRIDE lapses this long after it was sent: -1 never, 0 overrides ignored"),
     ]
     for n in range(1, 17):
         lo, hi, trim = (1000, 2000, 1000 if n == 3 else 1500) if n <= 8 else (1100, 1900, 1500)
         rows += [
-            _p(f"RC{n}_MIN", lo, 800, 2200, "PWM", f"RC channel {n} minimum PWM", True),
-            _p(f"RC{n}_MAX", hi, 800, 2200, "PWM", f"RC channel {n} maximum PWM", True),
-            _p(f"RC{n}_TRIM", trim, 800, 2200, "PWM", f"RC channel {n} centre PWM (a stick's zero)", True),
-            _p(f"RC{n}_REVERSED", 0, 0, 1, "", f"RC channel {n} reversed: 0 normal, 1 reversed", True),
+            _p(f"RC{n}_MIN", lo, 800, 2200, "PWM", f"RC channel {n} minimum PWM", INT16),
+            _p(f"RC{n}_MAX", hi, 800, 2200, "PWM", f"RC channel {n} maximum PWM", INT16),
+            _p(f"RC{n}_TRIM", trim, 800, 2200, "PWM", f"RC channel {n} centre PWM (a stick's zero)", INT16),
+            _p(f"RC{n}_REVERSED", 0, 0, 1, "", f"RC channel {n} reversed: 0 normal, 1 reversed", INT8),
             # ArduPlane's init_rc_in sets a default dead zone of 30 on its roll, pitch, throttle, rudder
-            _p(f"RC{n}_DZ", 30 if n <= 4 else 0, 0, 200, "PWM", f"RC channel {n} dead zone about TRIM (throttle: above MIN)", True),
-            _p(f"RC{n}_OPTION", 0, 0, 0, "", f"RC channel {n} auxiliary function: 0 only (do nothing); this vehicle has none of ArduPilot's", True),
+            _p(f"RC{n}_DZ", 30 if n <= 4 else 0, 0, 200, "PWM", f"RC channel {n} dead zone about TRIM (throttle: above MIN)", INT16),
+            _p(f"RC{n}_OPTION", 0, 0, 0, "", f"RC channel {n} auxiliary function: 0 only (do nothing); this vehicle has none of ArduPilot's", INT16),
         ]
     rows += [
-        _p("FLTMODE_CH", 8, 1, 16, "", "RC channel of the flight-mode switch (six PWM bands, FLTMODE1..6)", True),
-        *(_p(f"FLTMODE{i}", m, 0, 25, "", f"Flight mode of switch position {i} (ArduPlane's mode numbers)", True)
+        _p("FLTMODE_CH", 8, 1, 16, "", "RC channel of the flight-mode switch (six PWM bands, FLTMODE1..6)", INT8),
+        *(_p(f"FLTMODE{i}", m, 0, 25, "", f"Flight mode of switch position {i} (ArduPlane's mode numbers)", INT8)
           for i, m in enumerate((10, 11, 12, 5, 2, 0), start=1)),
-        _p("THR_FAILSAFE", 1, 0, 1, "", "RC failsafe (throttle PWM below THR_FS_VALUE, or no RC for 1 s) once RC input has been seen: 0 off, 1 on", True),
-        _p("THR_FS_VALUE", 950, 925, 2200, "PWM", "Throttle-channel PWM at or below which the RC failsafe starts", True),
-        _p("FS_SHORT_ACTN", 0, 0, 3, "", "RC short failsafe: 0 CIRCLE from manual modes (AUTO, GUIDED, LOITER carry on), 1 CIRCLE, 2 FBWA, 3 none", True),
+        _p("THR_FAILSAFE", 1, 0, 1, "", "RC failsafe (throttle PWM below THR_FS_VALUE, or no RC for 1 s) once RC input has been seen: 0 off, 1 on", INT8),
+        _p("THR_FS_VALUE", 950, 925, 2200, "PWM", "Throttle-channel PWM at or below which the RC failsafe starts", INT16),
+        _p("FS_SHORT_ACTN", 0, 0, 3, "", "RC short failsafe: 0 CIRCLE from manual modes (AUTO, GUIDED, LOITER carry on), 1 CIRCLE, 2 FBWA, 3 none", INT8),
         # Calibration data. The compass: the simulated magnetometer reads the field less ArduPilot
         # SITL's hard-iron offset SIM_MAG1_OFS (5, 13, -18) mGauss, which COMPASS_OFS adds back
         # (as ArduPilot SITL writes it) in the field the vehicle reports (RAW_IMU).
-        _ro("COMPASS_DEV_ID", 97539, "", "Compass 1 device id (ArduPilot SITL's)", True),
-        _ro("COMPASS_DEV_ID2", 0, "", "Compass 2 device id: none simulated", True),
-        _ro("COMPASS_DEV_ID3", 0, "", "Compass 3 device id: none simulated", True),
-        _ro("COMPASS_USE", 1, "", "Compass 1 used (ArduPilot's default); heading is the simulator's truth (AHRS_EKF_TYPE 10)", True),
-        _ro("COMPASS_USE2", 1, "", "Compass 2 used (ArduPilot's default; there is none)", True),
-        _ro("COMPASS_USE3", 1, "", "Compass 3 used (ArduPilot's default; there is none)", True),
+        _ro("COMPASS_DEV_ID", 97539, "", "Compass 1 device id (ArduPilot SITL's)", INT32),
+        _ro("COMPASS_DEV_ID2", 0, "", "Compass 2 device id: none simulated", INT32),
+        _ro("COMPASS_DEV_ID3", 0, "", "Compass 3 device id: none simulated", INT32),
+        _ro("COMPASS_USE", 1, "", "Compass 1 used (ArduPilot's default); heading is the simulator's truth (AHRS_EKF_TYPE 10)", INT8),
+        _ro("COMPASS_USE2", 1, "", "Compass 2 used (ArduPilot's default; there is none)", INT8),
+        _ro("COMPASS_USE3", 1, "", "Compass 3 used (ArduPilot's default; there is none)", INT8),
         _p("COMPASS_OFS_X", 5, -3000, 3000, "mGauss", "Compass 1 offset added to its reading (RAW_IMU); 5 cancels the simulator's hard iron"),
         _p("COMPASS_OFS_Y", 13, -3000, 3000, "mGauss", "Compass 1 offset added to its reading (RAW_IMU); 13 cancels the simulator's hard iron"),
         _p("COMPASS_OFS_Z", -18, -3000, 3000, "mGauss", "Compass 1 offset added to its reading (RAW_IMU); -18 cancels the simulator's hard iron"),
@@ -182,8 +205,8 @@ def _rc_and_setup_rows() -> tuple[ParamDef, ...]:
         *(_p(f"INS_ACCOFFS_{a}", 0.001, -3.5, 3.5, "m/s/s", f"Accelerometer {a} offset subtracted from its reading (RAW_IMU)") for a in "XYZ"),
         *(_p(f"INS_ACCSCAL_{a}", 1.001, 0.8, 1.2, "", f"Accelerometer {a} scale applied to its reading (RAW_IMU)") for a in "XYZ"),
         *(_p(f"INS_GYROFFS_{a}", 0.0, -0.5, 0.5, "rad/s", f"Gyro {a} offset subtracted from its reading (RAW_IMU)") for a in "XYZ"),
-        _ro("AHRS_ORIENTATION", 0, "", "Board orientation: 0 (none), the simulated IMU's axes are the body axes", True),
-        _ro("BATT_MONITOR", 4, "", "Battery monitor: 4, analog voltage and current (the simulator's BATTERY_STATUS), as ArduPilot SITL", True),
+        _ro("AHRS_ORIENTATION", 0, "", "Board orientation: 0 (none), the simulated IMU's axes are the body axes", INT8),
+        _ro("BATT_MONITOR", 4, "", "Battery monitor: 4, analog voltage and current (the simulator's BATTERY_STATUS), as ArduPilot SITL", INT8),
     ]
     return tuple(rows)
 
@@ -195,19 +218,19 @@ def _payload_rows() -> tuple[ParamDef, ...]:
     """The payload: output channels a mission sets (autopilot/servo_relay.py), relays, and the
     camera (autopilot/camera.py), ArduPilot 4.5's names and defaults; only those that act here."""
     rows = [_p(f"SERVO{n}_TRIM", 1500, 800, 2200, "PWM",
-               f"Output channel {n} trim: the other half of a DO_REPEAT_SERVO cycle", True)
+               f"Output channel {n} trim: the other half of a DO_REPEAT_SERVO cycle", INT16)
             for n in (3, *range(5, 17))]
     rows += [_p(f"RELAY{n}_FUNCTION", 0, 0, 1, "",
-                f"Relay {n} (MAVLink relay instance {n - 1}): 0 None (DO_SET_RELAY refused), 1 Relay", True)
+                f"Relay {n} (MAVLink relay instance {n - 1}): 0 None (DO_SET_RELAY refused), 1 Relay", INT8)
              for n in range(1, 7)]
     rows += [
         _p("CAM1_TYPE", 0, 0, 1, "", "Camera 1 trigger type: 0 None (no shots), 1 Servo (a shot per trigger; no "
-           "output channel carries the shutter here)", True),
+           "output channel carries the shutter here)", INT8),
         _p("CAM1_TRIGG_DIST", 0, 0, 1000, "m", "Camera 1 shot every this many metres moved (0 off); "
            "DO_SET_CAM_TRIGG_DIST sets it"),
         _p("CAM1_INTRVAL_MIN", 0, 0, 10, "s", "Camera 1 minimum time between shots: a trigger sooner waits"),
-        _p("CAM_MAX_ROLL", 0, 0, 180, "deg", "Distance triggering postponed while banked more than this (0 never)"),
-        _p("CAM_AUTO_ONLY", 0, 0, 1, "", "Distance triggering: 0 in every mode, 1 in AUTO only", True),
+        _p("CAM_MAX_ROLL", 0, 0, 180, "deg", "Distance triggering postponed while banked more than this (0 never)", INT16),
+        _p("CAM_AUTO_ONLY", 0, 0, 1, "", "Distance triggering: 0 in every mode, 1 in AUTO only", INT8),
     ]
     return tuple(rows)
 
@@ -228,10 +251,10 @@ _STREAM_ROWS = (
 GCS_LINKS = 7
 TABLE += tuple(
     row for n in range(GCS_LINKS) for row in (
-        *(_p(f"SR{n}_{name}", default, 0, 50, "Hz", f"Link {n}: stream rate of {what}", True)
+        *(_p(f"SR{n}_{name}", default, 0, 50, "Hz", f"Link {n}: stream rate of {what}", INT16)
           for name, default, what in _STREAM_ROWS),
         _p(f"SR{n}_PARAMS", 10, 0, 50, "Hz", f"Link {n}: batches of PARAM_VALUE per second in a parameter "
-           "list download (0: 10 per second, as ArduPilot never stops it)", True)))
+           "list download (0: 10 per second, as ArduPilot never stops it)", INT16)))
 
 # Names ArduPlane 4.5 changed, with the same meaning and units: a saved file that still has the old
 # name is read under the new one, as ArduPilot converts its stored parameters (PARAMETER_CONVERSION).
@@ -240,6 +263,8 @@ RENAMED = {"ARSPD_FBW_MIN": "AIRSPEED_MIN", "ARSPD_FBW_MAX": "AIRSPEED_MAX"}
 BY_NAME: dict[str, ParamDef] = {p.name: p for p in TABLE}
 assert len(BY_NAME) == len(TABLE), "duplicate parameter name"
 assert all(len(p.name) <= 16 for p in TABLE), "MAVLink parameter names are at most 16 characters"
+assert all(TYPE_RANGE[p.type][0] <= p.min <= p.default <= p.max <= TYPE_RANGE[p.type][1]
+           for p in TABLE if p.integer), "an integer parameter's range must fit its AP_Param type"
 
 
 class ParamError(ValueError):
@@ -281,6 +306,8 @@ class Params:
             raise ParamError(f"{name}: {value!r} is not a number") from None
         if not math.isfinite(v):
             raise ParamError(f"{name}: {v!r} is not finite")
+        if p.integer and not TYPE_RANGE[p.type][0] <= v <= TYPE_RANGE[p.type][1]:
+            raise ParamError(f"{name}: {v:g} does not fit its type, AP_{p.type.name.title()}")
         if p.read_only and v != p.default:
             raise ParamError(f"{name} is read-only: {p.description}"[:120])
         if not p.min <= v <= p.max:
@@ -304,12 +331,16 @@ class Params:
         return dict(self._values)
 
 
+_TYPE_NAMES = {INT8: "Int8", INT16: "Int16", INT32: "Int32", FLOAT: "Float"}
+
+
 def markdown_table() -> str:
     lines = ["# Parameters", "",
              "Generated from `autopilot/params.py` by `uav-gcs params-doc`; do not edit by hand.", "",
-             "| name | default | min | max | units | description |", "| --- | --- | --- | --- | --- | --- |"]
+             "| name | type | default | min | max | units | description |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
     for p in TABLE:
         fmt = (lambda x: f"{int(x)}") if p.integer else (lambda x: f"{x:g}")
         desc = f"read-only: {p.description}" if p.read_only else p.description
-        lines.append(f"| `{p.name}` | {fmt(p.default)} | {fmt(p.min)} | {fmt(p.max)} | {p.units} | {desc} |")
+        lines.append(f"| `{p.name}` | {_TYPE_NAMES[p.type]} | {fmt(p.default)} | {fmt(p.min)} | {fmt(p.max)} | {p.units} | {desc} |")
     return "\n".join(lines) + "\n"

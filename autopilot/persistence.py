@@ -34,8 +34,6 @@ from autopilot.params import BY_NAME, RENAMED, TABLE, ParamError, Params
 if TYPE_CHECKING:  # mission imports pymavlink, which is slow: only the plan functions need it
     from autopilot.mission import PlanStore
 
-MAV_PARAM_TYPE_INT32 = 6  # MAVLink enum values, written in QGC files
-MAV_PARAM_TYPE_REAL32 = 9
 
 _NAME_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]{0,15}")
 _NUMBER_RE = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
@@ -208,12 +206,11 @@ def format_param_file(values: Mapping[str, float], style: str = "mavproxy", sysi
         lines = ["# uav-sitl parameters (MAVProxy format: NAME VALUE)", *extra]
         lines += [f"{n:<16} {_format_value(n, values[n])}" for n in _order(values)]
     else:
+        from autopilot.services.param_service import mav_param_type  # (pymavlink: only QGC files need it)
         lines = [f"# Onboard parameters for Vehicle {sysid}", "#", "# Stack: ArduPilot",
                  "# Vehicle: Fixed Wing", *extra, "#", "# Vehicle-Id Component-Id Name Value Type"]
         for n in _order(values):
-            p = BY_NAME.get(n)
-            ptype = MAV_PARAM_TYPE_INT32 if p is not None and p.integer else MAV_PARAM_TYPE_REAL32
-            lines.append(f"{sysid}\t{compid}\t{n}\t{_format_value(n, values[n])}\t{ptype}")
+            lines.append(f"{sysid}\t{compid}\t{n}\t{_format_value(n, values[n])}\t{mav_param_type(n)}")
     return "\n".join(lines) + "\n"
 
 

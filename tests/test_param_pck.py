@@ -61,7 +61,7 @@ def test_every_parameter_with_its_value_and_type(read_size):
     assert num == total == len(TABLE) and list(got) == [d.name for d in TABLE]
     for d in TABLE:
         ptype, value, default = got[d.name]
-        assert ptype == (3 if d.integer else 4), d.name
+        assert ptype == d.type, d.name  # AP_Param's code: INT8 1, INT16 2, INT32 3, FLOAT 4
         assert value == (int(p[d.name]) if d.integer else f32(p[d.name])), d.name
         assert default is None
 
@@ -80,8 +80,10 @@ def test_no_value_crosses_a_read_boundary():
             continue
         name_len = (data[ofs + 1] >> 4) + 1
         start = ofs + 2 + name_len
-        ends.append((start, start + 4))
-        ofs, n = start + 4, n + 1
+        size = SIZES[data[ofs] & 0x0F]
+        ends.append((start, start + size))
+        ofs, n = start + size, n + 1
+    assert {b - a for a, b in ends} == {1, 2, 4}  # INT8, INT16, INT32 and FLOAT values all walked
     assert all(a // read_size == (b - 1) // read_size for a, b in ends)
 
 

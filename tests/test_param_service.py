@@ -6,12 +6,14 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.params import BY_NAME, TABLE, Params
+from autopilot.params import BY_NAME, TABLE, ApType, Params
 from autopilot.services.param_service import PARAM_CAPABILITIES, ParamService, from_wire_float
 
 SYS, COMP = 1, 1
 N = len(TABLE)
 INT32, REAL32 = mavlink.MAV_PARAM_TYPE_INT32, mavlink.MAV_PARAM_TYPE_REAL32
+MAV_TYPES = {ApType.INT8: mavlink.MAV_PARAM_TYPE_INT8, ApType.INT16: mavlink.MAV_PARAM_TYPE_INT16,
+             ApType.INT32: INT32, ApType.FLOAT: REAL32}
 
 
 def service(burst=20):
@@ -124,17 +126,17 @@ def test_set_float32_value_stored_as_typed():
     assert from_wire_float(f32(2191.0)) == 2191.0
 
 
-def test_int_params_typed_int32_with_c_cast_value():
+def test_int_params_typed_as_declared_with_c_cast_value():
     # ArduPilot's capability bit for its (C-cast) parameter encoding
     assert PARAM_CAPABILITIES == mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
     svc, _ = service()
     svc.handle(req_list(), 0.0)
     msgs = {m.param_id: m for b in drain(svc) for m in b}
     for p in TABLE:
-        assert msgs[p.name].param_type == (INT32 if p.integer else REAL32), p.name
+        assert msgs[p.name].param_type == MAV_TYPES[p.type], p.name
     assert msgs["SYSID_MYGCS"].param_value == 255.0  # C cast, not the int's bytes
-    [m] = svc.handle(pset("FS_LONG_ACTN", 2.0, INT32), 0.0)
-    assert (m.param_type, m.param_value) == (INT32, 2.0) and svc.params["FS_LONG_ACTN"] == 2
+    [m] = svc.handle(pset("FS_LONG_ACTN", 2.0, INT32), 0.0)  # the sender's type is not trusted
+    assert (m.param_type, m.param_value) == (mavlink.MAV_PARAM_TYPE_INT8, 2.0) and svc.params["FS_LONG_ACTN"] == 2
 
 
 def _refused(svc, calls, name, value, ptype=REAL32):

@@ -164,7 +164,7 @@ def test_format_round_trips(style):
     if style == "qgc":
         assert text.startswith("# Onboard parameters for Vehicle 3")
         rows = [ln.split("\t") for ln in text.splitlines() if not ln.startswith("#")]
-        assert {r[2]: r[4] for r in rows}["FS_LONG_ACTN"] == str(mavlink.MAV_PARAM_TYPE_INT32)
+        assert {r[2]: r[4] for r in rows}["FS_LONG_ACTN"] == str(mavlink.MAV_PARAM_TYPE_INT8)  # AP_Int8
         assert {r[2]: r[4] for r in rows}["WP_RADIUS"] == str(mavlink.MAV_PARAM_TYPE_REAL32)
         assert all(r[0] == "3" and r[1] == "1" for r in rows)
 

@@ -5,18 +5,19 @@ The format (libraries/AP_Filesystem/README.md): a little-endian header of three 
 vehicle has), then one block per parameter: a byte of type (low nibble: AP_Param's INT8 1, INT16 2,
 INT32 3, FLOAT 4) and flags (high nibble, bit 0: a default follows the value), a byte of
 common_len (low nibble: name bytes shared with the previous name) and name_len - 1 (high nibble),
-the rest of the name, the value, and the default if flagged. Zero bytes before a block are padding:
-a value never crosses a read-size boundary, so re-reading a lost block cannot corrupt one. Hence the
-file depends on the read size, and a handle serves one read size only (a read of another size
-fails with EINVAL, as ArduPilot's).
+the rest of the name, the value, and the default if flagged. The value takes its type's bytes
+(1, 2, 4, 4). Zero bytes before a block are padding: a value of two or more bytes never crosses a
+read-size boundary, so re-reading a lost block cannot corrupt one. Hence the file depends on the
+read size, and a handle serves one read size only (a read of another size fails with EINVAL, as
+ArduPilot's).
 
 The query string (`?start=N&count=C&withdefaults=1`) is parsed as AP_Filesystem_Param::open does:
 a start or count of 65535 or more, or withdefaults above 1, fails the open (EINVAL); anything
 else it does not know is skipped. With defaults, only parameters whose value differs from the
 default carry it (ArduPilot's `add_default`).
 
-This vehicle's parameters are INT32 (those the table declares integer) or FLOAT: they are sent
-as PARAM_VALUE with those types too.
+Each parameter carries its AP_Param type from the table (`params.ParamDef.type`, as ArduPlane
+declares it), the same type PARAM_VALUE reports.
 """
 from __future__ import annotations
 
@@ -24,14 +25,12 @@ import errno
 import struct
 from dataclasses import dataclass
 
-from ..params import TABLE, ParamDef, Params
+from ..params import TABLE, TYPE_BYTES, ParamDef, Params
 
 PARAM_DIR = "@PARAM"
 FILE_NAME = "param.pck"
 MAGIC = 0x671B
 MAGIC_WITH_DEFAULTS = 0x671C
-AP_PARAM_INT32, AP_PARAM_FLOAT = 3, 4
-VALUE_SIZE = 4
 FLAG_DEFAULT = 1
 HEADER = struct.Struct("<HHH")
 BYTES_PER_PARAM_ESTIMATE = 12  # AP_Filesystem_Param::stat's size estimate, per parameter
@@ -93,8 +92,11 @@ def estimated_size() -> int:
     return len(TABLE) * BYTES_PER_PARAM_ESTIMATE
 
 
+_STRUCT = {1: "<b", 2: "<h", 3: "<i", 4: "<f"}  # AP_Param type code -> its little-endian value
+
+
 def _encode(p: ParamDef, value: float) -> bytes:
-    return struct.pack("<i", int(round(value))) if p.integer else struct.pack("<f", value)
+    return struct.pack(_STRUCT[p.type], int(round(value)) if p.integer else value)
 
 
 def _differs_from_default(p: ParamDef, value: float) -> bool:
@@ -117,8 +119,7 @@ def _block(p: ParamDef, value: float, previous: str, with_defaults: bool) -> byt
         common -= 1
     rest = p.name[common:].encode("ascii")
     add_default = with_defaults and _differs_from_default(p, value)
-    ptype = AP_PARAM_INT32 if p.integer else AP_PARAM_FLOAT
-    head = bytes([ptype | ((FLAG_DEFAULT if add_default else 0) << 4), common | ((len(rest) - 1) << 4)])
+    head = bytes([p.type | ((FLAG_DEFAULT if add_default else 0) << 4), common | ((len(rest) - 1) << 4)])
     return head + rest + _encode(p, value) + (_encode(p, p.default) if add_default else b"")
 
 
@@ -134,9 +135,10 @@ def pack(params: Params, query: Query, read_size: int) -> bytes:
     previous = ""
     for p in chosen:
         block = _block(p, params[p.name], previous, query.with_defaults)
+        size = TYPE_BYTES[p.type]
         end_in_block = (len(out) + len(block)) % read_size
-        if 0 < end_in_block < VALUE_SIZE:  # the value would straddle a read boundary: pad before
-            out += bytes(VALUE_SIZE - end_in_block)
+        if size > 1 and 0 < end_in_block < size:  # the value would straddle a read boundary: pad before
+            out += bytes(size - end_in_block)
         out += block
         previous = p.name
     return bytes(out)

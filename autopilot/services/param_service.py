@@ -9,13 +9,14 @@ never floods a link. Refusals and unknown names are reported in `events` as
 
 Encoding (for AUTOPILOT_VERSION.capabilities: `PARAM_CAPABILITIES`)
     MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT, the bit ArduPilot sets (GCS_MAVLINK::capabilities), and
-    ArduPilot's encoding: an integer parameter is sent as MAV_PARAM_TYPE_INT32 with its value
-    C-cast into the float `param_value` field (7 -> 7.0f, not the int's bytes); every other
-    parameter is MAV_PARAM_TYPE_REAL32. Ground stations know ArduPilot's C-cast encoding from the
+    ArduPilot's encoding: a parameter goes out with the MAV_PARAM_TYPE of its AP_Param type
+    (GCS_MAVLINK::mav_param_type: AP_Int8 INT8, AP_Int16 INT16, AP_Int32 INT32, AP_Float REAL32;
+    `params.TABLE` declares each one's type as ArduPlane does), an integer's value C-cast into the
+    float `param_value` field (7 -> 7.0f, not the int's bytes). Ground stations know ArduPilot's C-cast encoding from the
     autopilot type (QGroundControl, MAVProxy), so the newer PARAM_ENCODE_C_CAST bit, which
     ArduPilot does not set, is not set either. On PARAM_SET the
     `param_type` field is not trusted: the float value is read the same way whatever it says,
-    and the parameter table decides whether it must be an integer.
+    and the parameter table decides whether it must be an integer and what it can hold.
 
 Wire precision
     `param_value` is a float32. A received value is taken as the shortest decimal that rounds to
@@ -29,7 +30,8 @@ Protocol decisions
       or index: no PARAM_VALUE (as the spec says), an event "unknown parameter ...".
     - PARAM_SET accepted: PARAM_VALUE with the stored value and its real index; on_set(name, value)
       is called only when the value actually changed. Refused (unknown name, not a number,
-      NaN/inf, out of range, non-integer for an integer parameter): a known name is answered
+      NaN/inf, out of range, non-integer for an integer parameter, beyond what its type holds,
+      e.g. 200 for an AP_Int8): a known name is answered
       with its unchanged value (the spec's "refused"), an unknown one with nothing; the reason
       is in the event either way.
     - Names are case-sensitive, as in ArduPilot. A param_id is cut at its first NUL and decoded
@@ -49,7 +51,7 @@ from typing import Callable
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.params import BY_NAME, TABLE, ParamError, Params
+from autopilot.params import BY_NAME, TABLE, ApType, ParamError, Params
 
 PARAM_CAPABILITIES = mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
 
@@ -87,8 +89,14 @@ def from_wire_float(value):
     return struct.unpack("<f", bits)[0]
 
 
-def _param_type(name: str) -> int:
-    return mavlink.MAV_PARAM_TYPE_INT32 if BY_NAME[name].integer else mavlink.MAV_PARAM_TYPE_REAL32
+_MAV_PARAM_TYPES = {ApType.INT8: mavlink.MAV_PARAM_TYPE_INT8, ApType.INT16: mavlink.MAV_PARAM_TYPE_INT16,
+                    ApType.INT32: mavlink.MAV_PARAM_TYPE_INT32, ApType.FLOAT: mavlink.MAV_PARAM_TYPE_REAL32}
+
+
+def mav_param_type(name: str) -> int:
+    """The MAV_PARAM_TYPE a parameter goes out with (REAL32 for a name not in the table)."""
+    p = BY_NAME.get(name)
+    return _MAV_PARAM_TYPES[p.type if p is not None else ApType.FLOAT]
 
 
 class ParamService:
@@ -190,7 +198,7 @@ class ParamService:
         return mavlink.MAVLink_param_value_message(
             param_id=name.encode("ascii"),
             param_value=float(self.params[name]),
-            param_type=_param_type(name),
+            param_type=mav_param_type(name),
             param_count=self.count,
             param_index=i,
         )
