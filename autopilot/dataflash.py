@@ -12,6 +12,12 @@ the value times 100, e E int32/uint32 of the value times 100; L is a latitude or
 1e7 in an int32; M a flight mode number in a uint8. `Format.pack` takes the values in the units
 a reader shows (degrees for c/C/L, metres for e) and does the scaling.
 
+Units (LogStructure.h's UNIT, MULT and FMTU): a type may declare, column by column, a unit
+character and a multiplier character; the log then carries the UNIT messages (character -> unit
+name), the MULT messages (character -> multiplier) and, per type, an FMTU with its two strings,
+so log viewers label their axes. ArduPilot's rule: the multiplier is of the raw stored value (a
+`c` column of centidegrees says `B`, 1e-2, whatever the format character implies).
+
 `DataFlashWriter` takes the time of each message as an argument (no clock of its own) and writes
 to the file object it is given in chunks (CHUNK_BYTES, as AP_Logger_File writes its buffer out in
 chunks), so the flight loop pays for a bytearray append, not a system call, per message.
@@ -25,6 +31,19 @@ from typing import BinaryIO
 
 HEAD = b"\xa3\x95"
 FMT_TYPE = 128                      # LOG_FORMAT_MSG: must remain 128
+
+# LogStructure.h's log_Units and log_Multipliers: the characters FMTU may use
+UNITS: dict[str, str] = {
+    "-": "", "?": "UNKNOWN", "A": "A", "a": "Ah", "d": "deg", "b": "B", "k": "deg/s", "D": "deglatitude",
+    "e": "deg/s/s", "E": "rad/s", "G": "Gauss", "h": "degheading", "i": "A.s", "J": "W.s", "l": "l",
+    "L": "rad/s/s", "m": "m", "n": "m/s", "o": "m/s/s", "O": "degC", "%": "%", "S": "satellites",
+    "s": "s", "q": "rpm", "r": "rad", "U": "deglongitude", "u": "ppm", "v": "V", "P": "Pa", "w": "Ohm",
+    "W": "Watt", "X": "W.h", "y": "l/s", "Y": "us", "z": "Hz", "#": "instance",
+}
+MULTIPLIERS: dict[str, float] = {
+    "-": 0, "?": 1, "2": 1e2, "1": 1e1, "0": 1e0, "A": 1e-1, "B": 1e-2, "C": 1e-3, "D": 1e-4,
+    "E": 1e-5, "F": 1e-6, "G": 1e-7, "I": 1e-9, "!": 3.6, "/": 3600,
+}
 CHUNK_BYTES = 16 * 1024             # written to the file once this much is buffered
 
 # format character -> (struct code, scale applied before packing; None: bytes or passed as is)
@@ -59,6 +78,8 @@ class Format:
     name: str
     format: str
     columns: str
+    units: str = ""        # a UNITS character per column, or "" (no FMTU for this type)
+    multipliers: str = ""  # a MULTIPLIERS character per column, given with units
     _struct: struct.Struct = field(init=False, repr=False)
     _conv: tuple = field(init=False, repr=False)
 
@@ -72,6 +93,12 @@ class Format:
             codes = [FORMAT_CHARS[c] for c in self.format]
         except KeyError as e:
             raise ValueError(f"{self.name}: unknown format character {e}") from None
+        if self.units or self.multipliers:
+            if not len(self.units) == len(self.multipliers) == len(self.format):
+                raise ValueError(f"{self.name}: units and multipliers need a character per column")
+            unknown = set(self.units) - UNITS.keys() | set(self.multipliers) - MULTIPLIERS.keys()
+            if unknown:
+                raise ValueError(f"{self.name}: unknown unit or multiplier {''.join(sorted(unknown))}")
         self._struct = struct.Struct("<3B" + "".join(code for code, _ in codes))
         self._conv = tuple((code, scale) for code, scale in codes)
 
@@ -92,13 +119,17 @@ class Format:
         return self._struct.pack(0xA3, 0x95, self.type, *out)
 
 
-FMT = Format(FMT_TYPE, "FMT", "BBnNZ", "Type,Length,Name,Format,Columns")
+FMT = Format(FMT_TYPE, "FMT", "BBnNZ", "Type,Length,Name,Format,Columns", "-b---", "-----")
+# the unit messages, as LOG_COMMON_STRUCTURES declares them
+_UNIT_FORMATS = (("UNIT", "QbZ", "TimeUS,Id,Label", "s--", "F--"),
+                 ("FMTU", "QBNN", "TimeUS,FmtType,UnitIds,MultIds", "s---", "F---"),
+                 ("MULT", "Qbd", "TimeUS,Id,Mult", "s--", "F--"))
 
 
 class DataFlashWriter:
     """Writes one log to `out` (a binary file object). `define` the types, `start()` (their FMT
-    messages, FMT's own first, as ArduPilot's), then `write(name, time_s, *values)` for the
-    messages whose first column is TimeUS, `write_raw(name, *values)` for the rest."""
+    messages, FMT's own first, as ArduPilot's, then the units), then `write(name, time_s, *values)`
+    for the messages whose first column is TimeUS, `write_raw(name, *values)` for the rest."""
 
     def __init__(self, out: BinaryIO, chunk_bytes: int = CHUNK_BYTES) -> None:
         self.out = out
@@ -107,20 +138,32 @@ class DataFlashWriter:
         self._buf = bytearray()
         self.bytes_written = 0       # to the file object so far
         self._next_type = 1
+        for spec in _UNIT_FORMATS:
+            self.define(*spec)
 
-    def define(self, name: str, fmt: str, columns: str, type: int | None = None) -> Format:
+    def define(self, name: str, fmt: str, columns: str, units: str = "", multipliers: str = "",
+               type: int | None = None) -> Format:
         if type is None:
             while self._next_type in {f.type for f in self.formats.values()}:
                 self._next_type += 1
             type = self._next_type
-        f = Format(type, name, fmt, columns)
+        f = Format(type, name, fmt, columns, units, multipliers)
         self.formats[name] = f
         return f
 
-    def start(self) -> None:
-        """The FMT messages of every defined type: the log describes itself from its first bytes."""
+    def start(self, time_s: float = 0.0) -> None:
+        """The FMT messages of every defined type, so the log describes itself from its first
+        bytes; then UNIT and MULT (their tables) before the FMTU of each type that has units, as a
+        reader resolves an FMTU's characters when it meets it."""
         for f in self.formats.values():
             self._append(FMT.pack((f.type, f.length, f.name, f.format, f.columns)))
+        for unit_id, label in UNITS.items():
+            self.write("UNIT", time_s, ord(unit_id), label)
+        for mult_id, mult in MULTIPLIERS.items():
+            self.write("MULT", time_s, ord(mult_id), mult)
+        for f in self.formats.values():
+            if f.units:
+                self.write("FMTU", time_s, f.type, f.units, f.multipliers)
 
     def write(self, name: str, time_s: float, *values) -> None:
         """A message at `time_s` (seconds since boot, as TimeUS microseconds)."""

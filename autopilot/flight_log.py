@@ -3,7 +3,8 @@
 `FlightLogger` watches the autopilot. Arming opens a new log in the `LogStore` (ArduPilot's
 LOG_DISARMED 0: logs from arming to disarming; each armed flight its own file, as with
 LOG_FILE_DSRMROT 1), disarming closes it. A log starts as ArduPilot's does
-(LoggerMessageWriter_DFLogStart): the FMT of every type, every parameter (PARM), the firmware
+(LoggerMessageWriter_DFLogStart): the FMT of every type, the units (UNIT, MULT, FMTU: every
+column's unit and multiplier, ArduPilot's characters), every parameter (PARM), the firmware
 banner (MSG "ArduPlane V4.5.7 (...)"), "New mission" and the stored mission (CMD), then the mode
 (MODE). Then, keyed on the time passed in (so the same flight writes the same bytes):
 
@@ -32,29 +33,38 @@ from .mission import MISSION
 from .params import BY_NAME
 from .services import firmware
 
-# (name, format, columns): ArduPilot's, less the columns this vehicle cannot fill
+# (name, format, columns, units, multipliers): ArduPilot's, less the columns this vehicle cannot
+# fill; the unit and multiplier characters are ArduPilot's for each column (LogStructure.h and the
+# libraries' and ArduPlane's log structures), the multiplier of the raw stored value (c: B)
 FORMATS = (
-    ("PARM", "QNff", "TimeUS,Name,Value,Default"),
-    ("MSG", "QZ", "TimeUS,Message"),
-    ("MODE", "QMB", "TimeUS,Mode,ModeNum"),
+    ("PARM", "QNff", "TimeUS,Name,Value,Default", "s---", "F---"),
+    ("MSG", "QZ", "TimeUS,Message", "s-", "F-"),
+    ("MODE", "QMB", "TimeUS,Mode,ModeNum", "s--", "F--"),
     # DesYaw: ArduPlane logs 0 in fixed-wing flight ("Plane does not have the concept of navyaw")
-    ("ATT", "QccccCC", "TimeUS,DesRoll,Roll,DesPitch,Pitch,DesYaw,Yaw"),
-    ("IMU", "QBffffffIIBB", "TimeUS,I,GyrX,GyrY,GyrZ,AccX,AccY,AccZ,EG,EA,GH,AH"),
+    ("ATT", "QccccCC", "TimeUS,DesRoll,Roll,DesPitch,Pitch,DesYaw,Yaw", "sddddhh", "FBBBBBB"),
+    ("IMU", "QBffffffIIBB", "TimeUS,I,GyrX,GyrY,GyrZ,AccX,AccY,AccZ,EG,EA,GH,AH", "s#EEEooo----", "F-000000----"),
     # GMS, GWk 0: no GPS time (AP_GPS's before it has one; the simulator's GPS has no clock)
-    ("GPS", "QBBIHBcLLefff", "TimeUS,I,Status,GMS,GWk,NSats,HDop,Lat,Lng,Alt,Spd,GCrs,VZ"),
-    ("BARO", "QBffcIB", "TimeUS,I,Alt,Press,Temp,SMS,Health"),
+    ("GPS", "QBBIHBcLLefff", "TimeUS,I,Status,GMS,GWk,NSats,HDop,Lat,Lng,Alt,Spd,GCrs,VZ",
+     "s#-s-S-DUmnhn", "F--C-0BGGB000"),
+    ("BARO", "QBffcIB", "TimeUS,I,Alt,Press,Temp,SMS,Health", "s#mPOs-", "F-00BC-"),
     # ThO: throttle output in percent, As: the airspeed estimate (ArduPlane's CTUN.As, the column
     # MAVExplorer's and Mission Planner's airspeed graphs read)
-    ("CTUN", "Qccccff", "TimeUS,NavRoll,Roll,NavPitch,Pitch,ThO,As"),
-    ("NTUN", "QfcccffLLii", "TimeUS,Dist,TBrg,NavBrg,AltErr,XT,AspdE,TLat,TLng,TAlt,TAspd"),
-    ("CMD", "QHHHffffLLfB", "TimeUS,CTot,CNum,CId,Prm1,Prm2,Prm3,Prm4,Lat,Lng,Alt,Frame"),
-    ("BAT", "QBfffB", "TimeUS,Inst,Volt,Curr,CurrTot,RemPct"),
-    ("RCIN", "QHHHHHHHHHHHHHH", "TimeUS,C1,C2,C3,C4,C5,C6,C7,C8,C9,C10,C11,C12,C13,C14"),
-    ("RCOU", "QHHHHHHHHHHHHHH", "TimeUS,C1,C2,C3,C4,C5,C6,C7,C8,C9,C10,C11,C12,C13,C14"),
-    ("RCO2", "QHHHH", "TimeUS,C15,C16,C17,C18"),
+    ("CTUN", "Qccccff", "TimeUS,NavRoll,Roll,NavPitch,Pitch,ThO,As", "sdddd-n", "FBBBB-0"),
+    ("NTUN", "QfcccffLLii", "TimeUS,Dist,TBrg,NavBrg,AltErr,XT,AspdE,TLat,TLng,TAlt,TAspd",
+     "smddmmnDUmn", "F0BBB00GGBB"),
+    ("CMD", "QHHHffffLLfB", "TimeUS,CTot,CNum,CId,Prm1,Prm2,Prm3,Prm4,Lat,Lng,Alt,Frame",
+     "s-------DUm-", "F-------GG0-"),
+    # CurrTot in mAh: ArduPilot's unit Ah with multiplier C
+    ("BAT", "QBfffB", "TimeUS,Inst,Volt,Curr,CurrTot,RemPct", "s#vAa%", "F-00C0"),
+    ("RCIN", "QHHHHHHHHHHHHHH", "TimeUS,C1,C2,C3,C4,C5,C6,C7,C8,C9,C10,C11,C12,C13,C14",
+     "s" + "Y" * 14, "F" + "-" * 14),
+    ("RCOU", "QHHHHHHHHHHHHHH", "TimeUS,C1,C2,C3,C4,C5,C6,C7,C8,C9,C10,C11,C12,C13,C14",
+     "s" + "Y" * 14, "F" + "-" * 14),
+    ("RCO2", "QHHHH", "TimeUS,C15,C16,C17,C18", "sYYYY", "F----"),
     # each camera shot (AP_Camera_Logging's Write_Camera, 4.5's columns: R and P centidegrees,
     # Y 0..360 centidegrees); GPSTime, GPSWeek 0: the simulated GPS has no clock
-    ("CAM", "QBHIHLLeeeccC", "TimeUS,I,Img,GPSTime,GPSWeek,Lat,Lng,Alt,RelAlt,GPSAlt,R,P,Y"),
+    ("CAM", "QBHIHLLeeeccC", "TimeUS,I,Img,GPSTime,GPSWeek,Lat,Lng,Alt,RelAlt,GPSAlt,R,P,Y",
+     "s#---DUmmmddh", "F----GGBBBBBB"),
 )
 FAST_US = 40_000     # 25 Hz
 MEDIUM_US = 100_000  # 10 Hz
@@ -101,10 +111,10 @@ class FlightLogger:
     def _open(self) -> None:
         self.number, f = self.store.new_log()
         log = self.log = DataFlashWriter(f)
-        for name, fmt, columns in FORMATS:
-            log.define(name, fmt, columns)
-        log.start()
+        for spec in FORMATS:
+            log.define(*spec)
         t, p = self.t, self.ap.params
+        log.start(t)
         for name, value in p.items():
             log.write("PARM", t, name, float(value), BY_NAME[name].default)
         self._params, self._params_version = dict(p.items()), p.version

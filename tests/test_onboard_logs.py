@@ -20,7 +20,7 @@ from harness.inprocess import fly, lockstep
 from harness.plan import square
 from sitl.simulator import DEFAULT_HOME
 
-TYPES = {"FMT", "PARM", "MSG", "MODE", "ATT", "GPS", "BARO", "IMU", "CTUN", "NTUN", "CMD", "BAT", "RCIN", "RCOU", "RCO2"}
+TYPES = {"FMT", "UNIT", "MULT", "FMTU", "PARM", "MSG", "MODE", "ATT", "GPS", "BARO", "IMU", "CTUN", "NTUN", "CMD", "BAT", "RCIN", "RCOU", "RCO2"}
 
 
 def _messages(path):
@@ -63,10 +63,13 @@ def test_a_flight_writes_every_message_type_in_arduPilot_s_order(flown):
     kinds = Counter(m.get_type() for m in msgs)
     assert set(kinds) == TYPES, kinds
     order = [m.get_type() for m in msgs]
-    # FMT first (FMT's own first of all), then the parameters, the banner, the mission
+    # FMT first (FMT's own first of all), the units (UNIT, MULT, then FMTU, which refers to
+    # them), then the parameters, the banner, the mission
     assert order[0] == "FMT" and msgs[0].Name == "FMT"
     first_parm = order.index("PARM")
-    assert set(order[:first_parm]) == {"FMT"} and kinds["FMT"] == len(TYPES) + 1  # (CAM: no shot taken)
+    head = [k for i, k in enumerate(order[:first_parm]) if i == 0 or k != order[i - 1]]
+    assert head == ["FMT", "UNIT", "MULT", "FMTU"]
+    assert kinds["FMT"] == len(TYPES) + 1  # (CAM: no shot taken)
     texts = [m.Message for m in msgs if m.get_type() == "MSG"]
     assert texts[0] == "ArduPlane V4.5.7 (00000000)" and texts[2] == "New mission"
     assert "Throttle armed" in texts and texts[-1] == "Throttle disarmed"
@@ -99,6 +102,29 @@ def test_values_read_back_as_the_state_had_them(flown):
     assert [c.CId for c in cmds[:len(items)]] == [it.command for it in items]
     assert cmds[1].Lat == pytest.approx(items[1].lat_deg, abs=1e-7)
     assert [m.Mode for m in msgs if m.get_type() == "MODE"] == [M.AUTO]
+
+
+def test_dfreader_reads_every_column_s_unit(flown):
+    """The units as MAVExplorer and mavlogdump.py show them: DFReader's FMTU handling."""
+    d = flown[0]
+    r = DFReader_binary(str(d / "00000001.BIN"))
+    assert r.unit_lookup["d"] == "deg" and r.unit_lookup["Y"] == "us" and r.mult_lookup["B"] == 0.01
+    fmt = {f.name: f for f in r.formats.values()}
+    expect = {  # (message, column): unit as DFReader derives it
+        ("ATT", "Roll"): "deg", ("ATT", "Yaw"): "degheading", ("IMU", "GyrX"): "rad/s",
+        ("IMU", "AccZ"): "m/s/s", ("GPS", "Lat"): "deglatitude", ("GPS", "Alt"): "m",
+        ("GPS", "Spd"): "m/s", ("GPS", "GMS"): "ms", ("BARO", "Press"): "Pa", ("BARO", "Temp"): "degC",
+        ("CTUN", "As"): "m/s", ("NTUN", "TAlt"): "cm", ("NTUN", "AltErr"): "m", ("BAT", "Volt"): "V",
+        ("BAT", "CurrTot"): "mAh", ("BAT", "RemPct"): "%", ("RCOU", "C1"): "us", ("RCIN", "C14"): "us",
+        ("CMD", "Alt"): "m", ("PARM", "TimeUS"): "µs", ("MODE", "Mode"): "",
+    }
+    assert {k: fmt[k[0]].get_unit(k[1]) for k in expect} == expect
+    from autopilot.flight_log import FORMATS  # every type this vehicle logs declares its units
+    for name, *_ in FORMATS:
+        if name in fmt:
+            assert fmt[name].units is not None and len(fmt[name].units) == len(fmt[name].columns), name
+    # the instance column ('#') is recognised as ArduPilot's multi-instance messages are
+    assert fmt["IMU"].instance_field == "I" and fmt["BAT"].instance_field == "Inst"
 
 
 def test_mavutil_reads_the_bin_as_mavlogdump_does(flown):
