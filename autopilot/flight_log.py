@@ -1,8 +1,10 @@
 """What goes into the onboard log and when: ArduPlane's messages, on simulator time.
 
-`FlightLogger` watches the autopilot. Arming opens a new log in the `LogStore` (ArduPilot's
-LOG_DISARMED 0: logs from arming to disarming; each armed flight its own file, as with
-LOG_FILE_DSRMROT 1), disarming closes it. A log starts as ArduPilot's does
+`FlightLogger` watches the autopilot. With LOG_DISARMED 0 (ArduPilot's default) arming opens a
+new log in the `LogStore` and disarming closes it: each armed flight its own file. With
+LOG_DISARMED 1 the vehicle logs disarmed too: a log opens at once (at boot, or when the parameter
+is set), carries on through arming, and disarming closes it and opens the next (as ArduPilot's
+with LOG_FILE_DSRMROT 1); setting it back to 0 while disarmed closes the log. A log starts as ArduPilot's does
 (LoggerMessageWriter_DFLogStart): the FMT of every type, the units (UNIT, MULT, FMTU: every
 column's unit and multiplier, ArduPilot's characters), every parameter (PARM), the firmware
 banner (MSG "ArduPlane V4.5.7 (...)"), "New mission" and the stored mission (CMD), then the mode
@@ -94,6 +96,7 @@ class FlightLogger:
         self._gps_time = None
         self._gps_alt = 0.0   # the last fix's altitude (CAM's GPSAlt)
         self._shot_idx = autopilot.payload.camera.image_index  # the last shot logged
+        self._flew = False    # the open log has seen the vehicle armed: disarming ends it
         autopilot.on_text = self.text
 
     @property
@@ -101,11 +104,19 @@ class FlightLogger:
         return self.ap.state_time or 0.0
 
     # --- opening and closing ---
+    def _wanted(self) -> bool:
+        """AP_Logger's should_log, as far as this vehicle goes: armed, or LOG_DISARMED."""
+        return self.ap.armed or self.ap.params["LOG_DISARMED"] == 1
+
     def _sync(self) -> None:
-        """Open a log when the vehicle has armed, close it once it has disarmed."""
-        if self.ap.armed and self.log is None:
-            self._open()
-        elif not self.ap.armed and self.log is not None:
+        """Open a log when one is wanted; close it once the vehicle has disarmed after arming in
+        it (the next one, if LOG_DISARMED, opens on the following step), or when none is wanted."""
+        if self.log is None:
+            if self._wanted():
+                self._open()
+        elif self.ap.armed:
+            self._flew = True
+        elif self._flew or not self._wanted():
             self.close()
 
     def _open(self) -> None:
@@ -125,6 +136,7 @@ class FlightLogger:
         self._mode = None
         self._current = None
         self._gps_time = None
+        self._flew = self.ap.armed
 
     def close(self) -> None:
         if self.log is not None:
@@ -136,11 +148,13 @@ class FlightLogger:
     def text(self, severity: int, text: str) -> None:
         """A STATUSTEXT (MSG). Arming says "Throttle armed" after arming, disarming "Throttle
         disarmed" after disarming: the first is the log's, and so is the last."""
-        if self.ap.armed and self.log is None:
+        if self.log is None and self._wanted():
             self._open()
         if self.log is not None:
             self.log.write("MSG", self.t, text)
-            if not self.ap.armed:
+            if self.ap.armed:
+                self._flew = True
+            elif self._flew:
                 self.close()
 
     def _write_mission(self, t: float) -> None:

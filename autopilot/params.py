@@ -144,6 +144,8 @@ TABLE: tuple[ParamDef, ...] = (
     _p("ARMING_CHECK", 1, 0, (1 << 21) - 1, "", "Arming checks, AP_Arming's bits: 0 none (not advised), 1 all; else 16 INS/AHRS, 64 RC, 256 battery (the only ones this vehicle has; others are accepted and skip nothing)", INT32),
     _p("SYSID_THISMAV", 1, 1, 255, "", "MAVLink system id of this vehicle", INT16),
     _p("SYSID_MYGCS", 255, 1, 255, "", "System id of the ground station whose heartbeat counts for the failsafe", INT16),
+    _p("LOG_DISARMED", 0, 0, 1, "", "Onboard log while disarmed: 0 from arming to disarming only, 1 also disarmed (from "
+       "boot; each disarm starts a new log, as with LOG_FILE_DSRMROT 1)", INT8),
 )
 
 

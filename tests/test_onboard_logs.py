@@ -288,3 +288,49 @@ def test_ftp_lists_and_reads_the_logs_directory_as_arduPilot_sitl(store):
     (r,) = _ftp(s, _req(100, Op.TERMINATE_SESSION))
     (r,) = _ftp(s, _req(102, Op.OPEN_FILE_RO, b"logs/00000009.BIN"))
     assert r.opcode == Op.NACK
+
+
+def _logged_lockstep(d, log_disarmed):
+    ls = lockstep(seed=5, params=Params({"LOG_DISARMED": log_disarmed}))
+    ls.__init__(ls.sim, ls.ap, log_dir=d)
+    return ls
+
+
+def test_log_disarmed_0_writes_nothing_until_armed(tmp_path):
+    ls = _logged_lockstep(tmp_path, 0)
+    ls.run(2.0)
+    assert LogStore(tmp_path).numbers() == [] and ls.flight_log.log is None
+
+
+def test_log_disarmed_1_logs_from_boot_through_the_flight_and_a_disarm_starts_the_next(tmp_path):
+    ls = _logged_lockstep(tmp_path, 1)
+    ls.run(2.0)
+    assert LogStore(tmp_path).numbers() == [1] and ls.flight_log.number == 1
+    assert ls.ap.plans.replace(0, square(DEFAULT_HOME)) == []
+    assert ls.ap.set_mode(M.AUTO)[0] and ls.ap.arm()[0]
+    ls.run(5.0)
+    assert ls.flight_log.number == 1  # arming carries on in the same log
+    ls.ap.disarm(force=True)
+    ls.run(1.0)
+    assert LogStore(tmp_path).numbers() == [1, 2] and ls.flight_log.number == 2
+    first = _messages(tmp_path / "00000001.BIN")
+    times = [m.TimeUS for m in first if m.get_type() == "ATT"]
+    texts = [m.Message for m in first if m.get_type() == "MSG"]
+    assert times[0] < 0.5e6 and "Throttle armed" in texts and texts[-1] == "Throttle disarmed"
+    assert max(times) >= 6.5e6  # 2 s disarmed, 5 s armed
+    ls.flight_log.log.flush()
+    second = _messages(tmp_path / "00000002.BIN")
+    assert any(m.get_type() == "ATT" for m in second)  # disarmed, still logging
+    assert "Throttle armed" not in [m.Message for m in second if m.get_type() == "MSG"]
+
+
+def test_log_disarmed_set_to_0_while_disarmed_closes_the_log(tmp_path):
+    ls = _logged_lockstep(tmp_path, 1)
+    ls.run(1.0)
+    assert ls.flight_log.log is not None
+    ls.ap.params.set("LOG_DISARMED", 0)
+    ls.run(0.5)
+    assert ls.flight_log.log is None and LogStore(tmp_path).numbers() == [1]
+    ls.ap.params.set("LOG_DISARMED", 1)
+    ls.run(0.5)
+    assert ls.flight_log.number == 2
