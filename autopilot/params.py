@@ -309,7 +309,7 @@ class Params:
         if not math.isfinite(v):
             raise ParamError(f"{name}: {v!r} is not finite")
         if p.integer and not TYPE_RANGE[p.type][0] <= v <= TYPE_RANGE[p.type][1]:
-            raise ParamError(f"{name}: {v:g} does not fit its type, AP_{p.type.name.title()}")
+            raise ParamError(f"{name}: {v:g} exceeds AP_{p.type.name.title()}")
         if p.read_only and v != p.default:
             raise ParamError(f"{name} is read-only: {p.description}"[:120])
         if not p.min <= v <= p.max:
