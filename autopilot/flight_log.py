@@ -1,9 +1,12 @@
 """What goes into the onboard log and when: ArduPlane's messages, on simulator time.
 
-`FlightLogger` watches the autopilot. Arming opens a new log in the `LogStore` (ArduPilot's
-LOG_DISARMED 0: logs from arming to disarming; each armed flight its own file, as with
-LOG_FILE_DSRMROT 1), disarming closes it. A log starts as ArduPilot's does
-(LoggerMessageWriter_DFLogStart): the FMT of every type, every parameter (PARM), the firmware
+`FlightLogger` watches the autopilot. With LOG_DISARMED 0 (ArduPilot's default) arming opens a
+new log in the `LogStore` and disarming closes it: each armed flight its own file. With
+LOG_DISARMED 1 the vehicle logs disarmed too: a log opens at once (at boot, or when the parameter
+is set), carries on through arming, and disarming closes it and opens the next (as ArduPilot's
+with LOG_FILE_DSRMROT 1); setting it back to 0 while disarmed closes the log. A log starts as ArduPilot's does
+(LoggerMessageWriter_DFLogStart): the FMT of every type, the units (UNIT, MULT, FMTU: every
+column's unit and multiplier, ArduPilot's characters), every parameter (PARM), the firmware
 banner (MSG "ArduPlane V4.5.7 (...)"), "New mission" and the stored mission (CMD), then the mode
 (MODE). Then, keyed on the time passed in (so the same flight writes the same bytes):
 
@@ -32,29 +35,38 @@ from .mission import MISSION
 from .params import BY_NAME
 from .services import firmware
 
-# (name, format, columns): ArduPilot's, less the columns this vehicle cannot fill
+# (name, format, columns, units, multipliers): ArduPilot's, less the columns this vehicle cannot
+# fill; the unit and multiplier characters are ArduPilot's for each column (LogStructure.h and the
+# libraries' and ArduPlane's log structures), the multiplier of the raw stored value (c: B)
 FORMATS = (
-    ("PARM", "QNff", "TimeUS,Name,Value,Default"),
-    ("MSG", "QZ", "TimeUS,Message"),
-    ("MODE", "QMB", "TimeUS,Mode,ModeNum"),
+    ("PARM", "QNff", "TimeUS,Name,Value,Default", "s---", "F---"),
+    ("MSG", "QZ", "TimeUS,Message", "s-", "F-"),
+    ("MODE", "QMB", "TimeUS,Mode,ModeNum", "s--", "F--"),
     # DesYaw: ArduPlane logs 0 in fixed-wing flight ("Plane does not have the concept of navyaw")
-    ("ATT", "QccccCC", "TimeUS,DesRoll,Roll,DesPitch,Pitch,DesYaw,Yaw"),
-    ("IMU", "QBffffffIIBB", "TimeUS,I,GyrX,GyrY,GyrZ,AccX,AccY,AccZ,EG,EA,GH,AH"),
+    ("ATT", "QccccCC", "TimeUS,DesRoll,Roll,DesPitch,Pitch,DesYaw,Yaw", "sddddhh", "FBBBBBB"),
+    ("IMU", "QBffffffIIBB", "TimeUS,I,GyrX,GyrY,GyrZ,AccX,AccY,AccZ,EG,EA,GH,AH", "s#EEEooo----", "F-000000----"),
     # GMS, GWk 0: no GPS time (AP_GPS's before it has one; the simulator's GPS has no clock)
-    ("GPS", "QBBIHBcLLefff", "TimeUS,I,Status,GMS,GWk,NSats,HDop,Lat,Lng,Alt,Spd,GCrs,VZ"),
-    ("BARO", "QBffcIB", "TimeUS,I,Alt,Press,Temp,SMS,Health"),
+    ("GPS", "QBBIHBcLLefff", "TimeUS,I,Status,GMS,GWk,NSats,HDop,Lat,Lng,Alt,Spd,GCrs,VZ",
+     "s#-s-S-DUmnhn", "F--C-0BGGB000"),
+    ("BARO", "QBffcIB", "TimeUS,I,Alt,Press,Temp,SMS,Health", "s#mPOs-", "F-00BC-"),
     # ThO: throttle output in percent, As: the airspeed estimate (ArduPlane's CTUN.As, the column
     # MAVExplorer's and Mission Planner's airspeed graphs read)
-    ("CTUN", "Qccccff", "TimeUS,NavRoll,Roll,NavPitch,Pitch,ThO,As"),
-    ("NTUN", "QfcccffLLii", "TimeUS,Dist,TBrg,NavBrg,AltErr,XT,AspdE,TLat,TLng,TAlt,TAspd"),
-    ("CMD", "QHHHffffLLfB", "TimeUS,CTot,CNum,CId,Prm1,Prm2,Prm3,Prm4,Lat,Lng,Alt,Frame"),
-    ("BAT", "QBfffB", "TimeUS,Inst,Volt,Curr,CurrTot,RemPct"),
-    ("RCIN", "QHHHHHHHHHHHHHH", "TimeUS,C1,C2,C3,C4,C5,C6,C7,C8,C9,C10,C11,C12,C13,C14"),
-    ("RCOU", "QHHHHHHHHHHHHHH", "TimeUS,C1,C2,C3,C4,C5,C6,C7,C8,C9,C10,C11,C12,C13,C14"),
-    ("RCO2", "QHHHH", "TimeUS,C15,C16,C17,C18"),
+    ("CTUN", "Qccccff", "TimeUS,NavRoll,Roll,NavPitch,Pitch,ThO,As", "sdddd-n", "FBBBB-0"),
+    ("NTUN", "QfcccffLLii", "TimeUS,Dist,TBrg,NavBrg,AltErr,XT,AspdE,TLat,TLng,TAlt,TAspd",
+     "smddmmnDUmn", "F0BBB00GGBB"),
+    ("CMD", "QHHHffffLLfB", "TimeUS,CTot,CNum,CId,Prm1,Prm2,Prm3,Prm4,Lat,Lng,Alt,Frame",
+     "s-------DUm-", "F-------GG0-"),
+    # CurrTot in mAh: ArduPilot's unit Ah with multiplier C
+    ("BAT", "QBfffB", "TimeUS,Inst,Volt,Curr,CurrTot,RemPct", "s#vAa%", "F-00C0"),
+    ("RCIN", "QHHHHHHHHHHHHHH", "TimeUS,C1,C2,C3,C4,C5,C6,C7,C8,C9,C10,C11,C12,C13,C14",
+     "s" + "Y" * 14, "F" + "-" * 14),
+    ("RCOU", "QHHHHHHHHHHHHHH", "TimeUS,C1,C2,C3,C4,C5,C6,C7,C8,C9,C10,C11,C12,C13,C14",
+     "s" + "Y" * 14, "F" + "-" * 14),
+    ("RCO2", "QHHHH", "TimeUS,C15,C16,C17,C18", "sYYYY", "F----"),
     # each camera shot (AP_Camera_Logging's Write_Camera, 4.5's columns: R and P centidegrees,
     # Y 0..360 centidegrees); GPSTime, GPSWeek 0: the simulated GPS has no clock
-    ("CAM", "QBHIHLLeeeccC", "TimeUS,I,Img,GPSTime,GPSWeek,Lat,Lng,Alt,RelAlt,GPSAlt,R,P,Y"),
+    ("CAM", "QBHIHLLeeeccC", "TimeUS,I,Img,GPSTime,GPSWeek,Lat,Lng,Alt,RelAlt,GPSAlt,R,P,Y",
+     "s#---DUmmmddh", "F----GGBBBBBB"),
 )
 FAST_US = 40_000     # 25 Hz
 MEDIUM_US = 100_000  # 10 Hz
@@ -84,6 +96,7 @@ class FlightLogger:
         self._gps_time = None
         self._gps_alt = 0.0   # the last fix's altitude (CAM's GPSAlt)
         self._shot_idx = autopilot.payload.camera.image_index  # the last shot logged
+        self._flew = False    # the open log has seen the vehicle armed: disarming ends it
         autopilot.on_text = self.text
 
     @property
@@ -91,20 +104,28 @@ class FlightLogger:
         return self.ap.state_time or 0.0
 
     # --- opening and closing ---
+    def _wanted(self) -> bool:
+        """AP_Logger's should_log, as far as this vehicle goes: armed, or LOG_DISARMED."""
+        return self.ap.armed or self.ap.params["LOG_DISARMED"] == 1
+
     def _sync(self) -> None:
-        """Open a log when the vehicle has armed, close it once it has disarmed."""
-        if self.ap.armed and self.log is None:
-            self._open()
-        elif not self.ap.armed and self.log is not None:
+        """Open a log when one is wanted; close it once the vehicle has disarmed after arming in
+        it (the next one, if LOG_DISARMED, opens on the following step), or when none is wanted."""
+        if self.log is None:
+            if self._wanted():
+                self._open()
+        elif self.ap.armed:
+            self._flew = True
+        elif self._flew or not self._wanted():
             self.close()
 
     def _open(self) -> None:
         self.number, f = self.store.new_log()
         log = self.log = DataFlashWriter(f)
-        for name, fmt, columns in FORMATS:
-            log.define(name, fmt, columns)
-        log.start()
+        for spec in FORMATS:
+            log.define(*spec)
         t, p = self.t, self.ap.params
+        log.start(t)
         for name, value in p.items():
             log.write("PARM", t, name, float(value), BY_NAME[name].default)
         self._params, self._params_version = dict(p.items()), p.version
@@ -115,6 +136,7 @@ class FlightLogger:
         self._mode = None
         self._current = None
         self._gps_time = None
+        self._flew = self.ap.armed
 
     def close(self) -> None:
         if self.log is not None:
@@ -126,11 +148,13 @@ class FlightLogger:
     def text(self, severity: int, text: str) -> None:
         """A STATUSTEXT (MSG). Arming says "Throttle armed" after arming, disarming "Throttle
         disarmed" after disarming: the first is the log's, and so is the last."""
-        if self.ap.armed and self.log is None:
+        if self.log is None and self._wanted():
             self._open()
         if self.log is not None:
             self.log.write("MSG", self.t, text)
-            if not self.ap.armed:
+            if self.ap.armed:
+                self._flew = True
+            elif self._flew:
                 self.close()
 
     def _write_mission(self, t: float) -> None:
