@@ -19,8 +19,8 @@ Conventions:
   field the command leaves empty is not looked at. Infinity is refused everywhere: it never means
   anything in this protocol, and refusing it keeps every stored plan serialisable as strict JSON.
 - Location commands take AP_Mission's frames: global (absolute), MAV_FRAME_MISSION (absolute,
-  as AP_Mission reads it), relative to home, and above terrain (flown against level ground at
-  home's altitude: this vehicle has no terrain data).
+  as AP_Mission reads it), relative to home, and above terrain (against the terrain data given
+  with --terrain; without any, level ground at home's altitude).
 """
 from __future__ import annotations
 
@@ -57,8 +57,8 @@ _FRAME_CANONICAL = {
 }
 GLOBAL_FRAMES = frozenset({mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT})
 # A mission's location commands, as AP_Mission takes them: MAV_FRAME_MISSION is an absolute altitude,
-# the terrain frame a height above the terrain (here level ground at home's altitude: no terrain
-# data, so the height above home).
+# the terrain frame a height above the terrain (without terrain data, level ground at home's
+# altitude: the height above home).
 LOCATION_FRAMES = GLOBAL_FRAMES | {mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT, mavlink.MAV_FRAME_MISSION}
 RELATIVE_FRAMES = frozenset({mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT})
 # Items without a position: MAV_FRAME_MISSION, and the location frames because QGC sends those.
@@ -144,16 +144,21 @@ class MissionItem:
         return (self.param1, self.param2, self.param3, self.param4,
                 self.lat_deg, self.lon_deg, self.alt_m)[i - 1]
 
-    def position_ned(self, home: Home) -> tuple[float, float, float]:
-        """This item's position in home's local NED frame (its altitude is read in its frame)."""
+    def position_ned(self, home: Home, terrain_rise: float = 0.0) -> tuple[float, float, float]:
+        """This item's position in home's local NED frame (its altitude is read in its frame;
+        `terrain_rise` as in height_above)."""
         if self.frame not in LOCATION_FRAMES:
             raise ValueError(f"seq {self.seq}: frame {frame_name(self.frame)} carries no global position")
-        return geodetic_to_ned(home, self.lat_deg, self.lon_deg, home.alt_m + self.height_above(home))
+        return geodetic_to_ned(home, self.lat_deg, self.lon_deg,
+                               home.alt_m + self.height_above(home, terrain_rise))
 
-    def height_above(self, home: Home) -> float:
+    def height_above(self, home: Home, terrain_rise: float = 0.0) -> float:
         """This item's altitude above home (m), read in its frame: relative to home, or above the
-        terrain (level with home: there is no terrain data), else AMSL (MAV_FRAME_GLOBAL, and
-        MAV_FRAME_MISSION, which AP_Mission takes as absolute)."""
+        terrain, else AMSL (MAV_FRAME_GLOBAL, and MAV_FRAME_MISSION, which AP_Mission takes as
+        absolute). `terrain_rise`: how far the terrain under the item is above the terrain at home
+        (Location::get_alt_cm's terrain conversion); 0 without terrain data, level ground."""
+        if self.frame == mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT:
+            return self.alt_m + terrain_rise
         return self.alt_m if self.frame in RELATIVE_FRAMES else self.alt_m - home.alt_m
 
     # --- the MAVLink edge ------------------------------------------------------------------

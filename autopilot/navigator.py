@@ -9,9 +9,10 @@ altitudes metres above home.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import Callable, NamedTuple
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -496,15 +497,30 @@ class MissionEvents:
         return [(a[1], a[2]) for a in self.actions if a[0] == "say"]
 
 
+# (lat deg, lon deg) -> the terrain's height there, m AMSL; None where there is no terrain data.
+TerrainLookup = Callable[[float, float], "float | None"]
+
+
 class MissionRunner:
     """AP_Mission's walk through a stored mission. `announce` = False for a mission the vehicle
-    made up itself (a failsafe's landing at home): its seqs are not the user's."""
+    made up itself (a failsafe's landing at home): its seqs are not the user's. `terrain`: the
+    vehicle's terrain data, for the terrain frame (None: none, level ground at home's altitude).
 
-    def __init__(self, params: Params, items: tuple[MissionItem, ...], home: Home, announce: bool = True) -> None:
+    An item in the terrain frame is flown as ArduPlane follows terrain (set_target_altitude_location,
+    relative_target_altitude_cm): while there is data under the aircraft its task sees the
+    aircraft's height above the terrain under it, and the altitude it asks for gets that terrain's
+    rise above home's back; where the item is (its target) is read under the item."""
+
+    def __init__(self, params: Params, items: tuple[MissionItem, ...], home: Home, announce: bool = True,
+                 terrain: TerrainLookup | None = None) -> None:
         self.params = params
         self.items = items
         self.home = home
         self.announce = announce
+        self.terrain = terrain
+        self._terrain_home: tuple[Home, float | None] | None = None  # (home, terrain there)
+        self._follow = False               # the current task follows the terrain
+        self._rise_here = 0.0              # the terrain's rise under the aircraft, last known
         self.current = 1 if len(items) > 1 else 0
         self.task: Task | None = None
         self.handed_over = False           # at a NAV_RETURN_TO_LAUNCH: RTL mode flies it
@@ -521,10 +537,62 @@ class MissionRunner:
     # --- helpers ---
     def _pos(self, item: MissionItem, st: NavState) -> Vec3:
         """Where a location item is; latitude and longitude 0 mean "here" (as QGC sends takeoff
-        and land, and as ArduPilot's Location::sanitize reads them), at the item's altitude."""
-        if item.lat_deg == 0.0 and item.lon_deg == 0.0:
-            return (st.pos[0], st.pos[1], -item.height_above(self.home))
-        return item.position_ned(self.home)
+        and land, and as ArduPilot's Location::sanitize reads them), at the item's altitude. Under
+        terrain following, in the terrain's frame (its down is the item's below the terrain)."""
+        here = item.lat_deg == 0.0 and item.lon_deg == 0.0
+        if self._follow and item.frame == C.MAV_FRAME_GLOBAL_TERRAIN_ALT:
+            n, e, _ = (st.pos if here else item.position_ned(self.home))
+            return (n, e, -item.alt_m)
+        rise = 0.0
+        if item.frame == C.MAV_FRAME_GLOBAL_TERRAIN_ALT:
+            r = self._rise(*st.pos[:2]) if here else self._rise_at(item.lat_deg, item.lon_deg)
+            rise = r if r is not None else 0.0
+        if here:
+            return (st.pos[0], st.pos[1], -item.height_above(self.home, rise))
+        p = item.position_ned(self.home, rise)
+        return self._to_terrain(p) if self._follow else p
+
+    def _altitude(self, item: MissionItem, st: NavState) -> float:
+        """An item's altitude where the aircraft is: above home, or under terrain following
+        above the terrain."""
+        if item.frame != C.MAV_FRAME_GLOBAL_TERRAIN_ALT:
+            return item.height_above(self.home)
+        if self._follow:
+            return item.alt_m
+        r = self._rise(*st.pos[:2])
+        return item.height_above(self.home, r if r is not None else 0.0)
+
+    # --- the terrain ---
+    def _terrain_at_home(self) -> float | None:
+        if self.terrain is None:
+            return None
+        if self._terrain_home is None or self._terrain_home[0] != self.home:
+            self._terrain_home = (self.home, self.terrain(self.home.lat_deg, self.home.lon_deg))
+        return self._terrain_home[1]
+
+    def _rise_at(self, lat: float, lon: float) -> float | None:
+        """How far the terrain at (lat, lon) is above the terrain at home (AP_Terrain's
+        height_relative_home_equivalent), None without data at either."""
+        base = self._terrain_at_home()
+        if base is None:
+            return None
+        h = self.terrain(lat, lon)
+        return None if h is None else h - base
+
+    def _rise(self, north: float, east: float) -> float | None:
+        if self._terrain_at_home() is None:
+            return None
+        lat, lon, _ = ned_to_geodetic(self.home, north, east, 0.0)
+        return self._rise_at(lat, lon)
+
+    def _to_terrain(self, p: Vec3) -> Vec3:
+        """A point about home into the terrain's frame: its down below the terrain under it."""
+        r = self._rise(p[0], p[1])
+        return (p[0], p[1], p[2] + (self._rise_here if r is None else r))
+
+    def _from_terrain(self, p: Vec3) -> Vec3:
+        r = self._rise(p[0], p[1])
+        return (p[0], p[1], p[2] - (self._rise_here if r is None else r))
 
     def _say(self, ev: MissionEvents, text: str, severity: int = INFO) -> None:
         ev.say(text, severity)
@@ -583,7 +651,7 @@ class MissionRunner:
             self._walk_to_nav(st, ev)
         if self.task is None:
             return NavOutput(path=None, altitude=st.altitude, status="mission finished"), ev
-        out = self.task.update(st)
+        out = self._follow_terrain(st) if self._follow else self.task.update(st)
         for severity, text in self.task.drain_said():
             ev.say(text, severity)
         if out.landed and not self._landed:
@@ -596,6 +664,17 @@ class MissionRunner:
         if out.done:
             self._complete_nav(st, out, ev)
         return out, ev
+
+    def _follow_terrain(self, st: NavState) -> NavOutput:
+        """The task flown in the terrain's frame; its altitude and target back about home."""
+        r = self._rise(*st.pos[:2])
+        if r is not None:
+            self._rise_here = r  # (off the data, the last rise known: AP_Terrain extrapolates too)
+        n, e, d = st.pos
+        out = self.task.update(st._replace(pos=(n, e, d + self._rise_here)))
+        return dataclasses.replace(
+            out, altitude=None if out.altitude is None else out.altitude + self._rise_here,
+            target=None if out.target is None else self._from_terrain(out.target))
 
     def _walk_to_nav(self, st: NavState, ev: MissionEvents) -> None:
         """From the current item: start DO items and take jumps up to the next NAV item, and start
@@ -650,12 +729,18 @@ class MissionRunner:
         self._announce(item, ev)
         p, cmd = self.params, item.command
         start = self._last_pos or st.pos
+        # ArduPlane follows the terrain for a terrain-frame target when it knows the terrain under
+        # the aircraft (and home); else it flies the item's altitude as a height above home.
+        self._follow = item.frame == C.MAV_FRAME_GLOBAL_TERRAIN_ALT and self._rise(*st.pos[:2]) is not None
+        here = st.pos
+        if self._follow:
+            start, here = self._to_terrain(start), self._to_terrain(st.pos)
         if cmd == mavlink.MAV_CMD_NAV_WAYPOINT:
             nxt = self._next_nav(self.current)
             following = self._pos(nxt, st) if nxt is not None and nxt.command == mavlink.MAV_CMD_NAV_WAYPOINT else None
             self.task = WaypointTask(p, start, self._pos(item, st), following, None)
         elif cmd == mavlink.MAV_CMD_NAV_TAKEOFF:
-            self.task = TakeoffTask(p, item.height_above(self.home), st.yaw)
+            self.task = TakeoffTask(p, self._altitude(item, st), st.yaw)
         elif cmd in LOITER_COMMANDS:
             self.task = self._loiter(item, st)
         elif cmd == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
@@ -666,7 +751,7 @@ class MissionRunner:
             self._say(ev, f"Landing approach start at {st.altitude:.1f}m")
             self.task = LandTask(p, start, self._pos(item, st))
         elif cmd == C.MAV_CMD_NAV_CONTINUE_AND_CHANGE_ALT:
-            self.task = ContinueAndChangeAltTask(st.pos, self._course_flown(st), item.height_above(self.home),
+            self.task = ContinueAndChangeAltTask(here, self._course_flown(st), self._altitude(item, st),
                                                  int(item.param1))
         elif cmd == C.MAV_CMD_NAV_ALTITUDE_WAIT:
             # param1 is always AMSL (ArduPlane's verify_altitude_wait)
@@ -709,9 +794,11 @@ class MissionRunner:
             self._say(ev, text)
         ev.reached.append(self.current)
         if isinstance(self.task, WaypointTask):
-            self._last_leg = (self._last_pos or st.pos, self.task.target)
+            end = self._from_terrain(self.task.target) if self._follow else self.task.target
+            self._last_leg = (self._last_pos or st.pos, end)
         self._last_pos = out.target if out.target is not None else st.pos
         self.task = None
+        self._follow = False
         self.current += 1
         ev.current_changed = True
 

@@ -17,6 +17,7 @@ from typing import NamedTuple
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from uavmath.geodesy import Home, geodetic_to_ned, ned_to_geodetic
+from uavmath.terrain import TerrainError, TerrainModel as Terrain
 from uavmath.surfaces import mix_normalised
 
 from . import modes as M
@@ -42,8 +43,8 @@ FENCE_BREACH_SUFFIXES = (" fence breached", " fences breached")
 LANDED_TEXT = "Auto disarmed"
 # ArduPlane's new_airspeed_cm = -1: DO_CHANGE_SPEED's "back to AIRSPEED_CRUISE"
 SPEED_CRUISE = -2.0
-# Said once for each stored mission with items in the terrain frame: they are flown as heights
-# above level ground at home's altitude (the simulator's ground is level; there is no terrain data).
+# Said once for each stored mission with items in the terrain frame when there is no terrain data
+# (no --terrain, or TERRAIN_ENABLE 0): they are flown as heights above level ground at home's altitude.
 TERRAIN_TEXT = "Terrain: none loaded, level ground at home alt"
 
 
@@ -111,9 +112,11 @@ class Telemetry:
 
 
 class Autopilot:
-    def __init__(self, params: Params | None = None, plans: PlanStore | None = None) -> None:
+    def __init__(self, params: Params | None = None, plans: PlanStore | None = None,
+                 terrain: Terrain | None = None) -> None:
         self.params = params or Params()
         self.plans = plans or PlanStore()
+        self.terrain = terrain                    # the terrain data (uavmath.terrain); None: none
         self.home: Home | None = None
         self.mode = M.MANUAL
         self.armed = False
@@ -325,7 +328,7 @@ class Autopilot:
         if not 0 <= seq < len(items):
             return False, f"seq {seq} is not in the mission (0..{len(items) - 1})"
         if self.runner is None or self.runner.items is not items:
-            self.runner = MissionRunner(self.params, items, self.home) if self.home else None
+            self.runner = MissionRunner(self.params, items, self.home, terrain=self.terrain_at) if self.home else None
         if self.runner is not None:
             self.runner.set_current(seq)
         self._replan()
@@ -361,8 +364,24 @@ class Autopilot:
 
     def _note_new_mission(self) -> None:
         self._mission_version = self.plans.version(MISSION)
-        if any(it.frame == mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT for it in self.plans.get(MISSION)):
+        if not self.terrain_enabled and any(it.frame == mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT
+                                            for it in self.plans.get(MISSION)):
             self.say(mavlink.MAV_SEVERITY_INFO, TERRAIN_TEXT)
+
+    # --- terrain ----------------------------------------------------------------------------
+    @property
+    def terrain_enabled(self) -> bool:
+        """Whether there is terrain data to use (AP_Terrain's enable and a model)."""
+        return self.terrain is not None and self.params["TERRAIN_ENABLE"] == 1
+
+    def terrain_at(self, lat_deg: float, lon_deg: float) -> float | None:
+        """The terrain's height (m AMSL) at (lat, lon); None without data there (no tile, disabled)."""
+        if not self.terrain_enabled:
+            return None
+        try:
+            return self.terrain.height_amsl(lat_deg, lon_deg)
+        except TerrainError:
+            return None
 
     def _replan(self) -> None:
         """What is flown changed (mode, task, mission item, home): navigate at the next step."""
@@ -602,7 +621,7 @@ class Autopilot:
                                lon_deg=h.lon_deg, alt_m=h.alt_m),
                    MissionItem(1, mavlink.MAV_CMD_NAV_LAND, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
                                lat_deg=h.lat_deg, lon_deg=h.lon_deg, alt_m=0.0))
-        self.runner = MissionRunner(self.params, landing, h, announce=False)
+        self.runner = MissionRunner(self.params, landing, h, announce=False, terrain=self.terrain_at)
         self.mode = M.AUTO  # (not enter_mode: AUTO's entry would fly the stored mission instead)
         self.task = None
         self.airspeed_target = None  # a mode change, as enter_mode's

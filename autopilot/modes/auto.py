@@ -23,7 +23,7 @@ class Auto(NavigatedMode):
         mission, or one finished."""
         mission = ap.plans.get(MISSION)
         if ap.runner is None or ap.runner.items is not mission or ap.runner.finished:
-            ap.runner = MissionRunner(ap.params, mission, ap.home)
+            ap.runner = MissionRunner(ap.params, mission, ap.home, terrain=ap.terrain_at)
         else:
             ap.runner.resume()
 
