@@ -35,6 +35,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-logs", action="store_true",
                     help="write no onboard logs (by default each armed flight writes STATE_DIR/logs/NNNNNNNN.BIN, "
                          "as ArduPilot SITL's logs/)")
+    ap.add_argument("--terrain", metavar="DIR",
+                    help="SRTM .hgt tiles (S36E149.hgt, SRTM1 or SRTM3) for the terrain frame and TERRAIN_REPORT; "
+                         "without it terrain-frame items are flown above level ground at home's altitude")
     ap.add_argument("-v", "--verbose", action="store_true")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
@@ -50,6 +53,8 @@ def main(argv: list[str] | None = None) -> int:
         for u in gcs:
             if u.kind == "tcp":
                 raise ValueError(f"--gcs {u}: use tcpin:ADDR:PORT to serve TCP ground stations")
+        from uavmath.terrain import SrtmTerrain
+        terrain = SrtmTerrain(args.terrain) if args.terrain else None
     except ValueError as e:
         print(f"uav-autopilot: error: {e}", file=sys.stderr)
         return 2
@@ -62,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
     from .process import run
     try:
         return run(sim, gcs, params, plans, args.stats, key, args.signing_key is not None,
-                   state / "signing.state", None if args.no_logs else state / "logs")
+                   state / "signing.state", None if args.no_logs else state / "logs", terrain)
     except StoreError as e:
         print(f"uav-autopilot: error: --signing-key: {e}", file=sys.stderr)
         return 2

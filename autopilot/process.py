@@ -54,16 +54,16 @@ LOGGED_INTERNAL_ERRORS = 10  # tracebacks beyond these are only counted: a flood
 class AutopilotProcess:
     def __init__(self, sim_url: Url, gcs_urls: list[Url], params_path: Path | None, plans_path: Path | None,
                  key_path: Path | None = None, key_fixed: bool = False,
-                 signing_state_path: Path | None = None, log_dir: Path | None = None) -> None:
+                 signing_state_path: Path | None = None, log_dir: Path | None = None, terrain=None) -> None:
         """`key_path`: the signing key file; `key_fixed`: it was given as --signing-key (it must be
         good, and MAVLink cannot change it); otherwise it is where SETUP_SIGNING keeps a key.
         `signing_state_path`: where the signing timestamp and replay table outlive a restart.
         `log_dir`: where each armed flight's onboard log (DataFlash .BIN) is written and served
-        from (None: no onboard logs)."""
+        from (None: no onboard logs). `terrain`: the terrain data (uavmath.terrain), None for none."""
         self.params_path, self.plans_path, self.key_path = params_path, plans_path, key_path
         params, plans, problems = self._load()
         key, key_problem = self._load_key(key_fixed)
-        self.ap = Autopilot(params, plans)
+        self.ap = Autopilot(params, plans, terrain)
         now = time.monotonic()
         self.signing = Signing(key, time.time(), now, fixed=key_fixed or key_problem is not None)
         self.signing_state_path = signing_state_path
@@ -345,7 +345,7 @@ def loop_stats(periods) -> dict:
 
 
 def run(sim_url: Url, gcs_urls: list[Url], params_path, plans_path, stats_path=None,
-        key_path=None, key_fixed: bool = False, signing_state_path=None, log_dir=None) -> int:
+        key_path=None, key_fixed: bool = False, signing_state_path=None, log_dir=None, terrain=None) -> int:
     async def main() -> None:
         stop = asyncio.Event()
         loop = asyncio.get_running_loop()
@@ -353,7 +353,7 @@ def run(sim_url: Url, gcs_urls: list[Url], params_path, plans_path, stats_path=N
             loop.add_signal_handler(sig, stop.set)
         watcher = watch_parent(stop)  # noqa: F841 - kept: a task nobody holds may be collected
         proc = AutopilotProcess(sim_url, gcs_urls, params_path, plans_path, key_path, key_fixed,
-                                signing_state_path, log_dir)
+                                signing_state_path, log_dir, terrain)
         await proc.run(stop)
         if stats_path is not None:
             import json

@@ -553,7 +553,8 @@ def params_doc(args) -> int:
                 help="UDP port on loopback for the simulator-autopilot link (another stack beside "
                      f"this one needs another; default {HIL_PORT})"),
             arg("sim_args", nargs=argparse.REMAINDER,
-                help="after --: uav-sitl options (--home LAT,LON,ALT --wind SPEED,FROM[,TURB] --seed N)"))
+                help="after --: uav-sitl options (--home LAT,LON,ALT --wind SPEED,FROM[,TURB] --seed N "
+                     "--terrain DIR; the autopilot gets the same --terrain)"))
 def up(args) -> int:
     from harness.stack import up as start_stack
     if args.sim_args and args.sim_args[0] == "--":

@@ -23,6 +23,16 @@ def free_port(kind: int = socket.SOCK_DGRAM) -> int:
     return port
 
 
+def terrain_args(sim_args: list[str]) -> list[str]:
+    """The simulator's --terrain DIR, for the autopilot too: one terrain under both programs."""
+    for i, a in enumerate(sim_args):
+        if a == "--terrain" and i + 1 < len(sim_args):
+            return ["--terrain", sim_args[i + 1]]
+        if a.startswith("--terrain="):
+            return ["--terrain", a.split("=", 1)[1]]
+    return []
+
+
 class Stack:
     """Start both programs; `stop()` terminates them and waits, leaving nothing behind."""
 
@@ -39,6 +49,7 @@ class Stack:
         for url in self.gcs:
             ap_cmd += ["--gcs", url]
         ap_cmd += autopilot_args or []
+        ap_cmd += terrain_args(sim_args or [])
         sim_cmd = [py, "-m", "sitl", "--autopilot", f"udpout:127.0.0.1:{hil_port}", "--speedup", str(speedup)]
         sim_cmd += sim_args or []
         # Own process groups, so a Ctrl-C in the terminal reaches us once and we stop them in

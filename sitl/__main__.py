@@ -83,6 +83,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="LAT,LON,ALT[,HEADING] of the launch point (any sign), or a name from "
                              "sitl/data/locations.txt as sim_vehicle.py -L takes it (CMAC, Kingaroy, ...)")
     parser.add_argument("--wind", type=_wind, default=(0.0, 0.0, 0.0), help="SPEED,FROM_DEG[,TURBULENCE_W20]")
+    parser.add_argument("--terrain", metavar="DIR",
+                        help="SRTM .hgt tiles (S36E149.hgt, SRTM1 or SRTM3) for the ground under the aircraft; "
+                             "without it the ground is level at home's altitude")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--duration", type=float, default=None, help="stop after this many simulated seconds")
     parser.add_argument("-v", "--verbose", action="store_true")
@@ -145,13 +148,15 @@ def _run(af, args) -> int:
     url = parse_url(args.autopilot)
     if url.kind != "udpout":
         raise ValueError(f"--autopilot {args.autopilot}: the HIL link is udpout:HOST:PORT")
+    from uavmath.terrain import SrtmTerrain
     speed, from_deg, w20 = args.wind
     wind = WindModel(random.Random(f"{args.seed}/wind"), WindModel.steady_from(speed, from_deg), w20_mps=w20)
-    if args.home is None:
-        sim = Simulator(af, home=DEFAULT_HOME, seed=args.seed, wind=wind)
-    else:
-        sim = Simulator(af, home=args.home.home, seed=args.seed, wind=wind,
-                        heading_rad=math.radians(args.home.heading_deg))
+    home = DEFAULT_HOME if args.home is None else args.home.home
+    heading = 0.0 if args.home is None else math.radians(args.home.heading_deg)
+    terrain = SrtmTerrain(args.terrain) if args.terrain else None
+    sim = Simulator(af, home=home, seed=args.seed, wind=wind, heading_rad=heading, terrain=terrain)
+    print(f"uav-sitl: terrain: {terrain.describe()}" if terrain else
+          f"uav-sitl: terrain: none given, level ground at home altitude {home.alt_m:g} m", file=sys.stderr)
     return run(sim, url, args.speedup, args.duration)
 
 

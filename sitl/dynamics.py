@@ -33,6 +33,7 @@ class Inputs(NamedTuple):
     wind_e: float
     wind_d: float
     rho: float         # kg/m^3
+    ground_d: float = 0.0  # m, NED down of the ground under the aircraft (0: home's altitude)
 
 
 class Aux(NamedTuple):
@@ -76,7 +77,7 @@ def derivative(mc, x, inp: Inputs):
     m = mc[0]
     r = dcm(x[I_Q0], x[I_Q1], x[I_Q2], x[I_Q3])
     r0, r1, r2, r3, r4, r5, r6, r7, r8 = r
-    surf1_cmd, surf2_cmd, throttle, v_battery, wn, we, wd, rho = inp
+    surf1_cmd, surf2_cmd, throttle, v_battery, wn, we, wd, rho, ground_d = inp
     # Air-relative velocity in body axes: body velocity minus the wind rotated into the body.
     ur = x[I_U] - (r0 * wn + r3 * we + r6 * wd)
     vr = x[I_V] - (r1 * wn + r4 * we + r7 * wd)
@@ -88,7 +89,7 @@ def derivative(mc, x, inp: Inputs):
         m.aero, rho, ur, vr, wr, x[I_P], x[I_Q], x[I_R], de, da)
     omega_dot, thrust, motor_torque, _, motor_current, battery_current, _ = propulsion_state(
         m.propulsion, omega, throttle, v_battery, ur, rho)
-    gfx, gfy, gfz, glx, gly, glz, touching = contact_loads(m.ground, x, r)
+    gfx, gfy, gfz, glx, gly, glz, touching = contact_loads(m.ground, x, r, ground_d)
     fx = fxa + thrust + gfx
     fy = fya + gfy
     fz = fza + gfz
@@ -154,7 +155,7 @@ def integrate(mc, x, inputs: tuple, dt: float, n: int):
     for i in range(n):
         x, aux = rk4(mc, x, inp, dt)
         x = _limits(m, x)
-        if any_touching(m.ground, x):
+        if any_touching(m.ground, x, inp.ground_d):
             return x, (aux.battery_current, aux.airspeed), derivative(mc, x, inp)[1][:], i + 1, True
     return x, (aux.battery_current, aux.airspeed), derivative(mc, x, inp)[1][:], n, False
 

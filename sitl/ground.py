@@ -1,4 +1,9 @@
-"""Belly contact with flat ground at home altitude, and crash detection.
+"""Belly contact with the ground, and crash detection.
+
+The ground under the aircraft is a level plane at `ground_d` (NED down about home, m: 0 is home's
+altitude, negative where the terrain rises above home's), held over a wind step by the executive,
+which looks the terrain up once per step (simulator.py): a few metres of flight per step, on
+terrain sampled every 30 m or more.
 
 Each contact point is a spring-damper pushing up along NED down, with smoothed Coulomb friction
 opposing the point's horizontal velocity. A crash is declared, and the state frozen, when the
@@ -42,10 +47,10 @@ def ground_constants(af: Airframe) -> GroundConstants:
 
 
 @jit
-def contact_loads(g: GroundConstants, x, r):
+def contact_loads(g: GroundConstants, x, r, ground_d: float = 0.0):
     """(Fx, Fy, Fz, L, M, N) in body axes from all contact points, and whether any point touches.
-    x is the state, r the body->NED rotation of its quaternion."""
-    pd = x[I_PD]
+    x is the state, r the body->NED rotation of its quaternion, ground_d the ground's down."""
+    pd = x[I_PD] - ground_d  # (exactly x[I_PD] on level ground at home: x - 0.0 is x)
     if pd < g.clear_above:
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, False
     p, q, rr = x[I_P], x[I_Q], x[I_R]
@@ -86,9 +91,9 @@ def contact_loads(g: GroundConstants, x, r):
 
 
 @jit
-def any_touching(g: GroundConstants, x) -> bool:
+def any_touching(g: GroundConstants, x, ground_d: float = 0.0) -> bool:
     """Whether any contact point of state x is at or below the ground (cheap check, no loads)."""
-    pd = x[I_PD]
+    pd = x[I_PD] - ground_d
     if pd < g.clear_above:
         return False
     r = dcm(x[I_Q0], x[I_Q1], x[I_Q2], x[I_Q3])

@@ -18,13 +18,14 @@ from uavlink.hil_types import SensorReadings
 from uavmath.atmosphere import isa
 from uavmath.geodesy import Home, ned_to_geodetic
 from uavmath.rotations import body_to_ned, euler_to_quat, ned_to_body, quat_to_dcm, quat_to_euler, yaw_of
+from uavmath.terrain import TerrainError, TerrainModel
 
 from .airframe import Airframe, load_airframe
 from .battery import terminal_voltage
 from .dynamics import Aux, Inputs, derivative, integrate, model_constants
 from .ground import crash_reason, resting_depth
 from .sensors import Sensors
-from .state import (I_CHARGE, I_OMEGA, I_P, I_PD, I_Q, I_Q0, I_Q1, I_Q2, I_Q3, I_R, I_SURF1_RATE,
+from .state import (I_CHARGE, I_OMEGA, I_P, I_PD, I_PE, I_PN, I_Q, I_Q0, I_Q1, I_Q2, I_Q3, I_R, I_SURF1_RATE,
                     I_SURF2_RATE, I_U, I_V, I_W, N_STATE, POS, QUAT, RATES, VEL_BODY)
 from .wind import WindModel
 
@@ -71,7 +72,8 @@ class Truth(NamedTuple):
 class Simulator:
     def __init__(self, airframe: Airframe | None = None, home: Home = DEFAULT_HOME, seed: int = 0,
                  wind: WindModel | None = None, physics_rate_hz: float = 200.0,
-                 battery_charge: float = 1.0, heading_rad: float = 0.0) -> None:
+                 battery_charge: float = 1.0, heading_rad: float = 0.0,
+                 terrain: TerrainModel | None = None) -> None:
         if not (math.isfinite(physics_rate_hz) and physics_rate_hz >= 200.0):
             raise ValueError(f"physics_rate_hz {physics_rate_hz!r} must be at least 200")
         if not (math.isfinite(battery_charge) and 0.0 < battery_charge <= 1.0):
@@ -79,6 +81,12 @@ class Simulator:
         self.af = airframe or load_airframe()
         self.model = model_constants(self.af)
         self.home = home
+        # The ground: level at home's altitude without a terrain model; with one, home's altitude
+        # plus the terrain's rise from home (as SIM_Aircraft::ground_height_difference).
+        self.terrain = terrain
+        self._terrain_home = terrain.height_amsl(home.lat_deg, home.lon_deg) if terrain is not None else 0.0
+        self._ground_d = 0.0
+        self.terrain_note: str | None = None  # why the ground is held where the terrain has no data
         self.dt = 1.0 / physics_rate_hz
         self.wind_steps = max(1, round(physics_rate_hz / WIND_RATE_HZ))
         self.steps = 0
@@ -136,7 +144,7 @@ class Simulator:
         wn, we, wd = self._wind_ned
         # The thrower gives airspeed: ground velocity = airspeed along the nose + wind.
         an, ae, ad = body_to_ned(r, af.launch_speed, 0.0, 0.0)
-        x[I_PD] = -af.launch_height
+        x[I_PD] = self._ground_d - af.launch_height
         x[VEL_BODY] = ned_to_body(r, an + wn, ae + we, ad + wd)
         x[QUAT] = q
         x[RATES] = 0.0, 0.0, 0.0
@@ -193,14 +201,28 @@ class Simulator:
         self._start = (a.battery_current, a.airspeed)
         self._env = self._environment()
 
-    def _environment(self) -> tuple[float, float, float, float, float]:
-        """(battery terminal voltage, wind N, E, D, air density) at the present state."""
+    def _environment(self) -> tuple[float, float, float, float, float, float]:
+        """(battery terminal voltage, wind N, E, D, air density, the ground's down) at the present
+        state."""
         x = self.x
         _, _, rho = isa(self.home.alt_m - x[I_PD])
         start = self._start
         v_batt = terminal_voltage(self.af, x[I_CHARGE], start[0] if start else 0.0)
         wn, we, wd = self._wind_ned
-        return v_batt, float(wn), float(we), float(wd), rho
+        if self.terrain is not None:
+            self._ground_d = self._ground_down()
+        return v_batt, float(wn), float(we), float(wd), rho, self._ground_d
+
+    def _ground_down(self) -> float:
+        """The ground's NED down under the aircraft: minus the terrain's rise from home's."""
+        x = self.x
+        lat, lon, _ = ned_to_geodetic(self.home, x[I_PN], x[I_PE], 0.0)
+        try:
+            return float(self._terrain_home - self.terrain.height_amsl(lat, lon))
+        except TerrainError as e:
+            if self.terrain_note is None:  # off the tiles: the ground stays as it was last known
+                self.terrain_note = f"t={self.time_s:.2f} s: {e}; the ground is held at its last height"
+            return self._ground_d
 
     def _inputs(self, env=None) -> Inputs:
         return Inputs._make(self._input_fields(env or self._environment()))
@@ -239,7 +261,8 @@ class Simulator:
         x = self.x
         # Held, the aircraft points nowhere in particular; the air still moves (sensors see it).
         psi = 0.0 if self.held else yaw_of(x[I_Q0], x[I_Q1], x[I_Q2], x[I_Q3])
-        self._wind_ned = self.wind.step(self.steps * self.dt, self.wind_steps * self.dt, -x[I_PD],
+        # (the turbulence's height is above the ground: x - 0.0 is x on level ground at home)
+        self._wind_ned = self.wind.step(self.steps * self.dt, self.wind_steps * self.dt, -(x[I_PD] - self._ground_d),
                                         self._start[1], psi)
         self._aux = None
         self._env = self._environment()

@@ -56,7 +56,7 @@ def test_senders_of_the_aircraft_state_wait_for_a_state_and_a_home():
     silent = {name for name, send in SENDERS.items() if send(s) is None}
     assert silent == {"ATTITUDE", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "GPS_RAW_INT", "VFR_HUD",
                       "NAV_CONTROLLER_OUTPUT", "SERVO_OUTPUT_RAW", "WIND", "EXTENDED_SYS_STATE", "HOME_POSITION",
-                      "SIMSTATE", "RAW_IMU", "SCALED_PRESSURE", "VIBRATION"}
+                      "SIMSTATE", "RAW_IMU", "SCALED_PRESSURE", "VIBRATION", "TERRAIN_REPORT"}
 
 
 def test_autopilot_version_reports_the_capabilities_and_the_system_id(located_session):

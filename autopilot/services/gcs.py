@@ -31,7 +31,7 @@ from .param_service import ParamService
 from .signing import Signing
 from .streams import (BY_DATA_STREAM, MAX_RATE_HZ, MAX_INTERVAL_MS, MIN_INTERVAL_MS, PARAMS_STREAM, sr_prefix,
                       STREAMS, StreamSchedule, params_batch_interval_s)
-from .telemetry import SENDERS, camera_feedback
+from .telemetry import SENDERS, camera_feedback, terrain_report
 from .vibration import VibrationMonitor
 
 # MAV_CMD_COMPONENT_ARM_DISARM param2 that skips the checks (GCS.h): 2989 forces arming, 21196
@@ -277,6 +277,8 @@ class GcsSession:
         if kind == "REQUEST_DATA_STREAM":
             self._request_data_stream(msg)
             return []
+        if kind == "TERRAIN_CHECK":  # AP_Terrain::handle_terrain_check: the report for that place
+            return [terrain_report(ap, msg.lat, msg.lon)]
         if kind in ("MANUAL_CONTROL", "RC_CHANNELS_OVERRIDE"):
             # RC input (autopilot/rc_input.py), from our ground station only, as ArduPilot's
             # handle_rc_channels_override and handle_manual_control ("Only accept control from our gcs")

@@ -43,8 +43,9 @@ class Stream:
 # Left out, as this vehicle has nothing honest to put in them: SCALED_IMU2/3 and SCALED_PRESSURE2/3
 # (one IMU, one barometer), MEMINFO (no heap to report), FENCE_STATUS and
 # POSITION_TARGET_GLOBAL_INT (the breach count and the target location are not kept), AHRS2
-# (no second estimator), RPM, AOA_SSA, PID_TUNING, DISTANCE_SENSOR, TERRAIN_*, and the
-# RAW_CTRL and ADSB groups (empty here, so they have no parameter).
+# (no second estimator), RPM, AOA_SSA, PID_TUNING, DISTANCE_SENSOR, and the RAW_CTRL and ADSB
+# groups (empty here, so they have no parameter). TERRAIN_REPORT (MSG_TERRAIN) goes out while
+# TERRAIN_ENABLE is 1, saying spacing 0 (no data) without --terrain, as ArduPlane does without tiles.
 STREAMS: tuple[Stream, ...] = (
     # The readings reach the services only when the driver hands them over (VehicleHub.take_hil);
     # until autopilot/process.py does, the group sends nothing there, so it has no SR0_ parameter
@@ -57,7 +58,7 @@ STREAMS: tuple[Stream, ...] = (
     Stream("EXTRA1", mavlink.MAV_DATA_STREAM_EXTRA1, ("ATTITUDE", "SIMSTATE"), 1),
     Stream("EXTRA2", mavlink.MAV_DATA_STREAM_EXTRA2, ("VFR_HUD",), 1),
     Stream("EXTRA3", mavlink.MAV_DATA_STREAM_EXTRA3,
-           ("AHRS", "WIND", "SYSTEM_TIME", "BATTERY_STATUS", "EKF_STATUS_REPORT", "VIBRATION"), 1),
+           ("AHRS", "WIND", "SYSTEM_TIME", "TERRAIN_REPORT", "BATTERY_STATUS", "EKF_STATUS_REPORT", "VIBRATION"), 1),
 )
 BY_DATA_STREAM = {s.data_stream: s for s in STREAMS}
 # The parameter-list stream: how often a batch of PARAM_VALUEs goes out during a download.

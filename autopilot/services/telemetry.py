@@ -305,6 +305,35 @@ def send_wind(link):
     return mavlink.MAVLink_wind_message(from_deg, speed, 0.0)
 
 
+def terrain_report(ap, lat_e7: int, lon_e7: int):
+    """AP_Terrain::send_terrain_report for a location (1e7 degrees): with terrain data there and at
+    home, the grid spacing (TERRAIN_SPACING), the terrain's height there (m AMSL) and the aircraft's
+    height above it (its height above home plus home's terrain minus that terrain's); without, all
+    three 0. Nothing is pending: the tiles are on disk, not asked of a ground station; `loaded`
+    counts the tiles opened (ArduPilot counts its cached 4x4 grids)."""
+    home, st = ap.home, ap.state
+    here = ap.terrain_at(lat_e7 / 1e7, lon_e7 / 1e7)
+    at_home = ap.terrain_at(home.lat_deg, home.lon_deg) if home is not None else None
+    spacing, height, current = 0, 0.0, 0.0
+    if st is not None and here is not None and at_home is not None:
+        spacing, height = int(ap.params["TERRAIN_SPACING"]), here
+        current = st.altitude + at_home - here
+    loaded = ap.terrain.tiles_loaded if ap.terrain_enabled else 0
+    return mavlink.MAVLink_terrain_report_message(lat_e7, lon_e7, spacing, height, current, 0, min(loaded, 0xFFFF))
+
+
+@sender("TERRAIN_REPORT", located=True)
+def send_terrain_report(link):
+    """MSG_TERRAIN (AP_Terrain::send_request): the report at the aircraft, unless TERRAIN_ENABLE
+    is 0 (without --terrain it says there is no data: spacing 0). The TERRAIN_REQUEST grid download
+    from a ground station is not done."""
+    ap = link.hub.ap
+    if ap.params["TERRAIN_ENABLE"] != 1:
+        return None
+    lat, lon, _ = _position(ap)
+    return terrain_report(ap, int(round(lat * 1e7)), int(round(lon * 1e7)))
+
+
 @sender("SIMSTATE", located=True)
 def send_simstate(link):
     """ArduPilot SITL's own report of the simulated truth: the HIL link's ground truth (the state
