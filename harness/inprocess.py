@@ -36,14 +36,16 @@ class Flight:
 def fly(items, params: Params | None = None, seed: int = 0, wind: tuple[float, float, float] = (0.0, 0.0, 0.0),
         max_s: float = 1800.0, sim: Simulator | None = None, battery_charge: float = 1.0,
         record: bool = True, stop_when=None, estimator: Estimator | None = None, fence=(),
-        rally=(), log_dir=None) -> Flight:
+        rally=(), log_dir=None, terrain=None) -> Flight:
     """Upload `items`, arm in AUTO and fly until disarmed, crashed, `stop_when(lockstep)` is true or
     max_s of simulated time. wind = (speed m/s, from deg, W20 turbulence m/s); `estimator` is the
     autopilot's (autopilot.estimation; by default the ground truth). `log_dir`: write the onboard
-    log (DataFlash .BIN) there, as the autopilot process does; by default none."""
+    log (DataFlash .BIN) there, as the autopilot process does; by default none. `terrain`
+    (uavmath.terrain): the ground under the simulator's aircraft and the autopilot's terrain data,
+    as --terrain gives both; by default level ground and no data."""
     if sim is None:
-        sim = simulator(seed, wind, battery_charge=battery_charge)
-    ap = Autopilot(params or Params())
+        sim = simulator(seed, wind, battery_charge=battery_charge, terrain=terrain)
+    ap = Autopilot(params or Params(), terrain=terrain)
     for kind, plan in ((MISSION, items), (FENCE, fence), (RALLY, rally)):
         problems = ap.plans.replace(kind, plan) if plan or kind == MISSION else []
         if problems:

@@ -125,6 +125,11 @@ class SrtmTerrain:
         if not (math.isfinite(lat_deg) and math.isfinite(lon_deg)):
             raise TerrainError(f"terrain asked at a non-finite position {lat_deg!r}, {lon_deg!r}")
         la, lo = math.floor(lat_deg), math.floor(lon_deg)
+        if (la, lo) not in self._paths:  # on a shared edge, the tile south or west has it too
+            for c in ((la - 1, lo), (la, lo - 1), (la - 1, lo - 1)):
+                if c in self._paths and c[0] + 1 >= lat_deg and c[1] + 1 >= lon_deg:
+                    la, lo = c
+                    break
         tile = self._tile((la, lo), lat_deg, lon_deg)
         last = tile.shape[0] - 1
         # Row 0 is the tile's north edge, column 0 its west edge; a point on the far edge uses
