@@ -116,7 +116,8 @@ class SrtmTerrain:
                 raise TerrainError(f"no terrain tile {tile_name(lat_deg, lon_deg)} in {self.directory} "
                                    f"for {lat_deg:.6f}, {lon_deg:.6f}")
             n = self._sides[corner]
-            tile = np.memmap(path, dtype=">i2", mode="r", shape=(n, n))
+            # a plain ndarray over the mapping: memmap's subclass costs microseconds per index
+            tile = np.asarray(np.memmap(path, dtype=">i2", mode="r", shape=(n, n)))
             self._tiles[corner] = tile
         return tile
 
@@ -138,8 +139,8 @@ class SrtmTerrain:
         x = (lon_deg - lo) * last
         i, j = min(int(y), last - 1), min(int(x), last - 1)
         fy, fx = y - i, x - j
-        h00, h01 = int(tile[i, j]), int(tile[i, j + 1])
-        h10, h11 = int(tile[i + 1, j]), int(tile[i + 1, j + 1])
+        h00, h01 = tile.item(i, j), tile.item(i, j + 1)
+        h10, h11 = tile.item(i + 1, j), tile.item(i + 1, j + 1)
         if VOID in (h00, h01, h10, h11):
             return self._around_void(tile, i, j, fy, fx, lat_deg, lon_deg)
         return ((h00 * (1.0 - fx) + h01 * fx) * (1.0 - fy)
@@ -152,7 +153,7 @@ class SrtmTerrain:
         surveyed = []
         for di, dj, w in ((0, 0, (1 - fy) * (1 - fx)), (0, 1, (1 - fy) * fx),
                           (1, 0, fy * (1 - fx)), (1, 1, fy * fx)):
-            h = int(tile[i + di, j + dj])
+            h = tile.item(i + di, j + dj)
             if h != VOID:
                 total += w * h
                 weight += w
