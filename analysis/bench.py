@@ -25,13 +25,16 @@ def bench(seconds: float = 120.0, repeats: int = 3) -> dict:
     phys = physics_bench(seconds=min(seconds, 20.0), repeats=repeats)
     udp = [udp_factor(min(seconds, 60.0) / 6.0) for _ in range(repeats)]
     rt = realtime_report()
+    fly_run = fly_factor()
+    mc = montecarlo_rate()
     jsb = phys.get("jsbsim_c172x_realtime_factor")
     exchange_us = 1e6 * EXCHANGE_S / statistics.median(factors)
     codec = mavlink_cost()
     return {**rt, "in_process_realtime_factor": statistics.median(factors),
-            # Where an exchange's time goes: pymavlink alone, on the frames this mission exchanges.
+            # Where an exchange's time goes: the MAVLink codec alone, on the frames this mission exchanges.
             "in_process_exchange_us": exchange_us, "mavlink_us_per_exchange": codec,
             "mavlink_share_of_exchange": codec["total"] / exchange_us,
+            "fly": fly_run, "montecarlo": mc,
             "in_process_realtime_factor_all": factors,
             "physics_only_realtime_factor": phys["realtime_factor"],
             "physics_compiled": jit.ENABLED,
@@ -45,12 +48,15 @@ def bench(seconds: float = 120.0, repeats: int = 3) -> dict:
 
 
 def mavlink_cost(seconds: float = 30.0, passes: int = 5) -> dict:
-    """pymavlink's share of an exchange, measured on the real traffic: fly the bench mission in
-    lockstep recording every datagram both ways, then time parsing them again (`decode`) and
-    packing their messages again (`pack`, the larger part of encoding), per exchange, median of
-    `passes`. Hot caches and no flight logic in between: a lower bound of what the loop pays."""
+    """The MAVLink codec's share of an exchange, measured on the real traffic: fly the bench
+    mission in lockstep recording every datagram both ways, then time parsing them again
+    (`decode`) and packing their messages again (`pack`), per exchange, median of `passes`: with
+    the codec the links use (uavlink.wire, pymavlink for what it does not take) and with
+    pymavlink's alone, beside it. Hot caches and no flight logic in between: a lower bound of
+    what the loop pays."""
     from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+    from uavlink import wire
     from uavlink.datagrams import reset_parser
 
     datagrams: list[bytes] = []
@@ -90,17 +96,52 @@ def mavlink_cost(seconds: float = 30.0, passes: int = 5) -> dict:
             runs.append(time.perf_counter() - t0)
         return 1e6 * statistics.median(runs) / exchanges
 
-    def decode_all():
+    def pymavlink_decode():
         for d in datagrams:
             reset_parser(parser)
             parser.parse_buffer(d)
 
-    def pack_all():
+    def pymavlink_pack():
         for m in messages:
             m.pack(packer)
-    decode, pack = timed(decode_all), timed(pack_all)
+
+    def wire_decode():
+        for d in datagrams:
+            wire.parse(parser, d)
+
+    def wire_pack():
+        for m in messages:
+            wire.pack(packer, m)
+    decode, pack = timed(wire_decode), timed(wire_pack)
+    py_decode, py_pack = timed(pymavlink_decode), timed(pymavlink_pack)
     return {"decode": decode, "pack": pack, "total": decode + pack,
+            "pymavlink_decode": py_decode, "pymavlink_pack": py_pack, "pymavlink_total": py_decode + py_pack,
             "messages_per_exchange": len(messages) / exchanges}
+
+
+def fly_factor(mission: str = "missions/survey_lawnmower.waypoints") -> dict:
+    """`uav-gcs fly MISSION --speedup max` as a user runs it: simulated seconds of the flight per
+    wall second from the call to the report, the two processes' start-up and shutdown included."""
+    from pathlib import Path
+
+    from gcs_tools.fly import fly as fly_mission
+    path = Path(__file__).resolve().parent.parent / mission
+    t0 = time.monotonic()
+    report = fly_mission(path, "max")
+    wall = time.monotonic() - t0
+    return {"mission": mission, "sim_s": report.sim_time_s, "wall_s": wall, "completed": report.completed,
+            "realtime_factor": report.sim_time_s / wall}
+
+
+def montecarlo_rate(runs: int = 40, workers: int = 2) -> dict:
+    """Step-response Monte Carlo runs (`uav-gcs montecarlo`'s default scenario) per wall second on
+    `workers` local processes, the pool's start-up included, and what 1000 runs take at that rate."""
+    from analysis.montecarlo import campaign_for, run_campaign
+    t0 = time.monotonic()
+    records = run_campaign(campaign_for("step-response"), runs, workers=workers)
+    wall = time.monotonic() - t0
+    return {"runs": runs, "workers": workers, "wall_s": wall, "failed": sum(not r.get("ok") for r in records),
+            "runs_per_s": runs / wall, "projected_1000_runs_s": 1000.0 * wall / runs}
 
 
 def udp_factor(wall_s: float = 10.0) -> float:

@@ -160,9 +160,16 @@ def bench(args) -> int:
         + f"\nat 1x: control period p50 {r['realtime_1x']['control_period_p50_ms']:.2f} ms, "
         f"p99 {r['realtime_1x']['control_period_p99_ms']:.2f} ms; CPU autopilot "
         f"{r['realtime_1x']['autopilot_cpu_pct']:.1f} %, simulator {r['realtime_1x']['simulator_cpu_pct']:.1f} %"
-        + f"\nan in-process exchange takes {r['in_process_exchange_us']:.0f} us, of which pymavlink alone "
+        + (f"; in-process / JSBSim {r['in_process_vs_jsbsim']:.2f}" if r["in_process_vs_jsbsim"] else "")
+        + f"\nan in-process exchange takes {r['in_process_exchange_us']:.0f} us, of which the MAVLink codec alone "
         f"(parsing and packing this mission's frames again) {r['mavlink_us_per_exchange']['total']:.0f} us "
-        f"({100 * r['mavlink_share_of_exchange']:.0f} %)"))
+        f"({100 * r['mavlink_share_of_exchange']:.0f} %; pymavlink's alone would take "
+        f"{r['mavlink_us_per_exchange']['pymavlink_total']:.0f} us)"
+        + f"\nuav-gcs fly {r['fly']['mission']} --speedup max: {r['fly']['sim_s']:.0f} s of flight in "
+        f"{r['fly']['wall_s']:.1f} s, start-up included: {r['fly']['realtime_factor']:.1f}x"
+        + f"\nMonte Carlo step responses: {r['montecarlo']['runs']} runs on {r['montecarlo']['workers']} workers in "
+        f"{r['montecarlo']['wall_s']:.1f} s ({r['montecarlo']['runs_per_s']:.2f} runs/s; 1000 runs: "
+        f"{r['montecarlo']['projected_1000_runs_s']:.0f} s)"))
     return 0
 
 

@@ -58,11 +58,13 @@ def test_infeasible_trim_exits_nonzero_with_reason():
     assert p.returncode == 1 and "NO:" in p.stdout
 
 
-def test_bench_times_pymavlink_on_the_traffic_a_mission_really_exchanges():
-    """`uav-gcs bench` splits an exchange's time: pymavlink's part is measured on the recorded
-    frames of the bench mission, three messages an exchange (HIL_STATE_QUATERNION, HIL_SENSOR,
-    HIL_ACTUATOR_CONTROLS) plus BATTERY_STATUS at 5 Hz and HIL_GPS at its rate."""
+def test_bench_times_the_codec_on_the_traffic_a_mission_really_exchanges():
+    """`uav-gcs bench` splits an exchange's time: the MAVLink codec's part (uavlink.wire, and
+    pymavlink's alone beside it) is measured on the recorded frames of the bench mission, three
+    messages an exchange (HIL_STATE_QUATERNION, HIL_SENSOR, HIL_ACTUATOR_CONTROLS) plus
+    BATTERY_STATUS at 5 Hz and HIL_GPS at its rate."""
     from analysis.bench import mavlink_cost
     r = mavlink_cost(seconds=4.0, passes=1)
     assert 3.1 < r["messages_per_exchange"] < 3.4, r
     assert r["decode"] > 0 and r["pack"] > 0 and r["total"] == r["decode"] + r["pack"]
+    assert r["pymavlink_total"] == r["pymavlink_decode"] + r["pymavlink_pack"] > 0
