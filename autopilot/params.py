@@ -62,6 +62,12 @@ def _p(name, default, lo, hi, units, desc, type=FLOAT, scale=1.0, allowed=()) ->
 _SURFACE_FUNCTIONS = ", ".join(f"{n} {name}" for n, (name, _, _) in SERVO_FUNCTIONS.items())
 
 
+# ARMING_CHECK's bits (AP_Arming.h, ArduPilot 4.5) that this vehicle's checks fall under; the
+# others (baro 2, compass 4, GPS 8, parameters 32, voltage 128, airspeed 512, logging 1024, safety
+# switch 2048, GPS config 4096, system 8192, mission 16384 ...) are accepted and skip nothing.
+ARMING_CHECK_ALL, ARMING_CHECK_INS, ARMING_CHECK_RC, ARMING_CHECK_BATTERY = 1, 1 << 4, 1 << 6, 1 << 8
+
+
 # The tuned gains come from successive loop closure on the linear model (`uav-gcs tune`);
 # CTRL_GAIN_SET = 0 flies the paper's Appendix B gains instead, whatever these say.
 TABLE: tuple[ParamDef, ...] = (
@@ -144,7 +150,9 @@ TABLE: tuple[ParamDef, ...] = (
     _p("FENCE_ENABLE", 1, 0, 1, "", "Geofence: 0 off, 1 on when a fence is stored", INT8),
     _p("FENCE_ACTION", 1, 0, 2, "", "Fence breach action: 0 report only, 1 RTL, 2 land", INT8),
     _p("FENCE_ALT_MAX", 120.0, 10, 1000, "m", "Maximum altitude above home"),
-    _p("ARMING_CHECK", 1, 0, (1 << 21) - 1, "", "Arming checks, AP_Arming's bits: 0 none (not advised), 1 all; else 16 INS/AHRS, 64 RC, 256 battery (the only ones this vehicle has; others are accepted and skip nothing)", INT32),
+    _p("ARMING_CHECK", 1, 0, (1 << 21) - 1, "", "Arming checks, AP_Arming's bits: 0 none (not advised), "
+       f"{ARMING_CHECK_ALL} all; else {ARMING_CHECK_INS} INS/AHRS, {ARMING_CHECK_RC} RC, {ARMING_CHECK_BATTERY} "
+       "battery (the only ones this vehicle has; others are accepted and skip nothing)", INT32),
     _p("SYSID_THISMAV", 1, 1, 255, "", "MAVLink system id of this vehicle", INT16),
     _p("SYSID_MYGCS", 255, 1, 255, "", "System id of the ground station whose heartbeat counts for the failsafe", INT16),
     _p("LOG_DISARMED", 0, 0, 1, "", "Onboard log while disarmed: 0 from arming to disarming only, 1 also disarmed (from "

@@ -82,6 +82,9 @@ class AutopilotProcess:
         self.gcs_urls = gcs_urls
         self.sessions: dict[tuple, tuple[GcsSession, object, object]] = {}  # key -> (session, endpoint, peer)
         self.endpoints: list = []
+        # Each --gcs endpoint's place in the list: its sessions' SRn_ stream rates (an endpoint
+        # this process did not open, a test's, counts as link 0).
+        self.link_numbers: dict[int, int] = {}
         self.last_hil_wall: float | None = None
         self.hil_frames = 0
         self.hil_peer = None          # the simulator's address, once its frames parse
@@ -245,7 +248,7 @@ class AutopilotProcess:
             if endpoint.url.kind == "udpin":
                 self._make_room(str(endpoint.url))
             session = GcsSession(self.hub, now, name=str(key), datagram=endpoint.url.kind != "tcpin",
-                                 link=getattr(endpoint, "link", 0))
+                                 link=self.link_numbers.get(id(endpoint), 0))
             self.sessions[key] = entry = (session, endpoint, peer)
             log.info("ground station connected: %s", key)
         return entry[0]
@@ -274,7 +277,7 @@ class AutopilotProcess:
         await self.hil_endpoint.start()
         for link, url in enumerate(self.gcs_urls):
             ep = UdpEndpoint(url) if url.kind in ("udpin", "udpout") else TcpServer(url)
-            ep.link = link  # its place among the --gcs links: its sessions' SRn_ stream rates
+            self.link_numbers[id(ep)] = link  # before any datagram can arrive on it
             ep.on_data = functools.partial(self._on_gcs, ep)
             if url.kind == "tcpin":  # a TCP client gets heartbeats from the moment it connects
                 ep.on_close = lambda peer, u=str(url): self.sessions.pop((u, id(peer)), None)

@@ -29,7 +29,7 @@ from .guidance.follower import PathFollower, cross_track_error
 from .mission import FENCE, MISSION, MissionItem, PlanStore
 from .modes.base import Mode
 from .navigator import LandTask, MissionRunner, NavOutput, NavState, at_rest, on_ground
-from .params import Params
+from .params import ARMING_CHECK_ALL, ARMING_CHECK_BATTERY, ARMING_CHECK_INS, ARMING_CHECK_RC, Params
 from .payload import Payload
 from .rc_input import RcInput
 
@@ -60,11 +60,6 @@ def failsafe_kind(text: str) -> str | None:
 # stabilising loops every step (50 Hz): ArduPlane's schedule (navigate and the failsafe checks at
 # 10 Hz, stabilize in its 50 Hz fast loop). A command that changes what is flown re-plans at once.
 NAV_PERIOD_S = 0.1
-
-# ARMING_CHECK's bits (AP_Arming.h, ArduPilot 4.5) that this vehicle's checks fall under; the
-# others (baro 2, compass 4, GPS 8, parameters 32, voltage 128, airspeed 512, logging 1024, safety
-# switch 2048, GPS config 4096, system 8192, mission 16384 ...) are accepted and skip nothing.
-ARMING_CHECK_ALL, ARMING_CHECK_INS, ARMING_CHECK_RC, ARMING_CHECK_BATTERY = 1, 1 << 4, 1 << 6, 1 << 8
 
 
 @dataclass(frozen=True)
