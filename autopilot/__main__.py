@@ -38,6 +38,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--terrain", metavar="DIR",
                     help="SRTM .hgt tiles (S36E149.hgt, SRTM1 or SRTM3) for the terrain frame and TERRAIN_REPORT; "
                          "without it terrain-frame items are flown above level ground at home's altitude")
+    ap.add_argument("--sysid", type=int, metavar="N",
+                    help="set SYSID_THISMAV to N (1-255) in STATE_DIR's parameters before starting, as "
+                         "ArduPilot SITL's --sysid (uav-gcs up --count gives each vehicle its own)")
     ap.add_argument("-v", "--verbose", action="store_true")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
@@ -53,6 +56,8 @@ def main(argv: list[str] | None = None) -> int:
         for u in gcs:
             if u.kind == "tcp":
                 raise ValueError(f"--gcs {u}: use tcpin:ADDR:PORT to serve TCP ground stations")
+        if args.sysid is not None and not 1 <= args.sysid <= 255:
+            raise ValueError(f"--sysid {args.sysid}: a MAVLink system id is 1-255")
         from uavmath.terrain import SrtmTerrain
         terrain = SrtmTerrain(args.terrain) if args.terrain else None
     except ValueError as e:
@@ -65,6 +70,12 @@ def main(argv: list[str] | None = None) -> int:
     key = Path(args.signing_key) if args.signing_key else state / "signing.key"
     from .persistence import StoreError
     from .process import run
+    if args.sysid is not None:
+        try:
+            _set_sysid(params, args.sysid)
+        except (StoreError, OSError) as e:
+            print(f"uav-autopilot: error: --sysid: {e}", file=sys.stderr)
+            return 2
     try:
         return run(sim, gcs, params, plans, args.stats, key, args.signing_key is not None,
                    state / "signing.state", None if args.no_logs else state / "logs", terrain)
@@ -74,6 +85,17 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as e:
         print(f"uav-autopilot: error: {e}", file=sys.stderr)
         return 1
+
+
+def _set_sysid(params_path: Path, sysid: int) -> None:
+    """SYSID_THISMAV = sysid in the parameter file, kept there (as a PARAM_SET would keep it), so
+    the running vehicle and its state directory agree. A file that cannot be read is an error
+    here: starting on defaults would put a second vehicle on system id 1."""
+    from .persistence import load_params, save_params
+    params, _ = load_params(params_path)
+    if int(params["SYSID_THISMAV"]) != sysid:
+        params.set("SYSID_THISMAV", sysid)
+        save_params(params_path, params)
 
 
 if __name__ == "__main__":

@@ -88,11 +88,34 @@ def _reported(run):
 
 def _client(args):
     from .client import Client
-    return Client(args.connect, signing_key=args.key)
+    return Client(args.connect, signing_key=args.key, sysid=getattr(args, "sysid", None))
+
+
+def _sysid(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        v = 0
+    if not 1 <= v <= 255:
+        raise argparse.ArgumentTypeError(f"system id {text!r}: 1-255")
+    return v
+
+
+def _offset(text: str) -> tuple[float, float]:
+    try:
+        east, north = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"home offset {text!r}: expected EAST,NORTH metres") from None
+    if not (math.isfinite(east) and math.isfinite(north)):
+        raise argparse.ArgumentTypeError(f"home offset {text!r}: finite metres")
+    return east, north
 
 
 JSON = arg("--json", action="store_true")
-CONNECT = arg("--connect", default="tcp:127.0.0.1:5760")
+# A client command's vehicle: the first autopilot heard at --connect, or system --sysid N of
+# several on a shared link (uav-gcs up --count N: udpin:127.0.0.1:14550 hears them all).
+CONNECT = (arg("--connect", default="tcp:127.0.0.1:5760"),
+           arg("--sysid", type=_sysid, metavar="N", help="talk to system N of several on the link"))
 FORCE = arg("--force", action="store_true")
 
 
@@ -338,7 +361,7 @@ def _nonnegative(v: float, name: str) -> float:
             "check a mission file offline",
             arg("action", choices=("upload", "download", "clear", "check")),
             arg("file", nargs="?", help=".waypoints or .plan"),
-            CONNECT,
+            *CONNECT,
             arg("--wind", help="check: SPEED,FROM_DEG[,TURBULENCE_W20] as uav-gcs fly takes it"),
             arg("--battery", type=float, metavar="PCT", default=100.0, help="check: initial charge, percent"),
             arg("--seed", type=int, default=0, help="check: seed of the predicting flight"),
@@ -395,7 +418,7 @@ PARAM_ARGUMENTS = {"list": 0, "get": None, "set": 2, "save": 1, "load": 1}  # No
 
 
 @subcommand("param", "list, get, set, save or load parameters",
-            arg("action", choices=tuple(PARAM_ARGUMENTS)), arg("args", nargs="*"), CONNECT, JSON)
+            arg("action", choices=tuple(PARAM_ARGUMENTS)), arg("args", nargs="*"), *CONNECT, JSON)
 @_reported
 def param(args) -> int:
     from . import commands
@@ -406,35 +429,35 @@ def param(args) -> int:
     return commands.param(c, args.action, args.args, args.json)
 
 
-@subcommand("arm", "arm (with the arming checks)", FORCE, CONNECT)
+@subcommand("arm", "arm (with the arming checks)", FORCE, *CONNECT)
 @_reported
 def arm(args) -> int:
     from . import commands
     return commands.arm(_client(args), args.force)
 
 
-@subcommand("disarm", "disarm", FORCE, CONNECT)
+@subcommand("disarm", "disarm", FORCE, *CONNECT)
 @_reported
 def disarm(args) -> int:
     from . import commands
     return commands.disarm(_client(args), args.force)
 
 
-@subcommand("mode", "change mode (MANUAL, FBWA, AUTO, RTL, LOITER, TAKEOFF, GUIDED, ...)", arg("name"), CONNECT)
+@subcommand("mode", "change mode (MANUAL, FBWA, AUTO, RTL, LOITER, TAKEOFF, GUIDED, ...)", arg("name"), *CONNECT)
 @_reported
 def mode(args) -> int:
     from . import commands
     return commands.mode(_client(args), args.name)
 
 
-@subcommand("rtl", "return to launch", CONNECT)
+@subcommand("rtl", "return to launch", *CONNECT)
 @_reported
 def rtl(args) -> int:
     from . import commands
     return commands.rtl(_client(args))
 
 
-@subcommand("takeoff", "hand-launch takeoff to ALT metres", arg("alt", type=float), CONNECT)
+@subcommand("takeoff", "hand-launch takeoff to ALT metres", arg("alt", type=float), *CONNECT)
 @_reported
 def takeoff(args) -> int:
     from . import commands
@@ -442,7 +465,7 @@ def takeoff(args) -> int:
 
 
 @subcommand("goto", "fly to and orbit LAT LON at ALT metres above home (GUIDED)",
-            arg("lat", type=float), arg("lon", type=float), arg("alt", type=float), CONNECT)
+            arg("lat", type=float), arg("lon", type=float), arg("alt", type=float), *CONNECT)
 @_reported
 def goto(args) -> int:
     from . import commands
@@ -452,7 +475,7 @@ def goto(args) -> int:
 # --- logs -----------------------------------------------------------------------------------------
 
 @subcommand("record", "record telemetry to a .tlog (Ctrl-C stops)",
-            arg("file"), CONNECT, arg("--duration", type=float, help="stop after this many seconds"))
+            arg("file"), CONNECT[0], arg("--duration", type=float, help="stop after this many seconds"))
 @_reported
 def record(args) -> int:
     from . import logs
@@ -469,16 +492,16 @@ def plot(args) -> int:
 
 
 @subcommand("watch", "live view: mode, position, altitude, airspeed, battery, waypoint",
-            CONNECT, arg("--once", action="store_true", help="print one view and exit"))
+            *CONNECT, arg("--once", action="store_true", help="print one view and exit"))
 @_reported
 def watch(args) -> int:
     from . import logs
-    return logs.watch(args.connect, args.once, args.key)
+    return logs.watch(args.connect, args.once, args.key, args.sysid)
 
 
 @subcommand("logs", "the vehicle's onboard logs (DataFlash .BIN): list them, download one",
             arg("action", choices=["list", "download"]), arg("id", nargs="?", type=int, help="log id (download)"),
-            arg("file", nargs="?", help="where to write it (download)"), CONNECT, JSON)
+            arg("file", nargs="?", help="where to write it (download)"), *CONNECT, JSON)
 @_reported
 def logs(args) -> int:
     from . import logs as onboard
@@ -551,7 +574,18 @@ def params_doc(args) -> int:
             arg("--state-dir", default=".uav-state", help="where the autopilot keeps parameters and plans"),
             arg("--hil-port", type=_port, default=HIL_PORT, metavar="PORT",
                 help="UDP port on loopback for the simulator-autopilot link (another stack beside "
-                     f"this one needs another; default {HIL_PORT})"),
+                     f"this one needs another; default {HIL_PORT}; vehicle i of a fleet: PORT+10*i)"),
+            arg("--count", type=int, default=1, metavar="N",
+                help="N vehicles, as sim_vehicle.py --count N --auto-sysid: system ids from --sysid-start, "
+                     "STATE_DIR/vehicle-ID each, listening links (tcpin, udpin) on port+10*i, udpout links "
+                     "shared (QGroundControl on UDP 14550 sees them all)"),
+            arg("--sysid-start", type=_sysid, metavar="K",
+                help="the first vehicle's SYSID_THISMAV (default 1; one vehicle: the state directory's)"),
+            arg("--home-offset", type=_offset, metavar="EAST,NORTH",
+                help="metres from one vehicle's home to the next (default 20,0: a line abreast, eastwards)"),
+            arg("--swarm", metavar="FILE",
+                help="homes from a swarm file in ArduPilot's format: INSTANCE=EAST,NORTH,UP,HEADING lines, "
+                     "instances from 0 (the others stay on the --home-offset line)"),
             arg("sim_args", nargs=argparse.REMAINDER,
                 help="after --: uav-sitl options (--home LAT,LON,ALT --wind SPEED,FROM[,TURB] --seed N "
                      "--terrain DIR; the autopilot gets the same --terrain)"))

@@ -32,11 +32,13 @@ def load_key(path: str) -> bytes:
 
 class Client:
     def __init__(self, url: str, timeout: float = 10.0, signing_key: bytes | None = None,
-                 connect_timeout: float | None = None) -> None:
+                 connect_timeout: float | None = None, sysid: int | None = None) -> None:
         """`signing_key`: sign everything sent (MAVLink 2 signing, pymavlink's own), and accept
         only frames signed with the same key. `connect_timeout` (default `timeout`): how long to
         wait for the autopilot's first heartbeat (a stack just started on a loaded machine may
-        take many seconds)."""
+        take many seconds). `sysid`: the vehicle to talk to when several share the link (a fleet
+        on UDP 14550); without it, the first autopilot heard. Either way, messages from other
+        systems are then ignored: every wait, command and transfer is about this one vehicle."""
         if signing_key is not None and "MAVLINK20" not in os.environ:
             # mavutil starts in MAVLink 1 and, on the first MAVLink 2 frame, makes a new MAVLink
             # object without the signing set up: start in MAVLink 2 (signing needs it anyway)
@@ -56,13 +58,16 @@ class Client:
         self._hb_next = 0.0
         self.statustexts: list[str] = []
         self.camera_feedback: list = []  # every CAMERA_FEEDBACK received (a shot each)
+        self.sysid = sysid  # None until the first autopilot's heartbeat names it
         self.heartbeat()
         connect_timeout = timeout if connect_timeout is None else connect_timeout
         hb = self.wait("HEARTBEAT", connect_timeout,
                        cond=lambda m: m.get_srcComponent() == mavlink.MAV_COMP_ID_AUTOPILOT1)
         if hb is None:
             hint = " (signed with another key?)" if signing_key is not None else ""
-            raise ClientError(f"no heartbeat from an autopilot on {url} within {connect_timeout:.0f} s{hint}")
+            which = "an autopilot" if sysid is None else f"system {sysid}'s autopilot"
+            raise ClientError(f"no heartbeat from {which} on {url} within {connect_timeout:.0f} s{hint}")
+        self.sysid = hb.get_srcSystem()
         self.target = (hb.get_srcSystem(), hb.get_srcComponent())
         self.last_heartbeat = hb
 
@@ -89,12 +94,16 @@ class Client:
             if time.monotonic() >= self._hb_next:
                 self.heartbeat()
             msg = self.m.recv_match(blocking=True, timeout=0.1)
-            if msg is None:
+            if msg is None or not self._ours(msg):
                 continue
             self._note(msg)
             if msg.get_type() in types and (cond is None or cond(msg)):
                 return msg
         return None
+
+    def _ours(self, msg) -> bool:
+        """From our vehicle (any of its components), or any system while we have none yet."""
+        return self.sysid is None or msg.get_srcSystem() == self.sysid
 
     def _note(self, msg) -> None:
         """Keep what every reader must see, whichever wait happened to read it."""
@@ -113,6 +122,8 @@ class Client:
             msg = self.m.recv_match(blocking=False)
             if msg is None:
                 break
+            if not self._ours(msg):
+                continue
             self._note(msg)
             if msg.get_type() == kind:
                 newest = msg

@@ -226,8 +226,8 @@ def plot(path: str, out_png: str, mission: str | None = None) -> int:
     return 0
 
 
-def watch(connect: str, once: bool = False, signing_key: bytes | None = None) -> int:
-    c = Client(connect, signing_key=signing_key)
+def watch(connect: str, once: bool = False, signing_key: bytes | None = None, sysid: int | None = None) -> int:
+    c = Client(connect, signing_key=signing_key, sysid=sysid)
     state: dict = {}
     last = time.monotonic() + (2.0 if once else 0.0)  # --once: collect a moment of telemetry first
     try:

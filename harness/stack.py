@@ -38,9 +38,10 @@ class Stack:
 
     def __init__(self, speedup: str = "1", gcs: list[str] | None = None, sim_args: list[str] | None = None,
                  state_dir: str = ".uav-state", hil_port: int = HIL_PORT, quiet: bool = False,
-                 autopilot_args: list[str] | None = None, wait: bool = True) -> None:
+                 autopilot_args: list[str] | None = None, wait: bool = True, sysid: int | None = None) -> None:
         """`wait`: return only once the vehicle serves a position on its first udpin/tcpin link
-        (see wait_ready), so whoever uses the stack next acts on a vehicle that can take it."""
+        (see wait_ready), so whoever uses the stack next acts on a vehicle that can take it.
+        `sysid`: the vehicle's SYSID_THISMAV (`uav-autopilot --sysid`); None keeps the state's."""
         self.gcs = gcs or DEFAULT_GCS
         self.hil_port = hil_port
         py = sys.executable
@@ -49,14 +50,15 @@ class Stack:
         for url in self.gcs:
             ap_cmd += ["--gcs", url]
         ap_cmd += autopilot_args or []
+        ap_cmd += [] if sysid is None else ["--sysid", str(sysid)]
         ap_cmd += terrain_args(sim_args or [])
         sim_cmd = [py, "-m", "sitl", "--autopilot", f"udpout:127.0.0.1:{hil_port}", "--speedup", str(speedup)]
         sim_cmd += sim_args or []
         # Own process groups, so a Ctrl-C in the terminal reaches us once and we stop them in
         # order; and they stop themselves if we are killed outright (uavlink.lifetime).
         env = child_environment()
+        # No wait for the HIL server to bind: the simulator resends an unanswered frame every 0.25 s.
         self.autopilot = subprocess.Popen(ap_cmd, stdout=out, stderr=out, start_new_session=True, env=env)
-        time.sleep(0.3)  # let the HIL server bind before the simulator starts streaming
         self._start_sim = lambda: subprocess.Popen(sim_cmd, stdout=out, stderr=out, start_new_session=True,
                                                    env=env)
         self.sim = self._start_sim()
@@ -148,19 +150,27 @@ def udp_and_tcp(speedup: str, state_dir: str, **kwargs) -> tuple[Stack, int, int
 
 
 def up(args) -> int:
+    """`uav-gcs up`: one vehicle, or with --count N a fleet (harness/fleet.py); Ctrl-C or SIGTERM
+    stops every process, and they stop themselves if `up` is killed outright (uavlink.lifetime)."""
+    from .fleet import Fleet, parse_swarm, plan
     key = getattr(args, "signing_key", None)  # `uav-gcs --signing-key FILE up`: a signed vehicle
-    stack = Stack(args.speedup, args.gcs or None, args.sim_args, args.state_dir, hil_port=args.hil_port,
-                  autopilot_args=["--signing-key", key] if key else None, wait=False)
-    print("uav-sitl stack up: the paper's flying wing, autopilot ArduPlane-compatible (MAVLink 2)")
-    for url in stack.gcs:
-        kind, host, port = url.split(":")
-        hint = {"udpout": f"QGroundControl/MAVProxy listening on UDP {host}:{port} sees it (QGC's default)",
-                "udpin": f"connect with udpout:{host}:{port} (e.g. mavproxy.py --master=udpout:{host}:{port})",
-                "tcpin": f"connect with tcp:{host}:{port} (e.g. mavproxy.py --master=tcp:{host}:{port})"}[kind]
-        print(f"  {url:<26} {hint}")
-    print(f"  (HIL link on udp 127.0.0.1:{args.hil_port}; simulator pid {stack.sim.pid}, "
-          f"autopilot pid {stack.autopilot.pid})")
-    print("Ctrl-C stops both.", flush=True)
+    count = getattr(args, "count", 1)
+    try:
+        swarm = None
+        if getattr(args, "swarm", None):
+            with open(args.swarm, encoding="utf-8") as f:
+                swarm = parse_swarm(f.read(), args.swarm)
+        vehicles = plan(count, args.gcs or DEFAULT_GCS, args.hil_port, args.state_dir, args.sim_args,
+                        getattr(args, "sysid_start", None), getattr(args, "home_offset", None),
+                        swarm)
+    except (ValueError, OSError) as e:
+        print(f"uav-gcs up: error: {e}", file=sys.stderr)
+        return 2
+    fleet = Fleet(vehicles, args.speedup, autopilot_args=["--signing-key", key] if key else None, wait=False)
+    if count == 1:
+        _banner(fleet.stacks[0], args.hil_port)
+    else:
+        _fleet_banner(fleet)
     stopping = False
 
     def on_signal(signum, frame):
@@ -169,11 +179,41 @@ def up(args) -> int:
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     try:
-        while not stopping and stack.alive():
+        while not stopping and fleet.alive():
             time.sleep(0.2)
     finally:
-        stack.stop()
+        fleet.stop()
     if not stopping:
         print("uav-gcs: a child process exited; stopped the stack", file=sys.stderr)
         return 1
     return 0
+
+
+def _hint(url: str) -> str:
+    kind, host, port = url.split(":")
+    return {"udpout": f"QGroundControl/MAVProxy listening on UDP {host}:{port} sees it (QGC's default)",
+            "udpin": f"connect with udpout:{host}:{port} (e.g. mavproxy.py --master=udpout:{host}:{port})",
+            "tcpin": f"connect with tcp:{host}:{port} (e.g. mavproxy.py --master=tcp:{host}:{port})"}[kind]
+
+
+def _banner(stack: Stack, hil_port: int) -> None:
+    print("uav-sitl stack up: the paper's flying wing, autopilot ArduPlane-compatible (MAVLink 2)")
+    for url in stack.gcs:
+        print(f"  {url:<26} {_hint(url)}")
+    print(f"  (HIL link on udp 127.0.0.1:{hil_port}; simulator pid {stack.sim.pid}, "
+          f"autopilot pid {stack.autopilot.pid})")
+    print("Ctrl-C stops both.", flush=True)
+
+
+def _fleet_banner(fleet) -> None:
+    vs = fleet.vehicles
+    print(f"uav-sitl fleet up: {len(vs)} flying wings, system ids {vs[0].sysid}..{vs[-1].sysid}, "
+          "autopilots ArduPlane-compatible (MAVLink 2)")
+    shared = [u for u in vs[0].gcs if u.startswith("udpout:")]
+    for url in shared:
+        print(f"  {url:<26} every vehicle: {_hint(url)}")
+    for v, stack in zip(vs, fleet.stacks):
+        own = ", ".join(u for u in v.gcs if not u.startswith("udpout:")) or "no listening link"
+        print(f"  vehicle {v.index} sysid {v.sysid}: {own}; home {v.home}; HIL udp 127.0.0.1:{v.hil_port}; "
+              f"state {v.state_dir}; pids {stack.sim.pid} (sim), {stack.autopilot.pid} (autopilot)")
+    print("Ctrl-C stops them all.", flush=True)
