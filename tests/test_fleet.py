@@ -1,0 +1,205 @@
+"""Several vehicles at once (`uav-gcs up --count N`, harness/fleet.py): the plan of ports, homes,
+system ids and state directories, and end to end one ground-station port seeing the whole fleet,
+talking to one vehicle of it, and nothing left running afterwards."""
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import ardupilotmega as mav
+
+from autopilot import modes as M
+from autopilot.__main__ import DEFAULT_GCS, _set_sysid
+from autopilot.persistence import load_params
+from gcs_tools.client import Client
+from harness.fleet import Fleet, Offset, parse_swarm, plan, split_sim_args
+from harness.stack import HIL_PORT, free_port
+from sitl.locations import resolve
+from uavmath.geodesy import geodetic_to_ned
+
+START_S = 90.0  # six processes starting on two loaded cores: generous, it is only a ceiling
+
+
+def _home(v):
+    loc = resolve(v.home)
+    return loc.home, loc.heading_deg
+
+
+# --- the plan (no processes) --------------------------------------------------------------------
+
+def test_three_vehicles_get_sitl_instance_ports_own_ids_and_directories_and_share_the_udp_port():
+    vs = plan(3, DEFAULT_GCS, HIL_PORT, "state", [])
+    assert [v.sysid for v in vs] == [1, 2, 3]
+    assert [v.gcs for v in vs] == [["tcpin:127.0.0.1:5760", "udpout:127.0.0.1:14550"],
+                                   ["tcpin:127.0.0.1:5770", "udpout:127.0.0.1:14550"],
+                                   ["tcpin:127.0.0.1:5780", "udpout:127.0.0.1:14550"]]
+    assert [v.hil_port for v in vs] == [14560, 14570, 14580]
+    assert [v.state_dir for v in vs] == [os.path.join("state", f"vehicle-{i}") for i in (1, 2, 3)]
+    assert len({a for v in vs for a in v.sim_args if a.startswith("--seed")}) == 3  # noise of their own
+    assert [v.sysid for v in plan(3, DEFAULT_GCS, HIL_PORT, "state", [], sysid_start=10)] == [10, 11, 12]
+
+
+def test_one_vehicle_is_started_exactly_as_before():
+    (v,) = plan(1, DEFAULT_GCS, HIL_PORT, ".uav-state", ["--wind=5,270", "--seed", "3"])
+    assert (v.sysid, v.gcs, v.hil_port, v.state_dir, v.sim_args) == (
+        None, DEFAULT_GCS, HIL_PORT, ".uav-state", ["--wind=5,270", "--seed", "3"])
+
+
+def test_homes_lie_on_the_offset_line_from_the_first():
+    vs = plan(3, DEFAULT_GCS, HIL_PORT, "s", ["--home", "-35.363261,149.165230,584,353", "--wind=3,90"],
+              step=(0.0, 50.0))
+    first, heading = _home(vs[0])
+    assert (first.lat_deg, first.lon_deg, first.alt_m, heading) == pytest.approx((-35.363261, 149.165230, 584, 353))
+    for i, v in enumerate(vs):
+        home, hdg = _home(v)
+        assert geodetic_to_ned(first, home.lat_deg, home.lon_deg, home.alt_m) == pytest.approx((50.0 * i, 0, 0), abs=0.01)
+        assert hdg == 353 and "--wind=3,90" in v.sim_args
+        assert sum(a.startswith("--home") for a in v.sim_args) == 1
+
+
+def test_a_swarm_file_in_ardupilots_format_places_the_instances_it_names():
+    """Tools/autotest/swarminit.txt: INSTANCE=East,North,Up,Absolute heading; instances from 0."""
+    swarm = parse_swarm("#instance=East,North,Up(Offset in meters),Absolute Heading\n"
+                        "1=20,20,0,90\n2=40,0,5,45  # abreast\n")
+    assert swarm == {1: Offset(20, 20, 0, 90), 2: Offset(40, 0, 5, 45)}
+    vs = plan(3, DEFAULT_GCS, HIL_PORT, "s", ["-L", "CMAC"], swarm=swarm)
+    first, heading0 = _home(vs[0])  # not in the file: on the offset line, i.e. the home itself
+    assert (first.lat_deg, first.lon_deg) == pytest.approx((-35.363261, 149.165230))
+    for v, (n, e, d, hdg) in zip(vs[1:], [(20, 20, 0, 90), (0, 40, -5, 45)]):
+        home, h = _home(v)
+        assert geodetic_to_ned(first, home.lat_deg, home.lon_deg, home.alt_m) == pytest.approx((n, e, d), abs=0.01)
+        assert h == hdg
+    with pytest.raises(ValueError, match="line 1"):
+        parse_swarm("1=20")
+
+
+def test_a_fleet_that_cannot_start_is_refused_before_anything_starts():
+    with pytest.raises(ValueError, match="1-255"):
+        plan(3, DEFAULT_GCS, HIL_PORT, "s", [], sysid_start=254)
+    # vehicle 1's UDP server would take vehicle 0's HIL port
+    with pytest.raises(ValueError, match="udp port 14560"):
+        plan(2, ["udpin:127.0.0.1:14550"], HIL_PORT, "s", [])
+
+
+def test_simulator_options_split_from_the_home_and_seed_a_fleet_lays_out():
+    assert split_sim_args(["--home", "-35.36,149.16,584", "--seed=4", "--wind", "5,270"]) == (
+        "-35.36,149.16,584", 4, ["--wind", "5,270"])
+
+
+def test_autopilot_sysid_option_sets_and_keeps_sysid_thismav(tmp_path):
+    path = tmp_path / "params.parm"
+    path.write_text("WP_RADIUS 42\n")
+    _set_sysid(path, 7)
+    params, _ = load_params(path)
+    assert (params["SYSID_THISMAV"], params["WP_RADIUS"]) == (7, 42)
+
+
+# --- end to end ---------------------------------------------------------------------------------
+
+def _next(m, kind, sysid, timeout, cond=lambda msg: True):
+    """The next `kind` from system `sysid`'s autopilot on a raw mavutil link (None on timeout)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        msg = m.recv_match(type=kind, blocking=True, timeout=0.2)
+        if msg is not None and msg.get_srcSystem() == sysid and msg.get_srcComponent() == 1 and cond(msg):
+            return msg
+    return None
+
+
+@pytest.mark.slow
+def test_one_udp_port_sees_three_vehicles_and_talks_to_one_of_them(tmp_path):
+    udp = free_port()
+    vs = plan(3, [f"udpout:127.0.0.1:{udp}"], free_port(), str(tmp_path), [])
+    fleet = Fleet(vs, "1", quiet=True)  # no listening link: the test itself waits for the vehicles
+    try:
+        assert len(fleet.processes) == 6
+        c = Client(f"udpin:127.0.0.1:{udp}", sysid=2, connect_timeout=START_S)
+        assert c.target == (2, 1)
+        m = c.m  # the one link: every vehicle's telemetry arrives here
+        modes, lons = {}, {}
+        deadline = time.monotonic() + START_S
+        while len(lons) < 3 and time.monotonic() < deadline:
+            msg = m.recv_match(type=["HEARTBEAT", "GLOBAL_POSITION_INT"], blocking=True, timeout=0.5)
+            if msg is None or msg.get_srcComponent() != 1:
+                continue
+            if msg.get_type() == "HEARTBEAT":
+                modes[msg.get_srcSystem()] = msg.custom_mode
+            elif msg.get_srcSystem() in modes:
+                lons[msg.get_srcSystem()] = msg.lon
+        assert sorted(modes) == [1, 2, 3] and sorted(lons) == [1, 2, 3], (modes, lons)
+        assert lons[1] < lons[2] < lons[3]  # each at its own home, abreast eastwards
+        before = modes[2]
+        assert before != M.FBWA
+
+        assert c.set_mode(M.FBWA) == mav.MAV_RESULT_ACCEPTED
+        assert c.set_param("WP_RADIUS", 77) == 77
+        assert c.last_heartbeat.get_srcSystem() == 2 and c.last_heartbeat.custom_mode == M.FBWA
+        for other in (1, 3):
+            hb = _next(m, "HEARTBEAT", other, 10)
+            assert hb is not None and hb.custom_mode == modes[other] != M.FBWA
+            for _ in range(3):
+                m.mav.param_request_read_send(other, 1, b"WP_RADIUS", -1)
+                pv = _next(m, "PARAM_VALUE", other, 3, lambda p: p.param_id == "WP_RADIUS")
+                if pv is not None:
+                    break
+            assert pv is not None and pv.param_value == 20.0
+        c.close()
+    finally:
+        fleet.stop()
+    assert [p.returncode for p in fleet.processes] == [0] * 6  # each stopped itself on SIGTERM
+    # each vehicle kept its own state: its id, and vehicle 2 its new radius
+    stored = [load_params(tmp_path / f"vehicle-{i}" / "params.parm")[0] for i in (1, 2, 3)]
+    assert [p["SYSID_THISMAV"] for p in stored] == [1, 2, 3]
+    assert [p["WP_RADIUS"] for p in stored] == [20, 77, 20]
+
+
+def _running(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_up_count_serves_the_fleet_to_client_commands_and_leaves_nothing_when_killed(tmp_path, uav_gcs):
+    """`uav-gcs up --count 2` as a user runs it: `uav-gcs param set --sysid 2` on the shared port
+    reaches vehicle 2 only, and a SIGKILL of `up` (no chance to clean up) stops all four children."""
+    udp = free_port()
+    p = subprocess.Popen([sys.executable, "-m", "gcs_tools", "up", "--count", "2", "--hil-port", str(free_port()),
+                          "--gcs", f"udpout:127.0.0.1:{udp}", "--state-dir", str(tmp_path)],
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    pids = []
+    try:
+        for line in p.stdout:
+            pids += [int(x) for x in re.findall(r"(\d+) \((?:sim|autopilot)\)", line)]
+            if "Ctrl-C stops them all" in line:
+                break
+        assert len(pids) == 4 and p.poll() is None, pids
+        m = mavutil.mavlink_connection(f"udpin:127.0.0.1:{udp}", source_system=255)
+        try:
+            for sysid in (1, 2):
+                assert _next(m, "HEARTBEAT", sysid, START_S) is not None, f"no vehicle {sysid}"
+        finally:
+            m.close()
+        r = uav_gcs("param", "set", "WP_RADIUS", "33", "--connect", f"udpin:127.0.0.1:{udp}", "--sysid", "2")
+        assert r.returncode == 0, r.stdout + r.stderr
+        p.kill()
+        p.wait(5)
+        deadline = time.monotonic() + 15  # they notice within 0.5 s; the margin is for a loaded machine
+        while time.monotonic() < deadline and any(_running(k) for k in pids):
+            time.sleep(0.1)
+        assert [k for k in pids if _running(k)] == []
+    finally:
+        for pid in pids:
+            if _running(pid):
+                os.kill(pid, signal.SIGKILL)
+        if p.poll() is None:
+            p.kill()
+        p.wait(5)
+    assert [load_params(tmp_path / f"vehicle-{i}" / "params.parm")[0]["WP_RADIUS"] for i in (1, 2)] == [20, 33]
