@@ -1,5 +1,6 @@
 # uav-sitl: the simulator and the autopilot in one image, serving ground stations on
-# UDP 14550 (udpin) and TCP 5760.
+# UDP 14550 (udpin) and TCP 5760. UAV_COUNT=N starts N vehicles (system ids 1..N, state in
+# /data/vehicle-ID): vehicle i serves TCP 5760+10*i and UDP 14550+10*i, as SITL's instances.
 FROM debian:bookworm-slim
 
 RUN apt-get update \
@@ -30,7 +31,11 @@ USER uav
 ENV PATH=/opt/venv/bin:$PATH \
     UAV_SPEEDUP=1 \
     UAV_GCS="tcpin:0.0.0.0:5760 udpin:0.0.0.0:14550" \
-    UAV_SIM_ARGS=""
+    UAV_SIM_ARGS="" \
+    UAV_COUNT=1 \
+    UAV_HIL_PORT=9002
+# Vehicle 0's ports; vehicle i's are 10*i above (publish e.g. -p 5760-5790:5760-5790 for four).
+# The HIL links stay on loopback, on 9002+10*i (SITL's simulator ports): clear of 14550+10*i.
 EXPOSE 14550/udp 5760/tcp
 VOLUME /data
 
@@ -40,4 +45,4 @@ HEALTHCHECK --interval=10s --timeout=5s --start-period=10s --retries=3 \
   CMD python3 -c "import socket,sys; s=socket.create_connection(('127.0.0.1',5760),2); s.settimeout(3); sys.exit(0 if s.recv(1) else 1)"
 
 STOPSIGNAL SIGTERM
-ENTRYPOINT ["sh", "-c", "exec uav-gcs up --speedup \"$UAV_SPEEDUP\" --state-dir /data $(for u in $UAV_GCS; do printf -- '--gcs %s ' \"$u\"; done) -- $UAV_SIM_ARGS \"$@\"", "--"]
+ENTRYPOINT ["sh", "-c", "exec uav-gcs up --count \"$UAV_COUNT\" --hil-port \"$UAV_HIL_PORT\" --speedup \"$UAV_SPEEDUP\" --state-dir /data $(for u in $UAV_GCS; do printf -- '--gcs %s ' \"$u\"; done) -- $UAV_SIM_ARGS \"$@\"", "--"]

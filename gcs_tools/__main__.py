@@ -492,10 +492,13 @@ def plot(args) -> int:
 
 
 @subcommand("watch", "live view: mode, position, altitude, airspeed, battery, waypoint",
-            *CONNECT, arg("--once", action="store_true", help="print one view and exit"))
+            *CONNECT, arg("--once", action="store_true", help="print one view and exit"),
+            arg("--all", action="store_true", help="every vehicle on the link, a line each (a fleet)"))
 @_reported
 def watch(args) -> int:
     from . import logs
+    if args.all:
+        return logs.watch_fleet(args.connect, args.once, args.key)
     return logs.watch(args.connect, args.once, args.key, args.sysid)
 
 

@@ -262,6 +262,56 @@ def watch(connect: str, once: bool = False, signing_key: bytes | None = None, sy
         return 0
 
 
+FLEET_TYPES = ("HEARTBEAT", "GLOBAL_POSITION_INT", "VFR_HUD", "BATTERY_STATUS", "MISSION_CURRENT")
+
+
+def fleet_line(sysid: int, state: dict) -> str:
+    """One vehicle's line of `uav-gcs watch --all`, from its newest messages by type."""
+    hb, p, hud = state.get("HEARTBEAT"), state.get("GLOBAL_POSITION_INT"), state.get("VFR_HUD")
+    b, mc = state.get("BATTERY_STATUS"), state.get("MISSION_CURRENT")
+    mode = M.mode_name(hb.custom_mode) if hb else "-"
+    armed = "ARMED" if hb and hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED else "disarmed"
+    where = f"{p.lat / 1e7:.6f} {p.lon / 1e7:.6f} alt {p.relative_alt / 1000:6.1f} m" if p else "position -"
+    return (f"sysid {sysid:<3} {mode:<9} {armed:<8} {where}  airspeed "
+            + (f"{hud.airspeed:5.1f} m/s" if hud else "-")
+            + (f"  battery {b.battery_remaining:3d} %" if b else "  battery -")
+            + f"  waypoint {mc.seq if mc else '-'}")
+
+
+def watch_fleet(connect: str, once: bool = False, signing_key: bytes | None = None) -> int:
+    """`uav-gcs watch --all`: every autopilot heard on the link, a line each by system id (a fleet
+    on one UDP port). Our heartbeat goes out once a second, as a ground station's."""
+    m = mavutil.mavlink_connection(connect, source_system=255, source_component=mavlink.MAV_COMP_ID_MISSIONPLANNER)
+    if signing_key is not None:
+        m.setup_signing(signing_key, sign_outgoing=True)
+    vehicles: dict[int, dict] = {}
+    start = last = beat = time.monotonic()
+    try:
+        while True:
+            now = time.monotonic()
+            if now >= beat:
+                m.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+                beat = now + 1.0
+            msg = m.recv_match(type=list(FLEET_TYPES), blocking=True, timeout=0.2)
+            if msg is not None and msg.get_srcComponent() == mavlink.MAV_COMP_ID_AUTOPILOT1:
+                vehicles.setdefault(msg.get_srcSystem(), {})[msg.get_type()] = msg
+            if time.monotonic() - last < (3.0 if once else 0.5):  # --once: three heartbeats of each first
+                continue
+            last = time.monotonic()
+            if sys.stdout.isatty():
+                print("\x1b[H\x1b[2J", end="")
+            lines = [fleet_line(k, vehicles[k]) for k in sorted(vehicles)]
+            print("\n".join(lines) or f"no vehicle heard on {connect} for {last - start:.0f} s", flush=True)
+            if once and vehicles:
+                return 0
+            if once and last - start > 10.0:
+                return 1
+    except KeyboardInterrupt:
+        return 0
+    finally:
+        m.close()
+
+
 # --- the vehicle's onboard logs -----------------------------------------------------------------
 
 def onboard_list(c: Client, as_json: bool = False) -> int:

@@ -142,7 +142,8 @@ def plan(count: int, gcs: list[str], hil_port: int, state_dir: str, sim_args: li
         # another seed each: the same one would give every vehicle the same sensor noise and gusts
         args = [f"--home={home}", f"--seed={seed + i}", *rest]
         directory = state_dir if count == 1 else str(Path(state_dir) / f"vehicle-{start + i}")
-        vehicles.append(Vehicle(i, start + i, hil_port + PORT_STEP * i, [shifted(u, i) for u in gcs],
+        sysid = sysid_start if count == 1 else start + i  # one vehicle keeps its stored id unless told
+        vehicles.append(Vehicle(i, sysid, hil_port + PORT_STEP * i, [shifted(u, i) for u in gcs],
                                 directory, args, home))
     check_ports(vehicles)
     return vehicles

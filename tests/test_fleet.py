@@ -111,7 +111,7 @@ def _next(m, kind, sysid, timeout, cond=lambda msg: True):
 
 
 @pytest.mark.slow
-def test_one_udp_port_sees_three_vehicles_and_talks_to_one_of_them(tmp_path):
+def test_one_udp_port_sees_three_vehicles_and_talks_to_one_of_them(tmp_path, uav_gcs):
     udp = free_port()
     vs = plan(3, [f"udpout:127.0.0.1:{udp}"], free_port(), str(tmp_path), [])
     fleet = Fleet(vs, "1", quiet=True)  # no listening link: the test itself waits for the vehicles
@@ -148,6 +148,11 @@ def test_one_udp_port_sees_three_vehicles_and_talks_to_one_of_them(tmp_path):
                     break
             assert pv is not None and pv.param_value == 20.0
         c.close()
+        # the fleet view a user watches on that port: a line per vehicle, vehicle 2 in its new mode
+        r = uav_gcs("watch", "--all", "--once", "--connect", f"udpin:127.0.0.1:{udp}")
+        assert r.returncode == 0, r.stdout + r.stderr
+        lines = {int(line.split()[1]): line.split()[2] for line in r.stdout.splitlines() if line.startswith("sysid")}
+        assert lines == {1: M.mode_name(modes[1]), 2: "FBWA", 3: M.mode_name(modes[3])}, r.stdout
     finally:
         fleet.stop()
     assert [p.returncode for p in fleet.processes] == [0] * 6  # each stopped itself on SIGTERM
