@@ -216,9 +216,13 @@ def fly(args) -> int:
     else:
         for k in ("completed", "crashed", "landed", "waypoints_reached", "waypoints_total", "xtrack_rms_m",
                   "xtrack_max_m", "alt_err_rms_m", "airspeed_err_rms_mps", "sim_time_s", "wall_time_s",
-                  "battery_used_mAh", "battery_remaining_pct", "end_reason", "geotag_count"):
+                  "battery_used_mAh", "battery_remaining_pct", "end_reason", "geotag_count", "capture_worst_m",
+                  "legs_uncaptured", "xtrack_mid_rms_m", "overshoot_worst_m"):
             v = result[k]
             print(f"{k:<24} {v:.2f}" if isinstance(v, float) else f"{k:<24} {v}")
+        if report.legs:
+            from .legs import Leg, table
+            print("\nper waypoint leg, from the flown track:\n" + table([Leg(**d) for d in report.legs]))
         for f in result.get("check_failures", []):
             print(f"CHECK FAILED: {f}")
     ok = report.completed if "completed" not in doc.get("expect", {}) else True
@@ -510,13 +514,15 @@ def regress(args) -> int:
     if args.json:
         print(json.dumps(rows, indent=2))
     else:
-        print("| mission | result | completed | landed | waypoints | xtrack RMS / max m | alt err RMS m | "
-              "sim s | wall s | battery left % |")
-        print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+        print("| mission | result | completed | landed | waypoints | xtrack RMS / max m | legs: worst capture m | "
+              "legs: mean mid-80 % RMS m | legs: worst overshoot m | alt err RMS m | sim s | wall s | battery left % |")
+        print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
         f = lambda v, d=1: "-" if v is None else f"{v:.{d}f}"  # noqa: E731
         for r in rows:
+            never = f" ({r['legs_uncaptured']}/{len(r['legs'])} never)" if r["legs_uncaptured"] else ""
             print(f"| {r['mission']} | {'pass' if r['passed'] else 'FAIL'} | {r['completed']} | {r['landed']} | "
                   f"{r['waypoints_reached']}/{r['waypoints_total']} | {f(r['xtrack_rms_m'])} / {f(r['xtrack_max_m'])} | "
+                  f"{f(r['capture_worst_m'], 0)}{never} | {f(r['xtrack_mid_rms_m'])} | {f(r['overshoot_worst_m'])} | "
                   f"{f(r['alt_err_rms_m'])} | {f(r['sim_time_s'], 0)} | {f(r['wall_time_s'])} | "
                   f"{f(r['battery_remaining_pct'], 0)} |")
     return 1 if failed else 0

@@ -21,6 +21,7 @@ from autopilot.navigator import SKIPPED_NAV
 from autopilot.vehicle import LANDED_TEXT, failsafe_kind
 from uavmath.geodesy import Home, geodetic_to_ned
 
+from . import legs as legs_mod
 from . import missionfile
 from .client import Client, ClientError
 from harness.stack import Stack, free_port
@@ -45,6 +46,12 @@ class Report:
     reached_sequence: list[int] = field(default_factory=list)
     xtrack_rms_m: float = math.nan
     xtrack_max_m: float = math.nan
+    # per waypoint leg from the flown track (gcs_tools/legs.py), and the three figures over them
+    legs: list[dict] = field(default_factory=list)
+    capture_worst_m: float | None = None
+    legs_uncaptured: int = 0
+    xtrack_mid_rms_m: float | None = None
+    overshoot_worst_m: float | None = None
     alt_err_rms_m: float = math.nan
     airspeed_err_rms_mps: float = math.nan
     sim_time_s: float = 0.0
@@ -59,7 +66,8 @@ class Report:
     # one per CAMERA_FEEDBACK received: {img_idx, t_s (the vehicle's time_usec, s), lat, lon, alt (m AMSL)}
     geotags: list[dict] = field(default_factory=list)
     geotag_count: int = 0
-    track: list[tuple[float, float, float, float]] = field(default_factory=list, repr=False)  # t, n, e, alt
+    # t, n, e, alt above home, the mission item being flown (None: not armed yet, or not known)
+    track: list[tuple[float, float, float, float, int | None]] = field(default_factory=list, repr=False)
 
     def as_dict(self) -> dict:
         d = asdict(self)
@@ -80,9 +88,11 @@ def load_expectations(path: str | Path) -> dict:
     for name, value in doc.get("params", {}).items():
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ValueError(f"{path}: [params] {name} = {value!r} is not a number")
-    for key in doc.get("expect", {}):
+    for key, value in doc.get("expect", {}).items():
         if key not in EXPECT_KEYS:
             raise ValueError(f"{path}: [expect] {key!r} is not an expectation (known: {', '.join(EXPECT_KEYS)})")
+        if key in (*_AT_MOST, *_AT_LEAST, CAPTURE_KEY) and (isinstance(value, bool) or not isinstance(value, (int, float))):
+            raise ValueError(f"{path}: [expect] {key} = {value!r} is not a number")
     for key in doc.get("conditions", {}):
         if key not in CONDITION_KEYS:
             raise ValueError(f"{path}: [conditions] {key!r} is not a condition (known: {', '.join(CONDITION_KEYS)})")
@@ -196,6 +206,7 @@ class _Follower:
         self.armed_seen = armed  # (the HEARTBEAT showing the arming may have come with the arm's ACK)
         self.current: int | None = 0
         self.item_cmd = {it.seq: it.command for it in plan.mission}
+        self.nav_pos = nav_positions(plan, home)
         self.rtl_item: int | None = None     # the NAV_RETURN_TO_LAUNCH item the mission reached
         self.handed_over: int | None = None  # ... and RTL mode took over from it
         self.xt: list[float] = []
@@ -267,7 +278,7 @@ class _Follower:
         r.sim_time_s = t - self.t0_sim
         n, e, _ = geodetic_to_ned(self.home, msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0)
         self.last_pos = (n, e)
-        r.track.append((t, n, e, msg.relative_alt / 1000.0))
+        r.track.append((t, n, e, msg.relative_alt / 1000.0, self.current if self.armed_seen else None))
         if self.progress is not None and time.monotonic() - self.last_print > 1.0:
             self.last_print = time.monotonic()
             self.progress(f"t={r.sim_time_s:6.0f} s  item {self.current!s:>4}  reached {len(set(r.reached_sequence))}/"
@@ -291,6 +302,24 @@ class _Follower:
             r.airspeed_err_rms_mps = _rms(self.se)
         if r.landed and self.last_pos is not None:
             r.landed_distance_from_home_m = math.hypot(*self.last_pos)
+        waypoints = {s for s, cmd in self.item_cmd.items() if cmd == mavlink.MAV_CMD_NAV_WAYPOINT}
+        legs = legs_mod.legs_flown(r.track, self.nav_pos, waypoints)
+        r.legs = [leg.as_dict() for leg in legs]
+        summary = legs_mod.summarise(legs)
+        r.capture_worst_m, r.legs_uncaptured = summary.capture_worst_m, summary.legs_uncaptured
+        r.xtrack_mid_rms_m, r.overshoot_worst_m = summary.xtrack_mid_rms_m, summary.overshoot_worst_m
+
+
+def nav_positions(plan, home: Home) -> dict[int, tuple[float, float] | None]:
+    """Each flown NAV item's (north, east) from home, None for one whose next leg does not start
+    at its position: a NAV_TAKEOFF (the leg after it starts where the climb ended, ArduPlane's
+    prev_WP_loc = current_loc) or an item at 0, 0."""
+    out: dict[int, tuple[float, float] | None] = {}
+    for it in plan.mission[1:]:
+        if it.command in FLOWN_NAV:
+            located = not (it.lat_deg == 0 and it.lon_deg == 0) and it.command != mavlink.MAV_CMD_NAV_TAKEOFF
+            out[it.seq] = geodetic_to_ned(home, it.lat_deg, it.lon_deg, home.alt_m)[:2] if located else None
+    return out
 
 
 def _rms(values: list[float]) -> float:
@@ -349,10 +378,14 @@ class Outcome:
 
 _AT_MOST = {"xtrack_max_m": "xtrack_max_m", "xtrack_rms_m": "xtrack_rms_m", "alt_err_rms_m": "alt_err_rms_m",
             "sim_time_max_s": "sim_time_s", "battery_remaining_max_pct": "battery_remaining_pct",
-            "landed_within_m_of_home": "landed_distance_from_home_m"}
+            "landed_within_m_of_home": "landed_distance_from_home_m",
+            # per-leg figures (gcs_tools/legs.py): the mean of the legs' middle-80 % RMS, the worst overshoot
+            "xtrack_mid_rms_m_max": "xtrack_mid_rms_m", "overshoot_m_max": "overshoot_worst_m"}
 _AT_LEAST = {"battery_remaining_min_pct": "battery_remaining_pct"}
 _EQUAL = ("completed", "landed", "crashed")
-EXPECT_KEYS = (*_EQUAL, "waypoints", "reached_sequence", *_AT_MOST, *_AT_LEAST, "statustext")
+# every waypoint leg captured, the latest capture within this many metres of the leg's start
+CAPTURE_KEY = "capture_m_max"
+EXPECT_KEYS = (*_EQUAL, "waypoints", "reached_sequence", *_AT_MOST, *_AT_LEAST, CAPTURE_KEY, "statustext")
 
 
 def _fig(v) -> str:
@@ -383,6 +416,12 @@ def evaluate(report: Report, expect_doc: dict) -> list[Outcome]:
             v = d[_AT_MOST[key]]
             ok = v is not None and v <= want
             out.append(Outcome(key, ok, f"{_AT_MOST[key]} = {_fig(v)} {'within' if ok else 'exceeds'} {want}"))
+        elif key == CAPTURE_KEY:
+            v, never = report.capture_worst_m, report.legs_uncaptured
+            ok = v is not None and never == 0 and v <= want
+            text = (f"{never} of {len(report.legs)} legs never captured (within {legs_mod.CAPTURE_BAND_M:g} m)"
+                    if never or v is None else f"capture_worst_m = {_fig(v)} {'within' if ok else 'exceeds'} {want}")
+            out.append(Outcome(key, ok, text))
         elif key in _AT_LEAST:
             v = d[_AT_LEAST[key]]
             ok = v is not None and v >= want
