@@ -66,8 +66,9 @@ class Report:
     # one per CAMERA_FEEDBACK received: {img_idx, t_s (the vehicle's time_usec, s), lat, lon, alt (m AMSL)}
     geotags: list[dict] = field(default_factory=list)
     geotag_count: int = 0
-    # t, n, e, alt above home, the mission item being flown (None: not armed yet, or not known)
-    track: list[tuple[float, float, float, float, int | None]] = field(default_factory=list, repr=False)
+    # t, n, e, alt above home, the last NAV_CONTROLLER_OUTPUT xtrack_error (None: none yet), the
+    # mission item being flown (None: not armed yet, or not known): gcs_tools/legs.py reads them
+    track: list[tuple[float, float, float, float, float | None, int | None]] = field(default_factory=list, repr=False)
 
     def as_dict(self) -> dict:
         d = asdict(self)
@@ -213,6 +214,7 @@ class _Follower:
         self.ae: list[float] = []
         self.se: list[float] = []
         self.last_pos = None
+        self.path_xt: float | None = None
         self.t0_sim = None
         self.last_print = 0.0
         self.done = ""
@@ -262,6 +264,7 @@ class _Follower:
         self.current = msg.seq
 
     def on_NAV_CONTROLLER_OUTPUT(self, msg) -> None:
+        self.path_xt = msg.xtrack_error
         if self.item_cmd.get(self.current) == mavlink.MAV_CMD_NAV_WAYPOINT and self.armed_seen:
             self.xt.append(abs(msg.xtrack_error))
             self.ae.append(msg.alt_error)
@@ -278,7 +281,7 @@ class _Follower:
         r.sim_time_s = t - self.t0_sim
         n, e, _ = geodetic_to_ned(self.home, msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0)
         self.last_pos = (n, e)
-        r.track.append((t, n, e, msg.relative_alt / 1000.0, self.current if self.armed_seen else None))
+        r.track.append((t, n, e, msg.relative_alt / 1000.0, self.path_xt, self.current if self.armed_seen else None))
         if self.progress is not None and time.monotonic() - self.last_print > 1.0:
             self.last_print = time.monotonic()
             self.progress(f"t={r.sim_time_s:6.0f} s  item {self.current!s:>4}  reached {len(set(r.reached_sequence))}/"

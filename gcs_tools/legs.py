@@ -18,6 +18,9 @@ Definitions (s: distance along the leg from its start waypoint; x: cross-track, 
   (CAPTURE_HOLD), so a crossing of the line as that turn begins is not taken for a capture. With a fillet the aircraft joins the leg
   at the fillet's exit, so a perfect 90-degree fillet turn captures at one turn radius.
 - mid_rms_m, mid_max_m: |x| over 0.1 L <= s <= 0.9 L (the turns at either end left out).
+- mid_path_rms_m: over the same samples, the autopilot's own cross-track (NAV_CONTROLLER_OUTPUT)
+  against the path it was following (line, fillet arc or Dubins arc): mid_rms_m well above it
+  means the planned path itself left the leg (the turn geometry), not the follower.
 - overshoot_m: the largest x to the outside of the turn onto the leg, over the leg's first half
   (the second half belongs to the next turn); 0 when the aircraft never crossed to the outside,
   None when there was no turn (under TURN_MIN_DEG).
@@ -44,6 +47,7 @@ class Leg:
     capture_m: float | None
     mid_rms_m: float | None
     mid_max_m: float | None
+    mid_path_rms_m: float | None
     overshoot_m: float | None
     samples: int
 
@@ -53,17 +57,20 @@ class Leg:
 
 def legs_flown(track, items: dict[int, tuple[float, float] | None], waypoints: set[int],
                band_m: float = CAPTURE_BAND_M) -> list[Leg]:
-    """`track`: (t, n, e, ..., seq) samples in time order, seq the current item or None (unknown:
-    skipped). `items`: each NAV item's (n, e), None for one without a position; other seqs (DO
+    """`track`: (t, n, e, alt, path_xtrack, seq) samples in time order, seq the current item or
+    None (unknown: skipped), path_xtrack the autopilot's NAV_CONTROLLER_OUTPUT one (None: none). `items`: each NAV item's (n, e), None for one without a position; other seqs (DO
     items) are skipped. `waypoints`: the seqs that are NAV_WAYPOINTs (the legs measured)."""
     runs: list[tuple[int, list[tuple[float, float]]]] = []
+    path_xt: list[list[float | None]] = []
     for sample in track:
         seq = sample[-1]
         if seq not in items:
             continue
         if not runs or runs[-1][0] != seq:
             runs.append((seq, []))
+            path_xt.append([])
         runs[-1][1].append((sample[1], sample[2]))
+        path_xt[-1].append(sample[4])
     out = []
     for k, (seq, pts) in enumerate(runs):
         if seq not in waypoints or items.get(seq) is None:
@@ -74,7 +81,7 @@ def legs_flown(track, items: dict[int, tuple[float, float] | None], waypoints: s
         origin = origin or pts[0]
         incoming = _incoming(runs, k, items, pts)
         outgoing = next((items[s] for s, _ in runs[k + 1:] if items.get(s) is not None and s != seq), None)
-        out.append(measure_leg(pts, origin, items[seq], incoming, outgoing, band_m, from_seq, seq))
+        out.append(measure_leg(pts, origin, items[seq], incoming, outgoing, band_m, from_seq, seq, path_xt[k]))
     return out
 
 
@@ -99,14 +106,15 @@ def _turn(a: tuple[float, float] | None, b: tuple[float, float]) -> float | None
 
 
 def measure_leg(pts, origin, target, incoming=None, outgoing=None, band_m: float = CAPTURE_BAND_M,
-                from_seq: int | None = None, to_seq: int = 0) -> Leg:
+                from_seq: int | None = None, to_seq: int = 0, path_xt=None) -> Leg:
     """One leg's figures from its samples `pts` [(n, e), ...] (see the module's definitions).
-    `incoming`: the direction flown into the leg; `outgoing`: the next position flown to."""
+    `incoming`: the direction flown into the leg; `outgoing`: the next position flown to;
+    `path_xt`: the autopilot's own cross-track at each sample (None: not known)."""
     an, ae = origin
     dn, de = target[0] - an, target[1] - ae
     length = math.hypot(dn, de)
     if length < 1e-6:
-        return Leg(from_seq, to_seq, 0.0, None, None, None, None, None, len(pts))
+        return Leg(from_seq, to_seq, 0.0, None, None, None, None, None, None, len(pts))
     un, ue = dn / length, de / length
     s = [(n - an) * un + (e - ae) * ue for n, e in pts]
     x = [(e - ae) * un - (n - an) * ue for n, e in pts]   # + right of the direction flown
@@ -124,14 +132,20 @@ def measure_leg(pts, origin, target, incoming=None, outgoing=None, band_m: float
     held = end > first_in and s[end - 1] - s[first_in] >= CAPTURE_HOLD * length
     capture = max(0.0, s[first_in]) if held else None
 
-    mid = [abs(x[i]) for i in range(len(pts)) if MID_FROM * length <= s[i] <= MID_TO * length]
-    mid_rms = math.sqrt(sum(v * v for v in mid) / len(mid)) if mid else None
+    middle = [i for i in range(len(pts)) if MID_FROM * length <= s[i] <= MID_TO * length]
+    mid = [abs(x[i]) for i in middle]
+    path = [path_xt[i] for i in middle if path_xt is not None and path_xt[i] is not None]
 
     overshoot = None
     if turn is not None and abs(turn) >= TURN_MIN_DEG:
         outside = -math.copysign(1.0, turn)   # a right turn overshoots to the left of the new leg
         overshoot = max([0.0] + [x[i] * outside for i in range(len(pts)) if s[i] <= 0.5 * length])
-    return Leg(from_seq, to_seq, length, turn, capture, mid_rms, max(mid) if mid else None, overshoot, len(pts))
+    return Leg(from_seq, to_seq, length, turn, capture, _rms(mid), max(mid) if mid else None, _rms(path), overshoot,
+               len(pts))
+
+
+def _rms(values) -> float | None:
+    return math.sqrt(sum(v * v for v in values) / len(values)) if values else None
 
 
 @dataclass(frozen=True)
@@ -155,11 +169,12 @@ def table(legs: list[Leg], band_m: float = CAPTURE_BAND_M) -> str:
     """The per-leg table `uav-gcs fly` prints."""
     f = lambda v, d=1: "-" if v is None else f"{v:.{d}f}"  # noqa: E731
     rows = [f"{'leg':>9} {'length m':>9} {'turn deg':>9} {'capture m':>10} {'mid RMS m':>10} "
-            f"{'mid max m':>10} {'overshoot m':>12}"]
+            f"{'mid max m':>10} {'path RMS m':>11} {'overshoot m':>12}"]
     for leg in legs:
         name = f"{'' if leg.from_seq is None else leg.from_seq}>{leg.to_seq}"
         cap = "never" if leg.capture_m is None else f(leg.capture_m)
         rows.append(f"{name:>9} {f(leg.length_m, 0):>9} {f(leg.turn_deg, 0):>9} {cap:>10} {f(leg.mid_rms_m):>10} "
-                    f"{f(leg.mid_max_m):>10} {f(leg.overshoot_m):>12}")
-    rows.append(f"(capture: from the leg's start until within {band_m:g} m for good; mid: the leg's middle 80 %)")
+                    f"{f(leg.mid_max_m):>10} {f(leg.mid_path_rms_m):>11} {f(leg.overshoot_m):>12}")
+    rows.append(f"(capture: from the leg's start until within {band_m:g} m for good; mid: the leg's middle 80 %;\n"
+                " path RMS: the autopilot's own cross-track there, against the line or arc it was flying)")
     return "\n".join(rows)

@@ -65,17 +65,18 @@ def test_the_next_turn_beginning_late_in_the_leg_is_not_a_loss_of_capture():
 
 def test_legs_as_flown_from_mission_current_after_a_takeoff_and_a_jump():
     items = {1: None, 2: (0.0, 0.0), 3: (400.0, 0.0)}   # 1: NAV_TAKEOFF, 2 and 3 waypoints; 4: a DO_JUMP
-    track = [(0.0, -100.0, -10.0, 0.0, None)]           # before arming: no item
-    track += [(t, -100.0 + t, -10.0, 0.0, 1) for t in range(5)]            # the climb
-    track += [(t, -100.0 + t, -10.0 * (1 - t / 100), 0.0, 2) for t in range(5, 101)]
-    track += [(t, t - 100.0, 0.0, 0.0, 3) for t in range(101, 500)]
-    track += [(500.0, 400.0, 0.0, 0.0, 4)]              # the DO_JUMP shows for a moment
-    track += [(t, 400.0 - (t - 500), 0.0, 0.0, 2) for t in range(501, 900)]  # back to 2 ...
-    track += [(t, 0.0, 0.0, 0.0, 3) for t in range(900, 910)]                # ... and to 3 again
+    track = [(0.0, -100.0, -10.0, 0.0, None, None)]           # before arming: no item
+    track += [(t, -100.0 + t, -10.0, 0.0, None, 1) for t in range(5)]            # the climb
+    track += [(t, -100.0 + t, -10.0 * (1 - t / 100), 0.0, None, 2) for t in range(5, 101)]
+    track += [(t, t - 100.0, 0.0, 0.0, -1.5, 3) for t in range(101, 500)]
+    track += [(500.0, 400.0, 0.0, 0.0, None, 4)]              # the DO_JUMP shows for a moment
+    track += [(t, 400.0 - (t - 500), 0.0, 0.0, None, 2) for t in range(501, 900)]  # back to 2 ...
+    track += [(t, 0.0, 0.0, 0.0, None, 3) for t in range(900, 910)]                # ... and to 3 again
     legs = L.legs_flown(track, items, {2, 3})
     assert [(g.from_seq, g.to_seq) for g in legs] == [(None, 2), (2, 3), (3, 2), (2, 3)]
     assert legs[0].length_m == pytest.approx(math.hypot(95.0, 9.5))  # from where the climb ended
     assert legs[1].length_m == pytest.approx(400.0) and legs[1].capture_m == 1.0  # its first sample
+    assert legs[1].mid_path_rms_m == pytest.approx(1.5) and legs[0].mid_path_rms_m is None
     s = L.summarise(legs)
     assert s.legs_uncaptured == sum(g.capture_m is None for g in legs)
     assert "never" in L.table(legs) or s.legs_uncaptured == 0
