@@ -71,6 +71,9 @@ class MissionFile(pytest.File):
         return self._flight
 
 
+LEG_KEYS = ("capture_m_max", "xtrack_mid_rms_m_max", "overshoot_m_max")  # gcs_tools/legs.py's figures
+
+
 class ExpectationFailed(AssertionError):
     pass
 
@@ -83,6 +86,9 @@ class Expectation(pytest.Item):
         o = outcomes[self.name]
         self.user_properties.append(("measured", o.text))  # in --junitxml reports
         self.add_report_section("call", "measured", o.text)  # shown by -rP
+        if self.name in LEG_KEYS and report.legs:  # which legs made the figure
+            from gcs_tools.legs import Leg, table
+            self.add_report_section("call", "legs", table([Leg(**d) for d in report.legs]))
         if not o.passed:
             raise ExpectationFailed(f"{self.parent.path.name}: {o.text} (end: {report.end_reason}; "
                                     f"last STATUSTEXTs {report.statustext[-4:]})")
