@@ -5,15 +5,24 @@ HIL contract's SI types (uavlink.hil_types); the link's estimator (autopilot.est
 truth and the latest readings into the state the autopilot flies on: by default the truth itself,
 as ArduPilot SITL's AHRS_EKF_TYPE 10 and PX4's HIL-state mode do. Conversions from MAVLink's
 integers to SI happen here, once.
+
+The SIM_ parameters (uavlink/sim_params.py) are the simulator's: a value that differs from what the
+simulator was told goes to it as PARAM_SET (its component, SIM_COMPONENT) in the answer's datagram,
+before HIL_ACTUATOR_CONTROLS, so it acts from the next step; a new simulator (the first, or one after
+the link was lost) is told every value that is not its default. The simulator's PARAM_VALUE
+confirms ("SIM: NAME=VALUE", a STATUSTEXT and so the onboard log's MSG); unconfirmed, it is sent
+again after SIM_RESEND_S.
 """
 from __future__ import annotations
 
 import math
+import struct
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from uavlink.datagrams import pack_frame, parse_datagram
 from uavlink.hil_types import GpsFix, HilState, SensorReadings
+from uavlink.sim_params import SIM_COMPONENT, SIM_PARAMS
 
 from .estimation import Estimator, TruthEstimator
 from .vehicle import Actuators, Autopilot, Battery
@@ -26,6 +35,17 @@ EXCHANGE_US = 20_000  # a new simulator timeline starts this long after the old 
 _UNUSED_CONTROLS = (0.0,) * 11  # controls[5:16]
 _DISARMED_MODE = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
 _ARMED_MODE = _DISARMED_MODE | mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+SIM_RESEND_S = 0.5    # a SIM_ PARAM_SET not confirmed this long (autopilot time) is sent again
+GPS_TIMEOUT_S = 4.0   # no HIL_GPS this long: no GPS (AP_GPS's GPS_TIMEOUT_MS)
+_SIM_DEFAULTS = {p.name: float(p.default) for p in SIM_PARAMS}
+_PARAM_TYPE = {"INT8": mavlink.MAV_PARAM_TYPE_INT8, "INT16": mavlink.MAV_PARAM_TYPE_INT16,
+               "INT32": mavlink.MAV_PARAM_TYPE_INT32, "FLOAT": mavlink.MAV_PARAM_TYPE_REAL32}
+_SIM_TYPE = {p.name: _PARAM_TYPE[p.type] for p in SIM_PARAMS}
+
+
+def _f32(x: float) -> float:
+    """x as a float32 carries it (PARAM_SET's and PARAM_VALUE's value field)."""
+    return struct.unpack("<f", struct.pack("<f", x))[0]
 
 
 def _valid_position(lat_e7: int, lon_e7: int) -> bool:
@@ -54,6 +74,12 @@ class HilLink:
         self._timeline_open = False
         self.restarted = False   # the last state began a new simulator timeline
         self.restarts = 0
+        self._gps_rx_t = 0.0     # autopilot time of the last HIL_GPS
+        # SIM_ parameters: what the simulator has been told (a new one: its defaults), the
+        # parameter table's version then, and the sets awaiting its PARAM_VALUE: name -> (value, sent at)
+        self._sim_told = dict(_SIM_DEFAULTS)
+        self._sim_version: int | None = None
+        self.sim_pending: dict[str, tuple[float, float | None]] = {}
 
     def receive(self, data: bytes) -> bool:
         """Apply the frames in `data` (one datagram); True when a new state arrived (step)."""
@@ -78,12 +104,16 @@ class HilLink:
                 self.ap.say(msg.severity, "SIM: " + msg.text)
             elif kind == "HIL_SENSOR":
                 sensor_msg = msg
+            elif kind == "PARAM_VALUE":
+                self._sim_param_value(msg)
         # Decoded after the loop: the readings carry the fix of their own datagram, which the
         # simulator sends after HIL_SENSOR, and the estimate uses the readings of its own frame.
         if sensor_msg is not None:
             self._sensors(sensor_msg, fix_arrived)
         if state is None:
             return False
+        if self.last_gps is not None and not fix_arrived and self._t() - self._gps_rx_t > GPS_TIMEOUT_S:
+            self.last_gps = None  # the receiver went silent (SIM_GPS_DISABLE): no GPS
         self.ap.set_state_geodetic(state.time_s, *self.estimator.estimate(state, self.last_sensor))
         return True
 
@@ -96,6 +126,8 @@ class HilLink:
         again. Its first frame then continues the autopilot's clock one exchange later, so the
         flight logic, timers and telemetry never see time run backwards."""
         self._timeline_open = True
+        self._sim_told = dict(_SIM_DEFAULTS)  # ... that knows none of the SIM_ values set
+        self._sim_version = None
 
     def _state(self, m) -> HilState | None:
         """The frame's ground truth, or None for a bad, stale or repeated frame."""
@@ -149,6 +181,7 @@ class HilLink:
             self.bad_frames += 1
             return False
         self.gps_fixes += 1
+        self._gps_rx_t = self._t()
         self.last_gps = GpsFix((m.time_usec + self._offset_us) / 1e6, m.lat / 1e7, m.lon / 1e7, m.alt / 1000.0,
                                (m.vn / 100.0, m.ve / 100.0, m.vd / 100.0), m.eph / 100.0, m.epv / 100.0,
                                m.fix_type, m.satellites_visible)
@@ -159,5 +192,37 @@ class HilLink:
         msg.time_usec = self.last_time_usec or 0
         msg.controls = (act.servo1, act.servo2, 0.0, act.throttle, 1.0 if act.launch else 0.0) + _UNUSED_CONTROLS
         msg.mode = _ARMED_MODE if self.ap.armed else _DISARMED_MODE
-        self.last_answer = pack_frame(self.mav, msg)
+        sets = self._sim_param_sets()
+        self.last_answer = sets + pack_frame(self.mav, msg) if sets else pack_frame(self.mav, msg)
         return self.last_answer
+
+    def _sim_param_sets(self) -> bytes:
+        """PARAM_SET frames for the SIM_ values the simulator has not been told or not confirmed."""
+        params = self.ap.params
+        if params.version != self._sim_version:  # only when a parameter changed (or a new simulator)
+            self._sim_version = params.version
+            for name, told in self._sim_told.items():
+                v = params[name]
+                if v != told:
+                    self._sim_told[name] = v
+                    self.sim_pending[name] = (v, None)
+        if not self.sim_pending:
+            return b""
+        t, out = self._t(), []
+        for name, (v, sent) in self.sim_pending.items():
+            if sent is None or t - sent >= SIM_RESEND_S:
+                self.sim_pending[name] = (v, t)
+                out.append(pack_frame(self.mav, self.mav.param_set_encode(
+                    self.mav.srcSystem, SIM_COMPONENT, name.encode(), v, _SIM_TYPE[name])))
+        return b"".join(out)
+
+    def _sim_param_value(self, m) -> None:
+        """The simulator's PARAM_VALUE: the value it now holds, confirming a set."""
+        pending = self.sim_pending.get(m.param_id)
+        if pending is None:
+            return
+        del self.sim_pending[m.param_id]
+        if _f32(pending[0]) == _f32(m.param_value):
+            self.ap.say(mavlink.MAV_SEVERITY_INFO, f"SIM: {m.param_id}={m.param_value:g}")
+        else:
+            self.ap.say(mavlink.MAV_SEVERITY_WARNING, f"SIM: {m.param_id} refused, {m.param_value:g} kept")

@@ -11,6 +11,8 @@ import math
 from dataclasses import dataclass
 from enum import IntEnum
 
+from uavlink.sim_params import SIM_PARAMS
+
 from .control.mixer import SERVO_FUNCTIONS
 
 D2R = math.pi / 180.0
@@ -268,6 +270,10 @@ TABLE += tuple(
           for name, default, what in _STREAM_ROWS),
         _p(f"SR{n}_PARAMS", 10, 0, 50, "Hz", f"Link {n}: batches of PARAM_VALUE per second in a parameter "
            "list download (0: 10 per second, as ArduPilot never stops it)", INT16)))
+
+# The simulated world's SIM_ parameters, ArduPilot SITL's: declared once in the HIL contract
+# (uavlink/sim_params.py); the HIL link (autopilot/hil.py) relays a change to the simulator.
+TABLE += tuple(_p(p.name, p.default, p.min, p.max, p.units, p.description, ApType[p.type]) for p in SIM_PARAMS)
 
 # Names ArduPlane 4.5 changed, with the same meaning and units: a saved file that still has the old
 # name is read under the new one, as ArduPilot converts its stored parameters (PARAMETER_CONVERSION).

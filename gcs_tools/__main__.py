@@ -184,10 +184,13 @@ def bench(args) -> int:
             arg("--check", nargs="?", const="auto", help="expectations file (default: FILE's .expect.toml)"),
             arg("--param", action="append", default=[], metavar="NAME=VALUE",
                 help="set a vehicle parameter before the flight (repeatable; over the file's [params])"),
+            arg("--sim", action="append", default=[], metavar="NAME=VALUE",
+                help="set a SIM_ parameter of the simulated world before the flight, e.g. SIM_WIND_SPD=5 or "
+                     "WIND_SPD=5 (repeatable; over the file's [sim])"),
             JSON, arg("--plot", metavar="FILE.png"))
 def fly(args) -> int:
     from pathlib import Path
-    from .fly import check, expectations_for, fly as fly_mission, load_expectations, plot_report
+    from .fly import check, expectations_for, fly as fly_mission, load_expectations, plot_report, sim_name, vehicle_params
     from .missionfile import MissionFileError
     mission = Path(args.file)
     try:
@@ -201,13 +204,14 @@ def fly(args) -> int:
         wind = _wind(args.wind) if args.wind else cond.get("wind")
         seed = args.seed if args.seed is not None else cond.get("seed")
         progress = None if args.json else (lambda line: print(line, flush=True))
-        params = dict(doc.get("params", {}))
-        for setting in args.param:
-            name, sep, value = setting.partition("=")
-            try:
-                params[name.strip()] = float(value)
-            except ValueError:
-                raise ValueError(f"--param {setting!r}: expected NAME=VALUE with a number") from None
+        params = vehicle_params(doc)
+        for option, settings in (("--param", args.param), ("--sim", args.sim)):
+            for setting in settings:
+                name, sep, value = setting.partition("=")
+                try:
+                    params[sim_name(name) if option == "--sim" else name.strip()] = float(value)
+                except ValueError:
+                    raise ValueError(f"{option} {setting!r}: expected NAME=VALUE with a number") from None
         report = fly_mission(mission, args.speedup, wind, seed, args.connect, cond.get("max_sim_s", 1800.0),
                      progress=progress, signing_key=args.key, params=params)
     except (MissionFileError, ValueError, RuntimeError) as e:

@@ -74,12 +74,13 @@ def load_expectations(path: str | Path) -> dict:
     except (OSError, tomllib.TOMLDecodeError) as e:
         raise ValueError(f"{path}: cannot read expectations: {e}") from None
     for key in doc:
-        if key not in ("description", "conditions", "params", "expect"):
+        if key not in ("description", "conditions", "params", "sim", "expect"):
             raise ValueError(f"{path}: unknown table or key {key!r} "
-                             "(expected description, [conditions], [params], [expect])")
-    for name, value in doc.get("params", {}).items():
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ValueError(f"{path}: [params] {name} = {value!r} is not a number")
+                             "(expected description, [conditions], [params], [sim], [expect])")
+    for table in ("params", "sim"):
+        for name, value in doc.get(table, {}).items():
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f"{path}: [{table}] {name} = {value!r} is not a number")
     for key in doc.get("expect", {}):
         if key not in EXPECT_KEYS:
             raise ValueError(f"{path}: [expect] {key!r} is not an expectation (known: {', '.join(EXPECT_KEYS)})")
@@ -394,6 +395,18 @@ def evaluate(report: Report, expect_doc: dict) -> list[Outcome]:
     return out
 
 
+def sim_name(name: str) -> str:
+    """A SIM_ parameter's name as [sim] and --sim take it: SIM_WIND_SPD or WIND_SPD."""
+    name = name.strip().upper()
+    return name if name.startswith("SIM_") else "SIM_" + name
+
+
+def vehicle_params(doc: dict) -> dict[str, float]:
+    """What an expectations file sets on the vehicle before the flight: [params], then [sim] (the
+    simulated world's SIM_ parameters, which the vehicle relays to its simulator)."""
+    return {**doc.get("params", {}), **{sim_name(k): v for k, v in doc.get("sim", {}).items()}}
+
+
 def check(report: Report, expect_doc: dict) -> list[str]:
     """Failures of the report against the [expect] table (empty: it passed)."""
     return [o.text for o in evaluate(report, expect_doc) if not o.passed]
@@ -406,7 +419,7 @@ def fly_with_expectations(mission: Path, expect: Path | None = None, speedup: st
     doc = load_expectations(expect) if expect else {}
     cond = doc.get("conditions", {})
     report = fly(mission, speedup, wind=cond.get("wind"), seed=cond.get("seed"),
-                 max_sim_s=cond.get("max_sim_s", 1800.0), progress=progress, params=doc.get("params"))
+                 max_sim_s=cond.get("max_sim_s", 1800.0), progress=progress, params=vehicle_params(doc))
     return report, check(report, doc) if doc else []
 
 

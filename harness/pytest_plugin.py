@@ -59,12 +59,12 @@ class MissionFile(pytest.File):
     def flown(self):
         """The report of the one flight of this file (flown by the first item that asks)."""
         if not hasattr(self, "_flight"):
-            from gcs_tools.fly import evaluate, fly
+            from gcs_tools.fly import evaluate, fly, vehicle_params
             cond = self.doc.get("conditions", {})
             try:
                 report = fly(self.path, self.config.getoption("uav_speedup"), wind=cond.get("wind"),
                              seed=cond.get("seed"), max_sim_s=cond.get("max_sim_s", 1800.0),
-                             params=self.doc.get("params"))
+                             params=vehicle_params(self.doc))
                 self._flight = (report, {o.key: o for o in evaluate(report, self.doc)}, None)
             except Exception as e:  # the flight could not be flown: every item says why
                 self._flight = (None, {}, f"{type(e).__name__}: {e}")

@@ -22,12 +22,15 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from uavlink.datagrams import pack_frame, parse_datagram
 from uavlink.hil_types import SensorReadings
+from uavlink.sim_params import SIM_BY_NAME, SIM_COMPONENT, SIM_PARAMS
 from uavmath.atmosphere import RHO0
 from uavmath.constants import STANDARD_GRAVITY
 
 from .simulator import Simulator, Truth
 
-SIM_COMPONENT = mavlink.MAV_COMP_ID_USER1  # the simulator's component id on the HIL link
+_PARAM_TYPES = {"INT8": mavlink.MAV_PARAM_TYPE_INT8, "INT16": mavlink.MAV_PARAM_TYPE_INT16,
+                "INT32": mavlink.MAV_PARAM_TYPE_INT32, "FLOAT": mavlink.MAV_PARAM_TYPE_REAL32}
+_SIM_INDEX = {p.name: i for i, p in enumerate(SIM_PARAMS)}
 T_TO_GAUSS = 1e4
 MG = STANDARD_GRAVITY / 1000.0
 BATTERY_PERIOD_US = 200_000  # BATTERY_STATUS at 5 Hz of simulator time
@@ -56,6 +59,17 @@ class ActuatorCommand(NamedTuple):
             sim.hand_launch()
 
 
+class SimParamSet(NamedTuple):
+    """A PARAM_SET of a SIM_ parameter from the autopilot: applied (sitl/faults.py) and answered
+    with PARAM_VALUE, the value now held, in the link's next frame."""
+    name: str
+    value: float
+    link: "SimLink"
+
+    def apply(self, sim: "Simulator") -> None:
+        self.link.answers.append((self.name, sim.set_sim_param(self.name, self.value)))
+
+
 class SimLink:
     def __init__(self, system_id: int = 1) -> None:
         self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=SIM_COMPONENT)
@@ -64,6 +78,7 @@ class SimLink:
         self.received = 0
         self._crash_reported = False
         self._next_battery_us: int | None = None  # when BATTERY_STATUS is next due
+        self.answers: list[tuple[str, float]] = []  # SIM_ values set, to confirm (PARAM_VALUE)
         # The two frames of every exchange are refilled message objects: building a pymavlink
         # message costs about a third of packing it, and these go out 50 times a second.
         self._state_msg = mavlink.MAVLink_hil_state_quaternion_message(0, [1.0, 0.0, 0.0, 0.0], *[0] * 14)
@@ -112,19 +127,31 @@ class SimLink:
                 int(round(g.alt_m * 1000)), int(g.eph_m * 100), int(g.epv_m * 100),
                 int(math.hypot(gvn, gve) * 100), _i16(gvn * 100), _i16(gve * 100), _i16(gvd * 100),
                 int(cog * 100) % 36000, g.satellites)))
+        for name, value in self.answers:
+            out.append(pack_frame(m, m.param_value_encode(name.encode(), value, _PARAM_TYPES[SIM_BY_NAME[name].type],
+                                                          len(SIM_PARAMS), _SIM_INDEX[name])))
+        self.answers.clear()
         if truth.crashed and not self._crash_reported:  # once, for the autopilot to relay
             self._crash_reported = True
             out.append(pack_frame(m, m.statustext_encode(mavlink.MAV_SEVERITY_CRITICAL,
                                                          f"crash {truth.crash_reason}".encode()[:50])))
         return b"".join(out)
 
-    def receive(self, data: bytes) -> list[ActuatorCommand]:
-        """Actuator commands in `data` (one datagram); anything malformed is dropped and counted."""
+    def receive(self, data: bytes) -> list[ActuatorCommand | SimParamSet]:
+        """Actuator commands and SIM_ parameter sets in `data` (one datagram), in its order (the
+        autopilot sends a PARAM_SET before the actuator command it goes with); anything
+        malformed is dropped and counted, a PARAM_SET for another component or of another name ignored."""
         msgs, bad = parse_datagram(self.mav, data)
         self.bad_frames += bad
-        out = []
+        out: list = []
         for msg in msgs:
-            if msg.get_type() != "HIL_ACTUATOR_CONTROLS":
+            kind = msg.get_type()
+            if kind == "PARAM_SET":
+                if (msg.target_component == SIM_COMPONENT and msg.target_system == self.mav.srcSystem
+                        and msg.param_id in SIM_BY_NAME):
+                    out.append(SimParamSet(msg.param_id, msg.param_value, self))
+                continue
+            if kind != "HIL_ACTUATOR_CONTROLS":
                 continue
             c = msg.controls
             if not math.isfinite(c[0] + c[1] + c[3] + c[4]):  # float32 fields: the sum cannot overflow

@@ -18,7 +18,7 @@ from uavlink.endpoints import UdpEndpoint
 from uavlink.lifetime import watch_parent
 from uavlink.urls import Url
 
-from .hil import SimLink
+from .hil import SimLink, SimParamSet
 from .simulator import Simulator
 
 log = logging.getLogger("uav-sitl")
@@ -47,6 +47,9 @@ class SimProcess:
 
     def _on_data(self, data: bytes, peer) -> None:
         for cmd in self.link.receive(data):
+            if isinstance(cmd, SimParamSet):  # a SIM_ parameter: it acts from the next step
+                cmd.apply(self.sim)
+                continue
             self._last_cmd_wall = time.monotonic()
             if self._failsafe:
                 self._failsafe = False

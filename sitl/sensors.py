@@ -76,6 +76,25 @@ class Sensors:
         self._pending: deque[tuple[float, GpsFix]] = deque()
         self._gps: GpsFix | None = None
         self._noise = _NoiseRows(rng, 11)  # drawn after the biases, so these keep their values
+        # The SIM_ parameters' faults (sitl/faults.py sets them); these values are none.
+        self.gps_enabled = True
+        self.gps_glitch = (0.0, 0.0, 0.0)   # latitude deg, longitude deg, altitude m
+        self.gps_satellites = GpsFix.satellites  # the dataclass default: 12
+        self.gps_latency = af.gps_latency
+        self.airspeed_failed = False
+        self.airspeed_scale = 1.0
+        self.baro_drift = 0.0               # m/s of altitude error
+        self.mag_offset = MAG_HARD_IRON_T
+        self._extra: tuple[float, float, _NoiseRows] | None = None  # gyro, accel sigma and their draws
+
+    def set_extra_noise(self, gyro_rad_s: float, accel_m_s2: float, rng: random.Random) -> None:
+        """White noise added to the IMU (SIM_GYR1_RND, SIM_ACC1_RND), drawn from its own stream
+        (`rng`, taken up the first time) so the other readings keep theirs."""
+        if gyro_rad_s == 0.0 and accel_m_s2 == 0.0:
+            self._extra = None
+            return
+        rows = self._extra[2] if self._extra is not None else _NoiseRows(rng, 6)
+        self._extra = (gyro_rad_s, accel_m_s2, rows)
 
     def _gps_sample(self, t: float, pos_ned, vel_ned) -> GpsFix:
         af, g = self.af, self.rng.gauss
@@ -89,7 +108,11 @@ class Sensors:
         lat, lon, alt = ned_to_geodetic(self.home, pos_ned[0] + e[0], pos_ned[1] + e[1], pos_ned[2] + e[2])
         vn = af.gps_vel_noise
         vel = (vel_ned[0] + g(0.0, vn), vel_ned[1] + g(0.0, vn), vel_ned[2] + g(0.0, vn))
-        return GpsFix(t, lat, lon, alt, vel, max(af.gps_h_sigma, 0.3), max(af.gps_v_sigma, 0.5))
+        if self.gps_glitch != (0.0, 0.0, 0.0):  # SIM_GPS_GLITCH: as SIM_GPS adds it to the fix
+            dlat, dlon, dalt = self.gps_glitch
+            lat, lon, alt = lat + dlat, lon + dlon, alt + dalt
+        return GpsFix(t, lat, lon, alt, vel, max(af.gps_h_sigma, 0.3), max(af.gps_v_sigma, 0.5),
+                      satellites=self.gps_satellites)
 
     def sample(self, t: float, pos_ned, vel_ned, dcm, rates, specific_force, u_rel: float) -> SensorReadings:
         af = self.af
@@ -100,23 +123,35 @@ class Sensors:
         gyro = (wx + gbx + gn * n0, wy + gby + gn * n1, wz + gbz + gn * n2)
         (fx, fy, fz), (abx, aby, abz) = specific_force, self.accel_bias
         accel = (fx + abx + an * n3, fy + aby + an * n4, fz + abz + an * n5)
+        if self._extra is not None:
+            sg, sa, rows = self._extra
+            e0, e1, e2, e3, e4, e5 = rows.next()
+            gyro = (gyro[0] + sg * e0, gyro[1] + sg * e1, gyro[2] + sg * e2)
+            accel = (accel[0] + sa * e3, accel[1] + sa * e4, accel[2] + sa * e5)
         fn, fe, fd = self.field_ned
         r = dcm
-        hx, hy, hz = MAG_HARD_IRON_T
+        hx, hy, hz = self.mag_offset
         mag = (r[0] * fn + r[3] * fe + r[6] * fd + mn * n6 - hx,
                r[1] * fn + r[4] * fe + r[7] * fd + mn * n7 - hy,
                r[2] * fn + r[5] * fe + r[8] * fd + mn * n8 - hz)
         temp, p_static, rho = isa(self.home.alt_m - pos_ned[2])
-        p_abs = p_static + self.baro_bias + af.baro_noise * n9
+        p_baro = p_static if self.baro_drift == 0.0 else isa(self.home.alt_m - pos_ned[2] + self.baro_drift * t)[1]
+        p_abs = p_baro + self.baro_bias + af.baro_noise * n9
         q_pitot = 0.5 * rho * u_rel * abs(u_rel)
+        if self.airspeed_failed:    # SIM_ARSPD_FAIL: the sensor reads SIM_ARSPD_FAILP's 0 Pa
+            q_pitot = 0.0
+        elif self.airspeed_scale != 1.0:
+            q_pitot *= self.airspeed_scale
         diff = q_pitot + self.airspeed_bias + af.airspeed_noise * n10
         # GPS: sample on its own schedule, deliver after the latency.
         while t + 1e-9 >= self._next_gps_t:
             fix = self._gps_sample(self._next_gps_t, pos_ned, vel_ned)
-            self._pending.append((self._next_gps_t + af.gps_latency, fix))
+            self._pending.append((self._next_gps_t + self.gps_latency, fix))
             self._next_gps_t += self._gps_period
         new = False
         while self._pending and self._pending[0][0] <= t + 1e-9:
             self._gps = self._pending.popleft()[1]
             new = True
+        if not self.gps_enabled:    # SIM_GPS_DISABLE: the receiver is silent
+            self._gps, new = None, False
         return SensorReadings(t, accel, gyro, mag, p_abs, diff, temp, pressure_altitude(p_abs), self._gps, new)

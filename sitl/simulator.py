@@ -22,6 +22,7 @@ from uavmath.terrain import TerrainError, TerrainModel
 
 from .airframe import Airframe, load_airframe
 from .battery import terminal_voltage
+from .faults import SimSettings
 from .dynamics import Aux, Inputs, derivative, integrate, model_constants
 from .ground import crash_reason, resting_depth
 from .sensors import Sensors
@@ -87,6 +88,7 @@ class Simulator:
         self._terrain_home = terrain.height_amsl(home.lat_deg, home.lon_deg) if terrain is not None else 0.0
         self._ground_d = 0.0
         self.terrain_note: str | None = None  # why the ground is held where the terrain has no data
+        self.seed = seed
         self.dt = 1.0 / physics_rate_hz
         self.wind_steps = max(1, round(physics_rate_hz / WIND_RATE_HZ))
         self.steps = 0
@@ -94,6 +96,7 @@ class Simulator:
         self.sensors = Sensors(self.af, home, random.Random(f"{seed}/sensors"))
         self.wind = wind or WindModel(random.Random(f"{seed}/wind"))
         self.surf1_cmd = self.surf2_cmd = self.throttle = 0.0
+        self.motor_scale = 1.0           # SIM_ENGINE_FAIL/MUL: the motor gets throttle times this
         self.crashed = False
         # Until the throw the thrower holds the wing still: resting unheld in a stiff breeze it
         # would lift a wingtip and cartwheel, which is not how a hand-launched aircraft waits.
@@ -109,6 +112,12 @@ class Simulator:
         self._aux: Aux | None = None     # derived quantities at the present state, computed on demand
         self._start: tuple[float, float] | None = None  # (battery current, airspeed) at the start of the last step
         self._state_changed()  # also the battery, wind and air held over each wind step
+        self.sim_params = SimSettings(self)
+
+    def set_sim_param(self, name: str, value: float) -> float:
+        """Set one SIM_ parameter (sitl/faults.py, ArduPilot SITL's names); returns the value held
+        afterwards: the old one when `value` is refused (unknown name, out of range)."""
+        return self.sim_params.set(self, name, value)
 
     # --- inputs -------------------------------------------------------------------------------
     @property
@@ -231,6 +240,8 @@ class Simulator:
         """Inputs' fields as a plain tuple (what the compiled integrator takes)."""
         # An empty pack delivers nothing: the throttle has no effect.
         thr = self.throttle if env[0] > 0.0 else 0.0
+        if self.motor_scale != 1.0:
+            thr *= self.motor_scale
         return (self.surf1_cmd, self.surf2_cmd, thr, *env)  # floats: set_controls makes them so
 
     def _evaluate(self) -> Aux:

@@ -210,6 +210,20 @@ class WindModel:
     def steady_ned(self) -> tuple[float, float, float]:
         return self._steady
 
+    def set_steady(self, steady_ned) -> None:
+        """A new steady wind (SIM_WIND_SPD, SIM_WIND_DIR), in the value of the next step."""
+        self._steady = _vec3("steady_ned", steady_ned)
+
+    def set_w20(self, w20_mps: float) -> None:
+        """A new turbulence intensity (SIM_WIND_TURB) from the next step; the filters' states,
+        scaled to unit variance, carry on (their first draw when turbulence starts)."""
+        w20 = _real("w20_mps", w20_mps)
+        if w20 < 0.0:
+            raise ValueError(f"w20_mps must be >= 0, got {w20_mps!r}")
+        self._w20, self._sigma_w = w20, 0.1 * w20
+        if w20 == 0.0:
+            self._turb = (0.0, 0.0, 0.0)
+
     @property
     def turbulence_ned(self) -> tuple[float, float, float]:
         """Turbulence part (NED, m/s) of the last value step() returned."""

@@ -235,6 +235,17 @@ def send_local_position_ned(link):
 @sender("GPS_RAW_INT", located=True)
 def send_gps_raw_int(link):
     ap = link.hub.ap
+    sensors = link.hub.sensors
+    if sensors is not None:  # the receiver's fix, as ArduPilot reports its GPS (faults: SIM_GPS_*)
+        g = sensors.gps
+        if g is None:
+            return mavlink.MAVLink_gps_raw_int_message(int((ap.state_time or 0) * 1e6), mavlink.GPS_FIX_TYPE_NO_GPS,
+                                                       0, 0, 0, 65535, 65535, 0, 65535, 0)
+        vn, ve, _ = g.vel_ned
+        return mavlink.MAVLink_gps_raw_int_message(
+            int(g.time_s * 1e6), g.fix_type, int(round(g.lat_deg * 1e7)), int(round(g.lon_deg * 1e7)),
+            int(round(g.alt_m * 1000)), min(65535, int(g.eph_m * 100)), min(65535, int(g.epv_m * 100)),
+            int(math.hypot(vn, ve) * 100), int(math.degrees(math.atan2(ve, vn)) * 100) % 36000, g.satellites)
     st = ap.state
     lat, lon, alt = _position(ap)
     cog = int(math.degrees(wrap_2pi(st.course)) * 100) % 36000
