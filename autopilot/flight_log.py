@@ -14,6 +14,7 @@ banner (MSG "ArduPlane V4.5.7 (...)"), "New mission" and the stored mission (CMD
     GPS                each new fix MODE on a change, MSG each STATUSTEXT, PARM each change,
     CMD                each mission item started, and the whole mission when a new one is stored
     CAM                each camera shot (autopilot/camera.py)
+    MNT                10 Hz with a gimbal (MNT1_TYPE 1, autopilot/mount.py; ArduPlane's update_logging10)
 
 Names and columns are ArduPilot's (LogStructure.h, ArduPlane/Log.cpp); a column this vehicle
 cannot fill honestly is left out (the FMT says which columns there are), e.g. CTUN's RdrOut (a
@@ -67,6 +68,9 @@ FORMATS = (
     # Y 0..360 centidegrees); GPSTime, GPSWeek 0: the simulated GPS has no clock
     ("CAM", "QBHIHLLeeeccC", "TimeUS,I,Img,GPSTime,GPSWeek,Lat,Lng,Alt,RelAlt,GPSAlt,R,P,Y",
      "s#---DUmmmddh", "F----GGBBBBBB"),
+    # the gimbal's desired and actual angles (AP_Mount's LogStructure; Dist NaN: no rangefinder)
+    ("MNT", "QBfffffffff", "TimeUS,I,DRoll,Roll,DPitch,Pitch,DYawB,YawB,DYawE,YawE,Dist",
+     "s#ddddddddm", "F---------0"),
 )
 FAST_US = 40_000     # 25 Hz
 MEDIUM_US = 100_000  # 10 Hz
@@ -244,6 +248,9 @@ class FlightLogger:
         if ap.battery_time is not None:
             b = ap.battery
             log.write("BAT", t, 0, b.voltage, b.current, b.consumed_mah, round(100 * b.remaining))
+        mount = ap.payload.mount
+        if mount.present(ap.params) and mount.mode is not None:
+            log.write("MNT", t, 0, *mount.log_row(), math.nan)
         # RC input and outputs as RC_CHANNELS and SERVO_OUTPUT_RAW report them
         log.write("RCIN", t, *ap.rc.radio_in[:14])
         if actuators is not None:

@@ -448,10 +448,10 @@ JUMP_COMMANDS = frozenset({C.MAV_CMD_DO_JUMP, C.MAV_CMD_DO_JUMP_TAG})
 SKIPPED_NAV = frozenset({C.MAV_CMD_NAV_GUIDED_ENABLE, C.MAV_CMD_NAV_VTOL_TAKEOFF, C.MAV_CMD_NAV_VTOL_LAND,
                          C.MAV_CMD_NAV_PAYLOAD_PLACE, C.MAV_CMD_NAV_SET_YAW_SPEED, C.MAV_CMD_NAV_ATTITUDE_TIME})
 # DO items AP_Mission runs itself: done at once and silently, no MISSION_ITEM_REACHED. The servo,
-# relay and camera ones (payload.PAYLOAD_COMMANDS) act: the vehicle runs them (autopilot/payload.py)
-# as a ("payload", item) action. This vehicle has no gripper, sprayer, parachute, gimbal, video
-# or script to drive: those are passed over as ArduPlane passes over what it has not got (their
-# verify completes them).
+# relay, camera and gimbal-manager ones (payload.PAYLOAD_COMMANDS) act: the vehicle runs them
+# (autopilot/payload.py) as a ("payload", item) action. This vehicle has no gripper, sprayer,
+# parachute, video or script to drive: those are passed over as ArduPlane passes over what it has
+# not got (their verify completes them).
 LIBRARY_DO = frozenset({
     C.MAV_CMD_DO_SET_RELAY, C.MAV_CMD_DO_REPEAT_RELAY, C.MAV_CMD_DO_SET_SERVO, C.MAV_CMD_DO_REPEAT_SERVO,
     C.MAV_CMD_DO_DIGICAM_CONFIGURE, C.MAV_CMD_DO_DIGICAM_CONTROL, C.MAV_CMD_DO_SET_CAM_TRIGG_DIST,
@@ -463,7 +463,8 @@ LIBRARY_DO = frozenset({
 SKIPPED_DO = frozenset({C.MAV_CMD_CONDITION_YAW, C.MAV_CMD_DO_SET_REVERSE, C.MAV_CMD_DO_GUIDED_LIMITS,
                         C.MAV_CMD_DO_GO_AROUND, C.MAV_CMD_DO_WINCH, C.MAV_CMD_DO_PAUSE_CONTINUE})
 # The others ArduPlane starts and completes at once (DO_CHANGE_SPEED, DO_SET_HOME, DO_LAND_START,
-# DO_FENCE_ENABLE, DO_INVERTED_FLIGHT, DO_AUTOTUNE_ENABLE, the ROI and mount commands,
+# DO_FENCE_ENABLE, DO_INVERTED_FLIGHT, DO_AUTOTUNE_ENABLE, the ROI and DO_MOUNT_CONTROL items: a
+# ("payload", item) action for the gimbal, autopilot/mount.py, which does nothing without one,
 # DO_VTOL_TRANSITION, DO_ENGINE_CONTROL); the ones with nothing to act on here are passed over.
 # ArduPilot's search for the next NAV item gives up after this many jumps (a loop with nothing to
 # fly): the mission then completes.
@@ -480,7 +481,7 @@ class MissionEvents:
     vehicle's words interleave with the mission's as ArduPlane's do: ("say", severity, text),
     ("speed", speed type, m/s, throttle %) for DO_CHANGE_SPEED, ("home", Home) for DO_SET_HOME,
     ("fence", 0 disable | 1 enable | 2 disable the floor) for DO_FENCE_ENABLE, ("payload", item)
-    for a servo, relay or camera item (autopilot/payload.py)."""
+    for a servo, relay, camera, ROI or mount item (autopilot/payload.py)."""
     reached: list[int] = field(default_factory=list)   # seq of items completed (MISSION_ITEM_REACHED)
     current_changed: bool = False
     actions: list[tuple] = field(default_factory=list)
@@ -847,6 +848,8 @@ class MissionRunner:
             ev.actions.append(("home", self._new_home(item, st)))
         elif cmd == C.MAV_CMD_DO_FENCE_ENABLE:
             ev.actions.append(("fence", int(item.param1)))
+        elif cmd in PAYLOAD_COMMANDS:  # the ROI items and DO_MOUNT_CONTROL (ArduPlane's own)
+            ev.actions.append(("payload", item))
         elif cmd == C.MAV_CMD_DO_INVERTED_FLIGHT and item.param1 == 0:
             # This flying wing does not fly inverted: it says what ArduPlane says only for upright.
             self._say(ev, "Set inverted 0")

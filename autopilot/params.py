@@ -220,8 +220,9 @@ TABLE += _rc_and_setup_rows()
 
 
 def _payload_rows() -> tuple[ParamDef, ...]:
-    """The payload: output channels a mission sets (autopilot/servo_relay.py), relays, and the
-    camera (autopilot/camera.py), ArduPilot 4.5's names and defaults; only those that act here."""
+    """The payload: output channels a mission sets (autopilot/servo_relay.py), relays, the camera
+    (autopilot/camera.py) and the gimbal (autopilot/mount.py), ArduPilot 4.5's names and defaults;
+    only those that act here."""
     rows = [_p(f"SERVO{n}_TRIM", 1500, 800, 2200, "PWM",
                f"Output channel {n} trim: the other half of a DO_REPEAT_SERVO cycle", INT16)
             for n in (3, *range(5, 17))]
@@ -236,6 +237,18 @@ def _payload_rows() -> tuple[ParamDef, ...]:
         _p("CAM1_INTRVAL_MIN", 0, 0, 10, "s", "Camera 1 minimum time between shots: a trigger sooner waits"),
         _p("CAM_MAX_ROLL", 0, 0, 180, "deg", "Distance triggering postponed while banked more than this (0 never)", INT16),
         _p("CAM_AUTO_ONLY", 0, 0, 1, "", "Distance triggering: 0 in every mode, 1 in AUTO only", INT8),
+        # the gimbal (autopilot/mount.py), AP_Mount_Params' names, defaults and types
+        _p("MNT1_TYPE", 0, 0, 1, "", "Mount 1 type: 0 None (mount commands FAILED, no gimbal messages), "
+           "1 Servo (the simulated three-servo gimbal)", INT8),
+        _p("MNT1_DEFLT_MODE", 3, 0, 6, "", "Mount 1 mode at start and after DO_SET_ROI_NONE: 0 Retracted, "
+           "1 Neutral, 2 MAVLink targeting, 3 RC targeting (centre sticks here), 4 GPS point, 5 SysID "
+           "target (held), 6 Home location", INT8),
+        _p("MNT1_ROLL_MIN", -30, -180, 180, "deg", "Mount 1 roll angle minimum", INT16, D2R),
+        _p("MNT1_ROLL_MAX", 30, -180, 180, "deg", "Mount 1 roll angle maximum", INT16, D2R),
+        _p("MNT1_PITCH_MIN", -90, -90, 90, "deg", "Mount 1 pitch angle minimum", INT16, D2R),
+        _p("MNT1_PITCH_MAX", 20, -90, 90, "deg", "Mount 1 pitch angle maximum", INT16, D2R),
+        _p("MNT1_YAW_MIN", -180, -180, 180, "deg", "Mount 1 yaw angle minimum (body frame)", INT16, D2R),
+        _p("MNT1_YAW_MAX", 180, -180, 180, "deg", "Mount 1 yaw angle maximum (body frame)", INT16, D2R),
     ]
     return tuple(rows)
 

@@ -1,9 +1,12 @@
 """The payload commands, one dispatcher for both ways they arrive: a mission's DO items
-(AP_Mission's start_command_do_servorelayevents and start_command_camera) and COMMAND_LONG /
-COMMAND_INT (GCS_MAVLINK's handle_servorelay_message and handle_command_camera). Both carry the
-same parameters in the same places; `x` is the integer param5 (DO_DIGICAM_CONTROL's shooting
-command). The answer is the MAV_RESULT ArduPilot acks with; a mission ignores it, as AP_Mission
-goes on past a DO item that could not start.
+(AP_Mission's start_command_do_servorelayevents, start_command_camera,
+start_command_do_gimbal_manager_pitchyaw; ArduPlane's start_command for the ROI and mount items)
+and COMMAND_LONG / COMMAND_INT (GCS_MAVLINK's handle_servorelay_message, handle_command_camera,
+handle_command_do_set_roi, handle_command_mount). Both carry the same parameters in the same
+places, as COMMAND_INT does: `x`, `y` the integers of param5, param6 (1e7 degrees for a
+location, else the value itself: DO_DIGICAM_CONTROL's shooting command, the gimbal manager's
+flags), `z` param7, `frame` the location's. The answer is the MAV_RESULT ArduPilot acks with; a
+mission ignores it, as AP_Mission goes on past a DO item that could not start.
 
 Pure: the time, the state, home and the parameters are arguments.
 """
@@ -14,6 +17,7 @@ import math
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from .camera import Camera
+from .mount import MOUNT_COMMANDS, Mount
 from .servo_relay import ServoRelay
 
 C = mavlink
@@ -22,7 +26,9 @@ SERVO_RELAY_COMMANDS = frozenset({C.MAV_CMD_DO_SET_SERVO, C.MAV_CMD_DO_REPEAT_SE
 CAMERA_COMMANDS = frozenset({C.MAV_CMD_DO_DIGICAM_CONFIGURE, C.MAV_CMD_DO_DIGICAM_CONTROL,
                              C.MAV_CMD_DO_SET_CAM_TRIGG_DIST, C.MAV_CMD_IMAGE_START_CAPTURE,
                              C.MAV_CMD_IMAGE_STOP_CAPTURE})
-PAYLOAD_COMMANDS = SERVO_RELAY_COMMANDS | CAMERA_COMMANDS
+PAYLOAD_COMMANDS = SERVO_RELAY_COMMANDS | CAMERA_COMMANDS | MOUNT_COMMANDS
+# what ArduPilot says at WARNING (the others' words are INFO)
+_WARNING_COMMANDS = MOUNT_COMMANDS
 
 
 def _int(v: float) -> int:
@@ -34,16 +40,29 @@ class Payload:
     def __init__(self) -> None:
         self.servos = ServoRelay()
         self.camera = Camera()
+        self.mount = Mount()
 
-    def update(self, t: float, st, home, params, in_auto: bool) -> None:
-        """At the control rate: the repeat events and the camera's triggering."""
+    def update(self, t: float, st, home, params, in_auto: bool, rc_valid: bool = False) -> None:
+        """At the control rate: the repeat events, the camera's triggering, the gimbal."""
         if self.servos.repeating:
             self.servos.update(t)
         self.camera.update(t, st, home, params, in_auto)
+        self.mount.update(t, st, home, params, rc_valid)
 
-    def command(self, cmd: int, p: list[float], x: int, t: float, st, home, params) -> tuple[int, str | None]:
-        """(MAV_RESULT, a STATUSTEXT ArduPilot says or None)."""
+    def command(self, cmd: int, p: list[float], x: int, t: float, st, home, params, y: int = 0, z: float = 0.0,
+                frame: int = C.MAV_FRAME_GLOBAL_RELATIVE_ALT, mission: bool = False,
+                source: tuple[int, int] = (0, 0)) -> tuple[int, str | None, int]:
+        """(MAV_RESULT, a STATUSTEXT ArduPilot says or None, its severity). `mission`: a mission's
+        item (ArduPlane runs DO_MOUNT_CONTROL and DO_GIMBAL_MANAGER_PITCHYAW items a little
+        differently); `source`: the sender's (sysid, compid)."""
+        severity = C.MAV_SEVERITY_WARNING if cmd in _WARNING_COMMANDS else C.MAV_SEVERITY_INFO
+        result, text = self._command(cmd, p, x, t, st, home, params, y, z, frame, mission, source)
+        return result, text, severity
+
+    def _command(self, cmd, p, x, t, st, home, params, y, z, frame, mission, source) -> tuple[int, str | None]:
         ok = C.MAV_RESULT_ACCEPTED
+        if cmd in MOUNT_COMMANDS:
+            return self.mount.command(cmd, p, x, y, z, frame, home, params, mission, source)
         if cmd in SERVO_RELAY_COMMANDS:
             s = self.servos
             if cmd == C.MAV_CMD_DO_SET_SERVO:

@@ -147,7 +147,7 @@ class Autopilot:
         self._mission_version = -1                         # the stored mission last looked at
         self._fence_override: tuple[bool, float] | None = None  # DO_FENCE_ENABLE: (on, FENCE_ENABLE then)
         self.on_text = None  # called with (severity, text) for each event: the onboard log's MSG
-        self.payload = Payload()  # output channels 3, 5-16, relays, the camera (payload.py)
+        self.payload = Payload()  # output channels 3, 5-16, relays, the camera, the gimbal (payload.py)
         self._configure()
 
     # --- configuration ---------------------------------------------------------------------
@@ -300,13 +300,14 @@ class Autopilot:
         self.say(mavlink.MAV_SEVERITY_INFO, f"Set airspeed {int(airspeed)} m/s")
         return True, f"airspeed {airspeed:g}"
 
-    def payload_command(self, cmd: int, p: list[float], x: int) -> int:
-        """A servo, relay or camera command (payload.py), from the mission or a ground station:
+    def payload_command(self, cmd: int, p: list[float], x: int, **where) -> int:
+        """A servo, relay, camera or mount command (payload.py), from the mission or a ground
+        station (`where`: y, z, frame, mission, source as payload.Payload.command takes them):
         ArduPilot's MAV_RESULT; what ArduPilot says on a refusal is said."""
         t = self.state_time if self.state_time is not None else (self._last_t or 0.0)
-        result, text = self.payload.command(cmd, p, x, t, self.state, self.home, self.params)
+        result, text, severity = self.payload.command(cmd, p, x, t, self.state, self.home, self.params, **where)
         if text:
-            self.say(mavlink.MAV_SEVERITY_INFO, text)
+            self.say(severity, text)
         return result
 
     def output_pwm(self, actuators: Actuators | None) -> tuple[int, ...]:
@@ -357,7 +358,8 @@ class Autopilot:
             out = self.flight_mode.navigate(self, st)
             self._nav = (out, self._guide(st, out))
         out, guidance = self._nav
-        self.payload.update(t, st, self.home, self.params, self.mode == M.AUTO)
+        rc_valid = self.rc.has_had_override and not self.rc.failsafe_condition(t, self.params)
+        self.payload.update(t, st, self.home, self.params, self.mode == M.AUTO, rc_valid)
         act = self._fly(st, out, guidance, dt)
         self._landing_bookkeeping(st, out, t)
         return act

@@ -4,6 +4,8 @@ RTL mode; a mission ending in a landing never completes (it lands and disarms). 
 AUTO is taken and turns to RTL at once, as ArduPlane's."""
 from __future__ import annotations
 
+import math
+
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from ..mission import MISSION
@@ -65,5 +67,11 @@ class Auto(NavigatedMode):
                 it = args[0]
                 # AP_Mission goes on whatever the answer (a refusal says why, where ArduPilot does)
                 ap.payload_command(it.command, [it.param1, it.param2, it.param3, it.param4],
-                                   round(it.lat_deg * 1e7))
+                                   _e7(it.lat_deg), y=_e7(it.lon_deg), z=it.alt_m,
+                                   frame=it.frame, mission=True)
         ap.reached.extend(ev.reached)
+
+
+def _e7(deg: float) -> int:
+    """An item's x or y as COMMAND_INT's integer (an unused NaN: 0)."""
+    return round(deg * 1e7) if math.isfinite(deg) else 0

@@ -23,6 +23,7 @@ from uavmath.geodesy import ned_to_geodetic
 from .. import modes as M
 from ..mission import MISSION, MissionItem
 from ..params import Params
+from ..mount import LOCATION_COMMANDS
 from ..payload import PAYLOAD_COMMANDS
 from ..vehicle import Autopilot
 from . import firmware, ftp, log_service
@@ -46,6 +47,15 @@ HEARTBEAT_S = 1.0  # wall time: a ground station's link timeout is wall time
 
 def _statustext(severity: int, text: str):
     return mavlink.MAVLink_statustext_message(severity, text.encode()[:50])
+
+
+def _command_int_xyz(msg, kind: str) -> tuple[int, int, float]:
+    """A command's x, y, z as COMMAND_INT carries them. A COMMAND_LONG's param5 and param6 become
+    1e7 degrees for a command that stores a location, else their integer part (NaN: 0)."""
+    if kind == "COMMAND_INT":
+        return msg.x, msg.y, msg.z
+    scale = 1e7 if msg.command in LOCATION_COMMANDS else 1.0
+    return (*(int(v * scale) if math.isfinite(v) else 0 for v in (msg.param5, msg.param6)), msg.param7)
 
 
 def _message_id(param: float) -> int:
@@ -424,10 +434,15 @@ class GcsSession:
                 return C.MAV_RESULT_FAILED, []
             return C.MAV_RESULT_ACCEPTED, [self._message("AUTOPILOT_VERSION")]
         if cmd in PAYLOAD_COMMANDS:
-            # servos, relays, the camera (autopilot/payload.py): DO_DIGICAM_CONTROL's shooting
-            # command is param5, COMMAND_INT's x
-            shoot = msg.x if kind == "COMMAND_INT" else (int(msg.param5) if math.isfinite(msg.param5) else 0)
-            return ap.payload_command(cmd, p, shoot), []
+            # servos, relays, the camera, the gimbal (autopilot/payload.py), as COMMAND_INT carries
+            # them (GCS_MAVLINK::convert_COMMAND_LONG_to_COMMAND_INT)
+            mount = ap.payload.mount
+            control = mount.control
+            x_int, y_int, z_param = _command_int_xyz(msg, kind)
+            result = ap.payload_command(cmd, p, x_int, y=y_int, z=z_param, frame=frame,
+                                        source=(msg.get_srcSystem(), msg.get_srcComponent()))
+            # a change of control is told at once (AP_Mount_Backend: GIMBAL_MANAGER_STATUS)
+            return result, [self._message("GIMBAL_MANAGER_STATUS")] if mount.control != control else []
         if cmd == C.MAV_CMD_SET_MESSAGE_INTERVAL:
             return self._set_message_interval(p), []
         if cmd == C.MAV_CMD_GET_MESSAGE_INTERVAL:

@@ -47,6 +47,7 @@ class Stream:
 # (no second estimator), RPM, AOA_SSA, PID_TUNING, DISTANCE_SENSOR, and the RAW_CTRL and ADSB
 # groups (empty here, so they have no parameter). TERRAIN_REPORT (MSG_TERRAIN) goes out while
 # TERRAIN_ENABLE is 1, saying spacing 0 (no data) without --terrain, as ArduPlane does without tiles.
+# GIMBAL_DEVICE_ATTITUDE_STATUS goes out only with a gimbal (MNT1_TYPE 1), as AP_Mount's.
 STREAMS: tuple[Stream, ...] = (
     # The readings reach the services only when the driver hands them over (VehicleHub.take_hil);
     # until autopilot/process.py does, the group sends nothing there, so it has no SR0_ parameter
@@ -59,7 +60,8 @@ STREAMS: tuple[Stream, ...] = (
     Stream("EXTRA1", mavlink.MAV_DATA_STREAM_EXTRA1, ("ATTITUDE", "SIMSTATE"), 1),
     Stream("EXTRA2", mavlink.MAV_DATA_STREAM_EXTRA2, ("VFR_HUD",), 1),
     Stream("EXTRA3", mavlink.MAV_DATA_STREAM_EXTRA3,
-           ("AHRS", "WIND", "SYSTEM_TIME", "TERRAIN_REPORT", "BATTERY_STATUS", "EKF_STATUS_REPORT", "VIBRATION"), 1),
+           ("AHRS", "WIND", "SYSTEM_TIME", "TERRAIN_REPORT", "BATTERY_STATUS", "GIMBAL_DEVICE_ATTITUDE_STATUS",
+            "EKF_STATUS_REPORT", "VIBRATION"), 1),
 )
 BY_DATA_STREAM = {s.data_stream: s for s in STREAMS}
 # The parameter-list stream: how often a batch of PARAM_VALUEs goes out during a download.

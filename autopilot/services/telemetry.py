@@ -17,9 +17,10 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from uavmath.constants import STANDARD_GRAVITY
 from uavmath.geodesy import ned_to_geodetic
-from uavmath.rotations import quat_to_euler, wrap_2pi
+from uavmath.rotations import euler_to_quat, quat_to_euler, wrap_2pi
 
 from .. import modes as M
+from ..mount import GIMBAL_DEVICE_ID, limits as mount_limits
 from ..navigator import on_ground
 from . import firmware
 from .param_service import PARAM_CAPABILITIES
@@ -282,6 +283,51 @@ def send_relay_status(link):
     ap = link.hub.ap
     on, present = ap.payload.servos.relay_masks(ap.params)
     return mavlink.MAVLink_relay_status_message(_time_ms(ap), on, present)
+
+
+def _mount(link):
+    """The gimbal, or None without one (MNT1_TYPE 0: AP_Mount has no backend and sends nothing)."""
+    ap = link.hub.ap
+    return ap.payload.mount if ap.payload.mount.present(ap.params) and ap.payload.mount.mode is not None else None
+
+
+@sender("GIMBAL_DEVICE_ATTITUDE_STATUS")
+def send_gimbal_device_attitude_status(link):
+    """AP_Mount_Backend::send_gimbal_device_attitude_status (EXTRA3): the servos' roll and pitch
+    and body-frame yaw as a quaternion (yaw in the vehicle frame), no rates (NaN), no failures,
+    gimbal device 1. ArduPlane 4.5 sends no MOUNT_STATUS (AP_Mount sends this instead)."""
+    m = _mount(link)
+    if m is None:
+        return None
+    nan = math.nan
+    return mavlink.MAVLink_gimbal_device_attitude_status_message(
+        0, 0, _time_ms(link.hub.ap), m.device_flags(), euler_to_quat(*m.servos), nan, nan, nan, 0, nan, nan,
+        GIMBAL_DEVICE_ID)
+
+
+@sender("GIMBAL_MANAGER_INFORMATION")
+def send_gimbal_manager_information(link):
+    """AP_Mount_Backend::send_gimbal_manager_information (on request): capabilities and the
+    MNT1_ limits in rad."""
+    m = _mount(link)
+    if m is None:
+        return None
+    p = link.hub.ap.params
+    (r0, r1), (p0, p1), (y0, y1) = mount_limits(p)
+    return mavlink.MAVLink_gimbal_manager_information_message(
+        _time_ms(link.hub.ap), m.manager_capabilities(p), GIMBAL_DEVICE_ID, r0, r1, p0, p1, y0, y1)
+
+
+@sender("GIMBAL_MANAGER_STATUS")
+def send_gimbal_manager_status(link):
+    """AP_Mount_Backend::send_gimbal_manager_status (on request, and when control changes): roll
+    and pitch locked, who is in primary control (DO_GIMBAL_MANAGER_CONFIGURE), no secondary."""
+    m = _mount(link)
+    if m is None:
+        return None
+    flags = mavlink.GIMBAL_MANAGER_FLAGS_ROLL_LOCK | mavlink.GIMBAL_MANAGER_FLAGS_PITCH_LOCK  # (no RC yaw lock)
+    return mavlink.MAVLink_gimbal_manager_status_message(_time_ms(link.hub.ap), flags, GIMBAL_DEVICE_ID,
+                                                         *m.control, 0, 0)
 
 
 def camera_feedback(shot):
