@@ -257,15 +257,15 @@ class Mount:
         """(MAV_RESULT, a STATUSTEXT or None). x, y, z, frame as COMMAND_INT carries them."""
         ok, failed = C.MAV_RESULT_ACCEPTED, C.MAV_RESULT_FAILED
         if cmd in LOCATION_COMMANDS or cmd == C.MAV_CMD_DO_SET_ROI_NONE:
-            return self._roi_command(cmd, x, y, z, frame, params)
+            return self._roi_command(cmd, x, y, z, frame, params, mission)
         if cmd == C.MAV_CMD_DO_SET_ROI_SYSID:
             if self._configure(params):
-                self.sysid, self.mode = int(p[0]) & 0xFF if math.isfinite(p[0]) else 0, SYSID_TARGET
+                self.sysid, self.mode = max(_i(p[0]), 0) & 0xFF, SYSID_TARGET
             return ok, None
         if not self._configure(params):
             return failed, None  # AP_Mount with no backend: no primary mount
         if cmd == C.MAV_CMD_DO_MOUNT_CONFIGURE:
-            self.set_mode(int(p[0]) if math.isfinite(p[0]) else -1)  # (an invalid mode is ignored)
+            self.set_mode(_i(p[0]))  # (an invalid mode is ignored)
             return ok, None
         if cmd == C.MAV_CMD_DO_MOUNT_CONTROL:
             if mission:  # ArduPlane's start_command: the angles, whatever the item's mode
@@ -275,7 +275,7 @@ class Mount:
         if cmd == C.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW:
             return self._pitchyaw(p, x, z, params, mission)
         # DO_GIMBAL_MANAGER_CONFIGURE: who is in primary control
-        if not (-3 <= p[0] <= 255 and -3 <= p[1] <= 255) or int(z) not in (0, GIMBAL_DEVICE_ID):
+        if not (-3 <= p[0] <= 255 and -3 <= p[1] <= 255) or _i(z) not in (0, GIMBAL_DEVICE_ID):
             return failed, None
         sysid = int(p[0])
         if sysid == -2:
@@ -287,14 +287,18 @@ class Mount:
             self.control = (sysid, int(p[1]))
         return ok, None
 
-    def _roi_command(self, cmd, x, y, z, frame, params) -> tuple[int, str | None]:
+    def _roi_command(self, cmd, x, y, z, frame, params, mission: bool) -> tuple[int, str | None]:
         """GCS_MAVLINK::handle_command_do_set_roi (ArduPlane's mission: the same): a location to
-        point at; one all zeros (and DO_SET_ROI_NONE) clears it. DO_SET_ROI's ROI mode (param1)
-        is not read: ArduPlane takes the location whatever the mode."""
+        point at; one all zeros clears it (the default mode if it was pointing there). DO_SET_ROI's
+        ROI mode (param1) is not read: ArduPlane takes the location whatever the mode."""
         if cmd == C.MAV_CMD_DO_SET_ROI_NONE:
-            if self._configure(params):
-                self.set_mode_to_default(params)  # AP_Mount::handle_command_do_set_roi_none
-            return C.MAV_RESULT_ACCEPTED, None
+            if mission:  # ArduPlane's mission: a location never set
+                x = y = 0
+                z = 0.0
+            else:
+                if self._configure(params):
+                    self.set_mode_to_default(params)  # AP_Mount::handle_command_do_set_roi_none
+                return C.MAV_RESULT_ACCEPTED, None
         lat, lon = x / 1e7, y / 1e7
         if not (-90 <= lat <= 90 and -180 <= lon <= 180) or not math.isfinite(z) \
                 or frame not in _ABSOLUTE | _ABOVE_HOME:
@@ -310,7 +314,7 @@ class Mount:
         """AP_Mount_Backend::handle_command_do_mount_control: param7 (z) the mode; MAVLINK_TARGETING
         takes pitch, roll, yaw (deg, yaw body-frame) from param1-3, GPS_POINT a location in x, y
         (1e7 degrees) at param4 m above home."""
-        mode = int(z) if math.isfinite(z) else -1
+        mode = _i(z)
         if mode in (RETRACT, NEUTRAL, RC_TARGETING, HOME_LOCATION):
             self.mode = mode
             return C.MAV_RESULT_ACCEPTED, None
@@ -329,7 +333,7 @@ class Mount:
 
     def _pitchyaw(self, p, flags, gimbal, params, mission: bool) -> tuple[int, str | None]:
         """DO_GIMBAL_MANAGER_PITCHYAW: x the GIMBAL_MANAGER_FLAGS, z the gimbal (0 primary, 1)."""
-        if int(gimbal) not in (0, GIMBAL_DEVICE_ID):
+        if _i(gimbal) not in (0, GIMBAL_DEVICE_ID):
             return C.MAV_RESULT_FAILED, None
         if flags & C.GIMBAL_MANAGER_FLAGS_RETRACT:
             self.mode = RETRACT
@@ -352,6 +356,11 @@ class Mount:
 
 def _f(v: float) -> float:
     return v if math.isfinite(v) else 0.0
+
+
+def _i(v: float) -> int:
+    """A float parameter's integer part; -1 for NaN or infinity (no mode, no gimbal)."""
+    return int(v) if math.isfinite(v) else -1
 
 
 def _rad(*deg: float) -> tuple[float, ...]:

@@ -276,7 +276,7 @@ def test_a_mission_s_roi_points_the_gimbal_at_the_ground_ahead_and_mnt_is_logged
     while (x := r.recv_match(type="MNT")) is not None:
         rows.append(x)
     assert rows and rows[-1].YawE == pytest.approx(math.degrees(st.yaw + m.servos[2]), abs=3)
-    # the DO_MOUNT_CONTROL after the takeoff, held through DO_SET_ROI_NONE's RC targeting (no RC here)
+    # the DO_MOUNT_CONTROL after the takeoff: a mission's DO_SET_ROI_NONE leaves it (no ROI to clear)
     assert any(abs(x.DPitch + 10) < 0.01 for x in rows)
 
 
