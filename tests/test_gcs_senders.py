@@ -19,8 +19,10 @@ STREAMED = {name for stream in STREAMS for name in stream.messages}
 @pytest.fixture(scope="module")
 def located_session():
     """A session over a vehicle with a state and a home, and actuator output to report, in a
-    mode that navigates (ArduPlane sends no NAV_CONTROLLER_OUTPUT in MANUAL)."""
+    mode that navigates (ArduPlane sends no NAV_CONTROLLER_OUTPUT in MANUAL), with a gimbal (the
+    gimbal messages say nothing without one)."""
     ap = Autopilot()
+    ap.params.set("MNT1_TYPE", 1)
     ls = Lockstep(Simulator(seed=1), ap)
     ls.run(1.0)
     assert ap.set_mode(M.FBWA)[0]
@@ -56,7 +58,9 @@ def test_senders_of_the_aircraft_state_wait_for_a_state_and_a_home():
     silent = {name for name, send in SENDERS.items() if send(s) is None}
     assert silent == {"ATTITUDE", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "GPS_RAW_INT", "VFR_HUD",
                       "NAV_CONTROLLER_OUTPUT", "SERVO_OUTPUT_RAW", "WIND", "EXTENDED_SYS_STATE", "HOME_POSITION",
-                      "SIMSTATE", "RAW_IMU", "SCALED_PRESSURE", "VIBRATION", "TERRAIN_REPORT"}
+                      "SIMSTATE", "RAW_IMU", "SCALED_PRESSURE", "VIBRATION", "TERRAIN_REPORT",
+                      # no gimbal (MNT1_TYPE 0, ArduPilot's default)
+                      "GIMBAL_DEVICE_ATTITUDE_STATUS", "GIMBAL_MANAGER_INFORMATION", "GIMBAL_MANAGER_STATUS"}
 
 
 def test_autopilot_version_reports_the_capabilities_and_the_system_id(located_session):

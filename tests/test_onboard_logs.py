@@ -69,7 +69,7 @@ def test_a_flight_writes_every_message_type_in_arduPilot_s_order(flown):
     first_parm = order.index("PARM")
     head = [k for i, k in enumerate(order[:first_parm]) if i == 0 or k != order[i - 1]]
     assert head == ["FMT", "UNIT", "MULT", "FMTU"]
-    assert kinds["FMT"] == len(TYPES) + 1  # (CAM: no shot taken)
+    assert kinds["FMT"] == len(TYPES) + 2  # (CAM: no shot taken; MNT: no gimbal)
     texts = [m.Message for m in msgs if m.get_type() == "MSG"]
     assert texts[0] == "ArduPlane V4.5.7 (00000000)" and texts[2] == "New mission"
     assert "Throttle armed" in texts and texts[-1] == "Throttle disarmed"
@@ -319,6 +319,7 @@ def test_log_disarmed_1_logs_from_boot_through_the_flight_and_a_disarm_starts_th
     assert times[0] < 0.5e6 and "Throttle armed" in texts and texts[-1] == "Throttle disarmed"
     assert max(times) >= 6.5e6  # 2 s disarmed, 5 s armed
     ls.flight_log.log.flush()
+    ls.flight_log.log.out.flush()  # (the file is still open: its own buffer too)
     second = _messages(tmp_path / "00000002.BIN")
     assert any(m.get_type() == "ATT" for m in second)  # disarmed, still logging
     assert "Throttle armed" not in [m.Message for m in second if m.get_type() == "MSG"]

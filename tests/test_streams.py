@@ -61,7 +61,7 @@ def near(count: int, hz: float, seconds: float) -> bool:
 
 
 def test_arduplane_default_rates_one_hertz_per_group_and_nothing_outside_the_groups():
-    got = Link().fly(10.0)
+    got = Link({"MNT1_TYPE": 1}).fly(10.0)  # (a gimbal: GIMBAL_DEVICE_ATTITUDE_STATUS has something to say)
     for stream in STREAMS:
         for name in stream.messages:
             assert near(got[name], 1, 10), (name, got[name])
@@ -88,7 +88,7 @@ def test_request_data_stream_sets_the_group_and_saves_its_parameter():
 
 def test_request_data_stream_all_sets_every_group_but_the_parameters():
     saved = []
-    link = Link(saved=saved)
+    link = Link({"MNT1_TYPE": 1}, saved=saved)
     link.send(mav.MAVLink_request_data_stream_message(1, 1, mav.MAV_DATA_STREAM_ALL, 4, 1))
     got = link.fly(5.0)
     for stream in STREAMS:
