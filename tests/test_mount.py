@@ -137,6 +137,20 @@ def test_retract_neutral_rates_and_roi_none_back_to_the_default_mode():
     assert deg(m.servos)[1:] == (-45.0, 180.0) or deg(m.servos)[1:] == (-45.0, -180.0)  # home: behind, below
 
 
+def test_a_mission_s_roi_none_clears_only_a_roi_and_mount_control_s_gps_point_takes_x_y():
+    p, m = mount_params(), Mount()
+    m.command(C.MAV_CMD_DO_MOUNT_CONTROL, [-20.0, 0, 0, 0], 0, 0, 0.0, REL, HOME, p, mission=True)
+    m.command(C.MAV_CMD_DO_SET_ROI_NONE, [0.0] * 4, 0, 0, 0.0, REL, HOME, p, mission=True)
+    assert m.mode == MT.MAVLINK_TARGETING  # ArduPlane's start_command: no ROI, nothing to clear
+    x, y = e7(100.0, 0.0)
+    assert m.command(C.MAV_CMD_DO_MOUNT_CONTROL, [0, 0, 0, 0.0], x, y, MT.GPS_POINT, REL, HOME, p)[0] == 0
+    m.command(C.MAV_CMD_DO_SET_ROI_NONE, [0.0] * 4, 0, 0, 0.0, REL, HOME, p, mission=True)
+    assert m.mode == MT.RC_TARGETING and m.roi is None
+    # lat, lon in param1, 2 (ArduPilot 4.2's reading) are refused with ArduPilot's words
+    assert m.command(C.MAV_CMD_DO_MOUNT_CONTROL, [23.1, 113.3, 0, 0], 0, 0, MT.GPS_POINT, REL, HOME, p) == (
+        C.MAV_RESULT_FAILED, MT.INVALID_POINT_TEXT)
+
+
 # --- from a ground station -------------------------------------------------------------------
 
 def session(params: Params) -> GcsSession:
