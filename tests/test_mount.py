@@ -214,10 +214,13 @@ def test_mount_commands_by_command_long_and_int_and_the_gimbal_messages():
     nan = math.nan
     assert ack(long(s, C.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, nan, nan, nan, nan, 0, 0, 0)) == C.MAV_RESULT_FAILED
     # DO_GIMBAL_MANAGER_CONFIGURE -2: the sender takes primary control, and GIMBAL_MANAGER_STATUS says so
+    other = GcsSession(s.hub, 0.0, name="second")
     out = long(s, C.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE, -2, -2, -1, -1, 0, 0, 0)
     assert ack(out) == 0
     [gms] = [x for x in out if x.get_type() == "GIMBAL_MANAGER_STATUS"]
     assert (gms.primary_control_sysid, gms.primary_control_compid, gms.gimbal_device_id) == (*GCS, 1)
+    told = [x for x in mav.MAVLink(None).parse_buffer(other.stream(3.0)) or [] if x.get_type() == "GIMBAL_MANAGER_STATUS"]
+    assert len(told) == 1 and told[0].primary_control_sysid == GCS[0]  # every link hears of it
     out = long(s, C.MAV_CMD_REQUEST_MESSAGE, C.MAVLINK_MSG_ID_GIMBAL_MANAGER_INFORMATION)
     [info] = [x for x in out if x.get_type() == "GIMBAL_MANAGER_INFORMATION"]
     assert (round(math.degrees(info.pitch_min)), round(math.degrees(info.pitch_max))) == (-90, 20)

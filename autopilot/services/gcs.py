@@ -192,6 +192,7 @@ class GcsSession:
         self.sent_home = hub.ap.home  # as the last HOME_POSITION on this link said
         self.sent_serial = hub._serial  # events before the session started are not replayed
         self.sent_current = hub.ap.mission_current
+        self.sent_control = hub.ap.payload.mount.control  # the gimbal's primary control, as last told
         self.sent_mode = (hub.ap.armed, hub.ap.mode)  # as the last HEARTBEAT on this link said
         self.bad_frames = 0  # frames that did not parse
         self.refused = 0  # frames refused by signing
@@ -436,13 +437,9 @@ class GcsSession:
         if cmd in PAYLOAD_COMMANDS:
             # servos, relays, the camera, the gimbal (autopilot/payload.py), as COMMAND_INT carries
             # them (GCS_MAVLINK::convert_COMMAND_LONG_to_COMMAND_INT)
-            mount = ap.payload.mount
-            control = mount.control
             x_int, y_int, z_param = _command_int_xyz(msg, kind)
-            result = ap.payload_command(cmd, p, x_int, y=y_int, z=z_param, frame=frame,
-                                        source=(msg.get_srcSystem(), msg.get_srcComponent()))
-            # a change of control is told at once (AP_Mount_Backend: GIMBAL_MANAGER_STATUS)
-            return result, [self._message("GIMBAL_MANAGER_STATUS")] if mount.control != control else []
+            return ap.payload_command(cmd, p, x_int, y=y_int, z=z_param, frame=frame,
+                                      source=(msg.get_srcSystem(), msg.get_srcComponent())), []
         if cmd == C.MAV_CMD_SET_MESSAGE_INTERVAL:
             return self._set_message_interval(p), []
         if cmd == C.MAV_CMD_GET_MESSAGE_INTERVAL:
@@ -552,6 +549,10 @@ class GcsSession:
         if current != self.sent_current:  # as ArduPilot: MISSION_CURRENT at once when it changes
             self.sent_current = current
             out.append(self._message("MISSION_CURRENT"))
+        control = self.hub.ap.payload.mount.control
+        if control != self.sent_control:  # AP_Mount_Backend: GIMBAL_MANAGER_STATUS to every link on a change
+            self.sent_control = control
+            out.append(self._message("GIMBAL_MANAGER_STATUS"))
         mode = (self.hub.ap.armed, self.hub.ap.mode)
         armed_now = mode[0] and not self.sent_mode[0]
         if self.hub.ap.home != self.sent_home or (armed_now and self.hub.ap.home is not None):
