@@ -112,10 +112,8 @@ class Mount:
     def _configure(self, params) -> bool:
         if not self.present(params):
             return False
-        if self.mode is None:
-            self.set_mode(int(params["MNT1_DEFLT_MODE"]))
-            if self.mode is None:
-                self.mode = RETRACT  # (an out-of-range default: AP_Mount's _mode starts at 0)
+        if self.mode is None:  # AP_Mount::init's set_mode_to_default
+            self.set_mode_to_default(params)
         return True
 
     def set_mode(self, mode: int) -> bool:
@@ -184,7 +182,7 @@ class Mount:
             self.output = fixed
         else:
             self.output = self._body_frame(self.angle, st, lim)
-        step = SLEW_RATE * dt if dt > 0 else math.inf
+        step = SLEW_RATE * dt if dt > 0 else math.inf  # (at the first update the servos start there)
         self.servos = tuple(s + _clip(_clip(o, lo, hi) - s, -step, step)
                             for s, o, (lo, hi) in zip(self.servos, self.output, lim))
 
