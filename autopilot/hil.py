@@ -15,7 +15,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from uavlink.datagrams import pack_frame, parse_datagram
 from uavlink.hil_types import GpsFix, HilState, SensorReadings
 
-from .estimation import Estimator, TruthEstimator
+from .estimation import Estimator, estimator_for
 from .vehicle import Actuators, Autopilot, Battery
 
 AUTOPILOT_COMPONENT = mavlink.MAV_COMP_ID_AUTOPILOT1
@@ -35,7 +35,11 @@ def _valid_position(lat_e7: int, lon_e7: int) -> bool:
 class HilLink:
     def __init__(self, autopilot: Autopilot, system_id: int = 1, estimator: Estimator | None = None) -> None:
         self.ap = autopilot
-        self.estimator = estimator or TruthEstimator()
+        # AHRS_EKF_TYPE chooses the estimator unless one is given (estimation.estimator_for).
+        self._chosen = estimator is None
+        self.estimator = estimator
+        self._ekf_type = None
+        self._choose_estimator()
         self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=AUTOPILOT_COMPONENT)
         self.mav.robust_parsing = True
         self.bad_frames = 0
@@ -84,8 +88,20 @@ class HilLink:
             self._sensors(sensor_msg, fix_arrived)
         if state is None:
             return False
-        self.ap.set_state_geodetic(state.time_s, *self.estimator.estimate(state, self.last_sensor))
+        if self._chosen and not self.ap.armed and self.ap.params["AHRS_EKF_TYPE"] != self._ekf_type:
+            self._choose_estimator()
+        est = self.estimator.estimate(state, self.last_sensor)
+        if est is not None:   # (an EKF has none until it has aligned)
+            self.ap.set_state_geodetic(state.time_s, *est)
         return True
+
+    def _choose_estimator(self) -> None:
+        """The estimator AHRS_EKF_TYPE names; a change takes effect while disarmed (ArduPilot
+        needs a reboot), and the new one starts from nothing."""
+        if self._chosen:
+            self._ekf_type = self.ap.params["AHRS_EKF_TYPE"]
+            self.estimator = estimator_for(self.ap.params)
+        self.ap.ekf = self.estimator if hasattr(self.estimator, "status") else None  # EKF_STATUS_REPORT's
 
     def _t(self) -> float:
         """The autopilot's time (s) of the newest state."""

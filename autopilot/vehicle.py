@@ -116,6 +116,7 @@ class Autopilot:
         self.mode = M.MANUAL
         self.armed = False
         self.state: NavState | None = None
+        self.ekf = None   # the EKF (estimation.EkfEstimator) when it gives the state (hil.py sets it); None: the truth
         self.state_time: float | None = None   # sim time of the last state
         self.battery = Battery()
         self.battery_time: float | None = None

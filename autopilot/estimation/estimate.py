@@ -18,6 +18,6 @@ class Estimate(NamedTuple):
 
 
 class Estimator(Protocol):
-    def estimate(self, state: HilState, sensors: SensorReadings | None) -> Estimate:
+    def estimate(self, state: HilState, sensors: SensorReadings | None) -> Estimate | None:
         """The estimate at this frame: `state` is its ground truth, `sensors` the latest readings
-        (None before the first)."""
+        (None before the first); None while the estimator has none (an EKF before it aligns)."""

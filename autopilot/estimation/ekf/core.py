@@ -1,0 +1,166 @@
+"""The error-state EKF's mathematics: nominal state, 17x17 covariance, prediction, scalar fusion.
+
+Nominal state: attitude quaternion q (body to NED), velocity v and position p (NED, m, about the
+filter's origin), gyro bias bg (rad/s), accelerometer bias ba (m/s^2), wind w (north, east, m/s).
+Error state (17): dtheta (3, rotation vector in the body frame: R_true = R (I + [dtheta]x)), dv,
+dp, dbg, dba, dw. The derivation and the Jacobians are in docs/ekf.md. Pure: time is dt.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .tuning import Tuning
+
+N = 17
+TH, V, P, BG, BA, W = 0, 3, 6, 9, 12, 15   # first index of each error-state block
+GRAVITY = 9.80665                          # m/s^2, down (the standard gravity)
+_I3 = np.eye(3)
+
+
+def skew(a) -> np.ndarray:
+    """[a]x: skew(a) @ b == cross(a, b)."""
+    x, y, z = a
+    return np.array(((0.0, -z, y), (z, 0.0, -x), (-y, x, 0.0)))
+
+
+def quat_mul(a, b) -> tuple[float, float, float, float]:
+    a0, a1, a2, a3 = a
+    b0, b1, b2, b3 = b
+    return (a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3, a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
+            a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1, a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0)
+
+
+def rotvec_quat(x: float, y: float, z: float) -> tuple[float, float, float, float]:
+    """The quaternion of a rotation vector (rad), exact."""
+    angle = math.sqrt(x * x + y * y + z * z)
+    if angle < 1e-9:
+        return 1.0, 0.5 * x, 0.5 * y, 0.5 * z
+    s = math.sin(0.5 * angle) / angle
+    return math.cos(0.5 * angle), s * x, s * y, s * z
+
+
+def quat_dcm(q) -> np.ndarray:
+    q0, q1, q2, q3 = q
+    return np.array((
+        (q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3, 2.0 * (q1 * q2 - q0 * q3), 2.0 * (q1 * q3 + q0 * q2)),
+        (2.0 * (q1 * q2 + q0 * q3), q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3, 2.0 * (q2 * q3 - q0 * q1)),
+        (2.0 * (q1 * q3 - q0 * q2), 2.0 * (q2 * q3 + q0 * q1), q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3)))
+
+
+def dcm_quat(r: np.ndarray) -> tuple[float, float, float, float]:
+    """The unit quaternion of a rotation matrix (Shepperd's method: the largest pivot)."""
+    t = r[0, 0] + r[1, 1] + r[2, 2]
+    if t > 0.0:
+        s = 2.0 * math.sqrt(1.0 + t)
+        q = (0.25 * s, (r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s)
+    elif r[0, 0] > r[1, 1] and r[0, 0] > r[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2])
+        q = ((r[2, 1] - r[1, 2]) / s, 0.25 * s, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s)
+    elif r[1, 1] > r[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + r[1, 1] - r[0, 0] - r[2, 2])
+        q = ((r[0, 2] - r[2, 0]) / s, (r[0, 1] + r[1, 0]) / s, 0.25 * s, (r[1, 2] + r[2, 1]) / s)
+    else:
+        s = 2.0 * math.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1])
+        q = ((r[1, 0] - r[0, 1]) / s, (r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, 0.25 * s)
+    n = math.sqrt(sum(c * c for c in q))
+    return tuple(c / n for c in q) if q[0] >= 0.0 else tuple(-c / n for c in q)
+
+
+def triad(f_body, m_body, m_ned) -> np.ndarray:
+    """Body-to-NED rotation from the accelerometer at rest (specific force: up) and the compass
+    against the earth field (TRIAD, Shuster and Oh 1981: gravity exact, the field fixes yaw)."""
+    d_b = -np.asarray(f_body, float)
+    d_b /= np.linalg.norm(d_b)
+    d_n = np.array((0.0, 0.0, 1.0))
+
+    def frame(a, b):
+        t2 = np.cross(a, b)
+        t2 /= np.linalg.norm(t2)
+        return np.column_stack((a, t2, np.cross(a, t2)))
+    return frame(d_n, np.asarray(m_ned, float)) @ frame(d_b, np.asarray(m_body, float)).T
+
+
+class Filter:
+    """The nominal state, its covariance, and the two operations: predict, fuse one scalar."""
+
+    def __init__(self, tuning: Tuning, q, v, p) -> None:
+        self.tuning = tuning
+        self.q = tuple(q)
+        self.r = quat_dcm(self.q)
+        self.v = np.array(v, float)
+        self.p = np.array(p, float)
+        self.bg = np.zeros(3)
+        self.ba = np.zeros(3)
+        self.w = np.zeros(2)
+        t = tuning
+        self.cov = np.diag([t.init_tilt ** 2] * 2 + [t.init_yaw ** 2] + [t.gps_vel_ne ** 2] * 2 + [t.gps_vel_d ** 2]
+                           + [t.gps_pos_ne ** 2] * 2 + [t.baro_alt ** 2] + [t.init_gyro_bias ** 2] * 3
+                           + [t.init_accel_bias ** 2] * 3 + [t.init_wind ** 2] * 2)
+        self._phi = np.eye(N)
+        self._diag = np.arange(N), np.arange(N)
+        self._q_rate = np.array([t.gyro_noise ** 2] * 3 + [t.accel_noise ** 2] * 3 + [0.0] * 3
+                                + [t.gyro_bias_noise ** 2] * 3 + [t.accel_bias_noise ** 2] * 3 + [t.wind_noise ** 2] * 2)
+        self._gravity = np.array((0.0, 0.0, GRAVITY))
+
+    def predict(self, gyro, accel, dt: float) -> np.ndarray:
+        """Strapdown over dt with the bias-corrected IMU sample; returns the corrected body rates."""
+        w = np.asarray(gyro) - self.bg
+        f = np.asarray(accel) - self.ba
+        r = self.r
+        a = r @ f + self._gravity
+        self.p += (self.v + 0.5 * dt * a) * dt
+        self.v += a * dt
+        q0, q1, q2, q3 = quat_mul(self.q, rotvec_quat(*(w * dt)))
+        n = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
+        self.q = (q0 / n, q1 / n, q2 / n, q3 / n)
+        self.r = quat_dcm(self.q)
+        # Phi = I + A dt, first order (dt = 20 ms, rates below 2 rad/s: the second-order terms are < 2 %).
+        phi = self._phi
+        phi[TH:TH + 3, TH:TH + 3] = _I3 - skew(w * dt)
+        phi[TH:TH + 3, BG:BG + 3] = -dt * _I3
+        phi[V:V + 3, TH:TH + 3] = -dt * (r @ skew(f))
+        phi[V:V + 3, BA:BA + 3] = -dt * r
+        phi[P:P + 3, V:V + 3] = dt * _I3
+        cov = phi @ self.cov @ phi.T
+        cov[self._diag] += self._q_rate * (dt * dt)
+        self.cov = 0.5 * (cov + cov.T)
+        return w
+
+    def test_ratio(self, h: np.ndarray, innov: float, var: float, gate: float) -> float:
+        """EKF3's test ratio: the innovation squared over gate^2 times its variance (> 1: rejected)."""
+        return innov * innov / (gate * gate * (h @ self.cov @ h + var))
+
+    def fuse(self, h: np.ndarray, innov: float, var: float) -> None:
+        """One scalar measurement: z - h(x) = innov, dh/dx = h, noise variance var."""
+        ph = self.cov @ h
+        s = h @ ph + var
+        k = ph / s
+        self.cov -= np.outer(k, ph)
+        self.inject(k * innov)
+
+    def fuse_direct(self, i: int, innov: float, var: float) -> None:
+        """A measurement of error state i itself (GPS, baro): H is a unit row, so no products."""
+        ph = self.cov[:, i].copy()
+        k = ph / (ph[i] + var)
+        self.cov -= np.outer(k, ph)
+        self.inject(k * innov)
+
+    def inject(self, dx: np.ndarray) -> None:
+        """Move the nominal state by the error estimate (the error state is then zero again)."""
+        self.q = quat_mul(self.q, rotvec_quat(dx[0], dx[1], dx[2]))
+        n = math.sqrt(sum(c * c for c in self.q))
+        self.q = tuple(c / n for c in self.q)
+        self.r = quat_dcm(self.q)
+        self.v += dx[V:V + 3]
+        self.p += dx[P:P + 3]
+        self.bg += dx[BG:BG + 3]
+        self.ba += dx[BA:BA + 3]
+        self.w += dx[W:W + 2]
+
+    def reset_block(self, i: int, n: int, sigma: float) -> None:
+        """After a state reset: the block's variance is the source's, its correlations gone."""
+        self.cov[i:i + n, :] = 0.0
+        self.cov[:, i:i + n] = 0.0
+        self.cov[range(i, i + n), range(i, i + n)] = sigma * sigma
