@@ -195,10 +195,14 @@ _TRUTH_SOLUTION = (mavlink.EKF_ATTITUDE | mavlink.EKF_VELOCITY_HORIZ | mavlink.E
 
 @sender("EKF_STATUS_REPORT")
 def send_ekf_status_report(link):
-    """What estimates the attitude and position: the simulator's truth, as ArduPilot SITL's
-    AHRS_EKF_TYPE 10 reports it (a healthy solution, zero variances); no flags before the first
-    state has arrived."""
-    flags = _TRUTH_SOLUTION if link.hub.ap.state is not None else 0
+    """What estimates the attitude and position. The EKF (AHRS_EKF_TYPE 3): its flags and test
+    ratios as AP_NavEKF3's send_status_report (estimation/ekf). The simulator's truth
+    (AHRS_EKF_TYPE 10): a healthy solution and zero variances, as AP_AHRS_SIM reports it; no flags
+    before the first state has arrived."""
+    ap = link.hub.ap
+    if ap.ekf is not None:
+        return mavlink.MAVLink_ekf_status_report_message(*ap.ekf.status())
+    flags = _TRUTH_SOLUTION if ap.state is not None else 0
     return mavlink.MAVLink_ekf_status_report_message(flags, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 

@@ -11,20 +11,11 @@ import math
 
 import numpy as np
 
+from . import kernels
 from .tuning import Tuning
 
 N = 17
 TH, V, P, BG, BA, W = 0, 3, 6, 9, 12, 15   # first index of each error-state block
-GRAVITY = 9.80665                          # m/s^2, down (the standard gravity)
-_I3 = np.eye(3)
-
-
-def skew(a) -> np.ndarray:
-    """[a]x: skew(a) @ b == cross(a, b)."""
-    x, y, z = a
-    return np.array(((0.0, -z, y), (z, 0.0, -x), (-y, x, 0.0)))
-
-
 def quat_mul(a, b) -> tuple[float, float, float, float]:
     a0, a1, a2, a3 = a
     b0, b1, b2, b3 = b
@@ -87,72 +78,62 @@ class Filter:
 
     def __init__(self, tuning: Tuning, q, v, p) -> None:
         self.tuning = tuning
-        self.q = tuple(q)
-        self.r = quat_dcm(self.q)
-        self.v = np.array(v, float)
-        self.p = np.array(p, float)
-        self.bg = np.zeros(3)
-        self.ba = np.zeros(3)
-        self.w = np.zeros(2)
+        # One array for the nominal state (the compiled prediction updates it in place); the
+        # blocks are views of it.
+        self.x = np.zeros(18)
+        self.x[0:4] = q
+        self.v, self.p, self.bg, self.ba, self.w = (self.x[4:7], self.x[7:10], self.x[10:13], self.x[13:16],
+                                                    self.x[16:18])
+        self.v[:] = v
+        self.p[:] = p
+        self.r = quat_dcm(q)
         t = tuning
         self.cov = np.diag([t.init_tilt ** 2] * 2 + [t.init_yaw ** 2] + [t.gps_vel_ne ** 2] * 2 + [t.gps_vel_d ** 2]
                            + [t.gps_pos_ne ** 2] * 2 + [t.baro_alt ** 2] + [t.init_gyro_bias ** 2] * 3
                            + [t.init_accel_bias ** 2] * 3 + [t.init_wind ** 2] * 2)
         self._phi = np.eye(N)
-        self._diag = np.arange(N), np.arange(N)
+        self._unit = np.eye(N)
+        self._dx = np.zeros(N)
+        self._rates = np.zeros(3)
         self._q_rate = np.array([t.gyro_noise ** 2] * 3 + [t.accel_noise ** 2] * 3 + [0.0] * 3
                                 + [t.gyro_bias_noise ** 2] * 3 + [t.accel_bias_noise ** 2] * 3 + [t.wind_noise ** 2] * 2)
-        self._gravity = np.array((0.0, 0.0, GRAVITY))
+
+    @property
+    def q(self) -> tuple[float, float, float, float]:
+        x = self.x
+        return x[0], x[1], x[2], x[3]
+
+    @q.setter
+    def q(self, q) -> None:
+        self.x[0:4] = q
+        self.r = quat_dcm(q)
 
     def predict(self, gyro, accel, dt: float) -> np.ndarray:
-        """Strapdown over dt with the bias-corrected IMU sample; returns the corrected body rates."""
-        w = np.asarray(gyro) - self.bg
-        f = np.asarray(accel) - self.ba
-        r = self.r
-        a = r @ f + self._gravity
-        self.p += (self.v + 0.5 * dt * a) * dt
-        self.v += a * dt
-        q0, q1, q2, q3 = quat_mul(self.q, rotvec_quat(*(w * dt)))
-        n = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
-        self.q = (q0 / n, q1 / n, q2 / n, q3 / n)
+        """Strapdown over dt with the bias-corrected IMU sample (kernels.predict: the equations are
+        in docs/ekf.md); returns the corrected body rates."""
+        kernels.predict(self.x, self.cov, self._phi, np.asarray(gyro, float), np.asarray(accel, float), dt,
+                        self._q_rate, self._rates)
         self.r = quat_dcm(self.q)
-        # Phi = I + A dt, first order (dt = 20 ms, rates below 2 rad/s: the second-order terms are < 2 %).
-        phi = self._phi
-        phi[TH:TH + 3, TH:TH + 3] = _I3 - skew(w * dt)
-        phi[TH:TH + 3, BG:BG + 3] = -dt * _I3
-        phi[V:V + 3, TH:TH + 3] = -dt * (r @ skew(f))
-        phi[V:V + 3, BA:BA + 3] = -dt * r
-        phi[P:P + 3, V:V + 3] = dt * _I3
-        cov = phi @ self.cov @ phi.T
-        cov[self._diag] += self._q_rate * (dt * dt)
-        self.cov = 0.5 * (cov + cov.T)
-        return w
+        return self._rates
 
     def test_ratio(self, h: np.ndarray, innov: float, var: float, gate: float) -> float:
         """EKF3's test ratio: the innovation squared over gate^2 times its variance (> 1: rejected)."""
-        return innov * innov / (gate * gate * (h @ self.cov @ h + var))
+        return innov * innov / (gate * gate * kernels.innovation_variance(self.cov, h, var))
 
     def fuse(self, h: np.ndarray, innov: float, var: float) -> None:
         """One scalar measurement: z - h(x) = innov, dh/dx = h, noise variance var."""
-        ph = self.cov @ h
-        s = h @ ph + var
-        k = ph / s
-        self.cov -= np.outer(k, ph)
-        self.inject(k * innov)
+        kernels.fuse_scalar(self.cov, h, innov, var, self._dx)
+        self.inject(self._dx)
 
     def fuse_direct(self, i: int, innov: float, var: float) -> None:
         """A measurement of error state i itself (GPS, baro): H is a unit row, so no products."""
-        ph = self.cov[:, i].copy()
-        k = ph / (ph[i] + var)
-        self.cov -= np.outer(k, ph)
-        self.inject(k * innov)
+        self.fuse(self._unit[i], innov, var)
 
     def inject(self, dx: np.ndarray) -> None:
         """Move the nominal state by the error estimate (the error state is then zero again)."""
-        self.q = quat_mul(self.q, rotvec_quat(dx[0], dx[1], dx[2]))
-        n = math.sqrt(sum(c * c for c in self.q))
-        self.q = tuple(c / n for c in self.q)
-        self.r = quat_dcm(self.q)
+        q = quat_mul(self.q, rotvec_quat(dx[0], dx[1], dx[2]))
+        n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+        self.q = (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
         self.v += dx[V:V + 3]
         self.p += dx[P:P + 3]
         self.bg += dx[BG:BG + 3]

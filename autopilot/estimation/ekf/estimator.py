@@ -118,7 +118,6 @@ class EkfEstimator:
         f, tu = self.filter, self.tuning
         level = triad((0.0, 0.0, -1.0), np.asarray(s.mag) + self.mag_offsets, self._field)
         f.q = dcm_quat(level)
-        f.r = level
         f.v[:] = level[:, 0] * airspeed
         f.reset_block(TH, 3, tu.launch_attitude)
         f.reset_block(V, 3, tu.init_wind)

@@ -1,0 +1,143 @@
+"""The covariance arithmetic as plain loops, compiled with numba when it is installed.
+
+A 17x17 product through numpy costs a BLAS call whose overhead (and, on a loaded machine, its
+threads) dwarfs the 10 000 multiplications; compiled loops do the prediction in microseconds. As in
+sitl/jit.py: without numba, or with UAV_EKF_JIT=0, the same functions run as Python (slowly, the
+same numbers). Compiled code is cached beside the source, so only a machine's first run compiles.
+"""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+ENABLED = os.environ.get("UAV_EKF_JIT", "1") != "0"
+try:
+    if not ENABLED:
+        raise ImportError("disabled by UAV_EKF_JIT=0")
+    from numba import njit as _njit
+except ImportError:
+    ENABLED = False
+    _njit = None
+
+
+def _jit(func):
+    return func if _njit is None else _njit(cache=True, nogil=True)(func)
+
+
+@_jit
+def predict_cov(cov, phi, q_step):
+    """cov <- phi cov phi^T + diag(q_step), symmetric (phi: 17x17, mostly identity)."""
+    n = cov.shape[0]
+    tmp = _matmul(phi, cov)
+    for i in range(n):
+        for j in range(i, n):
+            s = 0.0
+            for k in range(n):
+                s += tmp[i, k] * phi[j, k]
+            cov[i, j] = s
+            cov[j, i] = s
+        cov[i, i] += q_step[i]
+
+
+@_jit
+def _matmul(a, b):
+    n, m, p = a.shape[0], a.shape[1], b.shape[1]
+    out = np.zeros((n, p))
+    for i in range(n):
+        for k in range(m):
+            aik = a[i, k]
+            if aik != 0.0:
+                for j in range(p):
+                    out[i, j] += aik * b[k, j]
+    return out
+
+
+@_jit
+def fuse_scalar(cov, h, innov, var, dx):
+    """One scalar Kalman update: dx <- K innov, cov <- cov - K (cov h)^T; returns the innovation
+    variance. h may be sparse (a measurement of a few states)."""
+    n = cov.shape[0]
+    ph = h.copy()
+    for i in range(n):
+        s = 0.0
+        for j in range(n):
+            if h[j] != 0.0:
+                s += cov[i, j] * h[j]
+        ph[i] = s
+    s = var
+    for i in range(n):
+        s += h[i] * ph[i]
+    for i in range(n):
+        k = ph[i] / s
+        dx[i] = k * innov
+        for j in range(n):
+            cov[i, j] -= k * ph[j]
+    return s
+
+
+@_jit
+def innovation_variance(cov, h, var):
+    n = cov.shape[0]
+    s = var
+    for i in range(n):
+        if h[i] != 0.0:
+            for j in range(n):
+                s += h[i] * cov[i, j] * h[j]
+    return s
+
+
+@_jit
+def predict(x, cov, phi, gyro, accel, dt, q_rate, rates):
+    """Strapdown and covariance over dt: x = q(4) v(3) p(3) bg(3) ba(3) w(2), in place. phi is a
+    17x17 scratch that starts as the identity; rates receives the bias-corrected body rates."""
+    wx, wy, wz = gyro[0] - x[10], gyro[1] - x[11], gyro[2] - x[12]
+    fx, fy, fz = accel[0] - x[13], accel[1] - x[14], accel[2] - x[15]
+    rates[0], rates[1], rates[2] = wx, wy, wz
+    q0, q1, q2, q3 = x[0], x[1], x[2], x[3]
+    r = np.empty((3, 3))
+    r[0, 0] = q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3
+    r[0, 1] = 2.0 * (q1 * q2 - q0 * q3)
+    r[0, 2] = 2.0 * (q1 * q3 + q0 * q2)
+    r[1, 0] = 2.0 * (q1 * q2 + q0 * q3)
+    r[1, 1] = q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3
+    r[1, 2] = 2.0 * (q2 * q3 - q0 * q1)
+    r[2, 0] = 2.0 * (q1 * q3 - q0 * q2)
+    r[2, 1] = 2.0 * (q2 * q3 + q0 * q1)
+    r[2, 2] = q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3
+    a = np.empty(3)
+    for i in range(3):
+        a[i] = r[i, 0] * fx + r[i, 1] * fy + r[i, 2] * fz
+    a[2] += 9.80665
+    for i in range(3):
+        x[7 + i] += (x[4 + i] + 0.5 * dt * a[i]) * dt
+        x[4 + i] += a[i] * dt
+    # q <- q (x) exp(w dt), exact for a constant rate over the step.
+    ax, ay, az = wx * dt, wy * dt, wz * dt
+    angle = np.sqrt(ax * ax + ay * ay + az * az)
+    if angle < 1e-9:
+        d0, s = 1.0, 0.5
+    else:
+        d0, s = np.cos(0.5 * angle), np.sin(0.5 * angle) / angle
+    d1, d2, d3 = s * ax, s * ay, s * az
+    n0 = q0 * d0 - q1 * d1 - q2 * d2 - q3 * d3
+    n1 = q0 * d1 + q1 * d0 + q2 * d3 - q3 * d2
+    n2 = q0 * d2 - q1 * d3 + q2 * d0 + q3 * d1
+    n3 = q0 * d3 + q1 * d2 - q2 * d1 + q3 * d0
+    nn = np.sqrt(n0 * n0 + n1 * n1 + n2 * n2 + n3 * n3)
+    x[0], x[1], x[2], x[3] = n0 / nn, n1 / nn, n2 / nn, n3 / nn
+    # Phi = I + A dt (docs/ekf.md): theta-theta I - [w dt]x, theta-bg -I dt, v-theta -R [f]x dt,
+    # v-ba -R dt, p-v I dt.
+    phi[0, 1], phi[0, 2], phi[1, 0] = az, -ay, -az
+    phi[1, 2], phi[2, 0], phi[2, 1] = ax, ay, -ax
+    for i in range(3):
+        phi[i, 9 + i] = -dt
+        phi[6 + i, 3 + i] = dt
+        # (R [f]x) row i: (r_i1 fz - r_i2 fy, r_i2 fx - r_i0 fz, r_i0 fy - r_i1 fx)
+        phi[3 + i, 0] = -dt * (r[i, 1] * fz - r[i, 2] * fy)
+        phi[3 + i, 1] = -dt * (r[i, 2] * fx - r[i, 0] * fz)
+        phi[3 + i, 2] = -dt * (r[i, 0] * fy - r[i, 1] * fx)
+        for j in range(3):
+            phi[3 + i, 12 + j] = -dt * r[i, j]
+    q_step = q_rate * (dt * dt)
+    predict_cov(cov, phi, q_step)
