@@ -5,6 +5,7 @@ import pytest
 
 from autopilot.estimation import Estimate, SensedRatesEstimator, TruthEstimator, pitot_airspeed
 from autopilot.hil import HilLink
+from autopilot.params import Params
 from sitl.hil import SimLink
 from sitl.simulator import Simulator
 from uavlink.hil_types import HilState, SensorReadings
@@ -26,6 +27,7 @@ class Recorder:
 
     def __init__(self):
         self.states = []
+        self.params = Params()   # AHRS_EKF_TYPE: which estimator the link builds
 
     def set_state_geodetic(self, t, lat, lon, alt_amsl, vel, euler, rates, airspeed):
         self.states.append((t, Estimate(lat, lon, alt_amsl, vel, euler, rates, airspeed)))
