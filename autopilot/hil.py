@@ -24,7 +24,7 @@ from uavlink.datagrams import pack_frame, parse_datagram
 from uavlink.hil_types import GpsFix, HilState, SensorReadings
 from uavlink.sim_params import SIM_COMPONENT, SIM_PARAMS
 
-from .estimation import Estimator, TruthEstimator
+from .estimation import Estimator, estimator_for
 from .vehicle import Actuators, Autopilot, Battery
 
 AUTOPILOT_COMPONENT = mavlink.MAV_COMP_ID_AUTOPILOT1
@@ -55,7 +55,11 @@ def _valid_position(lat_e7: int, lon_e7: int) -> bool:
 class HilLink:
     def __init__(self, autopilot: Autopilot, system_id: int = 1, estimator: Estimator | None = None) -> None:
         self.ap = autopilot
-        self.estimator = estimator or TruthEstimator()
+        # AHRS_EKF_TYPE chooses the estimator unless one is given (estimation.estimator_for).
+        self._chosen = estimator is None
+        self.estimator = estimator
+        self._ekf_type = None
+        self._choose_estimator()
         self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=AUTOPILOT_COMPONENT)
         self.mav.robust_parsing = True
         self.bad_frames = 0
@@ -114,8 +118,20 @@ class HilLink:
             return False
         if self.last_gps is not None and not fix_arrived and self._t() - self._gps_rx_t > GPS_TIMEOUT_S:
             self.last_gps = None  # the receiver went silent (SIM_GPS_DISABLE): no GPS
-        self.ap.set_state_geodetic(state.time_s, *self.estimator.estimate(state, self.last_sensor))
+        if self._chosen and not self.ap.armed and self.ap.params["AHRS_EKF_TYPE"] != self._ekf_type:
+            self._choose_estimator()
+        est = self.estimator.estimate(state, self.last_sensor)
+        if est is not None:   # (an EKF has none until it has aligned)
+            self.ap.set_state_geodetic(state.time_s, *est)
         return True
+
+    def _choose_estimator(self) -> None:
+        """The estimator AHRS_EKF_TYPE names; a change takes effect while disarmed (ArduPilot
+        needs a reboot), and the new one starts from nothing."""
+        if self._chosen:
+            self._ekf_type = self.ap.params["AHRS_EKF_TYPE"]
+            self.estimator = estimator_for(self.ap.params)
+        self.ap.ekf = self.estimator if hasattr(self.estimator, "status") else None  # EKF_STATUS_REPORT's
 
     def _t(self) -> float:
         """The autopilot's time (s) of the newest state."""
