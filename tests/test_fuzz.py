@@ -211,9 +211,10 @@ def test_nothing_reached_the_catch_alls(hostile_run):
 def test_control_loop_kept_its_rate(hostile_run):
     s = hostile_run["stats"]
     assert 17.0 < s["period_p50_ms"] < 23.0       # 50 Hz at real time
-    # A starved loop misses most of its deadlines; a loaded two-core machine's scheduler alone
-    # makes some (81 of 1797 steps with seven other jobs running, 4.5 %; more in one CI run).
-    assert s["missed_deadlines"] < 0.10 * s["steps"]
+    # A starved loop misses most of its deadlines (and its median period shows it, above); a
+    # loaded two-core machine's scheduler alone makes some: 81 of 1797 steps (4.5 %) with seven
+    # other jobs running, 167 of 1350 (12.4 %) in a full run at load average 8.
+    assert s["missed_deadlines"] < 0.20 * s["steps"]
 
 
 def test_services_still_answer(hostile_run):
