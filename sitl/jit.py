@@ -12,27 +12,11 @@ the compilation, a few seconds.
 """
 from __future__ import annotations
 
-import os
-
 import numpy as np
 
-ENABLED = os.environ.get("UAV_SITL_JIT", "1") != "0"
-try:
-    if not ENABLED:
-        raise ImportError("disabled by UAV_SITL_JIT=0")
-    from numba import njit as _njit
-except ImportError:
-    ENABLED = False
-    _njit = None
+from uavmath.jit import compiler
 
-
-def jit(func):
-    """Compile func in nopython mode when numba is available; otherwise return it unchanged.
-
-    No fastmath: the compiled kernels keep IEEE semantics, so they compute what the Python does."""
-    if _njit is None:
-        return func
-    return _njit(cache=True, nogil=True)(func)
+ENABLED, jit = compiler("UAV_SITL_JIT")  # jit(func): compiled in nopython mode when ENABLED
 
 
 def packed(constants):

@@ -15,31 +15,13 @@ import numpy as np
 from uavlink.hil_types import GpsFix, SensorReadings
 from uavmath.atmosphere import isa, pressure_altitude
 from uavmath.geodesy import Home, ned_to_geodetic
+from uavmath.magfield import dipole_field_ned
 
 from .airframe import Airframe
 
 # The magnetometer's hard-iron offset, ArduPilot SITL's SIM_MAG1_OFS (5, 13, -18) milligauss,
 # subtracted from the field as AP_Compass_SITL does (the autopilot's COMPASS_OFS adds it back).
 MAG_HARD_IRON_T = (5e-7, 13e-7, -18e-7)
-# Centred dipole of IGRF-13 at 2020: geomagnetic north pole and field at the equator.
-_DIPOLE_POLE_LAT, _DIPOLE_POLE_LON, _DIPOLE_B0 = 80.65, -72.68, 29.40e-6
-
-
-def dipole_field_ned(lat_deg: float, lon_deg: float) -> tuple[float, float, float]:
-    """Earth's field (tesla, NED) from a tilted dipole: inclination and declination within a few
-    degrees of the real field at mid latitudes, which is what a simulated compass needs."""
-    def ecef_unit(lat: float, lon: float) -> tuple[float, float, float]:
-        la, lo = math.radians(lat), math.radians(lon)
-        return math.cos(la) * math.cos(lo), math.cos(la) * math.sin(lo), math.sin(la)
-    m = ecef_unit(_DIPOLE_POLE_LAT, _DIPOLE_POLE_LON)
-    rr = ecef_unit(lat_deg, lon_deg)
-    dot = sum(a * b for a, b in zip(m, rr))
-    b = [-_DIPOLE_B0 * (3.0 * dot * ri - mi) for ri, mi in zip(rr, m)]
-    la, lo = math.radians(lat_deg), math.radians(lon_deg)
-    n = (-math.sin(la) * math.cos(lo), -math.sin(la) * math.sin(lo), math.cos(la))
-    e = (-math.sin(lo), math.cos(lo), 0.0)
-    d = (-math.cos(la) * math.cos(lo), -math.cos(la) * math.sin(lo), -math.sin(la))
-    return tuple(sum(bi * ui for bi, ui in zip(b, u)) for u in (n, e, d))
 
 
 class _NoiseRows:

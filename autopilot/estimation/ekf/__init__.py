@@ -8,7 +8,7 @@ comes with the readings. docs/ekf.md derives it.
 - estimator.py: EkfEstimator, the Estimator the HIL link calls; alignment, the measurements'
   schedule and gates, GPS delay, loss and reset; EKF_STATUS_REPORT's flags and test ratios
 - tuning.py: noise, gates and timeouts (ArduPlane's EKF3 defaults)
-- earth_field.py: the field the compass is fused against
+- the field the compass is fused against: uavmath/magfield.py (the one the simulator's compass measures)
 """
 from .estimator import EkfEstimator, EkfStatus
 from .tuning import EKF3_PLANE, Tuning

@@ -21,7 +21,7 @@ from uavmath.rotations import quat_to_euler
 from ..estimate import Estimate
 from ..sensed import pitot_airspeed
 from .core import P, TH, V, W, Filter, dcm_quat, triad
-from .earth_field import dipole_field_ned
+from uavmath.magfield import dipole_field_ned
 from .tuning import EKF3_PLANE, Tuning
 
 HISTORY = 64   # states kept for delayed fusion: 1.28 s at 50 Hz, beyond GPS_DELAY_MS's 250 ms range

@@ -7,22 +7,11 @@ same numbers). Compiled code is cached beside the source, so only a machine's fi
 """
 from __future__ import annotations
 
-import os
-
 import numpy as np
 
-ENABLED = os.environ.get("UAV_EKF_JIT", "1") != "0"
-try:
-    if not ENABLED:
-        raise ImportError("disabled by UAV_EKF_JIT=0")
-    from numba import njit as _njit
-except ImportError:
-    ENABLED = False
-    _njit = None
+from uavmath.jit import compiler
 
-
-def _jit(func):
-    return func if _njit is None else _njit(cache=True, nogil=True)(func)
+ENABLED, _jit = compiler("UAV_EKF_JIT")
 
 
 @_jit
