@@ -11,15 +11,13 @@ one `Stack` per vehicle and stops them all.
 from __future__ import annotations
 
 import math
-import signal
-import subprocess
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 from uavlink.urls import parse_url
 
-from .stack import READY_TIMEOUT_S, Stack
+from .stack import READY_TIMEOUT_S, Stack, stop_processes
 
 PORT_STEP = 10                  # SITL instance i: TCP 5760+10*i, SIM ports 5501+10*i, ...
 DEFAULT_HOME_OFFSET = (20.0, 0.0)  # metres east, north between neighbours: a line abreast
@@ -204,19 +202,7 @@ class Fleet:
         return all(s.alive() for s in self.stacks)
 
     def stop(self, timeout: float = 5.0) -> None:
-        """SIGTERM to all at once (they stop in parallel), once: a second one would find a
-        process past its handler, shutting down, and kill it there."""
-        procs = self.processes
-        for p in procs:
-            if p.poll() is None:
-                p.send_signal(signal.SIGTERM)
-        deadline = time.monotonic() + timeout
-        for p in procs:
-            try:
-                p.wait(max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+        stop_processes(self.processes, timeout)
 
     def __enter__(self) -> "Fleet":
         return self

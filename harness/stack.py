@@ -33,6 +33,32 @@ def terrain_args(sim_args: list[str]) -> list[str]:
     return []
 
 
+def stop_processes(procs, timeout: float = 5.0) -> None:
+    """SIGTERM to each still running, all at once (they stop in parallel), once: a second one
+    would find a process past its handler, shutting down, and kill it there. Whatever has not
+    exited within `timeout` is killed. Waited for, so nothing is left behind."""
+    for p in procs:
+        if p.poll() is None:
+            p.send_signal(signal.SIGTERM)
+    deadline = time.monotonic() + timeout
+    for p in procs:
+        try:
+            p.wait(max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+
+
+def running(pid: int) -> bool:
+    """Whether the process is alive and not a zombie (an orphan's zombie may wait for a reaper
+    that never comes): Linux /proc."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
 class Stack:
     """Start both programs; `stop()` terminates them and waits, leaving nothing behind."""
 
@@ -121,16 +147,7 @@ class Stack:
         return self.autopilot.poll() is None and self.sim.poll() is None
 
     def stop(self, timeout: float = 5.0) -> None:
-        for p in (self.sim, self.autopilot):
-            if p.poll() is None:
-                p.send_signal(signal.SIGTERM)
-        deadline = time.monotonic() + timeout
-        for p in (self.sim, self.autopilot):
-            try:
-                p.wait(max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+        stop_processes([self.sim, self.autopilot], timeout)
 
     def __enter__(self) -> "Stack":
         return self

@@ -17,7 +17,7 @@ from autopilot.__main__ import DEFAULT_GCS, _set_sysid
 from autopilot.persistence import load_params
 from gcs_tools.client import Client
 from harness.fleet import Fleet, Offset, parse_swarm, plan, split_sim_args
-from harness.stack import HIL_PORT, free_port
+from harness.stack import HIL_PORT, free_port, running
 from sitl.locations import resolve
 from uavmath.geodesy import geodetic_to_ned
 
@@ -162,14 +162,6 @@ def test_one_udp_port_sees_three_vehicles_and_talks_to_one_of_them(tmp_path, uav
     assert [p["WP_RADIUS"] for p in stored] == [20, 77, 20]
 
 
-def _running(pid: int) -> bool:
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
-    except OSError:
-        return False
-
-
 @pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_up_count_serves_the_fleet_to_client_commands_and_leaves_nothing_when_killed(tmp_path, uav_gcs):
@@ -197,12 +189,12 @@ def test_up_count_serves_the_fleet_to_client_commands_and_leaves_nothing_when_ki
         p.kill()
         p.wait(5)
         deadline = time.monotonic() + 15  # they notice within 0.5 s; the margin is for a loaded machine
-        while time.monotonic() < deadline and any(_running(k) for k in pids):
+        while time.monotonic() < deadline and any(running(k) for k in pids):
             time.sleep(0.1)
-        assert [k for k in pids if _running(k)] == []
+        assert [k for k in pids if running(k)] == []
     finally:
         for pid in pids:
-            if _running(pid):
+            if running(pid):
                 os.kill(pid, signal.SIGKILL)
         if p.poll() is None:
             p.kill()

@@ -9,7 +9,7 @@ import time
 import pytest
 
 from gcs_tools.client import Client
-from harness.stack import free_port
+from harness.stack import free_port, running
 
 
 def _children(pid: int) -> list[int]:
@@ -24,15 +24,6 @@ def _children(pid: int) -> list[int]:
             if int(fields[1]) == pid:
                 out.append(int(name))
     return out
-
-
-def _running(pid: int) -> bool:
-    """Alive and not a zombie (an orphan's zombie may wait for a reaper that never comes)."""
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
-    except OSError:
-        return False
 
 
 @pytest.fixture
@@ -54,16 +45,16 @@ def up(tmp_path):
     c.close()
     yield p, kids
     for pid in [p.pid, *kids]:
-        if _running(pid):
+        if running(pid):
             os.kill(pid, signal.SIGKILL)
     p.wait(5)
 
 
 def _wait_gone(pids, timeout):
     deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline and any(_running(k) for k in pids):
+    while time.monotonic() < deadline and any(running(k) for k in pids):
         time.sleep(0.1)
-    return [k for k in pids if _running(k)]
+    return [k for k in pids if running(k)]
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
