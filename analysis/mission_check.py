@@ -6,21 +6,23 @@ apply where they apply, and ArduPlane's rules for what it ignores.
 Refused (each problem names the item):
 - whatever the vehicle itself would refuse at upload (autopilot.mission.validate_plan: bad
   parameters and frames, a DO_JUMP to an item that does not exist, to home or to itself, ...);
-- a leg shorter than the turns at its two ends need at the minimum turn radius (the fillet
-  tangents R tan(turn / 2)), when it is also shorter than the 3 R a Dubins path needs: the
-  navigator then has no way to make the turn and overshoots. The minimum turn radius is the
-  guidance's (Va + W)^2 / (g tan(bank)) at the fastest airspeed the mission flies, the bank the
-  roll limit or the stall protection, whichever is smaller; a loiter tighter than it in still air
-  is refused too (tighter than it in the wind, or NAV_TURN_RAD below it, is a warning: flown wide
-  downwind). A 0 m leg (a NAV item where the one before it is) is no leg: ArduPlane reaches such an
-  item at once and goes on, so the turn is judged between the legs either side of it;
 - an altitude below the terrain clearance (there is no terrain model: the ground is taken level
   with home), or above FENCE_ALT_MAX where the fence is on (a fence plan stored, FENCE_ENABLE, and
   no DO_FENCE_ENABLE 0 before it; with FENCE_ACTION 0 the breach is only reported: a warning);
+- a LAND whose touchdown point is below the ground (an absolute altitude under home's, as
+  ArduPlane's own deep-stall file has: 0 m AMSL): its glide slope runs into the ground, and the
+  flare, aimed at the touchdown point's height, never comes;
 - a LAND with no approach: no earlier position to line up from, or one closer than the
   navigator's MIN_APPROACH_M (it would then approach from due south, wherever it is).
-Warnings, not refusals, for what ArduPlane ignores: a DO_CHANGE_SPEED outside
-AIRSPEED_MIN..AIRSPEED_MAX or not an airspeed (flown on at the speed it had). An endless mission
+Warnings, not refusals, for what ArduPlane ignores or flies anyway: a DO_CHANGE_SPEED outside
+AIRSPEED_MIN..AIRSPEED_MAX or not an airspeed (flown on at the speed it had); a leg shorter than the
+turns at its two ends need at the minimum turn radius (the fillet tangents R tan(turn / 2)) and
+than the 3 R a Dubins path needs, and a loiter tighter than that radius: ArduPlane flies both, wide
+(its L1 controller banks at its limit and overshoots), so the flight that follows judges them.
+The minimum turn radius is the guidance's (Va + W)^2 / (g tan(bank)) at the fastest airspeed the
+mission flies, the bank the roll limit or the stall protection, whichever is smaller. A 0 m leg (a
+NAV item where the one before it is) is no leg: ArduPlane reaches such an item at once and goes on,
+so the turn is judged between the legs either side of it. An endless mission
 (a DO_JUMP repeating for ever) is a finding too: it flies until the battery failsafe.
 Predicted (when nothing is refused): duration, energy, battery left at the end, and where each
 failsafe would act. A flight that crashes, does not complete, or ends by a failsafe is a problem
@@ -176,7 +178,8 @@ def flyability(items, home: Home, params: Params, radius: float, clearance_m: fl
     (downwind); `still_air_radius` the one no wind helps with. A loiter tighter than the still-air
     radius cannot be flown; one tighter than the wind's, and NAV_TURN_RAD below it, are flown wide
     downwind: warnings (uav-gcs fly completes missions/strong_wind in its 8 m/s wind so).
-    `route` is flight_order's (by default with the fence off)."""
+    `route` is flight_order's (by default with the fence off). Tight legs and loiters are
+    warnings: ArduPlane flies them wide, and the flight shows whether that completes."""
     still_air_radius = radius if still_air_radius is None else still_air_radius
     route = route or flight_order(items)
     problems: dict[tuple, dict] = {}
@@ -199,15 +202,16 @@ def flyability(items, home: Home, params: Params, radius: float, clearance_m: fl
             r = abs(it.param2 if it.command == C.MAV_CMD_NAV_LOITER_TO_ALT else it.param3) or params["WP_LOITER_RAD"]
             if r < still_air_radius - 0.5:
                 add(it.seq, f"item {it.seq} {command_name(it.command)}: loiter radius {r:.0f} m is tighter than the "
-                            f"minimum turn radius {still_air_radius:.0f} m")
+                            f"minimum turn radius {still_air_radius:.0f} m: flown at that radius, as ArduPlane "
+                            f"flies it", to=warnings)
             elif r < radius - 0.5:
                 add(it.seq, f"item {it.seq} {command_name(it.command)}: loiter radius {r:.0f} m is tighter than the "
                             f"minimum turn radius {radius:.0f} m in this wind: flown wide downwind", to=warnings)
         if it.command == C.MAV_CMD_DO_CHANGE_SPEED and applied_airspeed(params, it) is None:
             add(it.seq, _ignored_speed(it, params), to=warnings)
     order, pos = _distinct_places(route.order, home)
-    _check_legs(order, pos, radius, add)
-    _check_landings(order, pos, add)
+    _check_legs(order, pos, radius, lambda *a, **k: add(*a, **k, to=warnings))
+    _check_landings(order, pos, home, add)
     return list(problems.values()), list(warnings.values())
 
 
@@ -267,13 +271,19 @@ def _check_legs(order, pos, radius: float, add) -> None:
         if length < min(turns, 3.0 * radius):
             add(b.seq, f"item {b.seq}: the leg from item {a.seq} is {length:.0f} m; the turns at its ends need "
                        f"{turns:.0f} m at the minimum turn radius {radius:.0f} m, and a Dubins path "
-                       f"{3 * radius:.0f} m", key=("leg", a.seq, b.seq))
+                       f"{3 * radius:.0f} m: flown wide, overshooting, as ArduPlane flies it",
+                key=("leg", a.seq, b.seq))
 
 
-def _check_landings(order, pos, add) -> None:
+def _check_landings(order, pos, home: Home, add) -> None:
     for k, it in enumerate(order):
         if it.command != C.MAV_CMD_NAV_LAND:
             continue
+        h = it.height_above(home)
+        if h < -SAME_PLACE_M and pos[k] is not None:
+            add(it.seq, f"item {it.seq} LAND: touchdown altitude {h:.0f} m above home is below the ground (the "
+                        f"ground taken level with home): the glide slope runs into the ground and the flare, "
+                        f"aimed at that height, never comes, as in ArduPlane (LAND_TYPE 0)")
         prev = next((j for j in range(k - 1, -1, -1) if pos[j] is not None), None)
         if pos[k] is None:
             add(it.seq, f"item {it.seq} LAND: no touchdown point (latitude and longitude 0: 'here'), so no approach")

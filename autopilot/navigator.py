@@ -295,13 +295,18 @@ MIN_APPROACH_M = 30.0
 
 class LandTask(Task):
     """Approach along the line from `start` to the touchdown point on the glide slope; below
-    LAND_FLARE_ALT the flare sinks at TECS_LAND_SINK at the approach speed (a pitch-up flare
-    with the motor off would stall this wing: its trimmed stall speed is within 15 % of the
-    approach speed), the motor stops just above the ground, and touchdown is reported at rest.
-    Says ArduPlane's landing words: the glide slope once lined up, and the flare."""
+    LAND_FLARE_ALT above the touchdown point, or once past it (AP_Landing_Slope: no rangefinder),
+    the flare sinks at TECS_LAND_SINK at the approach speed (a pitch-up flare with the motor off
+    would stall this wing: its trimmed stall speed is within 15 % of the approach speed), on down
+    to the ground when the touchdown point is above it (ArduPlane's flare keeps sinking below the
+    land point's altitude: its item altitude is where the flare is aimed, not the ground); the
+    motor stops just above the ground, and touchdown is reported at rest. `field` is the ground's
+    height under the touchdown point (m above home, or in the terrain's frame). Says ArduPlane's
+    landing words: the glide slope once lined up, and the flare."""
     name = "land"
 
-    def __init__(self, params: Params, start: Vec3, touchdown: Vec3) -> None:
+    def __init__(self, params: Params, start: Vec3, touchdown: Vec3, field: float = 0.0) -> None:
+        self.field = field
         self.glide_deg = params["LAND_GLIDE_DEG"]
         self.glide = math.tan(params.si("LAND_GLIDE_DEG"))
         dist = _dist2(start, touchdown)
@@ -344,7 +349,7 @@ class LandTask(Task):
         to_go = (self.touchdown[0] - st.pos[0]) * qn + (self.touchdown[1] - st.pos[1]) * qe
         slope_alt = ground + max(0.0, to_go) * self.glide
         alt = min(self.start_alt, slope_alt) if to_go > 0 else ground
-        if self._flare_start is None and height < self.flare_alt and to_go < 150.0:
+        if self._flare_start is None and ((height < self.flare_alt and to_go < 150.0) or to_go <= 0.0):
             self._flare_start = (st.t, height)
             self.say(f"Flare {height:.1f}m sink={-st.climb_rate:.2f} speed={st.groundspeed:.1f} "
                      f"dist={_dist2(st.pos, self.touchdown):.1f}")
@@ -360,8 +365,10 @@ class LandTask(Task):
         airspeed = self.airspeed + min(4.0, 0.5 * math.hypot(st.wind[0], st.wind[1]))
         if self._flare_start is not None:
             t0, h0 = self._flare_start
-            target = ground + max(-1.0, h0 - self.flare_sink * (st.t - t0))
-            motor_off = height < 0.3 or on_ground(st)
+            # sinking on until 1 m below the ground: the ground contact ends it
+            above_field = st.altitude - self.field
+            target = ground + max(self.field - ground - 1.0, h0 - self.flare_sink * (st.t - t0))
+            motor_off = above_field < 0.3 or on_ground(st)
             # A landing never completes (ArduPlane's NAV_LAND never verifies): touchdown is reported
             # and the vehicle disarms after LAND_DISARMDELAY.
             return NavOutput(path=self.line, altitude=target, airspeed=airspeed,
@@ -749,7 +756,9 @@ class MissionRunner:
             ev.rtl = True
         elif cmd == mavlink.MAV_CMD_NAV_LAND:
             self._say(ev, f"Landing approach start at {st.altitude:.1f}m")
-            self.task = LandTask(p, start, self._pos(item, st))
+            touchdown = self._pos(item, st)
+            rise = None if self._follow else self._rise(*touchdown[:2])
+            self.task = LandTask(p, start, touchdown, 0.0 if rise is None else rise)
         elif cmd == C.MAV_CMD_NAV_CONTINUE_AND_CHANGE_ALT:
             self.task = ContinueAndChangeAltTask(here, self._course_flown(st), self._altitude(item, st),
                                                  int(item.param1))

@@ -23,6 +23,7 @@ from uavmath.geodesy import Home, geodetic_to_ned
 
 from . import missionfile
 from .client import Client, ClientError
+from harness.takeoff_first import TAKEOFF_LIMIT_S, TAKEOFF_SHORT_M, needs_takeoff_first, takeoff_note
 from harness.stack import Stack, free_port
 
 NAV = NAV_COMMANDS
@@ -154,15 +155,6 @@ def fly(path: str | Path, speedup: str = "max", wind=None, seed: int | None = No
     return report
 
 
-def needs_takeoff_first(mission) -> bool:
-    """Whether the mission has something to fly but its first NAV item the vehicle flies is not a
-    NAV_TAKEOFF (AP_Mission's starts_with_takeoff_cmd, which steps over NAV_DELAY)."""
-    for it in mission[1:]:
-        if it.command in FLOWN_NAV and it.command != mavlink.MAV_CMD_NAV_DELAY:
-            return it.command != mavlink.MAV_CMD_NAV_TAKEOFF
-    return False
-
-
 def _take_off_first(c: Client, report: Report, progress) -> None:
     """A mission with no NAV_TAKEOFF first would sit on the ground, armed at zero throttle, as
     ArduPlane does (and this wing is hand-launched): take off first as ArduPilot's autotest does,
@@ -170,11 +162,10 @@ def _take_off_first(c: Client, report: Report, progress) -> None:
     alt = c.params().get("TKOFF_ALT", 50.0)
     if c.set_mode(M.TAKEOFF) != mavlink.MAV_RESULT_ACCEPTED or c.arm() != mavlink.MAV_RESULT_ACCEPTED:
         raise RuntimeError("TAKEOFF refused: " + "; ".join(c.statustexts[-3:]))
-    # TAKEOFF's climb ends 2 m short of TKOFF_ALT (ArduPlane's mode_takeoff)
-    up = c.wait("GLOBAL_POSITION_INT", 120.0, cond=lambda m: m.relative_alt / 1000.0 >= alt - 2.0)
+    up = c.wait("GLOBAL_POSITION_INT", TAKEOFF_LIMIT_S, cond=lambda m: m.relative_alt / 1000.0 >= alt - TAKEOFF_SHORT_M)
     if up is None:
         raise RuntimeError(f"TAKEOFF did not climb to {alt:g} m: " + "; ".join(c.statustexts[-3:]))
-    note = f"no NAV_TAKEOFF first: took off in TAKEOFF mode to TKOFF_ALT {alt:g} m, then AUTO"
+    note = takeoff_note(alt)
     report.notes.append(note)
     if progress is not None:
         progress(note)

@@ -16,6 +16,7 @@ from sitl.simulator import Simulator
 from sitl.wind import WindModel
 
 from .lockstep import Lockstep
+from .takeoff_first import needs_takeoff_first, take_off
 
 
 @dataclass
@@ -23,6 +24,7 @@ class Flight:
     lockstep: Lockstep
     wall_s: float
     sim_s: float
+    notes: tuple[str, ...] = ()  # what fly() did beyond upload, AUTO and arm
 
     @property
     def ap(self) -> Autopilot:
@@ -36,13 +38,15 @@ class Flight:
 def fly(items, params: Params | None = None, seed: int = 0, wind: tuple[float, float, float] = (0.0, 0.0, 0.0),
         max_s: float = 1800.0, sim: Simulator | None = None, battery_charge: float = 1.0,
         record: bool = True, stop_when=None, estimator: Estimator | None = None, fence=(),
-        rally=(), log_dir=None, terrain=None) -> Flight:
+        rally=(), log_dir=None, terrain=None, takeoff_first: bool | None = None) -> Flight:
     """Upload `items`, arm in AUTO and fly until disarmed, crashed, `stop_when(lockstep)` is true or
     max_s of simulated time. wind = (speed m/s, from deg, W20 turbulence m/s); `estimator` is the
     autopilot's (autopilot.estimation; by default the ground truth). `log_dir`: write the onboard
     log (DataFlash .BIN) there, as the autopilot process does; by default none. `terrain`
     (uavmath.terrain): the ground under the simulator's aircraft and the autopilot's terrain data,
-    as --terrain gives both; by default level ground and no data."""
+    as --terrain gives both; by default level ground and no data. `takeoff_first`: climb in
+    TAKEOFF mode to TKOFF_ALT before AUTO, as uav-gcs fly does (by default where
+    needs_takeoff_first says the mission needs it)."""
     if sim is None:
         sim = simulator(seed, wind, battery_charge=battery_charge, terrain=terrain)
     ap = Autopilot(params or Params(), terrain=terrain)
@@ -53,17 +57,22 @@ def fly(items, params: Params | None = None, seed: int = 0, wind: tuple[float, f
     ls = Lockstep(sim, ap, estimator=estimator, log_dir=log_dir)
     ls.record = record
     ls.run(1.0)
+    t0, t_start = time.perf_counter(), sim.time_s
+    notes = ()
+    if needs_takeoff_first(items) if takeoff_first is None else takeoff_first:
+        notes = (take_off(ls),)
     ok, why = ap.set_mode(M.AUTO)
     if not ok:
         raise RuntimeError(why)
-    ok, why = ap.arm()
-    if not ok:
-        raise RuntimeError(why)
-    t0 = time.perf_counter()
-    ls.run(max_s, until=lambda l: not l.ap.armed or l.sim.crashed or (stop_when is not None and stop_when(l)))
+    if not ap.armed:
+        ok, why = ap.arm()
+        if not ok:
+            raise RuntimeError(why)
+    ls.run(max_s - (sim.time_s - t_start), until=lambda l: not l.ap.armed or l.sim.crashed
+           or (stop_when is not None and stop_when(l)))
     if ls.flight_log is not None:
         ls.flight_log.close()  # a flight stopped while armed: its log as far as it went
-    return Flight(ls, time.perf_counter() - t0, sim.time_s)
+    return Flight(ls, time.perf_counter() - t0, sim.time_s, notes)
 
 
 class Watch:
