@@ -295,7 +295,9 @@ MIN_APPROACH_M = 30.0
 
 class LandTask(Task):
     """Approach along the line from `start` to the touchdown point on the glide slope; below
-    LAND_FLARE_ALT above the touchdown point, or once past it (AP_Landing_Slope: no rangefinder),
+    LAND_FLARE_ALT above the touchdown point once on the approach (lined up: course within 10 deg
+    and 5 m of the line, or past half of it), or once past the point (AP_Landing_Slope's stages; no
+    rangefinder),
     the flare sinks at TECS_LAND_SINK at the approach speed (a pitch-up flare with the motor off
     would stall this wing: its trimmed stall speed is within 15 % of the approach speed), on down
     to the ground when the touchdown point is above it (ArduPlane's flare keeps sinking below the
@@ -331,6 +333,8 @@ class LandTask(Task):
         self._flare_start: tuple[float, float] | None = None  # (time, height)
         self._ground_since: float | None = None
         self._on_final = False
+        self._approach = False  # AP_Landing_Slope's SLOPE_STAGE_APPROACH: lined up, the flare may come
+        self._length = max(1.0, _dist2(start, touchdown))
 
     def update(self, st: NavState) -> NavOutput:
         if self.outbound is not None:
@@ -349,7 +353,11 @@ class LandTask(Task):
         to_go = (self.touchdown[0] - st.pos[0]) * qn + (self.touchdown[1] - st.pos[1]) * qe
         slope_alt = ground + max(0.0, to_go) * self.glide
         alt = min(self.start_alt, slope_alt) if to_go > 0 else ground
-        if self._flare_start is None and ((height < self.flare_alt and to_go < 150.0) or to_go <= 0.0):
+        if not self._approach:
+            off = (st.pos[0] - self.line.origin[0]) * qe - (st.pos[1] - self.line.origin[1]) * qn
+            self._approach = ((abs(wrap_pi(st.course - self.line.course_rad)) < math.radians(10.0) and abs(off) < 5.0)
+                              or to_go < 0.5 * self._length)
+        if self._flare_start is None and ((self._approach and height < self.flare_alt) or to_go <= 0.0):
             self._flare_start = (st.t, height)
             self.say(f"Flare {height:.1f}m sink={-st.climb_rate:.2f} speed={st.groundspeed:.1f} "
                      f"dist={_dist2(st.pos, self.touchdown):.1f}")

@@ -10,7 +10,8 @@ from autopilot.mission import MissionItem
 from autopilot.params import Params
 from gcs_tools import missionfile
 from harness.inprocess import fly
-from analysis.mission_check import check, flight_order, summarize_flight, vehicle_watch
+from analysis.mission_check import (check, flight_order, flyability, minimum_turn_radius, summarize_flight,
+                                    vehicle_watch)
 from harness.plan import fence_box, mission
 from sitl.simulator import DEFAULT_HOME, Simulator
 from sitl.wind import WindModel
@@ -32,20 +33,35 @@ def problems_at(result, item):
 
 
 @pytest.mark.parametrize("steps, item, words", [
-    # 40 m leg between two right angles: the fillets need 2 x 33 m, a Dubins path 99 m
-    ((TAKEOFF, (16, 300, 0, 50.0), (16, 300, 40, 50.0), (16, 0, 40, 50.0), *LANDING), 3, "leg from item 2"),
     ((TAKEOFF, (16, 300, 0, 10.0), *LANDING), 2, "below the terrain clearance"),
     ((TAKEOFF, (16, 300, 0, 50.0), (16, 10, 0, 30.0), (21, 0, 0, 0.0)), 4, "LAND: no approach"),
     ((TAKEOFF, (21, 0, 0, 0.0)), 2, "no waypoint before it"),
     ((TAKEOFF, (16, 300, 0, 50.0), (C.MAV_CMD_DO_JUMP, 99, 1), *LANDING), 3, "not in this plan"),
-    ((TAKEOFF, (16, 300, 0, 50.0), (C.MAV_CMD_NAV_LOITER_TURNS, 300, 0, 50.0, 2, 0, 15), *LANDING), 3,
-     "loiter radius 15 m"),
+    # the touchdown 20 m under home: the glide slope runs into the ground
+    ((TAKEOFF, (16, 300, 0, 50.0), (C.MAV_CMD_NAV_LAND, 0, 0, -20.0)), 3, "below the ground"),
 ])
 def test_unflyable_missions_are_refused_with_the_item(tmp_path, steps, item, words):
     r = check(write(tmp_path, *steps))
     assert not r["feasible"]
     assert any(words in reason for reason in problems_at(r, item)), r["problems"]
     assert r["predicted_duration_s"] is None  # refused before anything flies
+
+
+@pytest.mark.parametrize("steps, item, words", [
+    # 40 m leg between two right angles: the fillets need 2 x 33 m, a Dubins path 99 m
+    ((TAKEOFF, (16, 300, 0, 50.0), (16, 300, 40, 50.0), (16, 0, 40, 50.0), *LANDING), 3, "leg from item 2"),
+    ((TAKEOFF, (16, 300, 0, 50.0), (C.MAV_CMD_NAV_LOITER_TURNS, 300, 0, 50.0, 2, 0, 15), *LANDING), 3,
+     "loiter radius 15 m"),
+])
+def test_tight_legs_and_loiters_are_warnings_as_arduplane_flies_them(steps, item, words):
+    """ArduPlane flies them wide (its L1 controller at the bank limit): the flight judges them."""
+    items = mission(DEFAULT_HOME, *steps)
+    params = Params()
+    radius = minimum_turn_radius(params, items, 0.0)
+    problems, warnings = flyability(items, DEFAULT_HOME, params, radius, 20.0, radius)
+    assert problems == []
+    assert any(w["item"] == item and words in w["reason"] and "as ArduPlane flies it" in w["reason"]
+               for w in warnings), warnings
 
 
 def test_strong_wind_widens_the_minimum_turn_beyond_the_fillet_radius(tmp_path):
