@@ -12,8 +12,8 @@ Refused (each problem names the item):
 - a LAND whose touchdown point is below the ground (an absolute altitude under home's, as
   ArduPlane's own deep-stall file has: 0 m AMSL): its glide slope runs into the ground, and the
   flare, aimed at the touchdown point's height, never comes;
-- a LAND with no approach: no earlier position to line up from, or one closer than the
-  navigator's MIN_APPROACH_M (it would then approach from due south, wherever it is).
+- a LAND with no approach: no earlier position to line up from (one closer than the navigator's
+  MIN_APPROACH_M is a warning: it approaches from due south, wherever it is).
 Warnings, not refusals, for what ArduPlane ignores or flies anyway: a DO_CHANGE_SPEED outside
 AIRSPEED_MIN..AIRSPEED_MAX or not an airspeed (flown on at the speed it had); a leg shorter than the
 turns at its two ends need at the minimum turn radius (the fillet tangents R tan(turn / 2)) and
@@ -211,7 +211,7 @@ def flyability(items, home: Home, params: Params, radius: float, clearance_m: fl
             add(it.seq, _ignored_speed(it, params), to=warnings)
     order, pos = _distinct_places(route.order, home)
     _check_legs(order, pos, radius, lambda *a, **k: add(*a, **k, to=warnings))
-    _check_landings(order, pos, home, add)
+    _check_landings(order, pos, home, add, warnings)
     return list(problems.values()), list(warnings.values())
 
 
@@ -275,7 +275,7 @@ def _check_legs(order, pos, radius: float, add) -> None:
                 key=("leg", a.seq, b.seq))
 
 
-def _check_landings(order, pos, home: Home, add) -> None:
+def _check_landings(order, pos, home: Home, add, warnings) -> None:
     for k, it in enumerate(order):
         if it.command != C.MAV_CMD_NAV_LAND:
             continue
@@ -291,9 +291,10 @@ def _check_landings(order, pos, home: Home, add) -> None:
             add(it.seq, f"item {it.seq} LAND: no approach: no waypoint before it to line up from")
         else:
             d = math.hypot(pos[k][0] - pos[prev][0], pos[k][1] - pos[prev][1])
-            if d < MIN_APPROACH_M:
+            if d < MIN_APPROACH_M:  # flown (as ArduPlane flies it), from due south: a warning
                 add(it.seq, f"item {it.seq} LAND: no approach: item {order[prev].seq} is {d:.0f} m from the "
-                            f"touchdown, at least {MIN_APPROACH_M:g} m are needed to line up")
+                            f"touchdown, at least {MIN_APPROACH_M:g} m are needed to line up: approached from "
+                            f"due south instead", to=warnings)
 
 
 def predict(plan, home: Home, params: Params, wind, charge: float, seed: int, max_s: float,

@@ -17,9 +17,10 @@ from pathlib import Path
 
 import pytest
 
-from analysis.mission_check import flight_order, flyability, minimum_turn_radius, vehicle_watch
+from analysis.mission_check import TERRAIN_CLEARANCE_M, flight_order, flyability, minimum_turn_radius, vehicle_watch
 from autopilot import modes as M
-from autopilot.navigator import MISSION_COMPLETE_TEXT
+from autopilot.mission import NAV_COMMANDS
+from autopilot.navigator import MISSION_COMPLETE_TEXT, SKIPPED_NAV
 from autopilot.params import Params
 from autopilot.vehicle import LANDED_TEXT, failsafe_kind
 from gcs_tools import missionfile
@@ -41,7 +42,7 @@ PREFIX = "flown to item"       # too long for CI: flown until `until` is reached
 @dataclass(frozen=True)
 class Expect:
     end: str
-    reached: tuple[int, ...]  # the NAV items reached (MISSION_ITEM_REACHED), in order
+    reached: tuple[int, ...]  # the NAV items flown and reached (MISSION_ITEM_REACHED), in order
     why: str                  # what ArduPlane does, and where that is written
     until: int | None = None  # PREFIX: stop when this item is reached (the last in `reached`)
     charge: float = 1.0       # the pack's charge at arming (BATTERY_RTL: a shorter wait for the failsafe)
@@ -59,9 +60,89 @@ REFUSED_BY_CHECK = {
     # frame 0 at 0 m is a slope landing to 0 m AMSL, 584 m under home: the glide slope runs into the
     # ground and the flare (height above the land point, AP_Landing_Slope) never comes.
     "ardupilot/DeepStall_plane-deepstall-mission.txt": (4, "touchdown altitude -584 m above home is below the ground"),
+    # frame 0 at 15 m AMSL, home at 15 m: its waypoints lie on the ground. ArduPlane flies down to
+    # them (there is no terrain avoidance in AUTO) and so into the ground; so does this vehicle.
+    "mavsdk/mission_planner_sample.txt": (1, "altitude 0 m above home is below the terrain clearance 20 m"),
 }
 
 EXPECTED: dict[str, Expect] = {
+    # --- ArduPlane's autotest missions (Tools/autotest/arduplane.py and ArduPlane_Tests/) ---
+    "ardupilot/Circuit_ap-circuit.txt": Expect(
+        LANDS, (1, 2, 3, 4, 5, 6, 7),
+        "the autotest's fly_mission: takeoff, circuit, NAV_LAND; it waits for 'Auto disarmed'"),
+    "ardupilot/DO_CHANGE_SPEED_mission.txt": Expect(
+        COMPLETE_RTL, (2, 4, 6, 7, 8),
+        "the autotest takes off first, then AUTO; no landing: mission complete, changing mode to RTL "
+        "(Plane::exit_mission_callback)"),
+    "ardupilot/FenceAltCeilFloor_flaps.txt": Expect(
+        LANDS, (1, 2, 3, 4, 5, 2, 3, 4, 5, 2, 3, 4, 5, 8, 9, 10, 11),
+        "DO_JUMP(2, x3) repeats the box (AP_Mission's jump counts), then DO_LAND_START and NAV_LAND; the "
+        "59 m leg from item 5 to 8 is flown wide, as ArduPlane flies it"),
+    "ardupilot/Landing-Drift_ap-circuit.txt": Expect(
+        PREFIX, (1,), until=1,
+        why="takeoff, then LOITER_TIME 600 s at a 1 m radius (flown at the minimum turn radius, as L1 does): "
+            "the 10 min loiter and the landing after it are too long for CI"),
+    "ardupilot/MAV_CMD_DO_GO_AROUND_mission.txt": Expect(
+        LANDS, (1, 2, 3, 5, 6),
+        "the autotest's mission without its DO_GO_AROUND command: NAV_LAND at 50 m above home, flared at "
+        "that height (AP_Landing_Slope: height above the land point) and sunk on to the ground"),
+    "ardupilot/MainFlight_ap1.txt": Expect(
+        LANDS, (1, 2, 3, 5, 6, 7),
+        "the autotest takes off first (fly_mission after takeoff()), then the circuit at DO_CHANGE_SPEED "
+        "13 m/s and NAV_LAND"),
+    "ardupilot/MissionOpaqueID_jumpcount.txt": Expect(
+        PREFIX, (1, 2, 3, 4, 5, 2), until=2,
+        why="DO_JUMP(2, x2): AP_Mission jumps back to item 2; flown until the first jump is taken (the "
+            "repeats, then item 7 and RTL, are not flown in CI)"),
+    "ardupilot/Mission_CMAC-soar.txt": Expect(
+        PREFIX, (1, 2), until=2,
+        why="DO_JUMP(2, -1) repeats for ever at 400 m (ArduPlane loops until a failsafe): flown to the top "
+            "of the climb"),
+    "ardupilot/TakeoffAuto4_catapult.txt": Expect(
+        PREFIX, (1, 2, 3, 4, 5, 2), until=2,
+        why="DO_JUMP(2, x1), DO_LAND_START, NAV_LAND: flown until the jump is taken"),
+    "ardupilot/TerrainAvoidAppletPitching_TopOfTheWorldShort.waypoints": Expect(
+        PREFIX, (1, 2), until=2,
+        why="terrain-frame survey at 50 m over level ground (no terrain data given): flown to its first "
+            "waypoint"),
+    "ardupilot/TerrainMission_ap-terrain.txt": Expect(
+        PREFIX, (1,), until=1,
+        why="terrain-frame legs of 5 km: flown through its takeoff to 80 m"),
+    # --- QGroundControl, Mission Planner, MAVSDK, PX4, MAVProxy samples ---
+    "qgc/MissionPlanner.waypoints": Expect(
+        COMPLETE_RTL, (1, 2, 3, 4, 5),
+        "no takeoff item: took off first; five waypoints, then mission complete and RTL"),
+    "qgc/simple_square.plan": Expect(
+        COMPLETE_RTL, (1, 2, 3, 4, 5), "takeoff to 20 m, a square, then mission complete and RTL"),
+    "px4/FW_mission_1.plan": Expect(
+        LANDS, (1, 2, 4, 5), "takeoff, waypoint, DO_LAND_START, LOITER_TO_ALT, NAV_LAND"),
+    "mavproxy/cmac-foamy-mission-cw.txt": Expect(
+        BATTERY_RTL, (1, 2, 3, 4, 5), charge=0.5,
+        why="DO_JUMP(2, -1) for ever: ArduPlane loops until the battery failsafe (here BATT_FS_LOW_ACT 1: "
+            "RTL); flown from a half-charged pack (the least that arms) so the failsafe comes sooner"),
+    "mavproxy/plane-mission-geometry.txt": Expect(
+        PREFIX, (1, 2), until=2, why="a 30 km tour up to 1150 m AMSL: flown to its first waypoint"),
+    "qgc/ArduPilotSITL-ArduPlane.plan": Expect(
+        PREFIX, (1, 2), until=2, why="3 km legs and loiters: flown to its first waypoint"),
+    "qgc/OldFileFormat.mission": Expect(
+        LANDS, (1, 2, 3, 4, 5, 6),
+        "loiters and waypoints 5-20 m up, NAV_LAND at 3 m above home: flared at that height once lined up "
+        "(AP_Landing_Slope's approach stage), then on down to the ground"),
+    "qgc/SectionTest.plan": Expect(
+        COMPLETE_RTL, (1, 2, 3, 5), "waypoints and a DO_MOUNT_CONTROL, then mission complete and RTL"),
+    "qgc/TerrainTest-ArduPlane.plan": Expect(
+        PREFIX, (1, 2), until=2, why="3 km legs and loiters: flown to its first waypoint"),
+    # --- QuadPlane missions on a plain plane: VTOL items skipped ("Mission: N VTOLTakeoff") ---
+    "quadplane/FlyEachFrame_basic-quadplane.txt": Expect(
+        COMPLETE_RTL, (2, 3, 4, 5, 2, 3, 4, 5, 8, 9, 10),
+        "VTOL_TAKEOFF skipped, so a take-off first; the box twice (DO_JUMP x1), VTOL_LAND skipped: mission "
+        "complete and RTL"),
+    "quadplane/ICEngineMission_mission.txt": Expect(
+        COMPLETE_RTL, (2, 3, 4), "VTOL items skipped: take-off first, three waypoints, mission complete, RTL"),
+    "quadplane/KalaupapaCanyonRun_mission.txt": Expect(
+        PREFIX, (2,), until=2, why="a canyon run up to 1450 m AMSL: flown to its first loiter"),
+    "quadplane/Mission_Dalby-OBC2016.txt": Expect(
+        PREFIX, (2,), until=2, why="the 50 km OBC 2016 course: flown to its first waypoint"),
 }
 
 
@@ -76,25 +157,26 @@ def test_every_loaded_mission_has_an_expectation():
         assert e.until is None or e.reached[-1] == e.until, name
 
 
-def _geometry(name: str):
+def _geometry(name: str, clearance_m: float):
     plan = missionfile.parse(CORPUS / name)
     params = Params()
     radius = minimum_turn_radius(params, plan.mission, 0.0)
-    return flyability(plan.mission, Home(*plan.home), params, radius, 20.0, radius, flight_order(plan.mission))
+    return flyability(plan.mission, Home(*plan.home), params, radius, clearance_m, radius, flight_order(plan.mission))
 
 
 @pytest.mark.parametrize("name", flown_files())
 def test_mission_check_refuses_nothing_arduplane_flies(name):
     """What ArduPlane flies, however tight (a 59 m leg, a 1 m loiter radius), `mission check`
     warns of but does not refuse: the flight that follows judges it (issue #11 item 5)."""
-    problems, _ = _geometry(name)
+    # clearance 0: the 20 m terrain clearance is mission check's margin for its user, not ArduPlane's
+    problems, _ = _geometry(name, 0.0)
     assert problems == [], problems
 
 
 @pytest.mark.parametrize("name", sorted(REFUSED_BY_CHECK))
 def test_mission_check_refuses_with_the_reason(name):
     item, words = REFUSED_BY_CHECK[name]
-    problems, _ = _geometry(name)
+    problems, _ = _geometry(name, TERRAIN_CLEARANCE_M)
     assert any(p["item"] == item and words in p["reason"] for p in problems), problems
 
 
@@ -102,15 +184,15 @@ class _Stop:
     """stop_when for the flight: mission_check's watch (failsafes, mission complete) plus the
     expected end's own condition."""
 
-    def __init__(self, e: Expect) -> None:
-        self.e, self.watch = e, vehicle_watch()
+    def __init__(self, e: Expect, commands: dict[int, int]) -> None:
+        self.e, self.watch, self.commands = e, vehicle_watch(), commands
         self.rtl_after_complete = False
 
     def __call__(self, ls) -> bool:
         complete_before = self.watch.mission_complete
         self.watch(ls)
         ap = ls.ap
-        if self.e.until is not None and len(ap.reached) >= len(self.e.reached):
+        if self.e.until is not None and len(nav_reached(ap, self.commands)) >= len(self.e.reached):
             return True
         if self.watch.failsafes and self.e.end == BATTERY_RTL:
             return True
@@ -121,24 +203,44 @@ class _Stop:
         return False
 
 
+def nav_reached(ap, commands: dict[int, int]) -> tuple[int, ...]:
+    return tuple(seq for seq in ap.reached if commands.get(seq) in NAV_COMMANDS - SKIPPED_NAV)
+
+
 def fly_file(name: str, e: Expect):
     plan = missionfile.parse(CORPUS / name)
     sim = Simulator(home=Home(*plan.home), seed=0, battery_charge=e.charge)
-    stop = _Stop(e)
+    stop = _Stop(e, {it.seq: it.command for it in plan.mission})
     flight = fly(plan.mission, Params(), sim=sim, max_s=e.max_s, stop_when=stop, fence=plan.fence,
                  rally=plan.rally, record=False)
     return plan, flight, stop
 
 
+# Where this vehicle does not yet do what ArduPlane does: the flight is expected to fail, strictly
+# (a fix makes it pass, and then it must leave this table).
+DIFFERS = {
+    # DO_CHANGE_SPEED 13 m/s is within AIRSPEED_MIN..MAX (12..26), so taken, as ArduPlane takes it;
+    # this wing stalls at 11.2 m/s, and in the banked turn at item 5, 28 m up, it stalls and hits
+    # the ground (impact at 12.6 m/s sink, t = 113 s). ArduPlane raises its minimum airspeed by the
+    # load factor (AP_TECS, stall prevention); here the bank is limited instead, which is not enough.
+    "ardupilot/MainFlight_ap1.txt": "stalls in the turn at item 5 at 13 m/s",
+}
+
+
+def _cases():
+    return [pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=DIFFERS[n])) if n in DIFFERS else n
+            for n in sorted(EXPECTED)]
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("name", sorted(EXPECTED))
+@pytest.mark.parametrize("name", _cases())
 def test_corpus_mission_flies_as_arduplane_flies_it(name):
     e = EXPECTED[name]
     plan, flight, stop = fly_file(name, e)
     ap, sim = flight.ap, flight.sim
     said = [t for _, t in ap.events]
     assert not sim.crashed, (sim.crash_reason, said[-8:])
-    assert tuple(ap.reached) == e.reached, said[-8:]
+    assert nav_reached(ap, stop.commands) == e.reached, said[-8:]
     took_off = needs_takeoff_first(plan.mission)
     assert flight.notes == ((takeoff_note(ap.params["TKOFF_ALT"]),) if took_off else ())
     if e.end == LANDS:

@@ -34,7 +34,6 @@ def problems_at(result, item):
 
 @pytest.mark.parametrize("steps, item, words", [
     ((TAKEOFF, (16, 300, 0, 10.0), *LANDING), 2, "below the terrain clearance"),
-    ((TAKEOFF, (16, 300, 0, 50.0), (16, 10, 0, 30.0), (21, 0, 0, 0.0)), 4, "LAND: no approach"),
     ((TAKEOFF, (21, 0, 0, 0.0)), 2, "no waypoint before it"),
     ((TAKEOFF, (16, 300, 0, 50.0), (C.MAV_CMD_DO_JUMP, 99, 1), *LANDING), 3, "not in this plan"),
     # the touchdown 20 m under home: the glide slope runs into the ground
@@ -52,16 +51,16 @@ def test_unflyable_missions_are_refused_with_the_item(tmp_path, steps, item, wor
     ((TAKEOFF, (16, 300, 0, 50.0), (16, 300, 40, 50.0), (16, 0, 40, 50.0), *LANDING), 3, "leg from item 2"),
     ((TAKEOFF, (16, 300, 0, 50.0), (C.MAV_CMD_NAV_LOITER_TURNS, 300, 0, 50.0, 2, 0, 15), *LANDING), 3,
      "loiter radius 15 m"),
+    ((TAKEOFF, (16, 300, 0, 50.0), (16, 10, 0, 30.0), (21, 0, 0, 0.0)), 4, "approached from due south"),
 ])
 def test_tight_legs_and_loiters_are_warnings_as_arduplane_flies_them(steps, item, words):
-    """ArduPlane flies them wide (its L1 controller at the bank limit): the flight judges them."""
+    """ArduPlane flies them (wide: its L1 controller at the bank limit): the flight judges them."""
     items = mission(DEFAULT_HOME, *steps)
     params = Params()
     radius = minimum_turn_radius(params, items, 0.0)
     problems, warnings = flyability(items, DEFAULT_HOME, params, radius, 20.0, radius)
     assert problems == []
-    assert any(w["item"] == item and words in w["reason"] and "as ArduPlane flies it" in w["reason"]
-               for w in warnings), warnings
+    assert any(w["item"] == item and words in w["reason"] for w in warnings), warnings
 
 
 def test_strong_wind_widens_the_minimum_turn_beyond_the_fillet_radius(tmp_path):
