@@ -295,8 +295,8 @@ MIN_APPROACH_M = 30.0
 
 class LandTask(Task):
     """Approach along the line from `start` to the touchdown point on the glide slope; below
-    LAND_FLARE_ALT above the touchdown point once on the approach (lined up: course within 10 deg
-    and 5 m of the line, or past half of it), or once past the point (AP_Landing_Slope's stages; no
+    LAND_FLARE_ALT above the touchdown point once on the approach (lined up: course within 20 deg
+    of the line, or past half of it), or once past the point (AP_Landing_Slope's stages; no
     rangefinder),
     the flare sinks at TECS_LAND_SINK at the approach speed (a pitch-up flare with the motor off
     would stall this wing: its trimmed stall speed is within 15 % of the approach speed), on down
@@ -353,9 +353,8 @@ class LandTask(Task):
         to_go = (self.touchdown[0] - st.pos[0]) * qn + (self.touchdown[1] - st.pos[1]) * qe
         slope_alt = ground + max(0.0, to_go) * self.glide
         alt = min(self.start_alt, slope_alt) if to_go > 0 else ground
-        if not self._approach:
-            off = (st.pos[0] - self.line.origin[0]) * qe - (st.pos[1] - self.line.origin[1]) * qn
-            self._approach = ((abs(wrap_pi(st.course - self.line.course_rad)) < math.radians(10.0) and abs(off) < 5.0)
+        if not self._approach:  # lined up as the approach speed is (20 deg: a gusty crosswind's course wanders)
+            self._approach = (abs(wrap_pi(st.course - self.line.course_rad)) < math.radians(20.0)
                               or to_go < 0.5 * self._length)
         if self._flare_start is None and ((self._approach and height < self.flare_alt) or to_go <= 0.0):
             self._flare_start = (st.t, height)
