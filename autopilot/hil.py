@@ -16,12 +16,12 @@ again after SIM_RESEND_S.
 from __future__ import annotations
 
 import math
-import struct
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from uavlink.datagrams import pack_frame, parse_datagram
 from uavlink.hil_types import GpsFix, HilState, SensorReadings
+from uavlink.param_types import MAV_PARAM_TYPES, float32
 from uavlink.sim_params import SIM_COMPONENT, SIM_PARAMS
 
 from .estimation import Estimator, estimator_for
@@ -38,14 +38,7 @@ _ARMED_MODE = _DISARMED_MODE | mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 SIM_RESEND_S = 0.5    # a SIM_ PARAM_SET not confirmed this long (autopilot time) is sent again
 GPS_TIMEOUT_S = 4.0   # no HIL_GPS this long: no GPS (AP_GPS's GPS_TIMEOUT_MS)
 _SIM_DEFAULTS = {p.name: float(p.default) for p in SIM_PARAMS}
-_PARAM_TYPE = {"INT8": mavlink.MAV_PARAM_TYPE_INT8, "INT16": mavlink.MAV_PARAM_TYPE_INT16,
-               "INT32": mavlink.MAV_PARAM_TYPE_INT32, "FLOAT": mavlink.MAV_PARAM_TYPE_REAL32}
-_SIM_TYPE = {p.name: _PARAM_TYPE[p.type] for p in SIM_PARAMS}
-
-
-def _f32(x: float) -> float:
-    """x as a float32 carries it (PARAM_SET's and PARAM_VALUE's value field)."""
-    return struct.unpack("<f", struct.pack("<f", x))[0]
+_SIM_TYPE = {p.name: MAV_PARAM_TYPES[p.type] for p in SIM_PARAMS}
 
 
 def _valid_position(lat_e7: int, lon_e7: int) -> bool:
@@ -238,7 +231,7 @@ class HilLink:
         if pending is None:
             return
         del self.sim_pending[m.param_id]
-        if _f32(pending[0]) == _f32(m.param_value):
+        if float32(pending[0]) == float32(m.param_value):
             self.ap.say(mavlink.MAV_SEVERITY_INFO, f"SIM: {m.param_id}={m.param_value:g}")
         else:
             self.ap.say(mavlink.MAV_SEVERITY_WARNING, f"SIM: {m.param_id} refused, {m.param_value:g} kept")

@@ -22,14 +22,13 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from uavlink.datagrams import pack_frame, parse_datagram
 from uavlink.hil_types import SensorReadings
+from uavlink.param_types import MAV_PARAM_TYPES
 from uavlink.sim_params import SIM_BY_NAME, SIM_COMPONENT, SIM_PARAMS
 from uavmath.atmosphere import RHO0
 from uavmath.constants import STANDARD_GRAVITY
 
 from .simulator import Simulator, Truth
 
-_PARAM_TYPES = {"INT8": mavlink.MAV_PARAM_TYPE_INT8, "INT16": mavlink.MAV_PARAM_TYPE_INT16,
-                "INT32": mavlink.MAV_PARAM_TYPE_INT32, "FLOAT": mavlink.MAV_PARAM_TYPE_REAL32}
 _SIM_INDEX = {p.name: i for i, p in enumerate(SIM_PARAMS)}
 T_TO_GAUSS = 1e4
 MG = STANDARD_GRAVITY / 1000.0
@@ -128,7 +127,7 @@ class SimLink:
                 int(math.hypot(gvn, gve) * 100), _i16(gvn * 100), _i16(gve * 100), _i16(gvd * 100),
                 int(cog * 100) % 36000, g.satellites)))
         for name, value in self.answers:
-            out.append(pack_frame(m, m.param_value_encode(name.encode(), value, _PARAM_TYPES[SIM_BY_NAME[name].type],
+            out.append(pack_frame(m, m.param_value_encode(name.encode(), value, MAV_PARAM_TYPES[SIM_BY_NAME[name].type],
                                                           len(SIM_PARAMS), _SIM_INDEX[name])))
         self.answers.clear()
         if truth.crashed and not self._crash_reported:  # once, for the autopilot to relay

@@ -25,6 +25,8 @@ import errno
 import struct
 from dataclasses import dataclass
 
+from uavlink.param_types import float32
+
 from ..params import TABLE, TYPE_BYTES, ParamDef, Params
 
 PARAM_DIR = "@PARAM"
@@ -102,8 +104,7 @@ def _encode(p: ParamDef, value: float) -> bytes:
 def _differs_from_default(p: ParamDef, value: float) -> bool:
     if p.integer:
         return int(round(value)) != int(round(p.default))
-    as_f32 = lambda v: struct.unpack("<f", struct.pack("<f", v))[0]  # noqa: E731 (ArduPilot compares floats)
-    return abs(as_f32(value) - as_f32(p.default)) > 1.1920929e-07
+    return abs(float32(value) - float32(p.default)) > 1.1920929e-07  # (ArduPilot compares floats)
 
 
 def _common_prefix(name: str, previous: str) -> int:

@@ -52,6 +52,7 @@ from typing import Callable
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.params import BY_NAME, TABLE, ApType, ParamError, Params
+from uavlink.param_types import MAV_PARAM_TYPES
 
 PARAM_CAPABILITIES = mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
 
@@ -89,14 +90,12 @@ def from_wire_float(value):
     return struct.unpack("<f", bits)[0]
 
 
-_MAV_PARAM_TYPES = {ApType.INT8: mavlink.MAV_PARAM_TYPE_INT8, ApType.INT16: mavlink.MAV_PARAM_TYPE_INT16,
-                    ApType.INT32: mavlink.MAV_PARAM_TYPE_INT32, ApType.FLOAT: mavlink.MAV_PARAM_TYPE_REAL32}
 
 
 def mav_param_type(name: str) -> int:
     """The MAV_PARAM_TYPE a parameter goes out with (REAL32 for a name not in the table)."""
     p = BY_NAME.get(name)
-    return _MAV_PARAM_TYPES[p.type if p is not None else ApType.FLOAT]
+    return MAV_PARAM_TYPES[(p.type if p is not None else ApType.FLOAT).name]
 
 
 class ParamService:
