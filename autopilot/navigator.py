@@ -75,6 +75,7 @@ class NavOutput:
     pitch: float | None = None       # hold this pitch instead of flying the altitude
     roll: float | None = None        # hold this bank instead of flying the path
     throttle: float | None = None    # hold this throttle instead of flying the airspeed
+    climb_pitch_min: float | None = None  # takeoff climb: pitch for airspeed, not below this (rad)
     launch: bool = False             # ask the thrower (the simulator) to launch now
     done: bool = False
     landed: bool = False             # touchdown detected (LAND)
@@ -204,16 +205,26 @@ class LoiterTask(Task):
 THROWN_AFTER_S = 0.2  # off the ground this long before the motor runs up, when not moving fast
 
 
+# ArduPlane's do_takeoff: a NAV_TAKEOFF whose param1 (minimum pitch) is 0 or less climbs at 4 deg or more.
+TAKEOFF_PITCH_MIN_DEFAULT = math.radians(4.0)
+
+
+def takeoff_pitch_min(item: MissionItem) -> float:
+    """The minimum climb pitch a NAV_TAKEOFF asks for (param1, deg), as ArduPlane reads it."""
+    return math.radians(item.param1) if item.param1 > 0 else TAKEOFF_PITCH_MIN_DEFAULT
+
+
 class TakeoffTask(Task):
     """Hand launch: ask for the throw with the motor still (it would slide the wing along the
-    ground, and it protects the thrower's hand), run it up once flying, climb wings level at a set
-    pitch and throttle to the target altitude."""
+    ground, and it protects the thrower's hand), run it up once flying, climb wings level at full
+    throttle to the target altitude, pitching for airspeed above `pitch_min` as ArduPlane's TECS
+    does in its takeoff stage (control.stability.takeoff_pitch)."""
     name = "takeoff"
 
-    def __init__(self, params: Params, altitude: float, heading: float) -> None:
+    def __init__(self, params: Params, altitude: float, heading: float, pitch_min: float) -> None:
         self.altitude = altitude
         self.heading = heading
-        self.pitch = params.si("TKOFF_LVL_PITCH")
+        self.pitch_min = pitch_min
         self.throttle = params.si("TKOFF_THR_MAX")
         self._airborne = False
         self._off_ground_since: float | None = None
@@ -233,11 +244,11 @@ class TakeoffTask(Task):
                 self._airborne = True
                 self.on_airborne(st)
             else:
-                return NavOutput(roll=0.0, pitch=self.pitch, throttle=0.0, launch=True,
+                return NavOutput(roll=0.0, climb_pitch_min=self.pitch_min, throttle=0.0, launch=True,
                                  altitude=self.altitude, status="takeoff: waiting for the launch")
         done = st.altitude >= self.altitude - 2.0
-        return NavOutput(roll=0.0, pitch=self.pitch, throttle=self.throttle, altitude=self.altitude,
-                         done=done, status="takeoff: climbing")
+        return NavOutput(roll=0.0, climb_pitch_min=self.pitch_min, throttle=self.throttle,
+                         altitude=self.altitude, done=done, status="takeoff: climbing")
 
     def on_airborne(self, st: NavState) -> None:
         """The throw has happened: the motor runs up from here."""
@@ -254,7 +265,7 @@ class TakeoffModeTask(TakeoffTask):
     name = "takeoff mode"
 
     def __init__(self, params: Params, altitude: float, st: NavState) -> None:
-        super().__init__(params, altitude, st.yaw)
+        super().__init__(params, altitude, st.yaw, params.si("TKOFF_LVL_PITCH"))  # as mode_takeoff
         self.params = params
         self._start: Vec3 | None = None
         self._course = st.course
@@ -755,7 +766,7 @@ class MissionRunner:
             following = self._pos(nxt, st) if nxt is not None and nxt.command == mavlink.MAV_CMD_NAV_WAYPOINT else None
             self.task = WaypointTask(p, start, self._pos(item, st), following, None)
         elif cmd == mavlink.MAV_CMD_NAV_TAKEOFF:
-            self.task = TakeoffTask(p, self._altitude(item, st), st.yaw)
+            self.task = TakeoffTask(p, self._altitude(item, st), st.yaw, takeoff_pitch_min(item))
         elif cmd in LOITER_COMMANDS:
             self.task = self._loiter(item, st)
         elif cmd == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:

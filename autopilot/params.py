@@ -74,14 +74,14 @@ ARMING_CHECK_ALL, ARMING_CHECK_INS, ARMING_CHECK_RC, ARMING_CHECK_BATTERY = 1, 1
 # CTRL_GAIN_SET = 0 flies the paper's Appendix B gains instead, whatever these say.
 TABLE: tuple[ParamDef, ...] = (
     _p("CTRL_GAIN_SET", 1, 0, 1, "", "Gain set: 0 = the paper's Appendix B gains, 1 = the PTCH_/RLL_/ALT_/CRS_/ARSPD_ gains below", INT8),
-    _p("PTCH_RATE_P", 0.06644, 0, 5, "rad/(rad/s)", "Pitch-rate loop P: elevator per pitch-rate error"),
+    _p("PTCH_RATE_P", 0.06642, 0, 5, "rad/(rad/s)", "Pitch-rate loop P: elevator per pitch-rate error"),
     _p("PTCH_RATE_I", 0.1993, 0, 50, "rad/rad", "Pitch-rate loop I"),
     _p("PTCH_RATE_D", 0.0, 0, 1, "rad/(rad/s^2)", "Pitch-rate loop D"),
-    _p("PTCH_ANG_P", 8.356, 0, 50, "1/s", "Pitch loop P: pitch-rate command per pitch error"),
-    _p("PTCH_ANG_I", 4.178, 0, 50, "1/s^2", "Pitch loop I"),
+    _p("PTCH_ANG_P", 8.358, 0, 50, "1/s", "Pitch loop P: pitch-rate command per pitch error"),
+    _p("PTCH_ANG_I", 4.179, 0, 50, "1/s^2", "Pitch loop I"),
     _p("PTCH_ANG_D", 0.0, 0, 5, "1", "Pitch loop D (on the gyro pitch rate)"),
-    _p("ALT_P", 0.08431, 0, 5, "rad/m", "Altitude loop P: pitch command per altitude error"),
-    _p("ALT_I", 0.03949, 0, 5, "rad/(m s)", "Altitude loop I"),
+    _p("ALT_P", 0.0843, 0, 5, "rad/m", "Altitude loop P: pitch command per altitude error"),
+    _p("ALT_I", 0.03948, 0, 5, "rad/(m s)", "Altitude loop I"),
     _p("ALT_D", 0.02108, 0, 5, "rad/(m/s)", "Altitude loop D (on the climb rate)"),
     _p("RLL_RATE_P", 0.01031, 0, 5, "rad/(rad/s)", "Roll-rate loop P: aileron per roll-rate error"),
     _p("RLL_RATE_I", 0.005157, 0, 50, "rad/rad", "Roll-rate loop I"),
@@ -126,7 +126,7 @@ TABLE: tuple[ParamDef, ...] = (
     _p("RTL_ALTITUDE", 100.0, 10, 500, "m", "Altitude above home for RTL"),
     # takeoff and landing
     _p("TKOFF_ALT", 50.0, 5, 500, "m", "Takeoff altitude above home for the TAKEOFF mode"),
-    _p("TKOFF_LVL_PITCH", 15.0, 0, 30, "deg", "Pitch held during the takeoff climb", scale=D2R),
+    _p("TKOFF_LVL_PITCH", 15.0, 0, 30, "deg", "Minimum pitch of the TAKEOFF mode climb (AUTO: the NAV_TAKEOFF item's param1)", scale=D2R),
     _p("TKOFF_THR_MAX", 100, 0, 100, "%", "Throttle during the takeoff climb", INT8, scale=0.01),
     _p("LAND_GLIDE_DEG", 5.0, 1, 15, "deg", "Glide-slope angle of the final approach", scale=D2R),
     _p("LAND_FLARE_ALT", 2.0, 0.5, 10, "m", "Height above ground at which the flare starts"),

@@ -1,10 +1,11 @@
 """Aerodynamic forces and moments: the paper's coefficient list, in body axes.
 
-    CL = CL0 + CLa a + CLq c q/(2V) + CLde de            (blended to a flat plate past stall)
+    CL = CL0 + CLa a + CLq c q/(2V) + CLde de            (blended to a flat plate past stall,
+                                                          whose loads scale with cos^2 b)
     CD = CD0 + CDa1 a + CDa2 a^2 + CDde f(de) + CDb1 g(b) + CDb2 b^2
     CY = CYb b + CYp b p/(2V) + CYr b r/(2V) + CYda da
     Cl = Clb b + Clp b p/(2V) + Clr b r/(2V) + Clda da
-    Cm = Cm0 + Cma a + Cmq c q/(2V) + Cmde de
+    Cm = Cm0 + Cma a + Cmq c q/(2V) + Cmde de            (blended to a flat plate past stall)
     Cn = Cnb b + Cnp b p/(2V) + Cnr b r/(2V) + Cnda da
 Lift and drag act in the stability frame (perpendicular and parallel to the airspeed projected in
 the symmetry plane), the side force along body y, as in Beard & McLain ch. 4.
@@ -68,16 +69,24 @@ def coefficients_at(k: AeroConstants, alpha: float, beta: float, p_hat: float, q
     sa, ca = sin(alpha), cos(alpha)."""
     sigma = blend(k, alpha)
     attached = 1.0 - sigma
+    # The flat plate sees the flow in the symmetry plane: past stall its loads scale with that
+    # part's dynamic pressure, cos^2(beta) of the whole (in a wind from abeam, nearly none).
+    cb = math.cos(beta)
+    flat = sigma * cb * cb
     cl_flat = 2.0 * math.copysign(sa * sa * ca, alpha)
-    cl = attached * (k.CL0 + k.CLa * alpha) + sigma * cl_flat + k.CLq * q_hat + k.CLde * de
+    cl = attached * (k.CL0 + k.CLa * alpha) + flat * cl_flat + k.CLq * q_hat + k.CLde * de
     f_de = abs(de) if k.cdde_form == DE_ABS else (de if k.cdde_form == DE_LINEAR else de * de)
     g_b = abs(beta) if k.cdb1_abs else beta
     cd_attached = k.CD0 + k.CDa1 * alpha + k.CDa2 * alpha * alpha
-    cd = (attached * cd_attached + sigma * 2.0 * sa * sa
+    cd = (attached * cd_attached + flat * 2.0 * sa * sa
           + k.CDde * f_de + k.CDb1 * g_b + k.CDb2 * beta * beta)
     cy = k.CYb * beta + k.CYp * p_hat + k.CYr * r_hat + k.CYda * da
     cl_roll = k.Clb * beta + k.Clp * p_hat + k.Clr * r_hat + k.Clda * da
-    cm = k.Cm0 + k.Cma * alpha + k.Cmq * q_hat + k.Cmde * de
+    # The flat plate's normal force (its lift and drag resolved on body z) acts flat_plate_cp
+    # chords behind the reference point; the linear Cma term holds only in attached flow.
+    cn_flat = cl_flat * ca + 2.0 * sa * sa * sa
+    cm = (attached * (k.Cm0 + k.Cma * alpha) - flat * k.flat_plate_cp * cn_flat
+          + k.Cmq * q_hat + k.Cmde * de)
     cn = k.Cnb * beta + k.Cnp * p_hat + k.Cnr * r_hat + k.Cnda * da
     return cl, cd, cy, cl_roll, cm, cn
 

@@ -84,6 +84,7 @@ class Airframe:
 
     alpha_stall: float = _quantity("aero_model", 0.05, 0.6)
     stall_blend_M: float = _quantity("aero_model", 1.0, 500.0)
+    flat_plate_cp: float = _quantity("aero_model", 0.0, 1.0)
     min_airspeed: float = _quantity("aero_model", 0.01, 5.0)
     CDde_form: str = _choice("aero_model", ("abs", "linear", "square"))
     CDb1_form: str = _choice("aero_model", ("abs", "linear"))

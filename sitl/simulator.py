@@ -138,9 +138,9 @@ class Simulator:
         self.throttle = max(0.0, min(1.0, throttle))
 
     def hand_launch(self) -> bool:
-        """Throw the aircraft from rest: launch airspeed and pitch, into the wind when there is
-        some (as a thrower faces it), else along its heading. Returns False (and does nothing)
-        unless it is resting intact on the ground."""
+        """Throw the aircraft from rest: launch speed (over the ground) and pitch, into the wind
+        when there is some (as a thrower faces it), else along its heading. Returns False (and
+        does nothing) unless it is resting intact on the ground."""
         if self.crashed or not self.aux.touching or self.groundspeed() > 1.0:
             return False
         af, x = self.af, self.x
@@ -149,12 +149,11 @@ class Simulator:
         if math.hypot(wn, we) > 1.0:
             psi = math.atan2(-we, -wn)
         q = euler_to_quat(0.0, af.launch_pitch, psi)
-        r = quat_to_dcm(*q)
-        wn, we, wd = self._wind_ned
-        # The thrower gives airspeed: ground velocity = airspeed along the nose + wind.
-        an, ae, ad = body_to_ned(r, af.launch_speed, 0.0, 0.0)
+        # The thrower's arm moves relative to the ground he stands on: the throw is a ground
+        # velocity along the nose, and a headwind adds to the airspeed it gives (a throw into an
+        # 8 m/s wind leaves the hand at 20 m/s through the air, not 4 m/s over the grass).
         x[I_PD] = self._ground_d - af.launch_height
-        x[VEL_BODY] = ned_to_body(r, an + wn, ae + we, ad + wd)
+        x[VEL_BODY] = (af.launch_speed, 0.0, 0.0)
         x[QUAT] = q
         x[RATES] = 0.0, 0.0, 0.0
         self.held = False

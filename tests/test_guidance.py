@@ -418,7 +418,7 @@ def test_takeoff_waits_for_a_throw_not_for_one_noisy_altitude_sample():
     def state(t, alt, vn=0.0):
         return NavState(t, (0.0, 0.0, -alt), (vn, 0.0, 0.0), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
-    task = TakeoffTask(Params(), 50.0, 0.0)
+    task = TakeoffTask(Params(), 50.0, 0.0, math.radians(15.0))
     dt = 0.02
     for k in range(50):  # resting, with a 1.2 m baro spike every fifth sample
         out = task.update(state(k * dt, 1.2 if k % 5 == 0 else 0.1))
@@ -430,5 +430,5 @@ def test_takeoff_waits_for_a_throw_not_for_one_noisy_altitude_sample():
         assert out.throttle == 0.0
     out = task.update(state(t + steps * dt, 1.6, vn=1.0))
     assert out.throttle > 0.0 and not out.launch
-    thrown = TakeoffTask(Params(), 50.0, 0.0)
+    thrown = TakeoffTask(Params(), 50.0, 0.0, math.radians(15.0))
     assert thrown.update(state(0.0, 0.3, vn=9.0)).throttle > 0.0  # a throw with ground speed: at once

@@ -187,7 +187,9 @@ def test_a_first_waypoint_behind_the_end_of_the_takeoff_is_climbed_to_not_dived_
         f = fly(items, seed=1, max_s=200, stop_when=lambda ls: 4 in ls.ap.reached)
         assert not f.sim.crashed, (wp_alt, f.sim.crash_reason)
         first_leg = [s for s in f.lockstep.log if s.current == 2 and s.mode == M.AUTO]
-        assert first_leg[0].pos[0] > 100.0  # the takeoff did end beyond the waypoint
+        # the takeoff did end beyond the waypoint (the user's was 100 m out; the climb pitching for
+        # airspeed, as ArduPlane's, is steeper than the fixed 15 deg it was then)
+        assert first_leg[0].pos[0] > 70.0
         assert min(s.alt_target for s in first_leg) >= 25.0  # never below the takeoff's end
         assert max(s.alt_target for s in first_leg) <= wp_alt + 1e-6
         airborne = [s for s in f.lockstep.log if s.t > first_leg[0].t]

@@ -75,6 +75,20 @@ def test_held_until_thrown_even_in_a_gale(af):
     assert abs(t.euler[2] - math.pi / 2) < 0.05
 
 
+def test_a_throw_into_the_wind_is_a_ground_speed_and_the_headwind_adds_airspeed(af):
+    """A thrower's arm moves relative to the ground: in a 12 m/s wind the throw leaves the hand
+    at the launch speed over the ground and that plus the headwind through the air (it once gave
+    the launch speed as airspeed, 1.1 x the stall speed whatever the wind, and a gust at the
+    throw stalled it into the ground)."""
+    wind = WindModel(random.Random(1), WindModel.steady_from(12.0, 90.0))
+    sim = Simulator(af, wind=wind)
+    sim.advance(1.0)
+    assert sim.hand_launch()
+    t = sim.truth()
+    assert math.hypot(*t.vel_ned[:2]) == pytest.approx(af.launch_speed * math.cos(af.launch_pitch), rel=1e-6)
+    assert t.airspeed == pytest.approx(af.launch_speed + 12.0 * math.cos(af.launch_pitch), rel=0.02)
+
+
 def test_servo_rate_and_travel_limits(af):
     sim = Simulator(af)
     sim.start_in_trim(18.0)

@@ -141,6 +141,19 @@ class StabilityController:
             pitch = min(pitch, L.pitch_max * max(0.0, 1.0 - (L.airspeed_min - airspeed) / 3.0))
         return pitch
 
+    def takeoff_pitch(self, airspeed: float, cruise: float, pitch_min: float, roll_error: float) -> float:
+        """Pitch command of the takeoff climb. ArduPlane's TECS flies pitch for airspeed alone in
+        its takeoff stage (speed weighting 2), never below the takeoff's minimum pitch; here the
+        command rises with airspeed from that minimum at AIRSPEED_MIN to the pitch limit
+        (PTCH_LIM_MAX_DEG) at the cruise speed, so a slow throw or a gust that takes speed away lowers the nose
+        instead of stalling the wing. Then ArduPlane's stall prevention for hand launches: the
+        demand shrinks by cos^2 of the roll error, roll first when a crosswind throw rolls it."""
+        L = self.limits
+        top = max(pitch_min, L.pitch_max)
+        frac = max(0.0, min(1.0, (airspeed - L.airspeed_min) / max(cruise - L.airspeed_min, 1.0)))
+        pitch = pitch_min + (top - pitch_min) * frac
+        return pitch * math.cos(min(abs(roll_error), math.pi / 2)) ** 2
+
     def airspeed_to_throttle(self, dt: float, airspeed_cmd: float, airspeed: float,
                              accel: float | None = None) -> float:
         L = self.limits

@@ -108,6 +108,8 @@ class NavigatedMode(Mode):
             out.altitude = st.altitude
         if out.pitch is not None:
             pitch_cmd = out.pitch
+        elif out.climb_pitch_min is not None:
+            pitch_cmd = c.takeoff_pitch(st.airspeed, cruise, out.climb_pitch_min, roll_cmd - st.roll)
         else:
             pitch_cmd = c.altitude_to_pitch(dt, out.altitude, st.altitude, st.climb_rate, st.airspeed)
         if out.throttle is not None:
