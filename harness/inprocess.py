@@ -38,7 +38,8 @@ class Flight:
 def fly(items, params: Params | None = None, seed: int = 0, wind: tuple[float, float, float] = (0.0, 0.0, 0.0),
         max_s: float = 1800.0, sim: Simulator | None = None, battery_charge: float = 1.0,
         record: bool = True, stop_when=None, estimator: Estimator | None = None, fence=(),
-        rally=(), log_dir=None, terrain=None, takeoff_first: bool | None = None) -> Flight:
+        rally=(), log_dir=None, terrain=None, takeoff_first: bool | None = None,
+        arm_after_s: float = 1.0) -> Flight:
     """Upload `items`, arm in AUTO and fly until disarmed, crashed, `stop_when(lockstep)` is true or
     max_s of simulated time. wind = (speed m/s, from deg, W20 turbulence m/s); `estimator` is the
     autopilot's (autopilot.estimation; by default the ground truth). `log_dir`: write the onboard
@@ -46,7 +47,8 @@ def fly(items, params: Params | None = None, seed: int = 0, wind: tuple[float, f
     (uavmath.terrain): the ground under the simulator's aircraft and the autopilot's terrain data,
     as --terrain gives both; by default level ground and no data. `takeoff_first`: climb in
     TAKEOFF mode to TKOFF_ALT before AUTO, as uav-gcs fly does (by default where
-    needs_takeoff_first says the mission needs it)."""
+    needs_takeoff_first says the mission needs it). `arm_after_s`: simulated time at rest before
+    the arm (a ground station's arm lands at any moment of the wind's gusts)."""
     if sim is None:
         sim = simulator(seed, wind, battery_charge=battery_charge, terrain=terrain)
     ap = Autopilot(params or Params(), terrain=terrain)
@@ -56,7 +58,7 @@ def fly(items, params: Params | None = None, seed: int = 0, wind: tuple[float, f
             raise ValueError(f"{KIND_NAMES[kind]} refused: " + "; ".join(str(p) for p in problems))
     ls = Lockstep(sim, ap, estimator=estimator, log_dir=log_dir)
     ls.record = record
-    ls.run(1.0)
+    ls.run(arm_after_s)
     t0, t_start = time.perf_counter(), sim.time_s
     notes = ()
     if needs_takeoff_first(items) if takeoff_first is None else takeoff_first:

@@ -88,8 +88,9 @@ EXPECTED: dict[str, Expect] = {
         "that height (AP_Landing_Slope: height above the land point) and sunk on to the ground"),
     "ardupilot/MainFlight_ap1.txt": Expect(
         LANDS, (1, 2, 3, 5, 6, 7),
-        "the autotest takes off first (fly_mission after takeoff()), then the circuit at DO_CHANGE_SPEED "
-        "13 m/s and NAV_LAND"),
+        "the autotest takes off first (fly_mission after takeoff()), then the circuit and NAV_LAND; "
+        "DO_CHANGE_SPEED 13 m/s is below this wing's AIRSPEED_MIN (13.5, 1.2 x its stall), so ignored "
+        "as ArduPlane ignores it (it was taken at AIRSPEED_MIN 12 and stalled the wing in the turn)"),
     "ardupilot/MissionOpaqueID_jumpcount.txt": Expect(
         PREFIX, (1, 2, 3, 4, 5, 2), until=2,
         why="DO_JUMP(2, x2): AP_Mission jumps back to item 2; flown until the first jump is taken (the "
@@ -219,11 +220,6 @@ def fly_file(name: str, e: Expect):
 # Where this vehicle does not yet do what ArduPlane does: the flight is expected to fail, strictly
 # (a fix makes it pass, and then it must leave this table).
 DIFFERS = {
-    # DO_CHANGE_SPEED 13 m/s is within AIRSPEED_MIN..MAX (12..26), so taken, as ArduPlane takes it;
-    # this wing stalls at 11.2 m/s, and in the banked turn at item 5, 28 m up, it stalls and hits
-    # the ground (impact at 12.6 m/s sink, t = 113 s). ArduPlane raises its minimum airspeed by the
-    # load factor (AP_TECS, stall prevention); here the bank is limited instead, which is not enough.
-    "ardupilot/MainFlight_ap1.txt": "stalls in the turn at item 5 at 13 m/s",
 }
 
 

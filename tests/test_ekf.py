@@ -154,4 +154,7 @@ def test_a_short_mission_on_the_ekf_flies_as_on_the_truth():
     assert on_ekf["waypoints_reached"] == truth["waypoints_reached"] == 4 and not f.sim.crashed
     assert on_ekf["xtrack_rms_m"] < truth["xtrack_rms_m"] + 2.0
     assert on_ekf["alt_err_rms_m"] < truth["alt_err_rms_m"] + 2.0
-    assert att < 3.0 and pos < 3.0 and wind < 1.5
+    # 4.05 deg worst since the takeoff climbs as ArduPlane's (pitching for airspeed, up to 20 deg
+    # at full throttle): yaw just after the push-over, before the first turn makes it observable
+    # against the magnetometer's unlearnt hard iron (it was under 3 at a fixed 15 deg)
+    assert att < 5.0 and pos < 3.0 and wind < 1.5

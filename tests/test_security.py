@@ -82,7 +82,8 @@ def test_the_docker_image_opts_in_to_every_interface_explicitly():
 FORBIDDEN_MODULES = {"subprocess", "pickle", "marshal", "shelve", "shlex"}
 # the only modules of the two programs that touch files: what they open comes from the command line
 # (sitl/bench.py: JSBSim's log goes to a scratch directory and its banner to /dev/null; no network)
-FILE_MODULES = {"autopilot/persistence.py", "autopilot/log_store.py", "autopilot/process.py", "autopilot/__main__.py",
+FILE_MODULES = {"uavmath/jit.py",  # hashes the kernel sources: the key of the compiled-code cache
+                "autopilot/persistence.py", "autopilot/log_store.py", "autopilot/process.py", "autopilot/__main__.py",
                 "sitl/airframe.py", "sitl/locations.py", "sitl/__main__.py", "sitl/bench.py"}
 PATH_METHODS = {"read_text", "read_bytes", "write_text", "write_bytes", "unlink", "mkdir", "touch", "chmod",
                 "rmdir", "symlink_to", "hardlink_to"}  # pathlib.Path's (names no other class here uses)

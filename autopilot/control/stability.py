@@ -52,6 +52,7 @@ class Limits:
     throttle_max: float
     throttle_trim: float
     airspeed_min: float      # m/s: below it the pitch command is relieved to protect from stall
+    stall_prevention: bool = True  # STALL_PREVENTION: bank limit and minimum airspeed by load factor
 
 
 @dataclass(frozen=True)
@@ -119,8 +120,20 @@ class StabilityController:
     def bank_limit(self, airspeed: float) -> float:
         """Stall protection: a bank of phi needs a load factor 1/cos(phi), which raises the stall
         speed by its square root; keep (V / airspeed_min)^2 >= 1/cos(phi), with 10 deg always allowed."""
+        if not self.limits.stall_prevention:
+            return self.limits.roll
         n = (max(airspeed, 0.0) / self.limits.airspeed_min) ** 2
         return max(math.radians(10.0), math.acos(min(1.0, 1.0 / n)) if n > 1.0 else 0.0)
+
+    def airspeed_floor(self, roll_cmd: float, airspeed: float) -> float:
+        """The least airspeed to command in a bank of roll_cmd: AIRSPEED_MIN times the square root
+        of its load factor, as ArduPlane's TECS raises its minimum when STALL_PREVENTION is set (the
+        stall speed rises so in a turn; a slow DO_CHANGE_SPEED would otherwise stall the turns)."""
+        L = self.limits
+        if not L.stall_prevention:
+            return L.airspeed_min
+        phi = min(abs(roll_cmd), L.roll, self.bank_limit(airspeed))
+        return L.airspeed_min / math.sqrt(math.cos(phi))
 
     # --- outer loops ----------------------------------------------------------------------
     def course_to_roll(self, dt: float, course_cmd: float, course: float, roll_ff: float = 0.0) -> float:

@@ -104,6 +104,7 @@ class NavigatedMode(Mode):
             roll_cmd = c.course_to_roll(dt, guidance.course_rad, st.course, guidance.roll_ff_rad)
         else:
             roll_cmd = 0.0
+        airspeed_cmd = max(airspeed_cmd, c.airspeed_floor(roll_cmd, st.airspeed))
         if out.altitude is None:
             out.altitude = st.altitude
         if out.pitch is not None:
