@@ -299,6 +299,30 @@ class TakeoffModeTask(TakeoffTask):
         return out
 
 
+# ArduPlane's do_land: without an abort altitude on the item or a takeoff before it, a go-around
+# climbs to 30 m; without a takeoff pitch, it climbs at 10 deg or more.
+ABORT_ALT_DEFAULT_M = 30.0
+ABORT_PITCH_MIN_DEFAULT = math.radians(10.0)
+
+
+class AbortLandingTask(Task):
+    """A go-around (MAV_CMD_DO_GO_AROUND during a landing), as ArduPlane's ABORT_LANDING stage:
+    hold the approach's course, climb at full throttle pitching for airspeed (as the takeoff
+    climb) to `altitude`; done there, when the mission runner restarts the landing sequence."""
+    name = "abort landing"
+
+    def __init__(self, params: Params, st: NavState, course: float, altitude: float, pitch_min: float) -> None:
+        self.altitude = altitude
+        self.pitch_min = pitch_min
+        self.throttle = params.si("TKOFF_THR_MAX")
+        self.line = Line(st.pos, (math.cos(course), math.sin(course), 0.0))
+
+    def update(self, st: NavState) -> NavOutput:
+        return NavOutput(path=self.line, altitude=self.altitude, climb_pitch_min=self.pitch_min,
+                         throttle=self.throttle, done=st.altitude >= self.altitude - 2.0,
+                         status="land: aborted, climbing")
+
+
 # A LAND item whose previous position is closer than this has no approach leg to line up on: the
 # landing then approaches from due south, wherever the aircraft is (a pre-flight check refuses it).
 MIN_APPROACH_M = 30.0
@@ -554,6 +578,7 @@ class MissionRunner:
         self._condition: tuple[str, float, float, int] | None = None  # (kind, value, start, seq)
         self._pending_do: list[int] = []
         self._landed = False
+        self._takeoff: tuple[float, float] | None = None  # the last NAV_TAKEOFF: (altitude, pitch min)
         self.finished = len(items) <= 1
         self._last_pos: Vec3 | None = None
         self._last_leg: tuple[Vec3, Vec3] | None = None  # the last waypoint leg flown (start, end)
@@ -669,6 +694,56 @@ class MissionRunner:
                 return True
         return False
 
+    def go_around(self, st: NavState, climb_to_m: float = 0.0) -> tuple[bool, str]:
+        """MAV_CMD_DO_GO_AROUND as ArduPlane's trigger_land_abort: only while a NAV_LAND is flown
+        (a mode other than AUTO is refused by the vehicle); the climb goes to param1 (m above home)
+        when given, else the LAND item's abort altitude (its param1), else the last takeoff's,
+        else 30 m. Says "Landing aborted, climbing to 40m"."""
+        item = self.items[self.current] if self.current < len(self.items) else None
+        if isinstance(self.task, LandTask):
+            course = self.task.line.course_rad
+        elif self.task is None and item is not None and item.command == C.MAV_CMD_NAV_LAND:
+            # the LAND is the current item but not started yet (it starts at the next step):
+            # ArduPlane's heading hold is the approach's course, the last target to the land point
+            frm, to = self._last_pos or st.pos, self._pos(item, st)
+            course = math.atan2(to[1] - frm[1], to[0] - frm[0])
+        else:
+            return False, "not landing"
+        alt = (climb_to_m if math.isfinite(climb_to_m) and climb_to_m > 0 else
+               item.param1 if item.param1 > 0 else self._takeoff[0] if self._takeoff else ABORT_ALT_DEFAULT_M)
+        pitch = self._takeoff[1] if self._takeoff else ABORT_PITCH_MIN_DEFAULT
+        started = isinstance(self.task, LandTask)
+        self.task = AbortLandingTask(self.params, st, course, alt, pitch)
+        if not started and self.announce:  # AP_Mission had started it, and said so
+            self.task.say(f"Mission: {item.seq} {mission_type_name(item.command)}")
+        self.task.say(f"Landing aborted, climbing to {int(alt)}m", NOTICE)
+        self._follow = False
+        return True, "go around"
+
+    def _restart_landing(self, ev: MissionEvents) -> None:
+        """At the abort altitude, as AP_Landing::restart_landing_sequence: a NAV_CONTINUE_AND_
+        CHANGE_ALT right after the LAND, else the mission's DO_LAND_START, else the NAV item with a
+        position before the LAND (the top of the approach); else the LAND is left behind."""
+        here, nxt = self.current, self.items[self.current + 1] if self.current + 1 < len(self.items) else None
+        land_start = next((it.seq for it in self.items if it.command == C.MAV_CMD_DO_LAND_START), None)
+        before = next((it.seq for it in reversed(self.items[1:here]) if it.command in NAV_COMMANDS
+                       and (it.lat_deg or it.lon_deg)), None)
+        if (nxt is not None and nxt.command == C.MAV_CMD_NAV_CONTINUE_AND_CHANGE_ALT and nxt.param1 in (0, 1)):
+            self._say(ev, f"Restarted landing sequence. Climbing to {int(nxt.alt_m)}m", NOTICE)
+            target = here + 1
+        elif land_start is not None:
+            self._say(ev, f"Restarted landing via DO_LAND_START: {land_start}", NOTICE)
+            target = land_start
+        elif before is not None:
+            self._say(ev, f"Restarted landing sequence at waypoint {before}", NOTICE)
+            target = before
+        else:
+            self._say(ev, "Unable to restart landing sequence", WARNING)
+            target = here + 1
+        self.set_current(target)
+        self._last_pos = None
+        ev.current_changed = True
+
     # --- stepping ---
     def update(self, st: NavState) -> tuple[NavOutput, MissionEvents]:
         ev = MissionEvents()
@@ -687,7 +762,9 @@ class MissionRunner:
             self._landed = True
             ev.landed = True
             ev.reached.append(self.current)
-        if out.done:
+        if out.done and isinstance(self.task, AbortLandingTask):
+            self._restart_landing(ev)
+        elif out.done:
             self._complete_nav(st, out, ev)
         return out, ev
 
@@ -766,7 +843,8 @@ class MissionRunner:
             following = self._pos(nxt, st) if nxt is not None and nxt.command == mavlink.MAV_CMD_NAV_WAYPOINT else None
             self.task = WaypointTask(p, start, self._pos(item, st), following, None)
         elif cmd == mavlink.MAV_CMD_NAV_TAKEOFF:
-            self.task = TakeoffTask(p, self._altitude(item, st), st.yaw, takeoff_pitch_min(item))
+            self._takeoff = (self._altitude(item, st), takeoff_pitch_min(item))
+            self.task = TakeoffTask(p, self._takeoff[0], st.yaw, self._takeoff[1])
         elif cmd in LOITER_COMMANDS:
             self.task = self._loiter(item, st)
         elif cmd == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:

@@ -331,6 +331,13 @@ class Autopilot:
         self._replan()
         return True, f"current {seq}"
 
+    def go_around(self, climb_to_m: float = 0.0) -> tuple[bool, str]:
+        """MAV_CMD_DO_GO_AROUND: abort the landing AUTO is flying (MissionRunner.go_around);
+        refused in any other mode or stage, as ArduPlane refuses it (silently, FAILED)."""
+        if self.mode != M.AUTO or self.runner is None or self.state is None:
+            return False, "not in AUTO"
+        return self.runner.go_around(self.state, climb_to_m)
+
     @property
     def mission_current(self) -> int:
         return self.runner.current if self.runner is not None else 0

@@ -99,6 +99,7 @@ def test_mission_flight_over_udp(stack):
     assert c.arm() == mav.MAV_RESULT_ACCEPTED
     # channel 1 is an elevon's: ArduPilot's AP_ServoRelayEvents refuses a channel in use
     assert c.command(mav.MAV_CMD_DO_SET_SERVO, 1, 1500) == mav.MAV_RESULT_FAILED
+    assert c.command(mav.MAV_CMD_DO_GO_AROUND, 0) == mav.MAV_RESULT_FAILED  # not landing: ArduPlane's FAILED
     reached = set()
     deadline = time.monotonic() + 120
     pos = None
