@@ -687,12 +687,29 @@ class MissionRunner:
         self.handed_over = False
         self._landed = False
 
-    def jump_to_land_start(self) -> bool:
-        for it in self.items:
-            if it.command == mavlink.MAV_CMD_DO_LAND_START:
-                self.set_current(it.seq)
-                return True
-        return False
+    def landing_sequence_start(self, st: NavState | None) -> int | None:
+        """AP_Mission::get_landing_sequence_start: the DO_LAND_START nearest the aircraft, each at
+        its own position or, without one, at the next NAV item's (the first, without a state)."""
+        best, best_d = None, math.inf
+        for it in self.items[1:]:
+            if it.command != mavlink.MAV_CMD_DO_LAND_START:
+                continue
+            if st is None:
+                return it.seq
+            at = it if (it.lat_deg or it.lon_deg) else self._next_nav(it.seq)
+            if at is None:
+                continue
+            d = _dist2(self._pos(at, st), st.pos)
+            if d < best_d:
+                best, best_d = it.seq, d
+        return best
+
+    def jump_to_land_start(self, st: NavState | None = None) -> bool:
+        seq = self.landing_sequence_start(st)
+        if seq is None:
+            return False
+        self.set_current(seq)
+        return True
 
     def go_around(self, st: NavState, climb_to_m: float = 0.0) -> tuple[bool, str]:
         """MAV_CMD_DO_GO_AROUND as ArduPlane's trigger_land_abort: only while a NAV_LAND is flown
@@ -720,12 +737,12 @@ class MissionRunner:
         self._follow = False
         return True, "go around"
 
-    def _restart_landing(self, ev: MissionEvents) -> None:
+    def _restart_landing(self, st: NavState, ev: MissionEvents) -> None:
         """At the abort altitude, as AP_Landing::restart_landing_sequence: a NAV_CONTINUE_AND_
         CHANGE_ALT right after the LAND, else the mission's DO_LAND_START, else the NAV item with a
         position before the LAND (the top of the approach); else the LAND is left behind."""
         here, nxt = self.current, self.items[self.current + 1] if self.current + 1 < len(self.items) else None
-        land_start = next((it.seq for it in self.items if it.command == C.MAV_CMD_DO_LAND_START), None)
+        land_start = self.landing_sequence_start(st)
         before = next((it.seq for it in reversed(self.items[1:here]) if it.command in NAV_COMMANDS
                        and (it.lat_deg or it.lon_deg)), None)
         if (nxt is not None and nxt.command == C.MAV_CMD_NAV_CONTINUE_AND_CHANGE_ALT and nxt.param1 in (0, 1)):
@@ -763,7 +780,7 @@ class MissionRunner:
             ev.landed = True
             ev.reached.append(self.current)
         if out.done and isinstance(self.task, AbortLandingTask):
-            self._restart_landing(ev)
+            self._restart_landing(st, ev)
         elif out.done:
             self._complete_nav(st, out, ev)
         return out, ev

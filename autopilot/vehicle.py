@@ -331,6 +331,22 @@ class Autopilot:
         self._replan()
         return True, f"current {seq}"
 
+    def start_landing_sequence(self) -> tuple[bool, str]:
+        """MAV_CMD_DO_LAND_START as ArduPlane takes it: with a position, AUTO from the mission's
+        nearest DO_LAND_START ("Landing sequence start"); with none, "Unable to start landing
+        sequence" and FAILED."""
+        items = self.plans.get(MISSION)
+        if self.state is None or self.home is None:
+            return False, "no position"
+        if self.runner is None or self.runner.items is not items:
+            self.runner = MissionRunner(self.params, items, self.home, terrain=self.terrain_at)
+        if not self.runner.jump_to_land_start(self.state):
+            self.say(mavlink.MAV_SEVERITY_WARNING, "Unable to start landing sequence")
+            return False, "no DO_LAND_START"
+        self.say(mavlink.MAV_SEVERITY_INFO, "Landing sequence start")
+        self.enter_mode(M.AUTO)
+        return True, "landing sequence"
+
     def go_around(self, climb_to_m: float = 0.0) -> tuple[bool, str]:
         """MAV_CMD_DO_GO_AROUND: abort the landing AUTO is flying (MissionRunner.go_around);
         refused in any other mode or stage, as ArduPlane refuses it (silently, FAILED)."""
@@ -617,7 +633,7 @@ class Autopilot:
     def _land_now(self) -> None:
         """Land: through the mission's DO_LAND_START if there is one, else at home from here."""
         items = self.plans.get(MISSION)
-        if self.runner is not None and self.runner.items is items and self.runner.jump_to_land_start():
+        if self.runner is not None and self.runner.items is items and self.runner.jump_to_land_start(self.state):
             self.say(mavlink.MAV_SEVERITY_INFO, "Landing sequence start")  # AP_Mission's words
             self.enter_mode(M.AUTO)
             return

@@ -98,3 +98,23 @@ def test_arduplanes_own_go_around_autotest_mission():
     assert said[i - 1] == "Mission: 6 Land" and "Restarted landing via DO_LAND_START: 4" in said[i:]
     assert seen["back_at_5"] and 135.0 <= seen["top"] <= 165.0, seen
     assert not f.sim.crashed and not f.ap.armed, said[-6:]
+
+
+def test_do_land_start_command_takes_the_nearest_landing_sequence_in_auto():
+    """MAV_CMD_DO_LAND_START as ArduPlane's: from LOITER, AUTO at the nearest DO_LAND_START
+    ("Landing sequence start"); with none in the mission, "Unable to start landing sequence"."""
+    items = mission(DEFAULT_HOME, (C.MAV_CMD_NAV_TAKEOFF, 0, 0, 40.0), (C.MAV_CMD_NAV_WAYPOINT, 600, 0, 40.0),
+                    (C.MAV_CMD_DO_LAND_START, 600, 600, 0.0), (C.MAV_CMD_NAV_WAYPOINT, 600, 600, 40.0),
+                    (C.MAV_CMD_NAV_LAND, 0, 600, 0.0),
+                    (C.MAV_CMD_DO_LAND_START, 0, -600, 0.0), (C.MAV_CMD_NAV_WAYPOINT, 0, -600, 40.0),
+                    (C.MAV_CMD_NAV_LAND, 0, 0, 0.0))
+    f = fly(items, seed=2, max_s=120, stop_when=lambda ls: -ls.sim.truth().pos_ned[2] > 30.0)
+    ap = f.ap
+    assert ap.set_mode(M.LOITER)[0]
+    assert ap.start_landing_sequence() == (True, "landing sequence")
+    assert ap.mode == M.AUTO and ap.mission_current == 6  # near home: the one 600 m west, not 850 m
+    assert "Landing sequence start" in _said(ap)
+    bare = mission(DEFAULT_HOME, (C.MAV_CMD_NAV_TAKEOFF, 0, 0, 40.0), (C.MAV_CMD_NAV_WAYPOINT, 600, 0, 40.0))
+    f = fly(bare, seed=2, max_s=120, stop_when=lambda ls: -ls.sim.truth().pos_ned[2] > 30.0)
+    assert f.ap.start_landing_sequence() == (False, "no DO_LAND_START")
+    assert "Unable to start landing sequence" in _said(f.ap)

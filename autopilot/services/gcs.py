@@ -392,6 +392,8 @@ class GcsSession:
             return ok(ap.set_mode(M.AUTO))
         if cmd == C.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             return ok(ap.set_mode(M.RTL))
+        if cmd == C.MAV_CMD_DO_LAND_START:
+            return ok(ap.start_landing_sequence())
         if cmd == C.MAV_CMD_DO_GO_AROUND:  # param1: the altitude to climb to, m above home (0: the default)
             return ok(ap.go_around(p[0]))
         if cmd == C.MAV_CMD_NAV_TAKEOFF:
