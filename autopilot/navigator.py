@@ -579,6 +579,7 @@ class MissionRunner:
         self._pending_do: list[int] = []
         self._landed = False
         self._takeoff: tuple[float, float] | None = None  # the last NAV_TAKEOFF: (altitude, pitch min)
+        self._said_later: list[tuple[int, str]] = []  # said outside a step: passed on at the next
         self.finished = len(items) <= 1
         self._last_pos: Vec3 | None = None
         self._last_leg: tuple[Vec3, Vec3] | None = None  # the last waypoint leg flown (start, end)
@@ -715,24 +716,36 @@ class MissionRunner:
         """MAV_CMD_DO_GO_AROUND as ArduPlane's trigger_land_abort: only while a NAV_LAND is flown
         (a mode other than AUTO is refused by the vehicle); the climb goes to param1 (m above home)
         when given, else the LAND item's abort altitude (its param1), else the last takeoff's,
-        else 30 m. Says "Landing aborted, climbing to 40m"."""
+        else 30 m. Says "Landing aborted, climbing to 40m". A DO_GO_AROUND item in the mission is a
+        planned abort: the nearest is flown from instead ("Landing abort sequence start")."""
         item = self.items[self.current] if self.current < len(self.items) else None
-        if isinstance(self.task, LandTask):
+        landing = isinstance(self.task, LandTask) or (
+            self.task is None and item is not None and item.command == C.MAV_CMD_NAV_LAND)
+        if not landing:
+            return False, "not landing"
+        started = isinstance(self.task, LandTask)
+        if not started and self.announce:  # AP_Mission had started it, and said so
+            self._said_later.append((INFO, f"Mission: {item.seq} {mission_type_name(item.command)}"))
+        # A planned abort first (AP_Mission::jump_to_abort_landing_sequence): the nearest
+        # DO_GO_AROUND item, its mission flown from there; else the climb straight ahead.
+        aborts = [(_dist2(self._pos(it, st), st.pos) if (it.lat_deg or it.lon_deg) else 1e12, it.seq)
+                  for it in self.items[1:] if it.command == C.MAV_CMD_DO_GO_AROUND]
+        if aborts:
+            self.set_current(min(aborts)[1])
+            self._said_later.append((INFO, "Landing abort sequence start"))
+            return True, "abort sequence"
+        self._said_later.append((WARNING, "Unable to start find a landing abort sequence"))  # (ArduPilot's words)
+        if started:
             course = self.task.line.course_rad
-        elif self.task is None and item is not None and item.command == C.MAV_CMD_NAV_LAND:
+        else:
             # the LAND is the current item but not started yet (it starts at the next step):
             # ArduPlane's heading hold is the approach's course, the last target to the land point
             frm, to = self._last_pos or st.pos, self._pos(item, st)
             course = math.atan2(to[1] - frm[1], to[0] - frm[0])
-        else:
-            return False, "not landing"
         alt = (climb_to_m if math.isfinite(climb_to_m) and climb_to_m > 0 else
                item.param1 if item.param1 > 0 else self._takeoff[0] if self._takeoff else ABORT_ALT_DEFAULT_M)
         pitch = self._takeoff[1] if self._takeoff else ABORT_PITCH_MIN_DEFAULT
-        started = isinstance(self.task, LandTask)
         self.task = AbortLandingTask(self.params, st, course, alt, pitch)
-        if not started and self.announce:  # AP_Mission had started it, and said so
-            self.task.say(f"Mission: {item.seq} {mission_type_name(item.command)}")
         self.task.say(f"Landing aborted, climbing to {int(alt)}m", NOTICE)
         self._follow = False
         return True, "go around"
@@ -764,6 +777,9 @@ class MissionRunner:
     # --- stepping ---
     def update(self, st: NavState) -> tuple[NavOutput, MissionEvents]:
         ev = MissionEvents()
+        for severity, text in self._said_later:
+            ev.say(text, severity)
+        self._said_later.clear()
         self._run_pending(st, ev)
         if self.task is None and not self.finished and not self.handed_over:
             self._walk_to_nav(st, ev)

@@ -95,7 +95,8 @@ def test_arduplanes_own_go_around_autotest_mission():
     said = _said(f.ap)
     assert seen["sent"] == (True, "go around")
     i = said.index("Landing aborted, climbing to 150m")
-    assert said[i - 1] == "Mission: 6 Land" and "Restarted landing via DO_LAND_START: 4" in said[i:]
+    assert said[i - 2:i] == ["Mission: 6 Land", "Unable to start find a landing abort sequence"]
+    assert "Restarted landing via DO_LAND_START: 4" in said[i:]
     assert seen["back_at_5"] and 135.0 <= seen["top"] <= 165.0, seen
     assert not f.sim.crashed and not f.ap.armed, said[-6:]
 
@@ -118,3 +119,19 @@ def test_do_land_start_command_takes_the_nearest_landing_sequence_in_auto():
     f = fly(bare, seed=2, max_s=120, stop_when=lambda ls: -ls.sim.truth().pos_ned[2] > 30.0)
     assert f.ap.start_landing_sequence() == (False, "no DO_LAND_START")
     assert "Unable to start landing sequence" in _said(f.ap)
+
+
+def test_a_planned_abort_is_flown_from_the_nearest_do_go_around_item():
+    """AP_Mission::jump_to_abort_landing_sequence: a DO_GO_AROUND item marks where an aborted
+    landing goes on: the command jumps there ("Landing abort sequence start"), the item itself is
+    skipped as ArduPlane skips it, and the mission after it is flown (here a climb away and a
+    second landing)."""
+    f, state = _fly_with_go_around((C.MAV_CMD_NAV_TAKEOFF, 0, 0, 40.0), (C.MAV_CMD_NAV_WAYPOINT, 500, 0, 40.0),
+                                   (C.MAV_CMD_NAV_LAND, 0, 0, 0.0),
+                                   (C.MAV_CMD_DO_GO_AROUND, -300, 0, 60.0), (C.MAV_CMD_NAV_WAYPOINT, -300, 0, 60.0),
+                                   (C.MAV_CMD_NAV_WAYPOINT, -300, 400, 60.0), (C.MAV_CMD_NAV_LAND, 0, 400, 0.0))
+    said = _said(f.ap)
+    assert state["accepted"] == (True, "abort sequence"), said[-6:]
+    i = said.index("Landing abort sequence start")
+    assert "Skipping invalid cmd #191" in said[i:] and "Mission: 5 WP" in said[i:]
+    assert 7 in f.ap.reached and not f.sim.crashed and not f.ap.armed, said[-6:]
