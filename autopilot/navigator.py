@@ -87,6 +87,11 @@ def _dist2(a: Vec3, b: Vec3) -> float:
     return math.hypot(a[0] - b[0], a[1] - b[1])
 
 
+def _placed(item: MissionItem) -> bool:
+    """The item has a position (AP_Mission: a location other than lat/lon 0)."""
+    return bool(item.lat_deg or item.lon_deg)
+
+
 def on_ground(st: NavState) -> bool:
     """Resting or sliding on the belly near home level."""
     return st.altitude < 0.8 and abs(st.climb_rate) < 0.7
@@ -203,6 +208,7 @@ class LoiterTask(Task):
 
 
 THROWN_AFTER_S = 0.2  # off the ground this long before the motor runs up, when not moving fast
+CLIMB_DONE_M = 2.0    # a takeoff's (or a go-around's) climb is done this close below its altitude
 
 
 # ArduPlane's do_takeoff: a NAV_TAKEOFF whose param1 (minimum pitch) is 0 or less climbs at 4 deg or more.
@@ -246,7 +252,7 @@ class TakeoffTask(Task):
             else:
                 return NavOutput(roll=0.0, climb_pitch_min=self.pitch_min, throttle=0.0, launch=True,
                                  altitude=self.altitude, status="takeoff: waiting for the launch")
-        done = st.altitude >= self.altitude - 2.0
+        done = st.altitude >= self.altitude - CLIMB_DONE_M
         return NavOutput(roll=0.0, climb_pitch_min=self.pitch_min, throttle=self.throttle,
                          altitude=self.altitude, done=done, status="takeoff: climbing")
 
@@ -319,7 +325,7 @@ class AbortLandingTask(Task):
 
     def update(self, st: NavState) -> NavOutput:
         return NavOutput(path=self.line, altitude=self.altitude, climb_pitch_min=self.pitch_min,
-                         throttle=self.throttle, done=st.altitude >= self.altitude - 2.0,
+                         throttle=self.throttle, done=st.altitude >= self.altitude - CLIMB_DONE_M,
                          status="land: aborted, climbing")
 
 
@@ -688,22 +694,27 @@ class MissionRunner:
         self.handed_over = False
         self._landed = False
 
-    def landing_sequence_start(self, st: NavState | None) -> int | None:
-        """AP_Mission::get_landing_sequence_start: the DO_LAND_START nearest the aircraft, each at
-        its own position or, without one, at the next NAV item's (the first, without a state)."""
+    def _nearest(self, command: int, st: NavState | None, unplaced_at_next_nav: bool) -> int | None:
+        """AP_Mission's search for the item of `command` nearest the aircraft (the first, without
+        a state). An item without a position counts at its next NAV item's when
+        `unplaced_at_next_nav` (DO_LAND_START), else at lat/lon 0, far from anywhere (DO_GO_AROUND)."""
         best, best_d = None, math.inf
         for it in self.items[1:]:
-            if it.command != mavlink.MAV_CMD_DO_LAND_START:
+            if it.command != command:
                 continue
             if st is None:
                 return it.seq
-            at = it if (it.lat_deg or it.lon_deg) else self._next_nav(it.seq)
+            at = it if _placed(it) or not unplaced_at_next_nav else self._next_nav(it.seq)
             if at is None:
                 continue
-            d = _dist2(self._pos(at, st), st.pos)
+            d = _dist2(self._pos(at, st), st.pos) if _placed(at) else 1e12
             if d < best_d:
                 best, best_d = it.seq, d
         return best
+
+    def landing_sequence_start(self, st: NavState | None) -> int | None:
+        """AP_Mission::get_landing_sequence_start: the nearest DO_LAND_START."""
+        return self._nearest(mavlink.MAV_CMD_DO_LAND_START, st, unplaced_at_next_nav=True)
 
     def jump_to_land_start(self, st: NavState | None = None) -> bool:
         seq = self.landing_sequence_start(st)
@@ -719,19 +730,16 @@ class MissionRunner:
         else 30 m. Says "Landing aborted, climbing to 40m". A DO_GO_AROUND item in the mission is a
         planned abort: the nearest is flown from instead ("Landing abort sequence start")."""
         item = self.items[self.current] if self.current < len(self.items) else None
-        landing = isinstance(self.task, LandTask) or (
-            self.task is None and item is not None and item.command == C.MAV_CMD_NAV_LAND)
-        if not landing:
-            return False, "not landing"
         started = isinstance(self.task, LandTask)
+        if not (started or (self.task is None and item is not None and item.command == C.MAV_CMD_NAV_LAND)):
+            return False, "not landing"
         if not started and self.announce:  # AP_Mission had started it, and said so
             self._said_later.append((INFO, f"Mission: {item.seq} {mission_type_name(item.command)}"))
         # A planned abort first (AP_Mission::jump_to_abort_landing_sequence): the nearest
         # DO_GO_AROUND item, its mission flown from there; else the climb straight ahead.
-        aborts = [(_dist2(self._pos(it, st), st.pos) if (it.lat_deg or it.lon_deg) else 1e12, it.seq)
-                  for it in self.items[1:] if it.command == C.MAV_CMD_DO_GO_AROUND]
-        if aborts:
-            self.set_current(min(aborts)[1])
+        abort = self._nearest(C.MAV_CMD_DO_GO_AROUND, st, unplaced_at_next_nav=False)
+        if abort is not None:
+            self.set_current(abort)
             self._said_later.append((INFO, "Landing abort sequence start"))
             return True, "abort sequence"
         self._said_later.append((WARNING, "Unable to start find a landing abort sequence"))  # (ArduPilot's words)
@@ -746,7 +754,7 @@ class MissionRunner:
                item.param1 if item.param1 > 0 else self._takeoff[0] if self._takeoff else ABORT_ALT_DEFAULT_M)
         pitch = self._takeoff[1] if self._takeoff else ABORT_PITCH_MIN_DEFAULT
         self.task = AbortLandingTask(self.params, st, course, alt, pitch)
-        self.task.say(f"Landing aborted, climbing to {int(alt)}m", NOTICE)
+        self._said_later.append((NOTICE, f"Landing aborted, climbing to {int(alt)}m"))
         self._follow = False
         return True, "go around"
 
@@ -757,7 +765,7 @@ class MissionRunner:
         here, nxt = self.current, self.items[self.current + 1] if self.current + 1 < len(self.items) else None
         land_start = self.landing_sequence_start(st)
         before = next((it.seq for it in reversed(self.items[1:here]) if it.command in NAV_COMMANDS
-                       and (it.lat_deg or it.lon_deg)), None)
+                       and _placed(it)), None)
         if (nxt is not None and nxt.command == C.MAV_CMD_NAV_CONTINUE_AND_CHANGE_ALT and nxt.param1 in (0, 1)):
             self._say(ev, f"Restarted landing sequence. Climbing to {int(nxt.alt_m)}m", NOTICE)
             target = here + 1

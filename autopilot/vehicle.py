@@ -320,13 +320,19 @@ class Autopilot:
                 getattr(self.state, f) for f in ("vel", "roll", "pitch", "yaw", "p", "q", "r", "airspeed")])
         self._replan()  # (ArduPlane says nothing: HOME_POSITION tells)
 
+    def _stored_mission_runner(self) -> MissionRunner | None:
+        """self.runner, made afresh for the stored mission when it flies another (None, and no
+        runner, without a home)."""
+        items = self.plans.get(MISSION)
+        if self.runner is None or self.runner.items is not items:
+            self.runner = MissionRunner(self.params, items, self.home, terrain=self.terrain_at) if self.home else None
+        return self.runner
+
     def set_current(self, seq: int) -> tuple[bool, str]:
         items = self.plans.get(MISSION)
         if not 0 <= seq < len(items):
             return False, f"seq {seq} is not in the mission (0..{len(items) - 1})"
-        if self.runner is None or self.runner.items is not items:
-            self.runner = MissionRunner(self.params, items, self.home, terrain=self.terrain_at) if self.home else None
-        if self.runner is not None:
+        if self._stored_mission_runner() is not None:
             self.runner.set_current(seq)
         self._replan()
         return True, f"current {seq}"
@@ -335,11 +341,8 @@ class Autopilot:
         """MAV_CMD_DO_LAND_START as ArduPlane takes it: with a position, AUTO from the mission's
         nearest DO_LAND_START ("Landing sequence start"); with none, "Unable to start landing
         sequence" and FAILED."""
-        items = self.plans.get(MISSION)
-        if self.state is None or self.home is None:
+        if self.state is None or self._stored_mission_runner() is None:
             return False, "no position"
-        if self.runner is None or self.runner.items is not items:
-            self.runner = MissionRunner(self.params, items, self.home, terrain=self.terrain_at)
         if not self.runner.jump_to_land_start(self.state):
             self.say(mavlink.MAV_SEVERITY_WARNING, "Unable to start landing sequence")
             return False, "no DO_LAND_START"

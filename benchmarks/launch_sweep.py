@@ -11,34 +11,26 @@ Each flight: seed s, armed after 1.0 + 0.1 k s at rest (k = 0..moments-1), flown
 import argparse
 import statistics
 
-from autopilot import modes as M
-from autopilot.mission import MISSION
-from autopilot.params import Params
-from autopilot.vehicle import Autopilot
 from gcs_tools import missionfile
 from harness import inprocess
-from harness.lockstep import Lockstep
 
 
 def launch(plan, seed: int, delay: float, wind) -> tuple[bool, float, float | None, str | None]:
     """(crashed, least height after the first 0.6 s, time to 38 m or None, crash reason)."""
-    sim = inprocess.simulator(seed, wind)
-    ap = Autopilot(Params())
-    ap.plans.replace(MISSION, plan.mission)
-    ls = Lockstep(sim, ap)
-    ls.record = False
-    ls.run(delay)
-    ap.set_mode(M.AUTO)
-    ap.arm()
-    t0, low, up = sim.time_s, float("inf"), None
-    while sim.time_s - t0 < 30.0 and not sim.crashed:
-        ls.run(0.02)
-        h = -sim.truth().pos_ned[2]
-        if sim.time_s - t0 > 0.6 and up is None:
-            low = min(low, h)
-        if up is None and h >= 38.0:
-            up = sim.time_s - t0
-    return sim.crashed, low, up, sim.crash_reason
+    seen = {"t0": None, "low": float("inf"), "up": None}
+
+    def watch(ls):
+        t, h = ls.sim.time_s, -ls.sim.truth().pos_ned[2]
+        seen["t0"] = seen["t0"] if seen["t0"] is not None else t
+        if seen["up"] is None:
+            if t - seen["t0"] > 0.6:
+                seen["low"] = min(seen["low"], h)
+            if h >= 38.0:
+                seen["up"] = t - seen["t0"]
+        return False
+    f = inprocess.fly(plan.mission, seed=seed, wind=wind, max_s=30.0, record=False, stop_when=watch,
+                      arm_after_s=delay)
+    return f.sim.crashed, seen["low"], seen["up"], f.sim.crash_reason
 
 
 def main() -> None:

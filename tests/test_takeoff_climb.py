@@ -7,18 +7,14 @@ import math
 
 import pytest
 
-from autopilot import modes as M
 from autopilot.control.from_params import limits_from
 from autopilot.control.stability import PAPER_GAINS, StabilityController
-from autopilot.mission import MISSION, MissionItem
+from autopilot.mission import MissionItem
 from autopilot.navigator import TAKEOFF_PITCH_MIN_DEFAULT, takeoff_pitch_min
 from autopilot.params import Params
-from autopilot.vehicle import Autopilot
 from gcs_tools import missionfile
 from harness import inprocess
-from harness.lockstep import Lockstep
 
-C = M.mavlink if hasattr(M, "mavlink") else None
 
 def _controller(params: Params) -> StabilityController:
     return StabilityController(PAPER_GAINS, limits_from(params))
@@ -51,16 +47,15 @@ def test_nav_takeoff_param1_is_the_minimum_pitch_and_4_deg_when_unset(param1, de
 
 def _launch(seed: int, delay: float, wind=(8.0, 250.0, 7.7)):
     plan = missionfile.load("missions/strong_wind.waypoints")
-    sim = inprocess.simulator(seed, wind)
-    ap = Autopilot(Params())
-    assert not ap.plans.replace(MISSION, plan.mission)
-    ls = Lockstep(sim, ap)
-    ls.record = False
-    ls.run(delay)  # the arm lands at a different moment of the gusts each time
-    assert ap.set_mode(M.AUTO)[0] and ap.arm()[0]
-    t0 = sim.time_s
-    ls.run(15.0, until=lambda l: l.sim.crashed or -l.sim.truth().pos_ned[2] > 30.0)
-    return sim, sim.time_s - t0
+    t0 = []  # the arm lands at a different moment of the gusts each time
+
+    def up(ls):
+        t0[:] = t0 or [ls.sim.time_s]
+        return -ls.sim.truth().pos_ned[2] > 30.0
+    f = inprocess.fly(plan.mission, seed=seed, wind=wind, max_s=15.0, record=False, stop_when=up,
+                      arm_after_s=delay)
+    return f.sim, f.sim.time_s - t0[0]
+
 
 def test_hand_launches_at_any_moment_of_a_gusty_8_mps_wind_climb_away():
     """Eight seeds, three launch moments each: before the fix a third of these crashed."""
