@@ -16,28 +16,6 @@ from .tuning import Tuning
 
 N = 17
 TH, V, P, BG, BA, W = 0, 3, 6, 9, 12, 15   # first index of each error-state block
-def quat_mul(a, b) -> tuple[float, float, float, float]:
-    a0, a1, a2, a3 = a
-    b0, b1, b2, b3 = b
-    return (a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3, a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
-            a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1, a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0)
-
-
-def rotvec_quat(x: float, y: float, z: float) -> tuple[float, float, float, float]:
-    """The quaternion of a rotation vector (rad), exact."""
-    angle = math.sqrt(x * x + y * y + z * z)
-    if angle < 1e-9:
-        return 1.0, 0.5 * x, 0.5 * y, 0.5 * z
-    s = math.sin(0.5 * angle) / angle
-    return math.cos(0.5 * angle), s * x, s * y, s * z
-
-
-def quat_dcm(q) -> np.ndarray:
-    q0, q1, q2, q3 = q
-    return np.array((
-        (q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3, 2.0 * (q1 * q2 - q0 * q3), 2.0 * (q1 * q3 + q0 * q2)),
-        (2.0 * (q1 * q2 + q0 * q3), q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3, 2.0 * (q2 * q3 - q0 * q1)),
-        (2.0 * (q1 * q3 - q0 * q2), 2.0 * (q2 * q3 + q0 * q1), q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3)))
 
 
 def dcm_quat(r: np.ndarray) -> tuple[float, float, float, float]:
@@ -86,7 +64,8 @@ class Filter:
                                                     self.x[16:18])
         self.v[:] = v
         self.p[:] = p
-        self.r = quat_dcm(q)
+        self.r = np.empty((3, 3))   # body to NED, kept with q by the kernels
+        kernels.dcm(self.x, self.r)
         t = tuning
         self.cov = np.diag([t.init_tilt ** 2] * 2 + [t.init_yaw ** 2] + [t.gps_vel_ne ** 2] * 2 + [t.gps_vel_d ** 2]
                            + [t.gps_pos_ne ** 2] * 2 + [t.baro_alt ** 2] + [t.init_gyro_bias ** 2] * 3
@@ -106,14 +85,13 @@ class Filter:
     @q.setter
     def q(self, q) -> None:
         self.x[0:4] = q
-        self.r = quat_dcm(q)
+        kernels.dcm(self.x, self.r)
 
     def predict(self, gyro, accel, dt: float) -> np.ndarray:
         """Strapdown over dt with the bias-corrected IMU sample (kernels.predict: the equations are
         in docs/ekf.md); returns the corrected body rates."""
-        kernels.predict(self.x, self.cov, self._phi, np.asarray(gyro, float), np.asarray(accel, float), dt,
-                        self._q_rate, self._rates)
-        self.r = quat_dcm(self.q)
+        kernels.predict(self.x, self.cov, self._phi, gyro, accel, dt,
+                        self._q_rate, self._rates, self.r)
         return self._rates
 
     def test_ratio(self, h: np.ndarray, innov: float, var: float, gate: float) -> float:
@@ -121,24 +99,13 @@ class Filter:
         return innov * innov / (gate * gate * kernels.innovation_variance(self.cov, h, var))
 
     def fuse(self, h: np.ndarray, innov: float, var: float) -> None:
-        """One scalar measurement: z - h(x) = innov, dh/dx = h, noise variance var."""
-        kernels.fuse_scalar(self.cov, h, innov, var, self._dx)
-        self.inject(self._dx)
+        """One scalar measurement: z - h(x) = innov, dh/dx = h, noise variance var; the error
+        estimate is moved into the nominal state at once (kernels.fuse_inject)."""
+        kernels.fuse_inject(self.x, self.cov, h, innov, var, self._dx, self.r)
 
     def fuse_direct(self, i: int, innov: float, var: float) -> None:
         """A measurement of error state i itself (GPS, baro): H is a unit row, so no products."""
         self.fuse(self._unit[i], innov, var)
-
-    def inject(self, dx: np.ndarray) -> None:
-        """Move the nominal state by the error estimate (the error state is then zero again)."""
-        q = quat_mul(self.q, rotvec_quat(dx[0], dx[1], dx[2]))
-        n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-        self.q = (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
-        self.v += dx[V:V + 3]
-        self.p += dx[P:P + 3]
-        self.bg += dx[BG:BG + 3]
-        self.ba += dx[BA:BA + 3]
-        self.w += dx[W:W + 2]
 
     def reset_block(self, i: int, n: int, sigma: float) -> None:
         """After a state reset: the block's variance is the source's, its correlations gone."""

@@ -77,14 +77,9 @@ def innovation_variance(cov, h, var):
 
 
 @_jit
-def predict(x, cov, phi, gyro, accel, dt, q_rate, rates):
-    """Strapdown and covariance over dt: x = q(4) v(3) p(3) bg(3) ba(3) w(2), in place. phi is a
-    17x17 scratch that starts as the identity; rates receives the bias-corrected body rates."""
-    wx, wy, wz = gyro[0] - x[10], gyro[1] - x[11], gyro[2] - x[12]
-    fx, fy, fz = accel[0] - x[13], accel[1] - x[14], accel[2] - x[15]
-    rates[0], rates[1], rates[2] = wx, wy, wz
+def dcm(x, r):
+    """r <- the rotation (body to NED) of the quaternion x[0:4]."""
     q0, q1, q2, q3 = x[0], x[1], x[2], x[3]
-    r = np.empty((3, 3))
     r[0, 0] = q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3
     r[0, 1] = 2.0 * (q1 * q2 - q0 * q3)
     r[0, 2] = 2.0 * (q1 * q3 + q0 * q2)
@@ -94,6 +89,47 @@ def predict(x, cov, phi, gyro, accel, dt, q_rate, rates):
     r[2, 0] = 2.0 * (q1 * q3 - q0 * q2)
     r[2, 1] = 2.0 * (q2 * q3 + q0 * q1)
     r[2, 2] = q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3
+
+
+@_jit
+def rotate(x, ax, ay, az):
+    """x[0:4] <- x[0:4] (x) exp(a), a a rotation vector in the body frame (rad), exact; unit."""
+    angle = np.sqrt(ax * ax + ay * ay + az * az)
+    if angle < 1e-9:
+        d0, d1, d2, d3 = 1.0, 0.5 * ax, 0.5 * ay, 0.5 * az
+    else:
+        s = np.sin(0.5 * angle) / angle
+        d0, d1, d2, d3 = np.cos(0.5 * angle), s * ax, s * ay, s * az
+    q0, q1, q2, q3 = x[0], x[1], x[2], x[3]
+    n0 = q0 * d0 - q1 * d1 - q2 * d2 - q3 * d3
+    n1 = q0 * d1 + q1 * d0 + q2 * d3 - q3 * d2
+    n2 = q0 * d2 - q1 * d3 + q2 * d0 + q3 * d1
+    n3 = q0 * d3 + q1 * d2 - q2 * d1 + q3 * d0
+    nn = np.sqrt(n0 * n0 + n1 * n1 + n2 * n2 + n3 * n3)
+    x[0], x[1], x[2], x[3] = n0 / nn, n1 / nn, n2 / nn, n3 / nn
+
+
+@_jit
+def fuse_inject(x, cov, h, innov, var, dx, r):
+    """fuse_scalar, then the error estimate moved into the nominal state x (the error state is
+    zero again): the attitude rotated by dx[0:3] (body frame, exact), the rest added; r follows."""
+    fuse_scalar(cov, h, innov, var, dx)
+    rotate(x, dx[0], dx[1], dx[2])
+    for i in range(3, 17):   # error state i is nominal x[i + 1] (the quaternion has four)
+        x[i + 1] += dx[i]
+    dcm(x, r)
+
+
+@_jit
+def predict(x, cov, phi, gyro, accel, dt, q_rate, rates, r_out):
+    """Strapdown and covariance over dt: x = q(4) v(3) p(3) bg(3) ba(3) w(2), in place. phi is a
+    17x17 scratch that starts as the identity; rates receives the bias-corrected body rates, r_out
+    the rotation (body to NED) of the new attitude."""
+    wx, wy, wz = gyro[0] - x[10], gyro[1] - x[11], gyro[2] - x[12]
+    fx, fy, fz = accel[0] - x[13], accel[1] - x[14], accel[2] - x[15]
+    rates[0], rates[1], rates[2] = wx, wy, wz
+    r = np.empty((3, 3))
+    dcm(x, r)
     a = np.empty(3)
     for i in range(3):
         a[i] = r[i, 0] * fx + r[i, 1] * fy + r[i, 2] * fz
@@ -103,18 +139,7 @@ def predict(x, cov, phi, gyro, accel, dt, q_rate, rates):
         x[4 + i] += a[i] * dt
     # q <- q (x) exp(w dt), exact for a constant rate over the step.
     ax, ay, az = wx * dt, wy * dt, wz * dt
-    angle = np.sqrt(ax * ax + ay * ay + az * az)
-    if angle < 1e-9:
-        d0, s = 1.0, 0.5
-    else:
-        d0, s = np.cos(0.5 * angle), np.sin(0.5 * angle) / angle
-    d1, d2, d3 = s * ax, s * ay, s * az
-    n0 = q0 * d0 - q1 * d1 - q2 * d2 - q3 * d3
-    n1 = q0 * d1 + q1 * d0 + q2 * d3 - q3 * d2
-    n2 = q0 * d2 - q1 * d3 + q2 * d0 + q3 * d1
-    n3 = q0 * d3 + q1 * d2 - q2 * d1 + q3 * d0
-    nn = np.sqrt(n0 * n0 + n1 * n1 + n2 * n2 + n3 * n3)
-    x[0], x[1], x[2], x[3] = n0 / nn, n1 / nn, n2 / nn, n3 / nn
+    rotate(x, ax, ay, az)
     # Phi = I + A dt (docs/ekf.md): theta-theta I - [w dt]x, theta-bg -I dt, v-theta -R [f]x dt,
     # v-ba -R dt, p-v I dt.
     phi[0, 1], phi[0, 2], phi[1, 0] = az, -ay, -az
@@ -130,3 +155,4 @@ def predict(x, cov, phi, gyro, accel, dt, q_rate, rates):
             phi[3 + i, 12 + j] = -dt * r[i, j]
     q_step = q_rate * (dt * dt)
     predict_cov(cov, phi, q_step)
+    dcm(x, r_out)
