@@ -221,7 +221,7 @@ def _rc_and_setup_rows() -> tuple[ParamDef, ...]:
         *(_p(f"INS_ACCOFFS_{a}", 0.001, -3.5, 3.5, "m/s/s", f"Accelerometer {a} offset subtracted from its reading (RAW_IMU)") for a in "XYZ"),
         *(_p(f"INS_ACCSCAL_{a}", 1.001, 0.8, 1.2, "", f"Accelerometer {a} scale applied to its reading (RAW_IMU)") for a in "XYZ"),
         *(_p(f"INS_GYROFFS_{a}", 0.0, -0.5, 0.5, "rad/s", f"Gyro {a} offset subtracted from its reading (RAW_IMU)") for a in "XYZ"),
-        _p("AHRS_EKF_TYPE", 10, 3, 10, "", "Estimator: 3 the EKF on the sensors (EKF3's design, docs/ekf.md), 10 the simulator's truth "
+        _p("AHRS_EKF_TYPE", 3, 3, 10, "", "Estimator: 3 the EKF on the sensors (EKF3's design, docs/ekf.md; ArduPlane's default), 10 the simulator's truth "
            "(ArduPilot SITL's). ArduPilot needs a reboot; here it takes effect at the next exchange while disarmed", INT8,
            allowed=(3, 10)),
         _ro("AHRS_ORIENTATION", 0, "", "Board orientation: 0 (none), the simulated IMU's axes are the body axes", INT8),

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot import modes as M
-from autopilot.estimation import Estimator
+from autopilot.estimation import EKF_TYPE_SIM, Estimator
 from autopilot.params import Params
 from autopilot.mission import FENCE, KIND_NAMES, MISSION, RALLY
 from autopilot.vehicle import LANDED_TEXT, Autopilot, failsafe_kind
@@ -193,10 +193,14 @@ def lockstep(seed: int = 0, wind: tuple[float, float, float] = (0.0, 0.0, 0.0), 
 
 def airborne(mode: int = M.FBWA, seed: int = 3, airspeed: float = 18.0, altitude_agl: float = 150.0) -> Lockstep:
     """A Lockstep with the aircraft in trimmed level flight, armed in `mode` a fifth of a second
-    in: for tests of what the vehicle does in the air (stick input, failsafes, modes)."""
+    in: for tests of what the vehicle does in the air (stick input, failsafes, modes). It flies on
+    the simulator's truth (AHRS_EKF_TYPE 10): no EKF aligns to a start in mid-air within 0.2 s,
+    as no real aircraft starts there."""
     sim = Simulator(seed=seed)
     sim.start_in_trim(airspeed, altitude_agl=altitude_agl)
-    ls = Lockstep(sim, Autopilot())
+    params = Params()
+    params.set("AHRS_EKF_TYPE", EKF_TYPE_SIM)
+    ls = Lockstep(sim, Autopilot(params))
     ls.run(0.2)
     if not (ls.ap.set_mode(mode)[0] and ls.ap.arm()[0]):
         raise RuntimeError(f"could not arm in mode {mode}: {ls.ap.events[-3:]}")

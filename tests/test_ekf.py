@@ -112,9 +112,8 @@ def test_innovation_gating_rejects_a_50_m_gps_glitch():
 
 def test_ahrs_ekf_type_chooses_the_estimator_and_status_report_follows_it():
     p = Params()
-    assert p["AHRS_EKF_TYPE"] == 10                        # the default stays the truth (for now)
-    assert isinstance(estimator_for(p), TruthEstimator)
-    p.set("AHRS_EKF_TYPE", 3)
+    assert p["AHRS_EKF_TYPE"] == 3                         # the EKF, as on a real ArduPlane
+    assert isinstance(estimator_for(p), EkfEstimator)
     ap = Autopilot(p)
     link = HilLink(ap)
     assert isinstance(link.estimator, EkfEstimator) and ap.ekf is link.estimator
@@ -130,6 +129,7 @@ def test_ahrs_ekf_type_chooses_the_estimator_and_status_report_follows_it():
     p.set("AHRS_EKF_TYPE", 10)
     link._choose_estimator()
     assert isinstance(link.estimator, TruthEstimator) and ap.ekf is None
+    assert isinstance(estimator_for(p), TruthEstimator)
 
 
 @pytest.mark.slow

@@ -100,7 +100,7 @@ def test_the_link_hands_the_autopilot_its_estimators_state():
     sent = sim.sample_sensors(truth)
     data = SimLink().frames(truth, sent)
     plain, sensed = Recorder(), Recorder()
-    assert HilLink(plain).receive(data) and HilLink(sensed, estimator=SensedRatesEstimator()).receive(data)
+    assert HilLink(plain, estimator=TruthEstimator()).receive(data) and HilLink(sensed, estimator=SensedRatesEstimator()).receive(data)
     (_, p), (_, s) = plain.states[0], sensed.states[0]
     assert p.rates == pytest.approx(truth.rates, rel=1e-6) and p.airspeed == pytest.approx(truth.airspeed, abs=0.01)
     assert s.rates == pytest.approx(sent.gyro, rel=1e-6) and s.rates != p.rates

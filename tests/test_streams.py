@@ -240,7 +240,7 @@ def test_rc_channels_report_the_stick_input_with_no_receiver():
 
 
 def test_the_truth_reported_as_arduplane_sitl_reports_it():
-    link = Link()
+    link = Link({"AHRS_EKF_TYPE": 10})
     out = link.fly(1.0)
     assert out["EKF_STATUS_REPORT"] and out["SIMSTATE"] and out["AHRS"] and out["POWER_STATUS"]
     st = link.ap.state

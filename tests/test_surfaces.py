@@ -65,7 +65,7 @@ def _fly_straight(airframe, params, seconds=8.0):
     (worst |roll| deg, worst |pitch| deg, worst height change m, crashed, the simulator)."""
     sim = Simulator(airframe, seed=3)
     sim.start_in_trim(18.0, altitude_agl=100.0)
-    ap = Autopilot(Params(params))
+    ap = Autopilot(Params({**params, "AHRS_EKF_TYPE": 10}))   # a start in mid-air: on the truth
     assert ap.plans.replace(MISSION, mission(DEFAULT_HOME, (mavlink.MAV_CMD_NAV_WAYPOINT, 3000, 0, 100.0))) == []
     ls = Lockstep(sim, ap)
     ls.run(0.2)

@@ -63,6 +63,7 @@ class EkfEstimator:
         self.gps_rejected = False   # the latest fix's position failed its gate
         self.resets = 0             # position resets to the GPS (after a loss or a long glitch)
         self.in_flight = False      # since a launch the IMU did not see (_launch_reset)
+        self._launched_at = -math.inf
 
     # --- the Estimator protocol ------------------------------------------------------------------
     def estimate(self, state: HilState, sensors: SensorReadings | None) -> Estimate | None:
@@ -122,6 +123,7 @@ class EkfEstimator:
         f.reset_block(TH, 3, tu.launch_attitude)
         f.reset_block(V, 3, tu.init_wind)
         self.in_flight = True
+        self._launched_at = s.time_s
         self._history.clear()
 
     # --- measurements ----------------------------------------------------------------------------
@@ -189,6 +191,8 @@ class EkfEstimator:
 
     def _fuse_gps(self, fix: GpsFix, t: float) -> None:
         f, tu = self.filter, self.tuning
+        if fix.time_s < self._launched_at:
+            return   # measured at rest, before the reset to flight: it describes a state gone
         past_p, past_v = self._state_at(fix.time_s)
         dp, dv = f.p - past_p, f.v - past_v   # the motion since the fix was valid
         z_p = np.array(geodetic_to_ned(self.origin, fix.lat_deg, fix.lon_deg, fix.alt_m))
