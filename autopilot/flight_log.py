@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 
 from uavmath.geodesy import ned_to_geodetic
-from uavmath.rotations import wrap_2pi
+from uavmath.rotations import quat_to_euler, wrap_2pi
 
 from . import modes as M
 from .dataflash import DataFlashWriter
@@ -69,6 +69,8 @@ FORMATS = (
     ("CAM", "QBHIHLLeeeccC", "TimeUS,I,Img,GPSTime,GPSWeek,Lat,Lng,Alt,RelAlt,GPSAlt,R,P,Y",
      "s#---DUmmmddh", "F----GGBBBBBB"),
     # the gimbal's desired and actual angles (AP_Mount's LogStructure; Dist NaN: no rangefinder)
+    # the simulator's truth, as ArduPilot SITL logs it (AP_SITL's SIM): what the EKF is judged by
+    ("SIM", "QccCfLLffff", "TimeUS,Roll,Pitch,Yaw,Alt,Lat,Lng,Q1,Q2,Q3,Q4", "sddhmDU????", "FBBB0GG????"),
     ("MNT", "QBfffffffff", "TimeUS,I,DRoll,Roll,DPitch,Pitch,DYawB,YawB,DYawE,YawE,Dist",
      "s#ddddddddm", "F---------0"),
 )
@@ -174,8 +176,9 @@ class FlightLogger:
                        it.lat_deg, it.lon_deg, it.alt_m, it.frame)
 
     # --- the step ---
-    def step(self, t: float, actuators=None, sensors=None) -> None:
-        """After each control step at simulator time t: what is due."""
+    def step(self, t: float, actuators=None, sensors=None, truth=None) -> None:
+        """After each control step at simulator time t: what is due (`truth`: the frame's
+        HIL_STATE_QUATERNION, uavlink.hil_types.HilState)."""
         self._sync()
         log = self.log
         if log is None:
@@ -206,6 +209,10 @@ class FlightLogger:
         self._shots()
         if self._due_now("fast", t_us, FAST_US):
             self._fast(t, sensors)
+            if truth is not None:
+                roll, pitch, yaw = quat_to_euler(*truth.quat)
+                log.write("SIM", t, _deg(roll), _deg(pitch), _deg(wrap_2pi(yaw)), truth.alt_m, truth.lat_deg,
+                          truth.lon_deg, *truth.quat)
         if self._due_now("medium", t_us, MEDIUM_US):
             self._medium(t, actuators, sensors)
 

@@ -25,6 +25,7 @@ from uavlink.param_types import MAV_PARAM_TYPES, float32
 from uavlink.sim_params import SIM_COMPONENT, SIM_PARAMS
 
 from .estimation import Estimator, estimator_for
+from .estimation.airspeed_health import AirspeedHealth
 from .vehicle import Actuators, Autopilot, Battery
 
 AUTOPILOT_COMPONENT = mavlink.MAV_COMP_ID_AUTOPILOT1
@@ -60,6 +61,7 @@ class HilLink:
         self.gps_fixes = 0
         self.last_gps: GpsFix | None = None
         self.last_sensor: SensorReadings | None = None
+        self.last_state: HilState | None = None   # the newest frame's ground truth (the onboard log's SIM)
         self.repeated = False    # the last datagram was the simulator resending the frame answered last
         self.repeats = 0
         self.last_answer = b""   # that answer, to send again
@@ -109,11 +111,21 @@ class HilLink:
             self._sensors(sensor_msg, fix_arrived)
         if state is None:
             return False
+        self.last_state = state
         if self.last_gps is not None and not fix_arrived and self._t() - self._gps_rx_t > GPS_TIMEOUT_S:
             self.last_gps = None  # the receiver went silent (SIM_GPS_DISABLE): no GPS
         if self._chosen and not self.ap.armed and self.ap.params["AHRS_EKF_TYPE"] != self._ekf_type:
             self._choose_estimator()
+        ekf = self.ap.ekf
+        if ekf is not None:
+            ekf.use_pitot = self.ap.params["ARSPD_USE"] > 0
         est = self.estimator.estimate(state, self.last_sensor)
+        if ekf is not None:
+            for severity, text in ekf.said:
+                self.ap.say(severity, text)
+            ekf.said.clear()
+            if ekf.tas_innovation is not None:
+                self.airspeed_health.update(state.time_s, *ekf.tas_innovation, self.ap.params, self.ap.say)
         if est is not None:   # (an EKF has none until it has aligned)
             self.ap.set_state_geodetic(state.time_s, *est)
         return True
@@ -124,6 +136,7 @@ class HilLink:
         if self._chosen:
             self._ekf_type = self.ap.params["AHRS_EKF_TYPE"]
             self.estimator = estimator_for(self.ap.params)
+        self.airspeed_health = AirspeedHealth()
         self.ap.ekf = self.estimator if hasattr(self.estimator, "status") else None  # EKF_STATUS_REPORT's
 
     def _t(self) -> float:

@@ -224,6 +224,11 @@ def _rc_and_setup_rows() -> tuple[ParamDef, ...]:
         _p("AHRS_EKF_TYPE", 3, 3, 10, "", "Estimator: 3 the EKF on the sensors (EKF3's design, docs/ekf.md; ArduPlane's default), 10 the simulator's truth "
            "(ArduPilot SITL's). ArduPilot needs a reboot; here it takes effect at the next exchange while disarmed", INT8,
            allowed=(3, 10)),
+        _p("ARSPD_USE", 1, 0, 1, "", "Airspeed sensor used by the loops: 0 flies the EKF's synthetic airspeed (|groundspeed - wind|); "
+           "the pitot health check sets 0 on a failure (ArduPilot's 2, use at zero throttle only, is not offered)", INT8),
+        _p("ARSPD_OPTIONS", 11, 0, 31, "", "Airspeed options (bitmask, ArduPilot's): 1 disable the sensor on a failed health check, "
+           "2 re-enable it when healthy again, 8 judge health by the EKF's consistency (the only check here: clear, no check); other bits do nothing here", INT32),
+        _p("ARSPD_WIND_GATE", 5.0, 0.0, 10.0, "", "Pitot health: innovations beyond this many standard deviations of the EKF's prediction are inconsistent"),
         _ro("AHRS_ORIENTATION", 0, "", "Board orientation: 0 (none), the simulated IMU's axes are the body axes", INT8),
         _ro("BATT_MONITOR", 4, "", "Battery monitor: 4, analog voltage and current (the simulator's BATTERY_STATUS), as ArduPilot SITL", INT8),
     ]
@@ -313,6 +318,7 @@ class Params:
     def __init__(self, values: dict[str, float] | None = None) -> None:
         self._values = {p.name: p.default for p in TABLE}
         self.version = 0
+        self.notices: list[str] = []   # set by the vehicle itself, for every ground station to hear
         for name, value in (values or {}).items():
             self.set(name, value)
 
@@ -361,6 +367,13 @@ class Params:
         if self._values[name] != v:
             self._values[name] = v
             self.version += 1
+        return v
+
+    def set_and_notify(self, name: str, value: float) -> float:
+        """A change the vehicle makes itself (AP_Param::set_and_notify): each ground station's
+        parameter service sends its PARAM_VALUE. Not saved, as ArduPilot does not save it."""
+        v = self.set(name, value)
+        self.notices.append(name)
         return v
 
     def as_dict(self) -> dict[str, float]:

@@ -31,6 +31,7 @@ from uavlink.endpoints import TcpServer, UdpEndpoint
 from uavlink.lifetime import watch_parent
 from uavlink.urls import Url
 
+from .estimation.ekf.kernels import warm_up
 from .flight_log import FlightLogger
 from .hil import HilLink
 from .log_store import LogStore
@@ -89,6 +90,7 @@ class AutopilotProcess:
         self.hil_frames = 0
         self.hil_peer = None          # the simulator's address, once its frames parse
         self.hil_foreign = 0          # datagrams on the HIL port from anyone else, dropped
+        self.hil_caught_up = 0        # frames estimated from but not flown: queued behind a newer one
         self.sessions_dropped = 0
         self.internal_errors = 0
         self.gcs_datagrams = self.gcs_frames = self.gcs_bad_frames = 0  # (TCP: reads, not datagrams)
@@ -187,6 +189,18 @@ class AutopilotProcess:
         if self.hil_peer is not None and peer != self.hil_peer:
             self.hil_foreign += 1  # one simulator: the rest of the world cannot fly the aircraft
             return
+        # A real-time simulator streams on while this process is busy (its start-up, a loaded
+        # machine): the frames queued behind this one are estimated from (every IMU sample, every
+        # fix, what the simulator says) but flown, answered and streamed only at the newest, so
+        # the autopilot never flies seconds behind the aircraft. In lockstep nothing queues.
+        newer = self.hil_endpoint.drain()
+        if newer:
+            frames = [data] + [d for d, p in newer if p == peer]
+            self.hil_foreign += len(newer) + 1 - len(frames)
+            for frame in frames[:-1]:
+                if self.hil.receive(frame):
+                    self.hil_caught_up += 1
+            data = frames[-1]
         if self.hil.receive(data):
             self.hil_peer = peer
             self.hil_frames += 1
@@ -207,7 +221,7 @@ class AutopilotProcess:
             # logs and streams to the ground stations, each on its own core.
             self.hil_endpoint.send(self.hil.actuator_frame(act), peer)
             if self.flight_log is not None:  # buffered: a file write only every CHUNK_BYTES
-                self.flight_log.step(t, act, self.hil.last_sensor)
+                self.flight_log.step(t, act, self.hil.last_sensor, self.hil.last_state)
             self.hub.actuators = act
             self.hub.take_hil(None, self.hil.last_sensor)  # RAW_IMU, SCALED_PRESSURE, VIBRATION
             self.hub.collect()
@@ -273,6 +287,7 @@ class AutopilotProcess:
             log.warning("%s: unsigned or wrongly signed frames refused (signing is on)", key)
 
     async def start(self) -> None:
+        warm_up()   # the EKF's compiled kernels loaded now, not at the first frame a streaming simulator sends
         self.hil_endpoint = UdpEndpoint(self.sim_url, self._on_hil_datagram)
         await self.hil_endpoint.start()
         for link, url in enumerate(self.gcs_urls):
@@ -324,6 +339,7 @@ class AutopilotProcess:
 
     def stats(self) -> dict:
         """For --stats: loop timing, missed deadlines, dropped input, signing counters.
+        hil_frames_caught_up: frames estimated from, not flown (queued behind a newer one);
         gcs_bad_frames: frames that did not parse; gcs_dropped_messages: decoded messages whose
         handling raised, by type (each also in internal_errors)."""
         out = loop_stats(self.step_periods)
@@ -331,7 +347,7 @@ class AutopilotProcess:
         out.update(steps=self.steps, missed_deadlines=self.missed_deadlines,
                    deadline_factor=DEADLINE_FACTOR, hil_bad_frames=self.hil.bad_frames,
                    hil_repeats=self.hil.repeats, hil_restarts=self.hil.restarts,
-                   hil_foreign_datagrams=self.hil_foreign, sessions=len(sessions),
+                   hil_foreign_datagrams=self.hil_foreign, hil_frames_caught_up=self.hil_caught_up, sessions=len(sessions),
                    sessions_dropped=self.sessions_dropped, internal_errors=self.internal_errors,
                    gcs_datagrams=self.gcs_datagrams, gcs_frames=self.gcs_frames,
                    gcs_bad_frames=self.gcs_bad_frames, gcs_dropped_messages=dict(self.gcs_dropped),

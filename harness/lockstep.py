@@ -61,7 +61,7 @@ class Lockstep:
         if self.ap_link.receive(frames):
             act = ap.step(truth.time_s)
             if self.flight_log is not None:
-                self.flight_log.step(truth.time_s, act, self.ap_link.last_sensor)
+                self.flight_log.step(truth.time_s, act, self.ap_link.last_sensor, self.ap_link.last_state)
             for cmd in self.sim_link.receive(self.ap_link.actuator_frame(act)):
                 cmd.apply(sim)
         if self.record:

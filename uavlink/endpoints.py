@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import asyncio
+import socket
 from typing import Callable
 
 from .urls import Url
@@ -37,10 +38,34 @@ class UdpEndpoint:
 
     async def start(self) -> None:
         loop = asyncio.get_running_loop()
-        if self.url.kind == "udpin":
-            await loop.create_datagram_endpoint(lambda: self._proto, local_addr=(self.url.host, self.url.port))
-        else:
-            await loop.create_datagram_endpoint(lambda: self._proto, remote_addr=(self.url.host, self.url.port))
+        family = socket.AF_INET6 if ":" in self.url.host else socket.AF_INET
+        sock = socket.socket(family, socket.SOCK_DGRAM)
+        sock.setblocking(False)
+        try:
+            if self.url.kind == "udpin":
+                sock.bind((self.url.host, self.url.port))
+            else:
+                sock.connect((self.url.host, self.url.port))
+        except OSError:
+            sock.close()
+            raise
+        self._sock = sock
+        await loop.create_datagram_endpoint(lambda: self._proto, sock=sock)
+
+    def drain(self, limit: int = 4096) -> list[tuple[bytes, object]]:
+        """The datagrams already queued behind the one being handled, oldest first: a receiver
+        that fell behind (a real-time peer streaming while it was busy) takes them in one go."""
+        out = []
+        sock = getattr(self, "_sock", None)
+        while sock is not None and len(out) < limit:
+            try:
+                data, addr = sock.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:   # e.g. ICMP port unreachable reported on a connected socket
+                break
+            out.append((data, addr))
+        return out
 
     def send(self, data: bytes, peer=None) -> None:
         transport = self._proto.transport

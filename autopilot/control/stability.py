@@ -62,9 +62,21 @@ class Surfaces:
     throttle: float  # 0..1
 
 
+# TECS's underspeed: the pitch that holds AIRSPEED_MIN at full throttle. A pitch change dtheta
+# changes the flight path alike, so dV/dt ~ -g dtheta; PI on the speed error then closes
+# s^2 + g kp s + g ki = 0, chosen for wn 0.5 rad/s and damping 0.9 (slower than the pitch loop).
+UNDERSPEED_KP = 0.09    # rad per m/s
+UNDERSPEED_KI = 0.025   # rad/s per m/s
+UNDERSPEED_THROTTLE = 0.95   # of THR_MAX: "at full throttle", as TECS's underspeed test ...
+UNDERSPEED_SPEED = 0.9       # of AIRSPEED_MIN: ... and "below the minimum" (AP_TECS::_detect_underspeed)
+
+
 class StabilityController:
     def __init__(self, gains: LoopGains, limits: Limits) -> None:
         self.limits = limits
+        self.underspeed = False     # flying pitch for airspeed (altitude_to_pitch)
+        self._speed_pitch = 0.0     # its integrator, rad
+        self._throttle = 0.0        # the last throttle command
         L = limits
         self.pitch_rate = PID(0, 0, 0, -L.surface, L.surface)
         self.pitch = PID(0, 0, 0, -L.pitch_rate, L.pitch_rate)
@@ -88,6 +100,7 @@ class StabilityController:
     def reset(self) -> None:
         for pid in self.loops().values():
             pid.reset()
+        self.underspeed = False
 
     def start_at_trim(self, pitch: float, roll: float, elevator: float, aileron: float, throttle: float) -> None:
         """Integrators set so that, with every error zero, the loops hold this steady wings-level
@@ -116,6 +129,15 @@ class StabilityController:
         q_cmd = self.pitch.update(pitch_cmd, pitch, dt, ff=q_turn, measurement_rate=q)
         nose_up = self.pitch_rate.update(q_cmd, q, dt)
         return -nose_up, aileron
+
+    def hold_attitude_integrators(self) -> None:
+        """Zero the attitude loops' integrators: on the ground before the throw nothing they do
+        moves the wing, and what they would wind up to there kicks the first second of flight
+        (ArduPlane's stabilize() zeroes its roll, pitch and yaw integrators alike)."""
+        self.roll.set_integrator(0.0)
+        self.roll_rate.set_integrator(0.0)
+        self.pitch.set_integrator(0.0)
+        self.pitch_rate.set_integrator(0.0)
 
     def bank_limit(self, airspeed: float) -> float:
         """Stall protection: a bank of phi needs a load factor 1/cos(phi), which raises the stall
@@ -152,7 +174,26 @@ class StabilityController:
         pitch = max(pitch, -math.asin(min(1.0, L.sink_rate / v)))
         if airspeed < L.airspeed_min:  # underspeed: trade height for speed
             pitch = min(pitch, L.pitch_max * max(0.0, 1.0 - (L.airspeed_min - airspeed) / 3.0))
-        return pitch
+        return self._underspeed_pitch(dt, pitch, airspeed)
+
+    def _underspeed_pitch(self, dt: float, pitch: float, airspeed: float) -> float:
+        """ArduPlane's TECS underspeed: at full throttle and below 0.9 AIRSPEED_MIN (a stopped or
+        weak motor, a climb too steep for it) height can no longer be had without losing speed, so the
+        pitch is flown for airspeed alone and the aircraft glides at AIRSPEED_MIN instead of
+        stalling. It ends once the height loop asks for less pitch than the speed allows and the
+        speed is a metre per second above the minimum."""
+        L = self.limits
+        err = airspeed - L.airspeed_min
+        if not self.underspeed:
+            if airspeed >= UNDERSPEED_SPEED * L.airspeed_min or self._throttle < UNDERSPEED_THROTTLE * L.throttle_max:
+                return pitch
+            self.underspeed = True
+            self._speed_pitch = pitch
+        self._speed_pitch = max(L.pitch_min, min(L.pitch_max, self._speed_pitch + UNDERSPEED_KI * err * dt))
+        speed_pitch = max(L.pitch_min, min(L.pitch_max, self._speed_pitch + UNDERSPEED_KP * err))
+        if pitch <= speed_pitch and err > 1.0:
+            self.underspeed = False
+        return min(pitch, speed_pitch)
 
     def takeoff_pitch(self, airspeed: float, cruise: float, pitch_min: float, roll_error: float) -> float:
         """Pitch command of the takeoff climb. ArduPlane's TECS flies pitch for airspeed alone in
@@ -171,7 +212,8 @@ class StabilityController:
                              accel: float | None = None) -> float:
         L = self.limits
         delta = self.airspeed.update(airspeed_cmd, airspeed, dt, measurement_rate=accel)
-        return max(L.throttle_min, min(L.throttle_max, L.throttle_trim + delta))
+        self._throttle = max(L.throttle_min, min(L.throttle_max, L.throttle_trim + delta))
+        return self._throttle
 
 
 PAPER_GAINS = LoopGains(  # Appendix B, read as SI: rad, rad/s, m, m/s in; rad or throttle fraction out

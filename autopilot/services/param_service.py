@@ -115,6 +115,7 @@ class ParamService:
         self._names: tuple[str, ...] = tuple(p.name for p in TABLE)
         self._index: dict[str, int] = {n: i for i, n in enumerate(self._names)}
         self._next: int | None = None  # next index of the list download in progress
+        self._notices_sent = len(params.notices)   # Params.set_and_notify's changes told so far
 
     @property
     def count(self) -> int:
@@ -141,12 +142,15 @@ class ParamService:
         return self._set(msg)
 
     def poll(self, now: float) -> list:
+        notices = self.params.notices
+        told = [self._value(self._index[n]) for n in notices[self._notices_sent:]]
+        self._notices_sent = len(notices)
         if self._next is None or now < self._next_batch:
-            return []
+            return told
         self._next_batch = now + self.batch_interval_s
         start = self._next
         stop = min(start + self.burst, self.count)
-        out = [self._value(i) for i in range(start, stop)]
+        out = told + [self._value(i) for i in range(start, stop)]
         self._next = stop if stop < self.count else None
         return out
 

@@ -94,9 +94,13 @@ class Filter:
                         self._q_rate, self._rates, self.r)
         return self._rates
 
+    def innovation_variance(self, h: np.ndarray, var: float) -> float:
+        """h P h^T + var: what the innovation of a measurement with noise variance var should vary by."""
+        return kernels.innovation_variance(self.cov, h, var)
+
     def test_ratio(self, h: np.ndarray, innov: float, var: float, gate: float) -> float:
         """EKF3's test ratio: the innovation squared over gate^2 times its variance (> 1: rejected)."""
-        return innov * innov / (gate * gate * kernels.innovation_variance(self.cov, h, var))
+        return innov * innov / (gate * gate * self.innovation_variance(h, var))
 
     def fuse(self, h: np.ndarray, innov: float, var: float) -> None:
         """One scalar measurement: z - h(x) = innov, dh/dx = h, noise variance var; the error

@@ -25,6 +25,8 @@ from uavmath.magfield import dipole_field_ned
 from .tuning import EKF3_PLANE, Tuning
 
 HISTORY = 64   # states kept for delayed fusion: 1.28 s at 50 Hz, beyond GPS_DELAY_MS's 250 ms range
+TILT_DRIFT_MAX_S = 15.0   # EKF3's tiltDriftTimeMax_ms: no GPS nor airspeed fused this long -> no aiding
+_INFO, _WARNING = mavlink.MAV_SEVERITY_INFO, mavlink.MAV_SEVERITY_WARNING
 
 
 class EkfStatus(NamedTuple):
@@ -63,7 +65,11 @@ class EkfEstimator:
         self.gps_rejected = False   # the latest fix's position failed its gate
         self.resets = 0             # position resets to the GPS (after a loss or a long glitch)
         self.in_flight = False      # since a launch the IMU did not see (_launch_reset)
+        self.use_pitot = True       # ARSPD_USE: fuse the pitot and fly on it, else on the synthetic airspeed
+        self.tas_innovation: tuple[float, float] | None = None   # (m/s, its variance) at the latest aid in flight
         self._launched_at = -math.inf
+        self.aiding = False         # EKF3's PV_AidingMode AID_ABSOLUTE (else AID_NONE)
+        self.said: list[tuple[int, str]] = []   # EKF3's STATUSTEXTs, for the link to pass on
 
     # --- the Estimator protocol ------------------------------------------------------------------
     def estimate(self, state: HilState, sensors: SensorReadings | None) -> Estimate | None:
@@ -90,14 +96,16 @@ class EkfEstimator:
             self._next_aid = max(self._next_aid + self.tuning.aid_period_s, t)
             self._fuse_baro(sensors.pressure_alt_m, t)
             self._fuse_compass(sensors.mag)
-            if airspeed > self.tuning.min_airspeed:
+            if self.in_flight or airspeed > self.tuning.min_airspeed:
                 self._fuse_air_data(airspeed, t)
+            if self.aiding and t - max(self.last_pos_pass, self.last_tas_pass) > TILT_DRIFT_MAX_S:
+                self._set_aiding(False)
         if sensors.gps_new and sensors.gps is not None:
             self._fuse_gps(sensors.gps, t)
         self._history.append((t, p.copy(), v.copy()))
         lat, lon, alt = ned_to_geodetic(self.origin, p[0], p[1], p[2])
         self._last = Estimate(lat, lon, alt, (v[0], v[1], v[2]), quat_to_euler(*f.q),
-                              (rates[0], rates[1], rates[2]), airspeed)
+                              (rates[0], rates[1], rates[2]), airspeed if self.use_pitot else self.synthetic_airspeed())
         return self._last
 
     # --- alignment -------------------------------------------------------------------------------
@@ -109,6 +117,16 @@ class EkfEstimator:
         self.filter = Filter(self.tuning, q, fix.vel_ned, (0.0, 0.0, 0.0))
         self._baro0 = s.pressure_alt_m   # the baro's height is zeroed at the origin's altitude
         self.last_pos_pass = self.last_hgt_pass = s.time_s
+        # EKF3's words, here all at the first fix (it initialises before the GPS has one)
+        self.said += [(_INFO, "EKF3 IMU0 initialised"), (_INFO, "EKF3 IMU0 tilt alignment complete"),
+                      (_INFO, "EKF3 IMU0 MAG0 initial yaw alignment complete"), (_INFO, "EKF3 IMU0 origin set")]
+        self._set_aiding(True)
+
+    def _set_aiding(self, aiding: bool) -> None:
+        """EKF3's setAidingMode transitions and their words."""
+        if aiding != self.aiding:
+            self.aiding = aiding
+            self.said.append((_INFO, "EKF3 IMU0 is using GPS") if aiding else (_WARNING, "EKF3 IMU0 stopped aiding"))
 
     def _launch_reset(self, s: SensorReadings, airspeed: float) -> None:
         """The simulator's hand launch sets the aircraft flying in one step (launch pitch, into the
@@ -124,6 +142,7 @@ class EkfEstimator:
         f.reset_block(V, 3, tu.init_wind)
         self.in_flight = True
         self._launched_at = s.time_s
+        self.said.append((_INFO, "EKF3 IMU0 MAG0 in-flight yaw alignment complete"))
         self._history.clear()
 
     # --- measurements ----------------------------------------------------------------------------
@@ -167,13 +186,17 @@ class EkfEstimator:
         h, a = self._air_jacobian(0)
         innov = airspeed - a[0]
         var = tu.airspeed ** 2
-        ratio = f.test_ratio(h, innov, var, tu.tas_gate)
+        s = f.innovation_variance(h, var)
+        ratio = innov * innov / (tu.tas_gate ** 2 * s)
         self.ratios["tas"] = ratio
-        if ratio < 1.0:
+        if self.in_flight:
+            self.tas_innovation = (innov, s)
+        if ratio < 1.0 and self.use_pitot and airspeed > tu.min_airspeed:
             f.fuse(h, innov, var)
             self.last_tas_pass = t
+        air = airspeed if self.use_pitot else a[0]
         h, a = self._air_jacobian(1)
-        var = (tu.sideslip * airspeed) ** 2
+        var = (tu.sideslip * air) ** 2
         if f.test_ratio(h, -a[1], var, tu.beta_gate) < 1.0:
             f.fuse(h, -a[1], var)
 
@@ -208,6 +231,7 @@ class EkfEstimator:
             f.reset_block(V, 3, tu.gps_vel_ne)
             self.resets += 1
             self.last_pos_pass = t
+            self._set_aiding(True)
             self.gps_rejected = False
             self._shift_history(f.p - past_p - dp, f.v - past_v - dv)
             return
@@ -263,6 +287,11 @@ class EkfEstimator:
         r = self.ratios
         return EkfStatus(flags, math.sqrt(r["vel"]), math.sqrt(r["pos"]), math.sqrt(r["hgt"]), math.sqrt(r["mag"]),
                          0.0, math.sqrt(r["tas"]))
+
+    def synthetic_airspeed(self) -> float:
+        """The airspeed without a pitot: the EKF's velocity less its wind (AP_AHRS's estimate)."""
+        f = self.filter
+        return math.hypot(f.v[0] - f.w[0], f.v[1] - f.w[1], f.v[2])
 
     def wind_ned(self) -> tuple[float, float, float]:
         w = self.filter.w if self.filter is not None else (0.0, 0.0)

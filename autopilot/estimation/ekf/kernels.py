@@ -156,3 +156,16 @@ def predict(x, cov, phi, gyro, accel, dt, q_rate, rates, r_out):
     q_step = q_rate * (dt * dt)
     predict_cov(cov, phi, q_step)
     dcm(x, r_out)
+
+
+def warm_up() -> None:
+    """Run each kernel once on a dummy state, so the compiled code is loaded (from numba's cache,
+    or compiled) before a real-time simulator's frames wait on it (about half a second)."""
+    x = np.zeros(18)
+    x[0] = 1.0
+    cov, phi, r = np.eye(17), np.eye(17), np.empty((3, 3))
+    h = np.zeros(17)
+    h[6] = 1.0
+    predict(x, cov, phi, (0.0, 0.0, 0.0), (0.0, 0.0, -9.8), 0.02, np.zeros(17), np.zeros(3), r)
+    innovation_variance(cov, h, 1.0)
+    fuse_inject(x, cov, h, 0.0, 1.0, np.zeros(17), r)
