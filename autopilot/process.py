@@ -223,7 +223,7 @@ class AutopilotProcess:
             if self.flight_log is not None:  # buffered: a file write only every CHUNK_BYTES
                 self.flight_log.step(t, act, self.hil.last_sensor, self.hil.last_state)
             self.hub.actuators = act
-            self.hub.take_hil(None, self.hil.last_sensor)  # RAW_IMU, SCALED_PRESSURE, VIBRATION
+            self.hub.take_hil(self.hil.last_state, self.hil.last_sensor)  # SIMSTATE; RAW_IMU, SCALED_PRESSURE, VIBRATION
             self.hub.collect()
             for session, ep, gcs_peer in list(self.sessions.values()):
                 ep.send(session.stream(t), gcs_peer)

@@ -213,7 +213,7 @@ def bench(args) -> int:
             JSON, arg("--plot", metavar="FILE.png"))
 def fly(args) -> int:
     from pathlib import Path
-    from .fly import check, expectations_for, fly as fly_mission, load_expectations, plot_report, sim_name, vehicle_params
+    from .fly import check, expectations_for, fly as fly_mission, load_expectations, plot_report, vehicle_params
     from .missionfile import MissionFileError
     mission = Path(args.file)
     try:
@@ -227,14 +227,7 @@ def fly(args) -> int:
         wind = _wind(args.wind) if args.wind else cond.get("wind")
         seed = args.seed if args.seed is not None else cond.get("seed")
         progress = None if args.json else (lambda line: print(line, flush=True))
-        params = vehicle_params(doc)
-        for option, settings in (("--param", args.param), ("--sim", args.sim)):
-            for setting in settings:
-                name, sep, value = setting.partition("=")
-                try:
-                    params[sim_name(name) if option == "--sim" else name.strip()] = float(value)
-                except ValueError:
-                    raise ValueError(f"{option} {setting!r}: expected NAME=VALUE with a number") from None
+        params = {**vehicle_params(doc), **_settings(args.param, args.sim)}
         report = fly_mission(mission, args.speedup, wind, seed, args.connect, cond.get("max_sim_s", 1800.0),
                      progress=progress, signing_key=args.key, params=params)
     except (MissionFileError, ValueError, RuntimeError) as e:
@@ -536,31 +529,58 @@ def logs(args) -> int:
 
 # --- many flights ---------------------------------------------------------------------------------
 
+def _settings(params: list[str], sims: list[str]) -> dict[str, float]:
+    """--param NAME=VALUE and --sim NAME=VALUE (SIM_ optional) as the vehicle's parameters."""
+    from .fly import sim_name
+    out = {}
+    for option, settings in (("--param", params), ("--sim", sims)):
+        for setting in settings:
+            name, _, value = setting.partition("=")
+            try:
+                out[sim_name(name) if option == "--sim" else name.strip()] = float(value)
+            except ValueError:
+                raise ValueError(f"{option} {setting!r}: expected NAME=VALUE with a number") from None
+    return out
+
+
 @subcommand("regress", "fly every mission in a directory against its expectations; a table",
-            arg("directory", nargs="?", default="missions"), JSON)
+            arg("directory", nargs="?", default="missions"),
+            arg("--param", action="append", default=[], metavar="NAME=VALUE",
+                help="set a vehicle parameter before every flight, over each file's [params] "
+                     "(e.g. AHRS_EKF_TYPE=10: fly on the simulator's truth)"),
+            arg("--sim", action="append", default=[], metavar="NAME=VALUE",
+                help="set a SIM_ parameter before every flight, over each file's [sim]"), JSON)
 def regress(args) -> int:
     from pathlib import Path
     from .fly import expectations_for, fly_with_expectations
     rows, failed = [], 0
+    try:
+        extra = _settings(args.param, args.sim)
+    except ValueError as e:
+        print(f"uav-gcs regress: {e}", file=sys.stderr)
+        return 2
     for m in sorted(Path(args.directory).iterdir()):
         if m.suffix not in (".waypoints", ".plan") or expectations_for(m) is None:
             continue
-        report, failures = fly_with_expectations(m, expectations_for(m))
+        report, failures = fly_with_expectations(m, expectations_for(m), extra_params=extra)
         failed += bool(failures)
         rows.append({**report.as_dict(), "mission": m.name, "passed": not failures, "failures": failures})
     if args.json:
         print(json.dumps(rows, indent=2))
     else:
         print("| mission | result | completed | landed | waypoints | xtrack RMS / max m | legs: worst capture m | "
-              "legs: mean mid-80 % RMS m | legs: worst overshoot m | alt err RMS m | sim s | wall s | battery left % |")
-        print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+              "legs: mean mid-80 % RMS m | legs: worst overshoot m | alt err RMS m | estimate err max: att deg / pos m | "
+              "sim s | wall s | battery left % |")
+        print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
         f = lambda v, d=1: "-" if v is None else f"{v:.{d}f}"  # noqa: E731
         for r in rows:
             never = f" ({r['legs_uncaptured']}/{len(r['legs'])} never)" if r["legs_uncaptured"] else ""
+            est = r["estimation"]
             print(f"| {r['mission']} | {'pass' if r['passed'] else 'FAIL'} | {r['completed']} | {r['landed']} | "
                   f"{r['waypoints_reached']}/{r['waypoints_total']} | {f(r['xtrack_rms_m'])} / {f(r['xtrack_max_m'])} | "
                   f"{f(r['capture_worst_m'], 0)}{never} | {f(r['xtrack_mid_rms_m'])} | {f(r['overshoot_worst_m'])} | "
-                  f"{f(r['alt_err_rms_m'])} | {f(r['sim_time_s'], 0)} | {f(r['wall_time_s'])} | "
+                  f"{f(r['alt_err_rms_m'])} | {f(est.get('attitude_err_max_deg'))} / {f(est.get('position_err_max_m'))} | "
+                  f"{f(r['sim_time_s'], 0)} | {f(r['wall_time_s'])} | "
                   f"{f(r['battery_remaining_pct'], 0)} |")
     return 1 if failed else 0
 

@@ -67,6 +67,9 @@ class Report:
     # one per CAMERA_FEEDBACK received: {img_idx, t_s (the vehicle's time_usec, s), lat, lon, alt (m AMSL)}
     geotags: list[dict] = field(default_factory=list)
     geotag_count: int = 0
+    # the vehicle's estimate against the simulator's truth (ATTITUDE and GLOBAL_POSITION_INT against
+    # SIMSTATE, ArduPilot SITL's, sent with them), armed and off the ground: 0 on AHRS_EKF_TYPE 10
+    estimation: dict = field(default_factory=dict)
     # t, n, e, alt above home, the last NAV_CONTROLLER_OUTPUT xtrack_error (None: none yet), the
     # mission item being flown (None: not armed yet, or not known): gcs_tools/legs.py reads them
     track: list[tuple[float, float, float, float, float | None, int | None]] = field(default_factory=list, repr=False)
@@ -145,7 +148,8 @@ def fly(path: str | Path, speedup: str = "max", wind=None, seed: int | None = No
                 if result != mavlink.MAV_MISSION_ACCEPTED:
                     raise RuntimeError(f"upload refused: {mavlink.enums['MAV_MISSION_RESULT'][result].name}")
         for msg_id in (mavlink.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT, mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
-                       mavlink.MAVLINK_MSG_ID_VFR_HUD, mavlink.MAVLINK_MSG_ID_MISSION_CURRENT):
+                       mavlink.MAVLINK_MSG_ID_VFR_HUD, mavlink.MAVLINK_MSG_ID_MISSION_CURRENT,
+                       mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_SIMSTATE):
             c.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 100_000)  # 10 Hz of simulator time
         # Off on this connection, what the report does not read: at --speedup max the streams run
         # hundreds of times faster than at 1x, and these would be most of them.
@@ -183,12 +187,12 @@ def _take_off_first(c: Client, report: Report, progress) -> None:
         progress(note)
 
 
-UNREAD_STREAMS = ("ATTITUDE", "LOCAL_POSITION_NED", "GPS_RAW_INT", "SERVO_OUTPUT_RAW", "WIND",
+UNREAD_STREAMS = ("LOCAL_POSITION_NED", "GPS_RAW_INT", "SERVO_OUTPUT_RAW", "WIND",
                   "EXTENDED_SYS_STATE", "SYSTEM_TIME", "SYS_STATUS", "HOME_POSITION")
 
 
 FOLLOWED = ("HEARTBEAT", "NAV_CONTROLLER_OUTPUT", "GLOBAL_POSITION_INT", "MISSION_ITEM_REACHED", "MISSION_CURRENT",
-            "BATTERY_STATUS", "STATUSTEXT", "VFR_HUD")
+            "BATTERY_STATUS", "STATUSTEXT", "VFR_HUD", "ATTITUDE", "SIMSTATE")
 
 
 class _Follower:
@@ -206,6 +210,9 @@ class _Follower:
         self.ae: list[float] = []
         self.se: list[float] = []
         self.last_pos = None
+        self.attitude = self.position = None        # the newest ATTITUDE and GLOBAL_POSITION_INT
+        self.att_err: list[float] = []               # deg, the larger of roll's and pitch's
+        self.pos_err: list[float] = []               # m, horizontal
         self.path_xt: float | None = None
         self.t0_sim = None
         self.last_print = 0.0
@@ -262,6 +269,21 @@ class _Follower:
             self.ae.append(msg.alt_error)
             self.se.append(msg.aspd_error)
 
+    def on_ATTITUDE(self, msg) -> None:
+        self.attitude = msg
+
+    def on_SIMSTATE(self, s) -> None:
+        """The truth, sent in the same tick as the ATTITUDE and GLOBAL_POSITION_INT before it (all
+        three at one interval: one deferred-message bucket)."""
+        a, p = self.attitude, self.position
+        if not (self.armed_seen and a is not None and p is not None and p.relative_alt > 2000):
+            return
+        self.att_err.append(math.degrees(max(abs(math.remainder(a.roll - s.roll, 2 * math.pi)),
+                                             abs(math.remainder(a.pitch - s.pitch, 2 * math.pi)))))
+        n, e, _ = geodetic_to_ned(self.home, p.lat / 1e7, p.lon / 1e7, 0.0)
+        tn, te, _ = geodetic_to_ned(self.home, s.lat / 1e7, s.lng / 1e7, 0.0)
+        self.pos_err.append(math.hypot(n - tn, e - te))
+
     def on_BATTERY_STATUS(self, msg) -> None:
         self.r.battery_used_mAh = float(msg.current_consumed)
         self.r.battery_remaining_pct = float(msg.battery_remaining)
@@ -273,6 +295,7 @@ class _Follower:
         r.sim_time_s = t - self.t0_sim
         n, e, _ = geodetic_to_ned(self.home, msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0)
         self.last_pos = (n, e)
+        self.position = msg
         r.track.append((t, n, e, msg.relative_alt / 1000.0, self.path_xt, self.current if self.armed_seen else None))
         if self.progress is not None and time.monotonic() - self.last_print > 1.0:
             self.last_print = time.monotonic()
@@ -297,6 +320,9 @@ class _Follower:
             r.airspeed_err_rms_mps = _rms(self.se)
         if r.landed and self.last_pos is not None:
             r.landed_distance_from_home_m = math.hypot(*self.last_pos)
+        if self.att_err and self.pos_err:
+            r.estimation = dict(attitude_err_rms_deg=_rms(self.att_err), attitude_err_max_deg=max(self.att_err),
+                                position_err_rms_m=_rms(self.pos_err), position_err_max_m=max(self.pos_err))
         waypoints = {s for s, cmd in self.item_cmd.items() if cmd == mavlink.MAV_CMD_NAV_WAYPOINT}
         legs = legs_mod.legs_flown(r.track, self.nav_pos, waypoints)
         r.legs = [leg.as_dict() for leg in legs]
@@ -448,11 +474,13 @@ def check(report: Report, expect_doc: dict) -> list[str]:
 CONDITION_KEYS = ("wind", "seed", "max_sim_s")
 
 
-def fly_with_expectations(mission: Path, expect: Path | None = None, speedup: str = "max", progress=None):
+def fly_with_expectations(mission: Path, expect: Path | None = None, speedup: str = "max", progress=None,
+                          extra_params: dict[str, float] | None = None):
     doc = load_expectations(expect) if expect else {}
     cond = doc.get("conditions", {})
     report = fly(mission, speedup, wind=cond.get("wind"), seed=cond.get("seed"),
-                 max_sim_s=cond.get("max_sim_s", 1800.0), progress=progress, params=vehicle_params(doc))
+                 max_sim_s=cond.get("max_sim_s", 1800.0), progress=progress,
+                 params={**vehicle_params(doc), **(extra_params or {})})
     return report, check(report, doc) if doc else []
 
 

@@ -132,7 +132,7 @@ def jump_flight():
 
 
 def test_mission_items_are_announced_and_completed_in_arduplane_words(jump_flight):
-    said = [t for t in texts(jump_flight.ap) if not t.startswith("Reached waypoint")]
+    said = [t for t in texts(jump_flight.ap) if not t.startswith(("Reached waypoint", "EKF3 "))]  # (EKF3: test_faults_on_ekf)
     assert said == ["Throttle armed", "Mission: 1 Takeoff", said[2], "Mission: 2 ChangeSpeed", "Set airspeed 20 m/s",
                     "Mission: 3 WP", "Mission: 4 Jump 1/1", "Mission: 2 ChangeSpeed", "Set airspeed 20 m/s",
                     "Mission: 3 WP", "Mission: 5 WP", MISSION_COMPLETE_TEXT]

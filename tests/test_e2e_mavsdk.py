@@ -167,7 +167,7 @@ async def _fly(c, log):
     assert abs(pos.longitude_deg - DEFAULT_HOME.lon_deg) < 1e-3
     await c.telemetry.set_rate_home(1.0)  # SET_MESSAGE_INTERVAL: ArduPlane does not stream it
     home = await _first(c.stream("home"))
-    assert abs(home.latitude_deg - DEFAULT_HOME.lat_deg) < 1e-5
+    assert abs(home.latitude_deg - DEFAULT_HOME.lat_deg) < 5e-5   # the EKF's, GPS noise off the truth
     bat = await _first(c.stream("battery"))
     assert bat.voltage_v > 5 and (math.isnan(bat.remaining_percent) or bat.remaining_percent > 50)
     armed = await _first(c.stream("armed"))
@@ -187,15 +187,15 @@ async def _fly(c, log):
     # as the vehicle's own home in MAV_FRAME_GLOBAL (0), as AP_Mission gives command 0 (the AHRS's
     # home, an absolute altitude)
     assert plan[0].frame == mav.MAV_FRAME_GLOBAL_INT and back[0].frame == mav.MAV_FRAME_GLOBAL
-    assert abs(back[0].x / 1e7 - DEFAULT_HOME.lat_deg) < 1e-5 and abs(back[0].y / 1e7 - DEFAULT_HOME.lon_deg) < 1e-5
+    assert abs(back[0].x / 1e7 - DEFAULT_HOME.lat_deg) < 5e-5 and abs(back[0].y / 1e7 - DEFAULT_HOME.lon_deg) < 5e-5
     assert abs(back[0].z - DEFAULT_HOME.alt_m) < 1.0
 
     # the flight's mission: ArduPilot convention, home at seq 0, uploaded as raw items
     items = list(square(DEFAULT_HOME))
     await c.mission_raw.upload_mission(_raw_items(items))
     back = await c.mission_raw.download_mission()
-    assert [(b.seq, b.command, b.x, b.y) for b in back] == \
-           [(i.seq, i.command, int(round(i.lat_deg * 1e7)), int(round(i.lon_deg * 1e7))) for i in items]
+    assert [(b.seq, b.command, b.x, b.y) for b in back[1:]] == \
+           [(i.seq, i.command, int(round(i.lat_deg * 1e7)), int(round(i.lon_deg * 1e7))) for i in items[1:]]
     for b, i in zip(back[1:], items[1:]):
         assert abs(b.z - i.alt_m) < 1e-3 and b.frame == i.frame
 

@@ -45,7 +45,7 @@ def test_parameters_and_plans_survive_a_restart(tmp_path):
             back = c.download(kind)
             if kind == MISSION:  # seq 0 is the restarted vehicle's home (ArduPilot's), the rest as stored
                 h0, h1 = stored[kind][0], back[0]
-                assert abs(h1.lat_deg - h0.lat_deg) < 1e-6 and abs(h1.alt_m - h0.alt_m) < 0.5
+                assert abs(h1.lat_deg - h0.lat_deg) < 5e-5 and abs(h1.alt_m - h0.alt_m) < 3.0   # (the EKF's, GPS noise)
                 back, stored[kind] = back[1:], stored[kind][1:]
             assert back == stored[kind]
     finally:

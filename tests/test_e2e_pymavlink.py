@@ -61,7 +61,9 @@ def test_qgroundcontrol_connect_sequence(stack):
     assert "SYSID_THISMAV" in params and "FS_GCS_ENABL" in params
     mission = c.download(mav.MAV_MISSION_TYPE_MISSION)
     assert len(mission) == 1 and mission[0].seq == 0  # empty mission: home as seq 0, as ArduPilot
-    assert abs(mission[0].lat_deg - DEFAULT_HOME.lat_deg) < 1e-6
+    # the vehicle's home: where the EKF put it at start (GPS noise: a metre or two off the truth)
+    n, e, _ = geodetic_to_ned(DEFAULT_HOME, mission[0].lat_deg, mission[0].lon_deg, DEFAULT_HOME.alt_m)
+    assert math.hypot(n, e) < 5.0
     assert c.download(mav.MAV_MISSION_TYPE_FENCE) == []
     assert c.download(mav.MAV_MISSION_TYPE_RALLY) == []
     assert c.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_ATTITUDE, 50_000) == mav.MAV_RESULT_ACCEPTED
@@ -89,8 +91,8 @@ def test_mission_flight_over_udp(stack):
     items = list(square(DEFAULT_HOME))
     assert c.upload(items) == mav.MAV_MISSION_ACCEPTED
     back = c.download()
-    assert [(i.command, round(i.lat_deg, 6), round(i.lon_deg, 6)) for i in back] == \
-           [(i.command, round(i.lat_deg, 6), round(i.lon_deg, 6)) for i in items]
+    assert [(i.command, round(i.lat_deg, 6), round(i.lon_deg, 6)) for i in back[1:]] == \
+           [(i.command, round(i.lat_deg, 6), round(i.lon_deg, 6)) for i in items[1:]]   # (seq 0: the vehicle's home)
     bad = list(items)
     bad[2] = type(bad[2])(**{**bad[2].__dict__, "lat_deg": 91.0})
     assert c.upload(bad) == mav.MAV_MISSION_INVALID_PARAM5_X

@@ -20,7 +20,7 @@ from harness.inprocess import fly, lockstep
 from harness.plan import square
 from sitl.simulator import DEFAULT_HOME
 
-TYPES = {"FMT", "UNIT", "MULT", "FMTU", "PARM", "MSG", "MODE", "ATT", "GPS", "BARO", "IMU", "CTUN", "NTUN", "CMD", "BAT", "RCIN", "RCOU", "RCO2"}
+TYPES = {"FMT", "UNIT", "MULT", "FMTU", "PARM", "MSG", "MODE", "ATT", "GPS", "BARO", "IMU", "CTUN", "NTUN", "CMD", "BAT", "RCIN", "RCOU", "RCO2", "SIM"}
 
 
 def _messages(path):
@@ -76,6 +76,17 @@ def test_a_flight_writes_every_message_type_in_arduPilot_s_order(flown):
     assert kinds["PARM"] == len(Params().names())
     # 40 s: ATT/IMU at 25 Hz, CTUN at 10 Hz
     assert 990 <= kinds["ATT"] <= 1010 and 395 <= kinds["CTUN"] <= 405
+
+
+def test_the_simulator_s_truth_is_logged_as_sim_beside_the_ekf_s_att(flown):
+    _, msgs, _, _ = flown
+    sims = {m.TimeUS: m for m in msgs if m.get_type() == "SIM"}
+    atts = [m for m in msgs if m.get_type() == "ATT" and m.TimeUS in sims and m.TimeUS > 3_000_000]
+    assert len(atts) > 900
+    # the EKF's attitude (ATT) against the truth (SIM): within a few degrees once flying (in the
+    # throw's first second the EKF resets to wings level: the launch pitch is 10 deg)
+    worst = max(max(abs(a.Roll - sims[a.TimeUS].Roll), abs(a.Pitch - sims[a.TimeUS].Pitch)) for a in atts)
+    assert 0.0 < worst < 5.0, worst
 
 
 def test_values_read_back_as_the_state_had_them(flown):

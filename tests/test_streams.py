@@ -51,7 +51,7 @@ class Link:
         got: Counter = Counter()
         for _ in range(round(seconds / self.ls.exchange_dt)):
             self.ls.step()
-            self.hub.take_hil(None, self.ls.ap_link.last_sensor)  # as the driver does
+            self.hub.take_hil(self.ls.ap_link.last_state, self.ls.ap_link.last_sensor)  # as the driver does
             got.update(m.get_type() for m in self.parse(self.s.stream(self.ap.state_time)))
         return got
 

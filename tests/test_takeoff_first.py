@@ -35,7 +35,8 @@ def test_auto_with_a_waypoint_first_sits_armed_at_zero_throttle():
     t = ls.sim.truth()
     assert ap.armed and ap.mode == M.AUTO and t.on_ground and math.hypot(*t.pos_ned[:2]) < 1.0
     assert max(throttles) == 0.0 and not ls.sim.crashed
-    assert [x for _, x in ap.events] == ["Throttle armed", "Mission: 1 WP"]  # and nothing else
+    said = [x for _, x in ap.events if not x.startswith("EKF3 ")]   # (the EKF's alignment, before the arm)
+    assert said == ["Throttle armed", "Mission: 1 WP"]  # and nothing else
 
 
 def test_takeoff_mode_climbs_to_tkoff_alt_and_loiters_ahead():

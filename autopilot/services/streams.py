@@ -128,8 +128,9 @@ class StreamSchedule:
         self._earliest = 0.0
 
     def due(self, sim_t: float) -> list[str]:
-        """The messages due at simulator time sim_t, each rescheduled one interval on (or from
-        now, when it fell more than an interval behind: no catching up in a burst)."""
+        """The messages due at simulator time sim_t, each rescheduled to the next multiple of its
+        interval: messages of one interval go out together (as ArduPilot's deferred-message
+        buckets send them), and one that fell behind does not catch up in a burst."""
         if sim_t < self._earliest:  # most steps: nothing is due (called after every step)
             return []
         out = []
@@ -138,7 +139,7 @@ class StreamSchedule:
             if sim_t >= due:
                 period = ms / 1000.0
                 out.append(name)
-                self.next_due[name] = due + period if sim_t - due < period else sim_t + period
+                self.next_due[name] = (math.floor(sim_t / period + 1e-6) + 1) * period - 1e-6
         self._earliest = min(self.next_due.values(), default=math.inf)
         return out
 

@@ -183,9 +183,13 @@ def send_rc_channels(link):
 
 @sender("AHRS")
 def send_ahrs(link):
-    """ArduPilot's DCM report: gyro drift estimate and errors. The attitude here is the truth (as
-    ArduPilot SITL's AHRS_EKF_TYPE 10): no drift to estimate, no error."""
-    return mavlink.MAVLink_ahrs_message(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    """GCS_MAVLINK::send_ahrs: the gyro drift, which with the EKF is minus its gyro bias estimate
+    (AP_AHRS takes the EKF's), and DCM's attitude errors, 0: there is no DCM here. On the truth
+    (AHRS_EKF_TYPE 10) there is no drift either."""
+    ekf = link.hub.ap.ekf
+    f = ekf.filter if ekf is not None else None
+    drift = (-f.bg[0], -f.bg[1], -f.bg[2]) if f is not None else (0.0, 0.0, 0.0)
+    return mavlink.MAVLink_ahrs_message(*drift, 0.0, 0.0, 0.0, 0.0)
 
 
 # AP_AHRS_SIM::send_ekf_status_report: every estimate good, zero variances.
@@ -397,9 +401,9 @@ def send_terrain_report(link):
 
 @sender("SIMSTATE", located=True)
 def send_simstate(link):
-    """ArduPilot SITL's own report of the simulated truth: the HIL link's ground truth (the state
-    the autopilot flies on is the truth too, unless an estimator puts sensor errors into it). The
-    truth's accelerations are not in the HIL contract: NaN (unknown)."""
+    """ArduPilot SITL's own report of the simulated truth: the HIL link's ground truth, beside
+    which ATTITUDE and GLOBAL_POSITION_INT show what the EKF makes of the sensors. The truth's
+    accelerations are not in the HIL contract: NaN (unknown)."""
     truth = link.hub.truth
     if truth is not None:
         roll, pitch, yaw = quat_to_euler(*truth.quat)

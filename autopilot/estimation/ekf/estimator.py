@@ -68,6 +68,7 @@ class EkfEstimator:
         self.use_pitot = True       # ARSPD_USE: fuse the pitot and fly on it, else on the synthetic airspeed
         self.tas_innovation: tuple[float, float] | None = None   # (m/s, its variance) at the latest aid in flight
         self._launched_at = -math.inf
+        self._at_rest_since = math.inf   # in flight, slow and still since (landed_after_s)
         self.aiding = False         # EKF3's PV_AidingMode AID_ABSOLUTE (else AID_NONE)
         self.said: list[tuple[int, str]] = []   # EKF3's STATUSTEXTs, for the link to pass on
 
@@ -90,8 +91,15 @@ class EkfEstimator:
         self._t = t
         p, v = f.p, f.v
         airspeed = pitot_airspeed(sensors.diff_pressure_pa, self.origin.alt_m - p[2])
-        if not self.in_flight and airspeed > self.tuning.launch_airspeed and v @ v < self.tuning.rest_speed ** 2:
+        tu = self.tuning
+        if not self.in_flight and airspeed > tu.launch_airspeed and v @ v < tu.rest_speed ** 2:
             self._launch_reset(sensors, airspeed)
+        elif self.in_flight and airspeed < tu.launch_airspeed and v @ v < tu.rest_speed ** 2:
+            # Landed and at rest this long: the next throw is a launch again (a battery swap's sortie).
+            if t - self._at_rest_since >= tu.landed_after_s:
+                self.in_flight = False
+        else:
+            self._at_rest_since = t
         if t >= self._next_aid:
             self._next_aid = max(self._next_aid + self.tuning.aid_period_s, t)
             self._fuse_baro(sensors.pressure_alt_m, t)

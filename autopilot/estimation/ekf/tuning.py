@@ -44,6 +44,7 @@ class Tuning(NamedTuple):
     launch_airspeed: float = 8.0     # m/s, EKF3's detectFlight: airspeed above 8 m/s is flying
     rest_speed: float = 3.0          # m/s, while the filter's own speed is below this
     launch_attitude: float = 0.3     # rad, wings level and the compass's heading: launch pitch unknown
+    landed_after_s: float = 3.0      # s, at rest (slower than both) this long after a flight: landed
     # Initial uncertainty (standard deviations).
     init_tilt: float = 0.1           # rad, after the accelerometer's levelling
     init_yaw: float = 0.2            # rad, after the compass's alignment
