@@ -364,7 +364,9 @@ def camera_feedback(shot):
 
 @sender("WIND", located=True)
 def send_wind(link):
-    wn, we, _ = link.hub.ap.state.wind
+    """AP_AHRS's wind estimate: the EKF's wind states, else (on the truth) the wind triangle."""
+    ekf = link.hub.ap.ekf
+    wn, we, _ = ekf.wind_ned() if ekf is not None else link.hub.ap.state.wind
     speed = math.hypot(wn, we)
     from_deg = math.degrees(math.atan2(-we, -wn)) % 360.0 if speed > 0.1 else 0.0
     return mavlink.MAVLink_wind_message(from_deg, speed, 0.0)
