@@ -76,6 +76,7 @@ class NavOutput:
     roll: float | None = None        # hold this bank instead of flying the path
     throttle: float | None = None    # hold this throttle instead of flying the airspeed
     climb_pitch_min: float | None = None  # takeoff climb: pitch for airspeed, not below this (rad)
+    pitch_min: float | None = None   # the altitude loop's pitch, not below this (rad): the flare's LAND_PITCH_DEG
     launch: bool = False             # ask the thrower (the simulator) to launch now
     done: bool = False
     landed: bool = False             # touchdown detected (LAND)
@@ -334,6 +335,10 @@ class AbortLandingTask(Task):
 MIN_APPROACH_M = 30.0
 
 
+TOUCHDOWN_BAND_M = 1.5      # a flare this near the field (an estimated height's error) ...
+TOUCHDOWN_SINK_MPS = 0.2    # ... not sinking faster than this for a second is on the ground
+
+
 class LandTask(Task):
     """Approach along the line from `start` to the touchdown point on the glide slope; below
     LAND_FLARE_ALT above the touchdown point once on the approach (lined up: course within 20 deg
@@ -369,6 +374,8 @@ class LandTask(Task):
         self.line = Line(start, (touchdown[0] - start[0], touchdown[1] - start[1], 0.0))
         self.flare_alt = params["LAND_FLARE_ALT"]
         self.flare_sink = params["TECS_LAND_SINK"]
+        self.pitch_min = params.si("LAND_PITCH_DEG")
+        self._still_since: float | None = None   # near the field and not sinking since
         self.airspeed = params["LAND_AIRSPEED"]
         self.start_alt = -start[2]
         self._flare_start: tuple[float, float] | None = None  # (time, height)
@@ -416,11 +423,19 @@ class LandTask(Task):
             # sinking on until 1 m below the ground: the ground contact ends it
             above_field = st.altitude - self.field
             target = ground + max(self.field - ground - 1.0, h0 - self.flare_sink * (st.t - t0))
-            motor_off = above_field < 0.3 or on_ground(st)
+            # The sink is held by pitch, never below LAND_PITCH_DEG (ArduPlane's), so an estimate
+            # a metre high on the ground (the EKF's baro height) does not push the nose into it;
+            # the motor runs until the field is reached: by height, or, near it, by no longer
+            # sinking for a second although the target sinks on (on the ground, whatever the
+            # estimate's height says).
+            near = above_field < TOUCHDOWN_BAND_M and abs(st.climb_rate) < TOUCHDOWN_SINK_MPS
+            self._still_since = (self._still_since if self._still_since is not None else st.t) if near else None
+            motor_off = (above_field < 0.3 or on_ground(st)
+                         or (self._still_since is not None and st.t - self._still_since >= 1.0))
             # A landing never completes (ArduPlane's NAV_LAND never verifies): touchdown is reported
             # and the vehicle disarms after LAND_DISARMDELAY.
             return NavOutput(path=self.line, altitude=target, airspeed=airspeed,
-                             throttle=0.0 if motor_off else None, landed=landed,
+                             throttle=0.0 if motor_off else None, pitch_min=self.pitch_min, landed=landed,
                              target=self.touchdown, status="land: flare")
         # Slow to the approach speed only once lined up: turning at it would stall the wing.
         lined_up = abs(wrap_pi(st.course - self.line.course_rad)) < math.radians(20.0)

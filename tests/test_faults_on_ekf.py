@@ -4,6 +4,7 @@ the same seed flies the same flight."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as C
@@ -124,3 +125,13 @@ def test_a_stopped_motor_glides_at_the_minimum_airspeed_to_the_ground_without_st
     assert min(r["airspeed"] for r in glide) > stall + 0.5     # ... flying: TECS's underspeed
     assert not f.sim.crashed
     assert f.ap.armed                                          # ArduPlane does not disarm in AUTO off a LAND
+
+
+def test_a_gusty_landing_with_the_ekf_height_a_metre_high_stops_on_its_belly():
+    """missions/strong_wind armed at a moment whose landing once nosed over: on the ground the EKF's
+    baro height read 0.9 m, the flare pushed the nose down to sink on and the motor ran on. The
+    flare's pitch floor (LAND_PITCH_DEG) and the touchdown seen as no more sinking stop it."""
+    from gcs_tools import missionfile
+    plan = missionfile.load(Path(__file__).parent.parent / "missions/strong_wind.waypoints")
+    f = fly(plan.mission, seed=9, wind=(8.0, 250.0, 7.7), max_s=600, arm_after_s=1.0 + 0.37 * 6)
+    assert landed(f), texts(f)[-6:]

@@ -115,6 +115,8 @@ class NavigatedMode(Mode):
             pitch_cmd = c.takeoff_pitch(st.airspeed, cruise, out.climb_pitch_min, roll_cmd - st.roll)
         else:
             pitch_cmd = c.altitude_to_pitch(dt, out.altitude, st.altitude, st.climb_rate, st.airspeed)
+            if out.pitch_min is not None:
+                pitch_cmd = max(pitch_cmd, out.pitch_min)
         if out.throttle is not None:
             throttle = out.throttle
         elif ap.throttle_held(st):
