@@ -428,8 +428,10 @@ class LandTask(Task):
             # the motor runs until the field is reached: by height, or, near it, by no longer
             # sinking for a second although the target sinks on (on the ground, whatever the
             # estimate's height says).
-            near = above_field < TOUCHDOWN_BAND_M and abs(st.climb_rate) < TOUCHDOWN_SINK_MPS
-            self._still_since = (self._still_since if self._still_since is not None else st.t) if near else None
+            if above_field >= TOUCHDOWN_BAND_M or abs(st.climb_rate) >= TOUCHDOWN_SINK_MPS:
+                self._still_since = None
+            elif self._still_since is None:
+                self._still_since = st.t
             motor_off = (above_field < 0.3 or on_ground(st)
                          or (self._still_since is not None and st.t - self._still_since >= 1.0))
             # A landing never completes (ArduPlane's NAV_LAND never verifies): touchdown is reported

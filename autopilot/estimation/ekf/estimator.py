@@ -98,6 +98,7 @@ class EkfEstimator:
             # Landed and at rest this long: the next throw is a launch again (a battery swap's sortie).
             if t - self._at_rest_since >= tu.landed_after_s:
                 self.in_flight = False
+                self.tas_innovation = None   # (the pitot's health is judged in flight only)
         else:
             self._at_rest_since = t
         if t >= self._next_aid:
