@@ -26,6 +26,7 @@ from uavlink.sim_params import SIM_COMPONENT, SIM_PARAMS
 
 from .estimation import Estimator, estimator_for
 from .estimation.airspeed_health import AirspeedHealth
+from .estimation.dcm import DcmAhrs
 from .vehicle import Actuators, Autopilot, Battery
 
 AUTOPILOT_COMPONENT = mavlink.MAV_COMP_ID_AUTOPILOT1
@@ -126,6 +127,8 @@ class HilLink:
             ekf.said.clear()
             if ekf.tas_innovation is not None:
                 self.airspeed_health.update(state.time_s, *ekf.tas_innovation, self.ap.params, self.ap.say)
+        if self.last_sensor is not None:
+            self.dcm.update(self.last_sensor, self.ap.params, self.ap.armed)
         if est is not None:   # (an EKF has none until it has aligned)
             self.ap.set_state_geodetic(state.time_s, *est)
         return True
@@ -138,6 +141,8 @@ class HilLink:
             self.estimator = estimator_for(self.ap.params)
         self.airspeed_health = AirspeedHealth()
         self.ap.ekf = self.estimator if hasattr(self.estimator, "status") else None  # EKF_STATUS_REPORT's
+        # ArduPlane's second estimator beside the EKF or the truth: DCM, sent as AHRS2
+        self.ap.dcm = self.dcm = DcmAhrs(tuple(self.ap.params[f"COMPASS_OFS_{a}"] * 1e-7 for a in "XYZ"))
 
     def _t(self) -> float:
         """The autopilot's time (s) of the newest state."""

@@ -230,6 +230,11 @@ def _rc_and_setup_rows() -> tuple[ParamDef, ...]:
         _p("ARSPD_OPTIONS", 11, 0, 31, "", "Airspeed options (bitmask, ArduPilot's): 1 disable the sensor on a failed health check, "
            "2 re-enable it when healthy again, 8 judge health by the EKF's consistency (the only check here: clear, no check); other bits do nothing here", INT32),
         _p("ARSPD_WIND_GATE", 5.0, 0.0, 10.0, "", "Pitot health: innovations beyond this many standard deviations of the EKF's prediction are inconsistent"),
+        # The second estimator's (estimation/dcm.py, sent as AHRS2): ArduPilot's DCM gains, which
+        # touch nothing else here either (the EKF has its own)
+        _p("AHRS_RP_P", 0.2, 0.1, 0.4, "", "DCM: how fast the accelerometers correct its roll and pitch (AHRS2)"),
+        _p("AHRS_YAW_P", 0.2, 0.1, 0.4, "", "DCM: how fast the compass or GPS course corrects its heading (AHRS2)"),
+        _p("AHRS_GPS_USE", 1, 0, 1, "", "DCM: 1 uses the GPS for its position and corrections, 0 dead reckons (AHRS2; ArduPilot's 2, GPS height, is not offered)", INT8),
         _ro("AHRS_ORIENTATION", 0, "", "Board orientation: 0 (none), the simulated IMU's axes are the body axes", INT8),
         _ro("BATT_MONITOR", 4, "", "Battery monitor: 4, analog voltage and current (the simulator's BATTERY_STATUS), as ArduPilot SITL", INT8),
     ]
@@ -282,7 +287,7 @@ _STREAM_ROWS = (
     ("EXT_STAT", 1, "SYS_STATUS, POWER_STATUS, MISSION_CURRENT, GPS_RAW_INT, NAV_CONTROLLER_OUTPUT"),
     ("RC_CHAN", 1, "SERVO_OUTPUT_RAW, RC_CHANNELS"),
     ("POSITION", 1, "GLOBAL_POSITION_INT, LOCAL_POSITION_NED"),
-    ("EXTRA1", 1, "ATTITUDE, SIMSTATE"),
+    ("EXTRA1", 1, "ATTITUDE, SIMSTATE, AHRS2"),
     ("EXTRA2", 1, "VFR_HUD"),
     ("EXTRA3", 1, "AHRS, WIND, SYSTEM_TIME, BATTERY_STATUS, EKF_STATUS_REPORT"),
 )

@@ -116,6 +116,7 @@ class Autopilot:
         self.mode = M.MANUAL
         self.armed = False
         self.state: NavState | None = None
+        self.dcm = None   # the second estimator (estimation.DcmAhrs, AHRS2's), when the HIL link runs one
         self.ekf = None   # the EKF (estimation.EkfEstimator) when it gives the state (hil.py sets it); None: the truth
         self.state_time: float | None = None   # sim time of the last state
         self.battery = Battery()

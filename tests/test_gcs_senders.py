@@ -59,6 +59,7 @@ def test_senders_of_the_aircraft_state_wait_for_a_state_and_a_home():
     assert silent == {"ATTITUDE", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "GPS_RAW_INT", "VFR_HUD",
                       "NAV_CONTROLLER_OUTPUT", "SERVO_OUTPUT_RAW", "WIND", "EXTENDED_SYS_STATE", "HOME_POSITION",
                       "SIMSTATE", "RAW_IMU", "SCALED_PRESSURE", "VIBRATION", "TERRAIN_REPORT",
+                      "AHRS2",   # no reading yet: the DCM has no attitude
                       # no gimbal (MNT1_TYPE 0, ArduPilot's default)
                       "GIMBAL_DEVICE_ATTITUDE_STATUS", "GIMBAL_MANAGER_INFORMATION", "GIMBAL_MANAGER_STATUS"}
 

@@ -43,9 +43,9 @@ class Stream:
 # ArduPlane's groups, in ArduPilot's order, with the messages of each that this vehicle has.
 # Left out, as this vehicle has nothing honest to put in them: SCALED_IMU2/3 and SCALED_PRESSURE2/3
 # (one IMU, one barometer), MEMINFO (no heap to report), FENCE_STATUS and
-# POSITION_TARGET_GLOBAL_INT (the breach count and the target location are not kept), AHRS2
-# (no second estimator), RPM, AOA_SSA, PID_TUNING, DISTANCE_SENSOR, and the RAW_CTRL and ADSB
-# groups (empty here, so they have no parameter). TERRAIN_REPORT (MSG_TERRAIN) goes out while
+# POSITION_TARGET_GLOBAL_INT (the breach count and the target location are not kept), RPM,
+# AOA_SSA, PID_TUNING, DISTANCE_SENSOR, and the RAW_CTRL and ADSB groups (empty here, so they have
+# no parameter). TERRAIN_REPORT (MSG_TERRAIN) goes out while
 # TERRAIN_ENABLE is 1, saying spacing 0 (no data) without --terrain, as ArduPlane does without tiles.
 # GIMBAL_DEVICE_ATTITUDE_STATUS goes out only with a gimbal (MNT1_TYPE 1), as AP_Mount's.
 STREAMS: tuple[Stream, ...] = (
@@ -57,7 +57,7 @@ STREAMS: tuple[Stream, ...] = (
            ("SYS_STATUS", "POWER_STATUS", "MISSION_CURRENT", "GPS_RAW_INT", "NAV_CONTROLLER_OUTPUT"), 1),
     Stream("RC_CHAN", mavlink.MAV_DATA_STREAM_RC_CHANNELS, ("SERVO_OUTPUT_RAW", "RC_CHANNELS"), 1),
     Stream("POSITION", mavlink.MAV_DATA_STREAM_POSITION, ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"), 1),
-    Stream("EXTRA1", mavlink.MAV_DATA_STREAM_EXTRA1, ("ATTITUDE", "SIMSTATE"), 1),
+    Stream("EXTRA1", mavlink.MAV_DATA_STREAM_EXTRA1, ("ATTITUDE", "SIMSTATE", "AHRS2"), 1),
     Stream("EXTRA2", mavlink.MAV_DATA_STREAM_EXTRA2, ("VFR_HUD",), 1),
     Stream("EXTRA3", mavlink.MAV_DATA_STREAM_EXTRA3,
            ("AHRS", "WIND", "SYSTEM_TIME", "TERRAIN_REPORT", "BATTERY_STATUS", "GIMBAL_DEVICE_ATTITUDE_STATUS",

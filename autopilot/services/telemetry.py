@@ -184,12 +184,27 @@ def send_rc_channels(link):
 @sender("AHRS")
 def send_ahrs(link):
     """GCS_MAVLINK::send_ahrs: the gyro drift, which with the EKF is minus its gyro bias estimate
-    (AP_AHRS takes the EKF's), and DCM's attitude errors, 0: there is no DCM here. On the truth
-    (AHRS_EKF_TYPE 10) there is no drift either."""
-    ekf = link.hub.ap.ekf
-    f = ekf.filter if ekf is not None else None
+    (AP_AHRS takes the EKF's; on the truth, AHRS_EKF_TYPE 10, none), and DCM's filtered attitude
+    and heading errors (AP_AHRS_DCM's error_rp, error_yaw)."""
+    ap = link.hub.ap
+    f = ap.ekf.filter if ap.ekf is not None else None
     drift = (-f.bg[0], -f.bg[1], -f.bg[2]) if f is not None else (0.0, 0.0, 0.0)
-    return mavlink.MAVLink_ahrs_message(*drift, 0.0, 0.0, 0.0, 0.0)
+    dcm = ap.dcm
+    errors = (dcm.error_rp, dcm.error_yaw) if dcm is not None else (0.0, 0.0)
+    return mavlink.MAVLink_ahrs_message(*drift, 0.0, 0.0, *errors)
+
+
+@sender("AHRS2")
+def send_ahrs2(link):
+    """GCS_MAVLINK::send_ahrs2: the secondary estimator, DCM beside the EKF or the truth
+    (AP_AHRS::get_secondary_attitude, get_secondary_position): its Euler angles, and its position
+    (last fix and dead reckoning) with the baro's altitude AMSL; latitude and longitude 0 before
+    the first fix, as ArduPilot's. Nothing before the first sensor reading."""
+    dcm = link.hub.ap.dcm
+    if dcm is None or dcm.r is None:
+        return None
+    lat, lon, alt, _ = dcm.location()
+    return mavlink.MAVLink_ahrs2_message(*dcm.euler, alt, int(round(lat * 1e7)), int(round(lon * 1e7)))
 
 
 # AP_AHRS_SIM::send_ekf_status_report: every estimate good, zero variances.
