@@ -67,7 +67,7 @@ def _intervals_ms(c: Client, kind: str, n: int = 6) -> list[int]:
 def test_streams_as_arduplane_groups_them_and_set_message_interval_over_a_group(client):
     c = client
     for kind in ("SYS_STATUS", "POWER_STATUS", "GPS_RAW_INT", "SERVO_OUTPUT_RAW", "RC_CHANNELS",
-                 "GLOBAL_POSITION_INT", "ATTITUDE", "SIMSTATE", "VFR_HUD", "AHRS", "EKF_STATUS_REPORT",
+                 "GLOBAL_POSITION_INT", "ATTITUDE", "SIMSTATE", "AHRS2", "VFR_HUD", "AHRS", "EKF_STATUS_REPORT",
                  "BATTERY_STATUS", "SYSTEM_TIME", "WIND"):
         assert c.wait(kind, 30) is not None, kind
     c.m.mav.request_data_stream_send(*c.target, mav.MAV_DATA_STREAM_EXTRA1, 10, 1)

@@ -1,5 +1,6 @@
 """Telemetry streams as ArduPlane groups them (SR0_ rates, REQUEST_DATA_STREAM) with per-message
 intervals over them (SET_MESSAGE_INTERVAL), on simulator time; and the senders added with them."""
+import math
 from collections import Counter
 
 import pytest
@@ -250,6 +251,12 @@ def test_the_truth_reported_as_arduplane_sitl_reports_it():
     assert (ekf.velocity_variance, ekf.pos_horiz_variance, ekf.compass_variance) == (0, 0, 0)
     assert abs(sim.roll - st.roll) < 1e-6 and abs(sim.xgyro - st.p) < 1e-6
     assert (power.Vcc, power.Vservo, power.flags) == (5000, 0, 0)
+    # DCM beside the truth, as ArduPlane SITL sends it: at rest it has levelled and found north
+    ahrs2, gpi = msgs["AHRS2"], msgs["GLOBAL_POSITION_INT"]
+    assert abs(ahrs2.roll - st.roll) < 0.02 and abs(ahrs2.pitch - st.pitch) < 0.02
+    assert abs(math.remainder(ahrs2.yaw - st.yaw, 2 * math.pi)) < 0.05
+    assert abs(ahrs2.lat - gpi.lat) < 100 and abs(ahrs2.lng - gpi.lon) < 100   # within 1 m
+    assert abs(ahrs2.altitude - gpi.alt / 1000.0) < 2.0
     empty = GcsSession(VehicleHub(Autopilot(), 0.0), 0.0)
     [ekf] = [m for m in Link.parse(link, empty.receive(
         mav.MAVLink_command_long_message(1, 1, mav.MAV_CMD_REQUEST_MESSAGE, 0,
