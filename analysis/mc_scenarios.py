@@ -5,12 +5,12 @@ Each run function takes the sampled airframe and the sampled environment (a dict
 (CPU seconds of the thread that ran it). Everything goes through the simulator's public API, so a faster
 physics core makes campaigns faster without a change here.
 
-The sensed state. Flown on ground truth, the loops would never see sensor noise. In a campaign run
-they read what the sensors say instead: body rates from the gyro (noise and turn-on bias),
-airspeed from the pitot's differential pressure, altitude from the barometer zeroed at the start
-(as autopilots zero it at boot); attitude, position, velocity and course stay true. A mission
-flies the autopilot with its SensedRatesEstimator (autopilot/estimation), which reads them from
-HIL_SENSOR; the step tests' loops read the simulator's sensors through the same pitot and baro.
+The sensed state. Flown on ground truth, the loops would never see sensor noise. A mission run
+flies the autopilot on the estimator its AHRS_EKF_TYPE names, the EKF by default, as every
+flight does (`--param AHRS_EKF_TYPE=10`: the truth). The step tests' loops read what the sensors
+say: body rates from the gyro (noise and turn-on bias), airspeed from the pitot's differential
+pressure, altitude from the barometer zeroed at the start (as autopilots zero it at boot), with
+attitude and course true (the paper's loops, run without the autopilot's estimator).
 """
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ import math
 import random
 import time
 
-from autopilot.estimation import BaroAltitude, SensedRatesEstimator, pitot_airspeed
+from autopilot.estimation import BaroAltitude, estimator_for, pitot_airspeed
 from autopilot.params import Params
 from sitl.airframe import Airframe
 from sitl.simulator import Simulator
@@ -70,6 +70,11 @@ def sampled_airframe(af: Airframe, x: dict) -> Airframe:
     return af.with_values(**values)
 
 
+def sim_names(x: dict) -> list[str]:
+    """The SIM_ parameters a run's draws set."""
+    return [k for k in x if k.startswith("SIM_")]
+
+
 def _wind(x: dict) -> WindModel:
     return WindModel(random.Random(f"{x['sim_seed']}/wind"), WindModel.steady_from(x["wind_mps"], x["wind_from_deg"]),
                      w20_mps=x["turbulence_w20_mps"])
@@ -87,6 +92,8 @@ def step_response_run(af: Airframe, x: dict, params: Params | None = None,
     params = params or Params()
     t0 = time.thread_time()
     sim = Simulator(af, seed=x["sim_seed"], wind=_wind(x), battery_charge=x["battery_charge"])
+    for name in sim_names(x):
+        sim.set_sim_param(name, x[name])
     trimmed = sim.start_in_trim(TRIM_AIRSPEED, altitude_agl=TRIM_ALTITUDE)  # ValueError: no trim
     t1 = time.thread_time()
     c, mixer = controller_for(params, sim.throttle)
@@ -156,7 +163,9 @@ def mission_run(af: Airframe, x: dict, items, home: tuple[float, float, float], 
     t1 = time.thread_time()
     sim = Simulator(af, home=Home(*home), seed=x["sim_seed"], wind=_wind(x), battery_charge=x["battery_charge"])
     watch = Watch()
-    flight = fly(items, params, sim=sim, max_s=max_s, stop_when=watch, estimator=SensedRatesEstimator(),
+    for name in sim_names(x):
+        params.set(name, x[name])   # relayed to the simulator at the first exchange, as a GCS's PARAM_SET
+    flight = fly(items, params, sim=sim, max_s=max_s, stop_when=watch, estimator=estimator_for(params),
                  fence=fence, rally=rally)
     summary = summarize(flight, items, watch)
     out = {k: summary[k] for k in MISSION_OUTCOMES}

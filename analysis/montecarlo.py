@@ -8,7 +8,10 @@ model does not use it (sitl/data): its rank correlations show what chance alone 
 from the scenario's Environment: steady wind (speed uniform in [0, max], direction uniform),
 Dryden turbulence (W20 uniform in [0, max]), the gyro, baro and pitot noise and bias (each scaled
 by a factor uniform in the noise-scale range), the battery's initial charge (uniform) and the seed
-of the sensor-noise and turbulence realisations.
+of the sensor-noise and turbulence realisations; last, any SIM_ parameters the campaign names
+(`--sim NAME=LO:HI`), uniform in their ranges, set on the simulator as a ground station sets them
+(a mission run: through the autopilot's parameters, relayed over the HIL link; a step test: on
+the simulator directly). A SIM_ wind or battery named there replaces the environment's draw.
 
 Reproducibility. Run K draws from numpy's SeedSequence(campaign seed, spawn_key=(K,)), the K-th
 child `SeedSequence(seed).spawn()` would give, and the run is a pure function of its draws: run K
@@ -29,6 +32,7 @@ import numpy as np
 
 from autopilot.params import Params
 from sitl.airframe import Airframe, load_airframe
+from uavlink.sim_params import SIM_BY_NAME, sim_param_check
 
 from . import mc_scenarios as S
 from .step_response import PAPER_TABLE
@@ -44,6 +48,7 @@ class Environment:
     turbulence_max_w20_mps: float
     battery_charge: tuple[float, float]
     noise_scale: tuple[float, float] = (0.5, 2.0)
+    sim: tuple[tuple[str, float, float], ...] = ()   # SIM_ parameters: (name, low, high)
 
 
 # The step tests' metrics are calm-air, perfect-sensor metrics (the paper's were measured in
@@ -83,7 +88,29 @@ def sample(af: Airframe, seed: int, index: int, distribution: str = "normal",
         x[key] = float(rng.uniform(*env.noise_scale))
     x["battery_charge"] = float(rng.uniform(*env.battery_charge))
     x["sim_seed"] = int(rng.integers(0, 2**31 - 1))
+    for name, lo, hi in env.sim:   # after every other draw: naming one changes no other input
+        x[name] = sim_param_check(name, lo + (hi - lo) * float(rng.uniform()))
     return x
+
+
+def sim_range(setting: str) -> tuple[str, float, float]:
+    """`NAME=LO:HI` (or `NAME=VALUE`, SIM_ optional) as a campaign's SIM_ range, checked against
+    the parameter's own (ValueError naming what is wrong)."""
+    name, _, values = setting.partition("=")
+    name = name.strip().upper()
+    name = name if name.startswith("SIM_") else "SIM_" + name
+    p = SIM_BY_NAME.get(name)
+    if p is None:
+        raise ValueError(f"--sim {setting!r}: no SIM_ parameter {name} (see docs/parameters.md)")
+    try:
+        lo, _, hi = values.partition(":")
+        lo = float(lo)
+        hi = float(hi) if hi else lo
+    except ValueError:
+        raise ValueError(f"--sim {setting!r}: expected NAME=LO:HI or NAME=VALUE with numbers") from None
+    if not (p.min <= lo <= hi <= p.max):
+        raise ValueError(f"--sim {setting!r}: {name} takes {p.min:g} to {p.max:g} {p.units}, LO <= HI".rstrip())
+    return name, lo, hi
 
 
 def nominal_sample(af: Airframe) -> dict:
@@ -330,8 +357,8 @@ def sensitivity(records: list[dict], inputs: list[str], outputs: list[str]) -> d
     return result
 
 
-def sampled_inputs(af: Airframe) -> list[str]:
-    return sorted(af.bounds) + list(ENVIRONMENT_KEYS)
+def sampled_inputs(af: Airframe, env: Environment) -> list[str]:
+    return sorted(af.bounds) + list(ENVIRONMENT_KEYS) + [name for name, lo, hi in env.sim if hi > lo]
 
 
 def step_report(campaign: Campaign, records: list[dict], nominal: dict | None, wall_s: float, workers: int,
@@ -367,7 +394,7 @@ def step_report(campaign: Campaign, records: list[dict], nominal: dict | None, w
                      "rule": "times <= paper x (1 + time margin); overshoot and steady-state error <= paper + "
                              "margin points; a metric not reached in its window fails"},
             "metrics": metrics,
-            "sensitivity": sensitivity(records, sampled_inputs(af), outputs)}
+            "sensitivity": sensitivity(records, sampled_inputs(af, campaign.env), outputs)}
 
 
 def mission_report(campaign: Campaign, records: list[dict], wall_s: float, workers: int) -> dict:
@@ -389,7 +416,7 @@ def mission_report(campaign: Campaign, records: list[dict], wall_s: float, worke
         if o["failsafe"]:
             failsafes[o["failsafe"]] = failsafes.get(o["failsafe"], 0) + 1
         endings[o["end_reason"]] = endings.get(o["end_reason"], 0) + 1
-    inputs = sampled_inputs(af)
+    inputs = sampled_inputs(af, campaign.env)
     return {**_common(campaign, records, wall_s, workers, af),
             "completion_rate_pct": 100.0 * sum(r["outcome"]["completed"] for r in ok) / n if n else None,
             "crash_rate_pct": 100.0 * sum(r["outcome"]["crashed"] for r in ok) / n if n else None,
@@ -415,7 +442,8 @@ def _common(campaign: Campaign, records: list[dict], wall_s: float, workers: int
             "coefficients": {k: list(af.bounds[k]) for k in sorted(af.bounds)},
             "wind_mps": [0.0, env.wind_max_mps], "wind_from_deg": [0.0, 360.0],
             "turbulence_w20_mps": [0.0, env.turbulence_max_w20_mps],
-            "noise_scale": list(env.noise_scale), "battery_charge": list(env.battery_charge)},
+            "noise_scale": list(env.noise_scale), "battery_charge": list(env.battery_charge),
+            "sim": {name: [lo, hi] for name, lo, hi in env.sim}},
         "failed": [{"run": r["run"], "seed": r["seed"], "error": r["error"]} for r in records if not r["ok"]],
         "timing": {"wall_s": wall_s, "runs_per_s": len(records) / wall_s if wall_s > 0 else None,
                    "trim_ms_median": float(np.median(trim)) if ok else None,
@@ -440,7 +468,8 @@ def _sampling_lines(r: dict) -> list[str]:
     return [f"sampled: {len(s['coefficients'])} coefficients with 95 % bounds ({s['rule']}); wind 0-"
             f"{s['wind_mps'][1]:g} m/s from any direction; turbulence W20 0-{s['turbulence_w20_mps'][1]:g} m/s; "
             f"gyro, baro and pitot errors x{s['noise_scale'][0]:g}-{s['noise_scale'][1]:g} of the data file's; "
-            f"initial charge {100 * s['battery_charge'][0]:.0f}-{100 * s['battery_charge'][1]:.0f} %"]
+            f"initial charge {100 * s['battery_charge'][0]:.0f}-{100 * s['battery_charge'][1]:.0f} %"
+            + "".join(f"; {n} {lo:g}" + (f" to {hi:g}" if hi > lo else "") for n, (lo, hi) in s.get("sim", {}).items())]
 
 
 def _tail_lines(r: dict, outputs: list[str], top: int = 3) -> list[str]:

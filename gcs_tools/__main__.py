@@ -273,13 +273,18 @@ def fly(args) -> int:
             arg("--pct-margin", type=float, default=5.0,
                 help="percentage points over the paper's overshoot and steady-state error allowed"),
             arg("--max-sim-s", type=float, default=1800.0, help="mission scenario: simulated time limit"),
+            arg("--sim", action="append", default=[], metavar="NAME=LO:HI",
+                help="draw a SIM_ parameter uniform in [LO, HI] for each run (NAME=VALUE: fixed), "
+                     "e.g. SIM_GPS_LAG_MS=100:400, SIM_BARO_DRIFT=-0.05:0.05"),
+            arg("--param", action="append", default=[], metavar="NAME=VALUE",
+                help="mission scenario: a vehicle parameter for every run (AHRS_EKF_TYPE=10: fly the truth)"),
             JSON, arg("--plot", metavar="DIR", help="histograms and tornado charts (a replay: its step responses)"))
 def montecarlo(args) -> int:
     from analysis import montecarlo as mc
     from .missionfile import MissionFileError
     try:
         campaign = _campaign(args)
-    except (MissionFileError, ValueError) as e:
+    except (MissionFileError, ValueError) as e:   # (ParamError is a ValueError)
         print(f"uav-gcs montecarlo: error: {e}", file=sys.stderr)
         return 2
     if args.replay is not None:
@@ -313,7 +318,13 @@ def _campaign(args):
                   battery_charge=_pair(args.battery, "--battery", 0.01) or env.battery_charge)
     if not (0.0 < env.battery_charge[0] and env.battery_charge[1] <= 1.0):
         raise ValueError(f"--battery {args.battery}: charges within (0, 100] %")
-    return replace(campaign, env=env)
+    env = replace(env, sim=tuple(mc.sim_range(s) for s in args.sim))
+    params = _settings(args.param, [])
+    if any(name.startswith("SIM_") for name in params):
+        raise ValueError("--param: the SIM_ parameters are drawn with --sim NAME=LO:HI (or --sim NAME=VALUE)")
+    from autopilot.params import Params
+    Params(params)   # ParamError naming an unknown name or a refused value
+    return replace(campaign, env=env, params=params)
 
 
 def _run_campaign(args, campaign) -> int:

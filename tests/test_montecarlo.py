@@ -46,6 +46,46 @@ def test_samples_follow_the_bounds(af, distribution):
     assert charge.min() >= mc.STEP_ENVIRONMENT.battery_charge[0] and charge.max() <= 1.0
 
 
+def test_sim_parameters_are_drawn_last_within_their_ranges_as_the_simulator_takes_them(af):
+    env = replace(mc.STEP_ENVIRONMENT, sim=(("SIM_GPS_LAG_MS", 100.0, 400.0), ("SIM_BARO_DRIFT", -0.05, 0.05),
+                                            ("SIM_ARSPD_FAIL", 1.0, 1.0)))
+    xs = [mc.sample(af, 3, k, env=env) for k in range(200)]
+    for k, x in enumerate(xs[:5]):   # naming SIM_ ranges changes none of the other draws
+        plain = mc.sample(af, 3, k)
+        assert {n: v for n, v in x.items() if not n.startswith("SIM_")} == plain
+    lag = np.array([x["SIM_GPS_LAG_MS"] for x in xs])
+    assert lag.min() >= 100 and lag.max() <= 400 and (lag == np.round(lag)).all()   # an INT16: whole ms
+    assert lag.max() - lag.min() > 250   # spread over the range
+    drift = np.array([x["SIM_BARO_DRIFT"] for x in xs])
+    assert -0.05 <= drift.min() < -0.04 and 0.04 < drift.max() <= 0.05
+    assert {x["SIM_ARSPD_FAIL"] for x in xs} == {1.0}   # LO = HI: fixed
+    assert mc.sampled_inputs(af, env)[-2:] == ["SIM_GPS_LAG_MS", "SIM_BARO_DRIFT"]   # ranked, the fixed one not
+
+
+@pytest.mark.parametrize("setting, message", [
+    ("SIM_NO_SUCH=1", "no SIM_ parameter SIM_NO_SUCH"),
+    ("SIM_GPS_LAG_MS=100:5000", "SIM_GPS_LAG_MS takes 0 to 2000 ms"),
+    ("SIM_BARO_DRIFT=0.1:-0.1", "LO <= HI"),
+    ("SIM_WIND_SPD=fast", "expected NAME=LO:HI"),
+])
+def test_a_sim_range_the_simulator_would_refuse_is_refused_naming_it(setting, message):
+    with pytest.raises(ValueError, match=message):
+        mc.sim_range(setting)
+    assert mc.sim_range("wind_spd=2:6") == ("SIM_WIND_SPD", 2.0, 6.0)   # SIM_ optional, as uav-gcs fly --sim
+
+
+def test_a_sim_parameter_drawn_reaches_the_simulator_of_a_step_run():
+    """A baro drifting 0.1 m/s moves the altitude loop's 1 m step by a metre over its 10 s window."""
+    calm = mc.Campaign("step-response", seed=2, env=CALM)
+    drifting = replace(calm, env=replace(CALM, sim=(("SIM_BARO_DRIFT", 0.1, 0.1),)))
+    still, drift = mc.fly_run(calm, 0), mc.fly_run(drifting, 0)
+    assert still["ok"] and drift["ok"]
+    assert abs(still["outcome"]["altitude.steady_state_error_pct"]) < 5.0
+    assert drift["outcome"]["altitude.steady_state_error_pct"] > 30.0
+    # the airspeed loop barely notices (its altitude hold reads the same baro)
+    assert drift["outcome"]["airspeed.rise_time_s"] == pytest.approx(still["outcome"]["airspeed.rise_time_s"], rel=0.05)
+
+
 def test_calm_nominal_run_reproduces_the_reference_step_tests():
     """Integrators started at the exact trim, 1 s lead and short windows measure the same response
     as `uav-gcs step-response`'s 15 s settle (rise, peak and overshoot, which a short window keeps)."""
@@ -124,7 +164,7 @@ def test_sensitivity_ranks_the_pitch_stiffness_first_for_the_altitude_overshoot(
     c = mc.Campaign("step-response", seed=2, distribution="uniform", airframe=replace(af, bounds=bounds),
                     windows=SHORT, env=CALM)
     records = mc.run_campaign(c, 8, workers=2)
-    rows = mc.sensitivity(records, mc.sampled_inputs(c.airframe), ["altitude.overshoot_pct", "course.settling_time_s"])
+    rows = mc.sensitivity(records, mc.sampled_inputs(c.airframe, c.env), ["altitude.overshoot_pct", "course.settling_time_s"])
     ranking = rows["altitude.overshoot_pct"]
     assert ranking[0]["input"] == "Cma" and abs(ranking[0]["rho"]) > 0.9
     assert {d["input"] for d in ranking} == {"Cma", "KM_seed"}  # wind, noise, charge: constant
@@ -172,6 +212,15 @@ def test_mission_campaign_reports_completion_and_errors():
     for o, r in zip(done, records):
         assert o["battery_left_pct"] < 100.0 * r["sample"]["battery_charge"]
     assert f"completed {report['completion_rate_pct']:.1f} %" in mc.mission_text(report)
+    # A SIM_ parameter reaches the simulator through the autopilot, as a ground station's PARAM_SET:
+    # the same runs on a pack of 1.5 Ah instead of 2.191 Ah use a larger share of it (a new pack's
+    # capacity starts it full, in place of the drawn charge).
+    small = mc.run_campaign(replace(c, env=replace(c.env, sim=(("SIM_BATT_CAP_AH", 1.5, 1.5),))), 3, workers=2)
+    for big, little in zip(records, small):
+        assert little["ok"] and little["sample"]["SIM_BATT_CAP_AH"] == 1.5
+        used_big = 100.0 * big["sample"]["battery_charge"] - big["outcome"]["battery_left_pct"]
+        used_small = 100.0 - little["outcome"]["battery_left_pct"]
+        assert used_small > 1.2 * used_big   # 2.191 / 1.5 = 1.46 for the same flight
 
 
 def test_cli_campaign_json_and_replay_of_one_run_agree(uav_gcs):
@@ -193,6 +242,10 @@ def test_cli_campaign_json_and_replay_of_one_run_agree(uav_gcs):
     (("--battery", "50"), "--battery"),
     (("--workers", "0"), "--workers"),
     (("--noise-scale", "0,inf"), "--noise-scale"),
+    (("--sim", "SIM_GPS_LAG_MS=0:9000"), "SIM_GPS_LAG_MS takes 0 to 2000 ms"),
+    (("--sim", "SIM_NOPE=1"), "no SIM_ parameter SIM_NOPE"),
+    (("--param", "NOPE=1"), "unknown parameter 'NOPE'"),
+    (("--param", "SIM_WIND_SPD=3"), "drawn with --sim"),
 ])
 def test_cli_bad_input_exits_2_naming_it(args, message, uav_gcs):
     p = uav_gcs("montecarlo", *args)

@@ -8,7 +8,7 @@ the latest HIL_SENSOR readings (None before the first) and returns an `Estimate`
   HIL-state mode fly (the default).
 - SensedRatesEstimator: the truth's attitude, position and velocity, with the body rates, airspeed
   and altitude from the gyro, the pitot and the baro, so their noise and bias reach the loops
-  (the Monte Carlo campaigns fly it).
+  without a filter's own errors (for in-process flights that ask for it).
 - EkfEstimator (ekf/): the EKF on the sensors alone, as ArduPlane's EKF3 (AHRS_EKF_TYPE 3).
 
 `estimator_for(params)` builds the one AHRS_EKF_TYPE names.
