@@ -580,7 +580,7 @@ def regress(args) -> int:
         print(json.dumps(rows, indent=2))
     else:
         print("| mission | result | completed | landed | waypoints | xtrack RMS / max m | legs: worst capture m | "
-              "legs: mean mid-80 % RMS m | legs: worst overshoot m | alt err RMS m | estimate err max: att deg / pos m | "
+              "legs: mean mid-80 % RMS m | legs: worst overshoot m | alt err RMS m | estimate err max: att deg / pos m / wind m/s | "
               "sim s | wall s | battery left % |")
         print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
         f = lambda v, d=1: "-" if v is None else f"{v:.{d}f}"  # noqa: E731
@@ -590,7 +590,8 @@ def regress(args) -> int:
             print(f"| {r['mission']} | {'pass' if r['passed'] else 'FAIL'} | {r['completed']} | {r['landed']} | "
                   f"{r['waypoints_reached']}/{r['waypoints_total']} | {f(r['xtrack_rms_m'])} / {f(r['xtrack_max_m'])} | "
                   f"{f(r['capture_worst_m'], 0)}{never} | {f(r['xtrack_mid_rms_m'])} | {f(r['overshoot_worst_m'])} | "
-                  f"{f(r['alt_err_rms_m'])} | {f(est.get('attitude_err_max_deg'))} / {f(est.get('position_err_max_m'))} | "
+                  f"{f(r['alt_err_rms_m'])} | {f(est.get('attitude_err_max_deg'))} / {f(est.get('position_err_max_m'))} / "
+                  f"{f(est.get('wind_err_max_mps'))} | "
                   f"{f(r['sim_time_s'], 0)} | {f(r['wall_time_s'])} | "
                   f"{f(r['battery_remaining_pct'], 0)} |")
     return 1 if failed else 0

@@ -68,7 +68,9 @@ class Report:
     geotags: list[dict] = field(default_factory=list)
     geotag_count: int = 0
     # the vehicle's estimate against the simulator's truth (ATTITUDE and GLOBAL_POSITION_INT against
-    # SIMSTATE, ArduPilot SITL's, sent with them), armed and off the ground: 0 on AHRS_EKF_TYPE 10
+    # SIMSTATE, ArduPilot SITL's, sent with them), armed and off the ground: 0 on AHRS_EKF_TYPE 10;
+    # and WIND against the steady wind the flight was given (--wind, or SIM_WIND_SPD/DIR), from
+    # WIND_SETTLE_S after the launch (the EKF learns the wind in flight), gusts not taken out
     estimation: dict = field(default_factory=dict)
     # t, n, e, alt above home, the last NAV_CONTROLLER_OUTPUT xtrack_error (None: none yet), the
     # mission item being flown (None: not armed yet, or not known): gcs_tools/legs.py reads them
@@ -103,6 +105,24 @@ def load_expectations(path: str | Path) -> dict:
         if key not in CONDITION_KEYS:
             raise ValueError(f"{path}: [conditions] {key!r} is not a condition (known: {', '.join(CONDITION_KEYS)})")
     return doc
+
+
+WIND_SETTLE_S = 30.0   # s after the launch before the wind estimate is judged
+
+
+def steady_wind_ne(wind, params: dict | None) -> tuple[float, float] | None:
+    """The air's steady motion north and east (m/s) a flight was given: SIM_WIND_SPD/DIR when set,
+    else --wind's speed and direction (both the direction the wind comes from); None when unknown
+    (a vehicle flown elsewhere, --connect)."""
+    params = params or {}
+    if "SIM_WIND_SPD" in params or "SIM_WIND_DIR" in params:
+        speed, from_deg = params.get("SIM_WIND_SPD", 0.0), params.get("SIM_WIND_DIR", 180.0)
+    elif wind is not None:
+        speed, from_deg = wind[0], wind[1]
+    else:
+        speed, from_deg = 0.0, 0.0
+    d = math.radians(from_deg)
+    return -speed * math.cos(d), -speed * math.sin(d)
 
 
 def fly(path: str | Path, speedup: str = "max", wind=None, seed: int | None = None, connect: str | None = None,
@@ -161,7 +181,8 @@ def fly(path: str | Path, speedup: str = "max", wind=None, seed: int | None = No
             raise RuntimeError("AUTO refused: " + "; ".join(c.statustexts[-3:]))
         if not c.last_heartbeat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED and c.arm() != mavlink.MAV_RESULT_ACCEPTED:
             raise RuntimeError("arming refused: " + "; ".join(c.statustexts[-3:]))
-        _follow(c, report, home, plan, max_sim_s, t_wall0 + max_wall_s, progress)
+        _follow(c, report, home, plan, max_sim_s, t_wall0 + max_wall_s, progress,
+                steady_wind_ne(wind, params) if stack is not None else None)
         c.close()
     finally:
         report.wall_time_s = time.monotonic() - t_wall0
@@ -187,19 +208,23 @@ def _take_off_first(c: Client, report: Report, progress) -> None:
         progress(note)
 
 
-UNREAD_STREAMS = ("LOCAL_POSITION_NED", "GPS_RAW_INT", "SERVO_OUTPUT_RAW", "WIND",
+UNREAD_STREAMS = ("LOCAL_POSITION_NED", "GPS_RAW_INT", "SERVO_OUTPUT_RAW",
                   "EXTENDED_SYS_STATE", "SYSTEM_TIME", "SYS_STATUS", "HOME_POSITION")
 
 
 FOLLOWED = ("HEARTBEAT", "NAV_CONTROLLER_OUTPUT", "GLOBAL_POSITION_INT", "MISSION_ITEM_REACHED", "MISSION_CURRENT",
-            "BATTERY_STATUS", "STATUSTEXT", "VFR_HUD", "ATTITUDE", "SIMSTATE")
+            "BATTERY_STATUS", "STATUSTEXT", "VFR_HUD", "ATTITUDE", "SIMSTATE", "WIND")
 
 
 class _Follower:
     """Builds the report from telemetry, one handler per message type; `done` says why it ended."""
 
-    def __init__(self, r: Report, home: Home, plan, max_sim_s: float, armed: bool, progress) -> None:
+    def __init__(self, r: Report, home: Home, plan, max_sim_s: float, armed: bool, progress,
+                 steady_wind: tuple[float, float] | None = None) -> None:
         self.r, self.home, self.max_sim_s, self.progress = r, home, max_sim_s, progress
+        self.steady_wind = steady_wind   # m/s north, east: what WIND is judged against (None: unknown)
+        self.airborne_at: float | None = None   # simulator time of the first sample off the ground
+        self.wind_err: list[float] = []          # m/s, horizontal
         self.armed_seen = armed  # (the HEARTBEAT showing the arming may have come with the arm's ACK)
         self.current: int | None = 0
         self.item_cmd = {it.seq: it.command for it in plan.mission}
@@ -284,6 +309,19 @@ class _Follower:
         tn, te, _ = geodetic_to_ned(self.home, s.lat / 1e7, s.lng / 1e7, 0.0)
         self.pos_err.append(math.hypot(n - tn, e - te))
 
+    def on_WIND(self, w) -> None:
+        """WIND's direction is where the wind comes from (deg), its speed horizontal."""
+        p = self.position
+        if self.steady_wind is None or not (self.armed_seen and p is not None and p.relative_alt > 2000):
+            return
+        t = p.time_boot_ms / 1000.0
+        self.airborne_at = t if self.airborne_at is None else self.airborne_at
+        if t - self.airborne_at < WIND_SETTLE_S:
+            return
+        d = math.radians(w.direction)
+        n, e = -w.speed * math.cos(d), -w.speed * math.sin(d)
+        self.wind_err.append(math.hypot(n - self.steady_wind[0], e - self.steady_wind[1]))
+
     def on_BATTERY_STATUS(self, msg) -> None:
         self.r.battery_used_mAh = float(msg.current_consumed)
         self.r.battery_remaining_pct = float(msg.battery_remaining)
@@ -323,6 +361,8 @@ class _Follower:
         if self.att_err and self.pos_err:
             r.estimation = dict(attitude_err_rms_deg=_rms(self.att_err), attitude_err_max_deg=max(self.att_err),
                                 position_err_rms_m=_rms(self.pos_err), position_err_max_m=max(self.pos_err))
+        if self.wind_err:
+            r.estimation.update(wind_err_rms_mps=_rms(self.wind_err), wind_err_max_mps=max(self.wind_err))
         waypoints = {s for s, cmd in self.item_cmd.items() if cmd == mavlink.MAV_CMD_NAV_WAYPOINT}
         legs = legs_mod.legs_flown(r.track, self.nav_pos, waypoints)
         r.legs = [leg.as_dict() for leg in legs]
@@ -347,9 +387,10 @@ def _rms(values: list[float]) -> float:
     return math.sqrt(sum(v * v for v in values) / len(values))
 
 
-def _follow(c: Client, r: Report, home: Home, plan, max_sim_s: float, wall_deadline: float, progress) -> None:
+def _follow(c: Client, r: Report, home: Home, plan, max_sim_s: float, wall_deadline: float, progress,
+            steady_wind: tuple[float, float] | None = None) -> None:
     f = _Follower(r, home, plan, max_sim_s, bool(c.last_heartbeat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED),
-                  progress)
+                  progress, steady_wind)
     seen_text, lost = 0, c.m.mav_loss
     while not f.done and time.monotonic() < wall_deadline:
         msg = c.wait(list(FOLLOWED), 5.0)

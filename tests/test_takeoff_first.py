@@ -71,3 +71,7 @@ def test_fly_takes_off_first_in_takeoff_mode_then_flies_the_mission(tmp_path):
     assert report.notes == [note] and note in lines
     assert report.completed and report.landed, (report.end_reason, report.statustext[-5:])
     assert report.waypoints_reached == report.waypoints_total == 5
+    # fly's estimation report: the EKF against SIMSTATE's truth, its WIND against the calm air given
+    est = report.estimation
+    assert 0.0 < est["attitude_err_rms_deg"] < 3.0 and 0.0 < est["position_err_max_m"] < 15.0
+    assert 0.0 < est["wind_err_rms_mps"] < 1.5
