@@ -15,8 +15,11 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(BIN)/uav-gcs up
 
+# Two parts: the in-process tests two at a time (one per core), then the real-time ones alone
+# (tests/conftest.py's SERIAL_MODULES and the mission files).
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2 -m "not serial"
+	$(BIN)/python -m pytest -q -m serial
 
 # The pure cores' tests, in under a minute: the loop while editing (`make test` is CI's).
 test-fast: $(STAMP)
