@@ -199,7 +199,11 @@ def bench(args) -> int:
 # --- flying missions ------------------------------------------------------------------------------
 
 @subcommand("fly", "fly a mission file and report (exit 1 when it did not complete)",
-            arg("file", help="QGC WPL 110 .waypoints or QGroundControl .plan"),
+            arg("file", nargs="+", help="QGC WPL 110 .waypoints or QGroundControl .plan (with --count N: "
+                                        "one, moved to each vehicle's home, or N, one each)"),
+            arg("--count", type=int, default=1, metavar="N",
+                help="N vehicles at once, each its own simulator and autopilot (ids from --sysid-start)"),
+            arg("--sysid-start", type=_sysid, default=1, metavar="K", help="--count: the first system id"),
             arg("--speedup", default="max", help="real time x N, or 'max' (lockstep)"),
             arg("--wind", help="SPEED,FROM_DEG[,TURBULENCE_W20]"),
             arg("--seed", type=int),
@@ -215,7 +219,9 @@ def fly(args) -> int:
     from pathlib import Path
     from .fly import check, expectations_for, fly as fly_mission, load_expectations, plot_report, vehicle_params
     from .missionfile import MissionFileError
-    mission = Path(args.file)
+    if args.count != 1 or len(args.file) > 1:
+        return _fly_fleet(args)
+    mission = Path(args.file[0])
     try:
         doc = {}
         if args.check:
@@ -254,6 +260,65 @@ def fly(args) -> int:
             print(f"CHECK FAILED: {f}")
     ok = report.completed if "completed" not in doc.get("expect", {}) else True
     return 0 if ok and not result.get("check_failures") else 1
+
+
+def _fly_fleet(args) -> int:
+    """`fly FILE... --count N` (gcs_tools/fleet_fly.py): per vehicle its file's expectations
+    (--check), conditions and parameters, as a single `fly` takes them; exit 1 unless every
+    vehicle completed and passed."""
+    from pathlib import Path
+    from .fleet_fly import assign, fleet_summary, fly_fleet
+    from .fly import check, expectations_for, load_expectations, vehicle_params
+    from .missionfile import MissionFileError
+    try:
+        for option, given in (("--connect", args.connect), ("--plot", args.plot)):
+            if given:
+                raise ValueError(f"{option} flies one vehicle: leave out --count")
+        paths = [Path(f) for f in args.file]
+        assignments = assign(paths, args.count, args.sysid_start, args.seed if args.seed is not None else 0)
+        extra = _settings(args.param, args.sim)
+        for a in assignments:
+            if args.check:
+                exp = expectations_for(a.path) if args.check == "auto" else Path(args.check)
+                if exp is None:
+                    raise ValueError(f"{a.path}: no expectations file {a.path.with_suffix('.expect.toml')}")
+                a.doc = load_expectations(exp)
+            cond = a.doc.get("conditions", {})
+            a.wind = _wind(args.wind) if args.wind else cond.get("wind")
+            if args.seed is None and cond.get("seed") is not None:
+                a.seed = cond["seed"] + a.index
+            a.max_sim_s = cond.get("max_sim_s", 1800.0)
+            a.params = {**vehicle_params(a.doc), **extra}
+    except (MissionFileError, ValueError) as e:
+        print(f"uav-gcs fly: error: {e}", file=sys.stderr)
+        return 2
+    progress = None if args.json else (lambda line: print(line, flush=True))
+    reports = fly_fleet(assignments, args.speedup, progress)
+    vehicles, passed = [], True
+    for a, r in zip(assignments, reports):
+        d = {"sysid": a.sysid, **r.as_dict()}
+        if a.doc:
+            d["check_failures"] = check(r, a.doc)
+        ok = r.completed if "completed" not in a.doc.get("expect", {}) else True
+        passed &= ok and not d.get("check_failures")
+        vehicles.append(d)
+    result = {"fleet": {**fleet_summary(assignments, reports), "passed": passed}, "vehicles": vehicles}
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        f = lambda v, d=1: "-" if v is None else f"{v:.{d}f}"  # noqa: E731
+        print("| sysid | mission | completed | landed | waypoints | xtrack RMS m | sim s | wall s | battery left % |")
+        print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+        for d in vehicles:
+            print(f"| {d['sysid']} | {Path(d['mission']).name} | {d['completed']} | {d['landed']} | "
+                  f"{d['waypoints_reached']}/{d['waypoints_total']} | {f(d['xtrack_rms_m'])} | {f(d['sim_time_s'], 0)} | "
+                  f"{f(d['wall_time_s'])} | {f(d['battery_remaining_pct'], 0)} |")
+            for failure in d.get("check_failures", []):
+                print(f"CHECK FAILED (sysid {d['sysid']}): {failure}")
+        s = result["fleet"]
+        print(f"fleet: {s['completed']}/{s['vehicles']} completed, {s['crashed']} crashed, {s['landed']} landed; "
+              f"{'passed' if passed else 'FAILED'}")
+    return 0 if passed else 1
 
 
 @subcommand("montecarlo", "robustness campaign over the seed's 95 %% bounds, wind, noise, battery",

@@ -127,10 +127,13 @@ def steady_wind_ne(wind, params: dict | None) -> tuple[float, float] | None:
 
 def fly(path: str | Path, speedup: str = "max", wind=None, seed: int | None = None, connect: str | None = None,
         max_sim_s: float = 1800.0, max_wall_s: float = 900.0, progress=None,
-        signing_key: bytes | None = None, params: dict[str, float] | None = None) -> Report:
+        signing_key: bytes | None = None, params: dict[str, float] | None = None,
+        plan: missionfile.Plan | None = None, sysid: int | None = None) -> Report:
     """Fly the mission file and report. `params` are set on the vehicle first (PARAM_SET, as
-    ArduPilot's autotest sets them before a flight); one the vehicle refuses stops the flight."""
-    plan = missionfile.load(path)  # refused before anything starts
+    ArduPilot's autotest sets them before a flight); one the vehicle refuses stops the flight.
+    `plan`: fly this plan (the file's, moved: a fleet's vehicle) instead of loading `path`.
+    `sysid`: the started vehicle's system id (SYSID_THISMAV), or which of several to talk to."""
+    plan = plan if plan is not None else missionfile.load(path)  # refused before anything starts
     report = Report(mission=str(path))
     nav_seqs = [it.seq for it in plan.mission if it.command in FLOWN_NAV and it.seq > 0]
     report.waypoints_total = len(nav_seqs)
@@ -146,12 +149,13 @@ def fly(path: str | Path, speedup: str = "max", wind=None, seed: int | None = No
         if seed is not None:
             sim_args += ["--seed", str(seed)]
         tmp = tempfile.TemporaryDirectory()
-        stack = Stack(speedup, [f"udpin:127.0.0.1:{gcs_port}"], sim_args, tmp.name, hil_port=hil_port, quiet=True)
+        stack = Stack(speedup, [f"udpin:127.0.0.1:{gcs_port}"], sim_args, tmp.name, hil_port=hil_port, quiet=True,
+                      sysid=sysid)
         connect = f"udpout:127.0.0.1:{gcs_port}"
     t_wall0 = time.monotonic()
     try:
         # Generous waits: a stack just started on a loaded machine takes seconds to import and bind.
-        c = Client(connect, signing_key=signing_key, connect_timeout=60.0)
+        c = Client(connect, signing_key=signing_key, connect_timeout=60.0, sysid=sysid)
         c.wait_ready(60.0)
         for name, value in (params or {}).items():
             try:
@@ -530,11 +534,11 @@ def expectations_for(mission: Path) -> Path | None:
     return p if p.exists() else None
 
 
-def plot_report(report: Report, out: str | Path) -> str:
+def plot_report(report: Report, out: str | Path, plan: missionfile.Plan | None = None) -> str:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    plan = missionfile.load(report.mission)
+    plan = plan if plan is not None else missionfile.load(report.mission)
     h = plan.home
     home = Home(*h)
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 5.5))

@@ -200,3 +200,59 @@ def test_up_count_serves_the_fleet_to_client_commands_and_leaves_nothing_when_ki
             p.kill()
         p.wait(5)
     assert [load_params(tmp_path / f"vehicle-{i}" / "params.parm")[0]["WP_RADIUS"] for i in (1, 2)] == [20, 33]
+
+
+# --- uav-gcs fly FILE... --count N ----------------------------------------------------------------
+
+SQUARE = os.path.join(os.path.dirname(__file__), "..", "missions", "square.waypoints")
+
+
+def test_one_mission_file_is_moved_to_each_vehicles_home_as_the_fleet_is_laid_out():
+    from gcs_tools import missionfile
+    from gcs_tools.fleet_fly import assign
+    from pathlib import Path
+    base = missionfile.load(SQUARE)
+    a = assign([Path(SQUARE)], 3, sysid_start=7, seed=4)
+    assert [x.sysid for x in a] == [7, 8, 9] and [x.seed for x in a] == [4, 5, 6]
+    home0 = base.home
+    for x in a:
+        h = x.plan.home
+        n, e, _ = geodetic_to_ned(_as_home(home0), h[0], h[1], h[2])
+        assert (round(n, 3), round(e, 3)) == (0.0, 20.0 * x.index)   # 20 m apart abreast, as `up` lays them
+        for it, orig in zip(x.plan.mission, base.mission):   # every waypoint moved with its home
+            if orig.lat_deg or orig.lon_deg:
+                n, e, _ = geodetic_to_ned(_as_home(home0), it.lat_deg, it.lon_deg, 0.0)
+                n0, e0, _ = geodetic_to_ned(_as_home(home0), orig.lat_deg, orig.lon_deg, 0.0)
+                assert abs(n - n0) < 1e-3 and abs(e - e0 - 20.0 * x.index) < 1e-3
+            assert (it.command, it.alt_m, it.frame) == (orig.command, orig.alt_m, orig.frame)
+
+
+def _as_home(h):
+    from uavmath.geodesy import Home
+    return Home(*h)
+
+
+@pytest.mark.parametrize("files, count, message", [
+    ([SQUARE, SQUARE], 3, "2 mission files for --count 3"),
+    ([SQUARE], 0, "--count 0"),
+])
+def test_a_fleet_flight_that_does_not_fit_is_refused_naming_why(files, count, message):
+    from pathlib import Path
+    from gcs_tools.fleet_fly import assign
+    with pytest.raises(ValueError, match=message):
+        assign([Path(f) for f in files], count)
+
+
+def test_fly_count_flies_a_mission_per_vehicle_and_reports_each_and_the_fleet(uav_gcs):
+    p = uav_gcs("fly", SQUARE, "--count", "2", "--sysid-start", "3", "--check", "--json", timeout=600)
+    assert p.returncode == 0, (p.stdout[-2000:], p.stderr[-2000:])
+    import json
+    out = json.loads(p.stdout)
+    fleet, vehicles = out["fleet"], out["vehicles"]
+    assert fleet["vehicles"] == 2 and fleet["completed"] == 2 and fleet["passed"] and fleet["sysids"] == [3, 4]
+    assert [v["sysid"] for v in vehicles] == [3, 4]
+    for v in vehicles:
+        assert v["completed"] and v["landed"] and v["check_failures"] == []
+        assert v["waypoints_reached"] == v["waypoints_total"] > 0
+    # each flew its own copy: landed at its own home, 20 m apart
+    assert all(v["landed_distance_from_home_m"] < 30.0 for v in vehicles)

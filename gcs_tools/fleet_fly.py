@@ -1,0 +1,112 @@
+"""`uav-gcs fly FILE... --count N`: a mission per vehicle of a fleet, flown together, reported per
+vehicle and for the fleet.
+
+One file for N vehicles: each flies it moved to its own home, laid out as `uav-gcs up --count N`
+lays a fleet out (harness.fleet.layout: 20 m apart abreast, or a swarm file), so the tracks are
+the same shape side by side; N files: vehicle i flies file i from its own home. Vehicle i has
+system id SYSID_START + i and seed SEED + i (other noise and gusts each, as `up` gives them), and
+its own simulator-autopilot pair; all N fly at once, each in a thread of this process following
+its own link. Each vehicle keeps its own simulated clock (the fleet has no shared clock yet): at
+`--speedup max` a vehicle whose pair gets less of the machine is behind the others in simulated
+time, and its report is the same as it would be alone.
+"""
+from __future__ import annotations
+
+import math
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from harness.fleet import DEFAULT_HOME_OFFSET, Offset, layout
+from uavmath.geodesy import Home, ned_to_geodetic
+
+from . import missionfile
+
+
+def moved(plan: missionfile.Plan, offset: Offset) -> missionfile.Plan:
+    """The plan with every located item (home, waypoints, fence vertices, rally points) moved by
+    the offset's metres east, north and up; items at 0, 0 ("here") stay where they are."""
+    def move(items, with_home: bool):
+        out = []
+        for it in items:
+            if it.lat_deg == 0.0 and it.lon_deg == 0.0:
+                out.append(it)
+                continue
+            lat, lon, _ = ned_to_geodetic(Home(it.lat_deg, it.lon_deg, 0.0), offset.north_m, offset.east_m, 0.0)
+            up = offset.up_m if with_home and it.seq == 0 else 0.0   # (home's altitude is AMSL; the rest relative)
+            out.append(replace(it, lat_deg=lat, lon_deg=lon, alt_m=it.alt_m + up))
+        return out
+    return missionfile.Plan(move(plan.mission, True), move(plan.fence, False), move(plan.rally, False))
+
+
+@dataclass
+class Assignment:
+    """What vehicle `index` flies, and in what conditions (its file's [conditions] and [params])."""
+    index: int
+    sysid: int
+    path: Path
+    plan: missionfile.Plan
+    seed: int | None
+    wind: tuple | None = None
+    max_sim_s: float = 1800.0
+    params: dict = field(default_factory=dict)
+    doc: dict = field(default_factory=dict)   # its expectations (--check), empty without
+
+
+def assign(paths: list[Path], count: int, sysid_start: int = 1, seed: int | None = 0,
+           step: tuple[float, float] = DEFAULT_HOME_OFFSET, swarm=None) -> list[Assignment]:
+    """Each vehicle's plan (ValueError naming what does not fit: a file count that is neither 1
+    nor N, system ids beyond 255; MissionFileError for a file the vehicle would refuse)."""
+    if count < 1:
+        raise ValueError(f"--count {count}: at least 1")
+    if len(paths) not in (1, count):
+        raise ValueError(f"{len(paths)} mission files for --count {count}: give one (moved to each home) or {count}")
+    if not (1 <= sysid_start and sysid_start + count - 1 <= 255):
+        raise ValueError(f"system ids {sysid_start}..{sysid_start + count - 1}: MAVLink ids are 1-255")
+    plans = [missionfile.load(p) for p in paths]
+    offsets = layout(count, step, swarm)
+    out = []
+    for i in range(count):
+        if len(paths) == 1:
+            path, plan = paths[0], moved(plans[0], offsets[i])
+        else:
+            path, plan = paths[i], plans[i]
+        out.append(Assignment(i, sysid_start + i, path, plan, None if seed is None else seed + i))
+    return out
+
+
+def fly_fleet(assignments: list[Assignment], speedup: str = "max", progress=None) -> list:
+    """Fly every assignment at once; the reports in vehicle order (a vehicle whose flight raised
+    has its error in `end_reason` and completed False: the others fly on)."""
+    from .fly import Report, fly
+
+    def one(a: Assignment):
+        say = None if progress is None else (lambda line: progress(f"[{a.sysid}] {line}"))
+        try:
+            return fly(a.path, speedup, a.wind, a.seed, max_sim_s=a.max_sim_s, progress=say, params=a.params,
+                       plan=a.plan, sysid=a.sysid)
+        except (RuntimeError, ValueError, OSError) as e:
+            r = Report(mission=str(a.path))
+            r.end_reason = f"error: {e}"
+            return r
+
+    with ThreadPoolExecutor(max_workers=len(assignments)) as pool:
+        return list(pool.map(one, assignments))
+
+
+def fleet_summary(assignments: list[Assignment], reports: list) -> dict:
+    """The fleet's figures: how many completed, crashed, landed; the worst of each vehicle's."""
+    def worst(key):
+        vals = [getattr(r, key) for r in reports if isinstance(getattr(r, key), float) and math.isfinite(getattr(r, key))]
+        return max(vals) if vals else None
+    return {
+        "vehicles": len(reports),
+        "completed": sum(r.completed for r in reports),
+        "crashed": sum(r.crashed for r in reports),
+        "landed": sum(r.landed for r in reports),
+        "all_completed": all(r.completed for r in reports),
+        "xtrack_rms_m_worst": worst("xtrack_rms_m"),
+        "sim_time_s_max": worst("sim_time_s"),
+        "wall_time_s": worst("wall_time_s"),
+        "sysids": [a.sysid for a in assignments],
+    }
