@@ -6,9 +6,9 @@ lays a fleet out (harness.fleet.layout: 20 m apart abreast, or a swarm file), so
 the same shape side by side; N files: vehicle i flies file i from its own home. Vehicle i has
 system id SYSID_START + i and seed SEED + i (other noise and gusts each, as `up` gives them), and
 its own simulator-autopilot pair; all N fly at once, each in a thread of this process following
-its own link. Each vehicle keeps its own simulated clock (the fleet has no shared clock yet): at
-`--speedup max` a vehicle whose pair gets less of the machine is behind the others in simulated
-time, and its report is the same as it would be alone.
+its own link. They share one simulated clock (harness/clock.py): no simulator steps ahead of
+another, so the fleet's flights happen at the same simulated times, at `--speedup max` as at N x
+real time.
 """
 from __future__ import annotations
 
@@ -78,20 +78,27 @@ def assign(paths: list[Path], count: int, sysid_start: int = 1, seed: int | None
 def fly_fleet(assignments: list[Assignment], speedup: str = "max", progress=None) -> list:
     """Fly every assignment at once; the reports in vehicle order (a vehicle whose flight raised
     has its error in `end_reason` and completed False: the others fly on)."""
+    from harness.fleet import shared_clock
     from .fly import Report, fly
+    clock = shared_clock(len(assignments), speedup)
+    clock_args = [] if clock is None else ["--clock", clock.url]
 
     def one(a: Assignment):
         say = None if progress is None else (lambda line: progress(f"[{a.sysid}] {line}"))
         try:
             return fly(a.path, speedup, a.wind, a.seed, max_sim_s=a.max_sim_s, progress=say, params=a.params,
-                       plan=a.plan, sysid=a.sysid)
+                       plan=a.plan, sysid=a.sysid, sim_args=clock_args)
         except (RuntimeError, ValueError, OSError) as e:
             r = Report(mission=str(a.path))
             r.end_reason = f"error: {e}"
             return r
 
-    with ThreadPoolExecutor(max_workers=len(assignments)) as pool:
-        return list(pool.map(one, assignments))
+    try:
+        with ThreadPoolExecutor(max_workers=len(assignments)) as pool:
+            return list(pool.map(one, assignments))
+    finally:
+        if clock is not None:
+            clock.stop()
 
 
 def fleet_summary(assignments: list[Assignment], reports: list) -> dict:

@@ -128,12 +128,15 @@ def steady_wind_ne(wind, params: dict | None) -> tuple[float, float] | None:
 def fly(path: str | Path, speedup: str = "max", wind=None, seed: int | None = None, connect: str | None = None,
         max_sim_s: float = 1800.0, max_wall_s: float = 900.0, progress=None,
         signing_key: bytes | None = None, params: dict[str, float] | None = None,
-        plan: missionfile.Plan | None = None, sysid: int | None = None) -> Report:
+        plan: missionfile.Plan | None = None, sysid: int | None = None,
+        sim_args: list[str] | None = None) -> Report:
     """Fly the mission file and report. `params` are set on the vehicle first (PARAM_SET, as
     ArduPilot's autotest sets them before a flight); one the vehicle refuses stops the flight.
     `plan`: fly this plan (the file's, moved: a fleet's vehicle) instead of loading `path`.
-    `sysid`: the started vehicle's system id (SYSID_THISMAV), or which of several to talk to."""
+    `sysid`: the started vehicle's system id (SYSID_THISMAV), or which of several to talk to.
+    `sim_args`: more options for the started simulator (a fleet's --clock)."""
     plan = plan if plan is not None else missionfile.load(path)  # refused before anything starts
+    extra_sim_args = list(sim_args or [])
     report = Report(mission=str(path))
     nav_seqs = [it.seq for it in plan.mission if it.command in FLOWN_NAV and it.seq > 0]
     report.waypoints_total = len(nav_seqs)
@@ -148,6 +151,7 @@ def fly(path: str | Path, speedup: str = "max", wind=None, seed: int | None = No
             sim_args += ["--wind=" + ",".join(f"{v:g}" for v in wind)]
         if seed is not None:
             sim_args += ["--seed", str(seed)]
+        sim_args += extra_sim_args
         tmp = tempfile.TemporaryDirectory()
         stack = Stack(speedup, [f"udpin:127.0.0.1:{gcs_port}"], sim_args, tmp.name, hil_port=hil_port, quiet=True,
                       sysid=sysid)

@@ -6,7 +6,9 @@ state directory, its own ports in SITL's instance scheme (each listening port + 
 MAVProxy listening on UDP 14550 sees N vehicles, told apart by system id.
 
 The plan (ports, homes, directories) is pure and checked before anything starts; `Fleet` starts
-one `Stack` per vehicle and stops them all.
+one `Stack` per vehicle and stops them all. A fleet of two or more shares one simulated clock
+(harness/clock.py, run in this process): no simulator steps ahead of another, at `--speedup
+max` as at N x real time.
 """
 from __future__ import annotations
 
@@ -17,6 +19,7 @@ from pathlib import Path
 
 from uavlink.urls import parse_url
 
+from .clock import FleetClock
 from .stack import READY_TIMEOUT_S, Stack, stop_processes
 
 PORT_STEP = 10                  # SITL instance i: TCP 5760+10*i, SIM ports 5501+10*i, ...
@@ -170,6 +173,13 @@ def check_ports(vehicles: list[Vehicle]) -> None:
             raise ValueError(f"{url} sends into {bound['udp', port]}'s port")
 
 
+def shared_clock(count: int, speedup: str) -> FleetClock | None:
+    """The clock a fleet of `count` at `speedup` ("max" or a factor) shares; None for one vehicle."""
+    if count < 2:
+        return None
+    return FleetClock(count, None if str(speedup) == "max" else float(speedup))
+
+
 class Fleet:
     """One Stack per vehicle of a plan; `stop()` stops every process, `processes` lists them."""
 
@@ -177,9 +187,11 @@ class Fleet:
                  autopilot_args: list[str] | None = None, wait: bool = True) -> None:
         self.vehicles = vehicles
         self.stacks: list[Stack] = []
+        self.clock = shared_clock(len(vehicles), speedup)
+        clock_args = [] if self.clock is None else ["--clock", self.clock.url]
         try:
             for v in vehicles:
-                self.stacks.append(Stack(speedup, v.gcs, v.sim_args, v.state_dir, v.hil_port, quiet,
+                self.stacks.append(Stack(speedup, v.gcs, v.sim_args + clock_args, v.state_dir, v.hil_port, quiet,
                                          autopilot_args, wait=False, sysid=v.sysid))
             if wait:
                 self.wait_ready()
@@ -203,6 +215,9 @@ class Fleet:
 
     def stop(self, timeout: float = 5.0) -> None:
         stop_processes(self.processes, timeout)
+        if self.clock is not None:
+            self.clock.stop()
+            self.clock = None
 
     def __enter__(self) -> "Fleet":
         return self

@@ -88,6 +88,8 @@ def main(argv: list[str] | None = None) -> int:
                              "without it the ground is level at home's altitude")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--duration", type=float, default=None, help="stop after this many simulated seconds")
+    parser.add_argument("--clock", metavar="udpout:HOST:PORT",
+                        help="a fleet's one clock (uav-gcs up/fly --count N give it): each step waits for its leave")
     parser.add_argument("-v", "--verbose", action="store_true")
     sub = parser.add_subparsers(dest="command")
     p_trim = sub.add_parser("trim", help="trimmed steady flight at an airspeed, climb and turn radius")
@@ -148,6 +150,9 @@ def _run(af, args) -> int:
     url = parse_url(args.autopilot)
     if url.kind != "udpout":
         raise ValueError(f"--autopilot {args.autopilot}: the HIL link is udpout:HOST:PORT")
+    clock = parse_url(args.clock) if args.clock else None
+    if clock is not None and clock.kind != "udpout":
+        raise ValueError(f"--clock {args.clock}: the fleet's clock is udpout:HOST:PORT")
     from uavmath.terrain import SrtmTerrain
     speed, from_deg, w20 = args.wind
     wind = WindModel(random.Random(f"{args.seed}/wind"), WindModel.steady_from(speed, from_deg), w20_mps=w20)
@@ -157,7 +162,7 @@ def _run(af, args) -> int:
     sim = Simulator(af, home=home, seed=args.seed, wind=wind, heading_rad=heading, terrain=terrain)
     print(f"uav-sitl: terrain: {terrain.describe()}" if terrain else
           f"uav-sitl: terrain: none given, level ground at home altitude {home.alt_m:g} m", file=sys.stderr)
-    return run(sim, url, args.speedup, args.duration)
+    return run(sim, url, args.speedup, args.duration, clock)
 
 
 if __name__ == "__main__":

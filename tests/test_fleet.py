@@ -256,3 +256,32 @@ def test_fly_count_flies_a_mission_per_vehicle_and_reports_each_and_the_fleet(ua
         assert v["waypoints_reached"] == v["waypoints_total"] > 0
     # each flew its own copy: landed at its own home, 20 m apart
     assert all(v["landed_distance_from_home_m"] < 30.0 for v in vehicles)
+
+
+def test_a_fleet_shares_one_clock_so_a_stopped_vehicle_holds_the_others(tmp_path):
+    """Lockstep, two vehicles: vehicle 2's autopilot stopped (SIGSTOP) holds vehicle 1 within a
+    step of where it was (alone at --speedup max it would run on, tens of seconds a second), and
+    both go on when it continues."""
+    port = free_port()
+    vehicles = plan(2, [f"udpin:127.0.0.1:{port}"], free_port(), str(tmp_path), [])
+    with Fleet(vehicles, "max", quiet=True) as fleet:
+        c1 = Client(fleet.stacks[0].served_url(), sysid=1, connect_timeout=START_S)
+        c1.wait_ready(START_S)
+        c1.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 100_000)
+        assert c1.wait("GLOBAL_POSITION_INT", 30) is not None
+        stopped = fleet.stacks[1].autopilot.pid
+        os.kill(stopped, signal.SIGSTOP)
+        try:
+            ref, deadline = 0, time.monotonic() + 30.0
+            while time.monotonic() < deadline:   # until vehicle 1 says nothing new for 2 s: held
+                m = c1.wait("GLOBAL_POSITION_INT", 2.0)
+                if m is None:
+                    break
+                ref = max(ref, m.time_boot_ms)
+            else:
+                pytest.fail("vehicle 1 ran on while vehicle 2 was stopped")
+        finally:
+            os.kill(stopped, signal.SIGCONT)
+        on = c1.wait("GLOBAL_POSITION_INT", START_S, cond=lambda m: m.time_boot_ms > ref + 2000)
+        assert on is not None, "the fleet did not go on"
+        c1.close()
