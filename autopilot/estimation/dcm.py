@@ -18,7 +18,8 @@ Gains are ArduPilot's parameters AHRS_RP_P, AHRS_YAW_P and AHRS_GPS_USE; AHRS_GP
 AHRS_GPS_MINSATS are their defaults here, constants; the rest are AP_AHRS_DCM's. One difference: the simulator's hand launch
 sets the aircraft flying in one step the gyro never sees, so the first flying airspeed resets the
 attitude wings level on the compass's heading (as AP_AHRS_DCM::reset does from the sensors)
-instead of leaving the launch's jump of heading to be corrected over 10 s.
+instead of leaving the launch's jump of heading to be corrected over 10 s (with the pitot in use:
+ARSPD_USE 0 leaves the jump to the corrections).
 """
 from __future__ import annotations
 
@@ -99,7 +100,7 @@ class DcmAhrs:
         self._fix_lag = 0.0
         self._gps_lock = False
         self._accel_ef = (0.0, 0.0, 0.0)
-        self._have_yaw = False
+        self._gps_use = True
         self._mag_earth = (1.0, 0.0)   # the horizontal field's direction: (cos, sin) of the declination
         self._consistent_heading_t = self._gps_yaw_t = -math.inf
         self._last_airspeed = 0.0
@@ -158,7 +159,6 @@ class DcmAhrs:
         roll, pitch = (0.0, 0.0) if level else (math.atan2(-ay, -az), math.atan2(ax, math.hypot(ay, az)))
         self.r = _from_euler(roll, pitch, self._compass_heading(roll, pitch, mag))
         self.omega_p = self.omega_yaw_p = (0.0, 0.0, 0.0)
-        self._have_yaw = True
         self._ra_sum, self._ra_dt, self._ra_prev, self._ra_fix_t = (0.0, 0.0, 0.0), 0.0, None, None
         if self._started == -math.inf:
             self._started = t
