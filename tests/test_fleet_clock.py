@@ -3,6 +3,8 @@ loopback with made-up members."""
 import socket
 import time
 
+import pytest
+
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from harness.clock import FleetClock, grantable
@@ -64,20 +66,25 @@ def test_two_members_advance_together_and_one_waits_for_the_other():
         clock.stop()
 
 
-def test_a_member_that_falls_silent_leaves_and_the_fleet_goes_on():
+@pytest.fixture
+def started():
+    """A clock of two members that have both taken their first step."""
     clock = FleetClock(2)
-    try:
-        a, b = Member(clock), Member(clock)
-        a.ask(20_000)
-        b.ask(20_000)
-        assert a.granted(5.0) == 20_000
-        got, deadline = None, time.monotonic() + wire.MEMBER_TIMEOUT_S + 10.0
-        while got is None and time.monotonic() < deadline:   # b never asks again; a asks on, as
-            a.ask(40_000)                                    # a waiting simulator does
-            got = a.granted(wire.RESEND_S)
-        assert got == 40_000 and len(clock.left) == 1 and clock.members == 1
-    finally:
-        clock.stop()
+    a, b = Member(clock), Member(clock)
+    a.ask(20_000)
+    b.ask(20_000)
+    assert a.granted(5.0) == 20_000
+    yield clock, a, b
+    clock.stop()
+
+
+def test_a_member_that_falls_silent_leaves_and_the_fleet_goes_on(started):
+    clock, a, _ = started
+    got, deadline = None, time.monotonic() + wire.MEMBER_TIMEOUT_S + 10.0
+    while got is None and time.monotonic() < deadline:   # b never asks again; a asks on, as
+        a.ask(40_000)                                    # a waiting simulator does
+        got = a.granted(wire.RESEND_S)
+    assert got == 40_000 and len(clock.left) == 1 and clock.members == 1
 
 
 def test_a_paced_clock_grants_no_faster_than_the_speedup():
@@ -94,15 +101,8 @@ def test_a_paced_clock_grants_no_faster_than_the_speedup():
         clock.stop()
 
 
-def test_a_member_that_says_it_leaves_is_not_waited_for():
-    clock = FleetClock(2)
-    try:
-        a, b = Member(clock), Member(clock)
-        a.ask(20_000)
-        b.ask(20_000)
-        assert a.granted(5.0) == 20_000
-        b.sock.send(wire.leave(b.mav))
-        a.ask(40_000)
-        assert a.granted(2.0) == 40_000 and clock.members == 1
-    finally:
-        clock.stop()
+def test_a_member_that_says_it_leaves_is_not_waited_for(started):
+    clock, a, b = started
+    b.sock.send(wire.leave(b.mav))
+    a.ask(40_000)
+    assert a.granted(2.0) == 40_000 and clock.members == 1
