@@ -6,6 +6,7 @@ installed): mission files as regression tests, and fixtures for users' own tests
   item. The mission is flown once per file, by the two programs in lockstep over UDP
   (`uav-gcs fly FILE --speedup max`), and each item reports its measured figure.
 - `uav_stack`: a running simulator and autopilot, serving one TCP ground-station link.
+- `uav_fleet`: N of them on one clock, as `uav-gcs up --count N` starts them.
 - `uav_lockstep`: a factory of in-process lockstep flights (no sockets, no clock).
 
 This module sits above gcs_tools (it flies through `uav-gcs fly`'s report); the rest of the harness
@@ -31,6 +32,8 @@ def pytest_addoption(parser) -> None:
 def pytest_configure(config) -> None:
     config.addinivalue_line("markers", "uav_stack(speedup=..., sim_args=[...], autopilot_args=[...]): "
                                        "how the uav_stack fixture starts the simulator and the autopilot")
+    config.addinivalue_line("markers", "uav_fleet(count=..., speedup=..., sim_args=[...]): "
+                                       "how the uav_fleet fixture starts its vehicles")
 
 
 def pytest_collect_file(file_path: Path, parent):
@@ -132,6 +135,44 @@ def uav_stack(request):
             yield RunningStack(f"tcp:127.0.0.1:{port}", stack)
         finally:
             stack.stop()
+
+
+@dataclass
+class RunningFleet:
+    """A fleet started for one test: vehicle i answers on `urls[i]` (TCP, its own port) as system
+    `sysids[i]`, and every vehicle sends to `udp` (a client listening there hears them all)."""
+    urls: list
+    sysids: list
+    udp: str
+    fleet: object
+
+    def client(self, i: int, **kwargs):
+        """A gcs_tools Client on vehicle i's own link."""
+        from gcs_tools.client import Client
+        return Client(self.urls[i], sysid=self.sysids[i], **kwargs)
+
+
+@pytest.fixture
+def uav_fleet(request):
+    """N simulator-autopilot pairs (default 2) on one clock, laid out and numbered as
+    `uav-gcs up --count N` does, on free ports; stopped after the test. Configure with
+    `@pytest.mark.uav_fleet(count=3, speedup="max", sim_args=["-L", "CMAC"])`."""
+    from .fleet import PORT_STEP, Fleet, plan
+    from .stack import free_port
+    import socket
+    mark = request.node.get_closest_marker("uav_fleet")
+    opts = dict(mark.kwargs) if mark else {}
+    count = int(opts.get("count", 2))
+    tcp, udp = free_port(socket.SOCK_STREAM), free_port()
+    with tempfile.TemporaryDirectory() as state_dir:
+        vehicles = plan(count, [f"tcpin:127.0.0.1:{tcp}", f"udpout:127.0.0.1:{udp}"], free_port(), state_dir,
+                        list(opts.get("sim_args", [])))
+        fleet = Fleet(vehicles, str(opts.get("speedup", request.config.getoption("uav_speedup"))), quiet=True)
+        try:
+            yield RunningFleet([f"tcp:127.0.0.1:{tcp + PORT_STEP * v.index}" for v in vehicles],
+                               [v.sysid for v in vehicles], f"udpin:127.0.0.1:{udp}", fleet)
+        finally:
+            fleet.stop()
 
 
 class LockstepFactory:

@@ -65,3 +65,21 @@ def test_uav_stack_and_uav_lockstep_fixtures(pytester):
     """)
     result = pytester.runpytest_subprocess("-q")
     result.assert_outcomes(passed=2)
+
+
+def test_uav_fleet_fixture_serves_each_vehicle_on_its_own_port_with_its_own_id(pytester):
+    pytester.makepyfile(test_user_fleet="""
+        import pytest
+
+        @pytest.mark.uav_fleet(count=2)
+        def test_two_vehicles(uav_fleet):
+            assert uav_fleet.sysids == [1, 2]
+            for i in range(2):
+                c = uav_fleet.client(i, connect_timeout=90)
+                c.wait_ready(90)
+                assert c.last_heartbeat.get_srcSystem() == uav_fleet.sysids[i]
+                assert c.params()["SYSID_THISMAV"] == uav_fleet.sysids[i]
+                c.close()
+    """)
+    result = pytester.runpytest_subprocess("-q")
+    result.assert_outcomes(passed=1)
