@@ -194,7 +194,7 @@ def realtime_report(wall_s: float = 20.0) -> dict:
             t0 = time.monotonic()
             while time.monotonic() - t0 < wall_s:
                 c.wait("HEARTBEAT", 1.0)
-            sim_cpu = _cpu_seconds(stack.sim.pid)
+            sim_cpu = cpu_seconds(stack.sim.pid)
             c.close()
         finally:
             stack.stop()
@@ -205,7 +205,7 @@ def realtime_report(wall_s: float = 20.0) -> dict:
                             "simulator_cpu_pct": None if sim_cpu is None else 100.0 * sim_cpu / wall_s}}
 
 
-def _cpu_seconds(pid: int) -> float | None:
+def cpu_seconds(pid: int) -> float | None:
     """User + system CPU seconds of a live process (Linux /proc)."""
     import os
     try:

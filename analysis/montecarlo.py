@@ -96,9 +96,9 @@ def sample(af: Airframe, seed: int, index: int, distribution: str = "normal",
 def sim_range(setting: str) -> tuple[str, float, float]:
     """`NAME=LO:HI` (or `NAME=VALUE`, SIM_ optional) as a campaign's SIM_ range, checked against
     the parameter's own (ValueError naming what is wrong)."""
+    from gcs_tools.fly import sim_name
     name, _, values = setting.partition("=")
-    name = name.strip().upper()
-    name = name if name.startswith("SIM_") else "SIM_" + name
+    name = sim_name(name)
     p = SIM_BY_NAME.get(name)
     if p is None:
         raise ValueError(f"--sim {setting!r}: no SIM_ parameter {name} (see docs/parameters.md)")

@@ -21,6 +21,7 @@ import os
 import tempfile
 import time
 
+from analysis.bench import cpu_seconds
 from autopilot import modes as M
 from gcs_tools.client import Client
 from harness.fleet import plan, shared_clock
@@ -30,14 +31,6 @@ from sitl.simulator import DEFAULT_HOME
 
 NOMINAL_MS = 20.0
 REAL_TIME_MARGIN_MS = 2.0
-
-
-def _cpu_seconds(pid: int) -> float:
-    try:
-        fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
-        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-    except (OSError, IndexError, ValueError):
-        return 0.0
 
 
 def fleet_run(count: int, seconds: float, own_clocks: bool = False) -> dict:
@@ -63,9 +56,9 @@ def fleet_run(count: int, seconds: float, own_clocks: bool = False) -> dict:
                 clients.append(c)
             for c in clients:
                 c.close()   # (no ground station is needed to fly; FS_GCS_ENABL is 0)
-            cpu0 = sum(_cpu_seconds(p.pid) for s in stacks for p in (s.sim, s.autopilot))
+            cpu0 = sum(cpu_seconds(p.pid) or 0.0 for s in stacks for p in (s.sim, s.autopilot))
             time.sleep(seconds)
-            cpu = sum(_cpu_seconds(p.pid) for s in stacks for p in (s.sim, s.autopilot)) - cpu0
+            cpu = sum(cpu_seconds(p.pid) or 0.0 for s in stacks for p in (s.sim, s.autopilot)) - cpu0
         finally:
             for s in stacks:
                 s.stop()

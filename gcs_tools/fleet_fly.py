@@ -17,7 +17,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from harness.fleet import DEFAULT_HOME_OFFSET, Offset, layout
+from harness.fleet import DEFAULT_HOME_OFFSET, Offset, check_count, layout
 from uavmath.geodesy import Home, ned_to_geodetic
 
 from . import missionfile
@@ -57,12 +57,9 @@ def assign(paths: list[Path], count: int, sysid_start: int = 1, seed: int | None
            step: tuple[float, float] = DEFAULT_HOME_OFFSET, swarm=None) -> list[Assignment]:
     """Each vehicle's plan (ValueError naming what does not fit: a file count that is neither 1
     nor N, system ids beyond 255; MissionFileError for a file the vehicle would refuse)."""
-    if count < 1:
-        raise ValueError(f"--count {count}: at least 1")
+    check_count(count, sysid_start)
     if len(paths) not in (1, count):
         raise ValueError(f"{len(paths)} mission files for --count {count}: give one (moved to each home) or {count}")
-    if not (1 <= sysid_start and sysid_start + count - 1 <= 255):
-        raise ValueError(f"system ids {sysid_start}..{sysid_start + count - 1}: MAVLink ids are 1-255")
     plans = [missionfile.load(p) for p in paths]
     offsets = layout(count, step, swarm)
     out = []

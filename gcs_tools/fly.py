@@ -114,6 +114,7 @@ def steady_wind_ne(wind, params: dict | None) -> tuple[float, float] | None:
     """The air's steady motion north and east (m/s) a flight was given: SIM_WIND_SPD/DIR when set,
     else --wind's speed and direction (both the direction the wind comes from); None when unknown
     (a vehicle flown elsewhere, --connect)."""
+    from sitl.wind import WindModel
     params = params or {}
     if "SIM_WIND_SPD" in params or "SIM_WIND_DIR" in params:
         speed, from_deg = params.get("SIM_WIND_SPD", 0.0), params.get("SIM_WIND_DIR", 180.0)
@@ -121,8 +122,7 @@ def steady_wind_ne(wind, params: dict | None) -> tuple[float, float] | None:
         speed, from_deg = wind[0], wind[1]
     else:
         speed, from_deg = 0.0, 0.0
-    d = math.radians(from_deg)
-    return -speed * math.cos(d), -speed * math.sin(d)
+    return WindModel.steady_from(speed, from_deg)[:2]
 
 
 def fly(path: str | Path, speedup: str = "max", wind=None, seed: int | None = None, connect: str | None = None,
@@ -309,7 +309,7 @@ class _Follower:
         """The truth, sent in the same tick as the ATTITUDE and GLOBAL_POSITION_INT before it (all
         three at one interval: one deferred-message bucket)."""
         a, p = self.attitude, self.position
-        if not (self.armed_seen and a is not None and p is not None and p.relative_alt > 2000):
+        if a is None or not self._airborne():
             return
         self.att_err.append(math.degrees(max(abs(math.remainder(a.roll - s.roll, 2 * math.pi)),
                                              abs(math.remainder(a.pitch - s.pitch, 2 * math.pi)))))
@@ -317,10 +317,14 @@ class _Follower:
         tn, te, _ = geodetic_to_ned(self.home, s.lat / 1e7, s.lng / 1e7, 0.0)
         self.pos_err.append(math.hypot(n - tn, e - te))
 
+    def _airborne(self) -> bool:
+        """Armed and over 2 m above home: where the estimate is judged."""
+        return self.armed_seen and self.position is not None and self.position.relative_alt > 2000
+
     def on_WIND(self, w) -> None:
         """WIND's direction is where the wind comes from (deg), its speed horizontal."""
         p = self.position
-        if self.steady_wind is None or not (self.armed_seen and p is not None and p.relative_alt > 2000):
+        if self.steady_wind is None or not self._airborne():
             return
         t = p.time_boot_ms / 1000.0
         self.airborne_at = t if self.airborne_at is None else self.airborne_at

@@ -126,11 +126,8 @@ def plan(count: int, gcs: list[str], hil_port: int, state_dir: str, sim_args: li
     """Every vehicle's ports, directory, system id and home; ValueError for a fleet that cannot
     start (ids beyond 255, two vehicles on one port). One vehicle without a swarm file is started
     exactly as `uav-gcs up` always started it."""
-    if count < 1:
-        raise ValueError(f"--count {count}: at least 1")
     start = 1 if sysid_start is None else sysid_start
-    if not (1 <= start and start + count - 1 <= 255):
-        raise ValueError(f"system ids {start}..{start + count - 1}: MAVLink ids are 1-255")
+    check_count(count, start)
     if count == 1 and swarm is None:
         return [Vehicle(0, sysid_start, hil_port, list(gcs), state_dir, list(sim_args))]
     home_text, seed, rest = split_sim_args(sim_args)
@@ -148,6 +145,14 @@ def plan(count: int, gcs: list[str], hil_port: int, state_dir: str, sim_args: li
                                 directory, args, home))
     check_ports(vehicles)
     return vehicles
+
+
+def check_count(count: int, sysid_start: int) -> None:
+    """ValueError for a fleet of no vehicles or with system ids beyond MAVLink's 1-255."""
+    if count < 1:
+        raise ValueError(f"--count {count}: at least 1")
+    if not (1 <= sysid_start and sysid_start + count - 1 <= 255):
+        raise ValueError(f"system ids {sysid_start}..{sysid_start + count - 1}: MAVLink ids are 1-255")
 
 
 def check_ports(vehicles: list[Vehicle]) -> None:

@@ -29,6 +29,7 @@ from uavlink.hil_types import SensorReadings
 from uavmath.constants import STANDARD_GRAVITY
 from uavmath.geodesy import Home, ned_to_geodetic
 from uavmath.magfield import dipole_field_ned
+from uavmath.rotations import euler_to_quat, quat_to_dcm
 
 from .sensed import pitot_airspeed
 
@@ -64,11 +65,9 @@ def _unit(a):
 
 
 def _from_euler(roll: float, pitch: float, yaw: float) -> list[tuple[float, float, float]]:
-    """Body-to-NED rows (ZYX Euler angles)."""
-    cr, sr, cp, sp, cy, sy = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw)
-    return [(cp * cy, sr * sp * cy - cr * sy, cr * sp * cy + sr * sy),
-            (cp * sy, sr * sp * sy + cr * cy, cr * sp * sy - sr * cy),
-            (-sp, sr * cp, cr * cp)]
+    """Body-to-NED rows (ZYX Euler angles), from uavmath's one conversion."""
+    r = quat_to_dcm(*euler_to_quat(roll, pitch, yaw))
+    return [r[0:3], r[3:6], r[6:9]]
 
 
 def _p_gain(spin_rate: float) -> float:
