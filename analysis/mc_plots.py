@@ -7,19 +7,13 @@ from pathlib import Path
 import numpy as np
 
 from . import mc_scenarios as S
+from .plotting import pyplot
 
 LABELS = {"rise_time_s": "rise time (s)", "peak_time_s": "peak time (s)", "overshoot_pct": "overshoot (%)",
           "settling_time_s": "2 % settling (s)", "steady_state_error_pct": "steady-state error (%)",
           "xtrack_rms_m": "cross-track RMS (m)", "xtrack_max_m": "cross-track max (m)",
           "alt_err_rms_m": "altitude error RMS (m)", "battery_left_pct": "battery left (%)",
           "duration_s": "duration (s)", "completed": "completed (0/1)", "crashed": "crashed (0/1)"}
-
-
-def _pyplot():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
 
 
 def _finite(records: list[dict], key: str) -> tuple[list[float], int]:
@@ -37,7 +31,7 @@ def _finite(records: list[dict], key: str) -> tuple[list[float], int]:
 
 
 def histograms(report: dict, records: list[dict], out: Path) -> str:
-    plt = _pyplot()
+    plt = pyplot()
     if report["scenario"] == "step-response":
         rows = [(loop, [(f"{loop}.{m}", m, report["metrics"][loop][m]) for m in S.METRICS]) for loop in S.LOOPS]
     else:
@@ -74,7 +68,7 @@ def histograms(report: dict, records: list[dict], out: Path) -> str:
 def tornado(report: dict, outputs: list[str], path: Path, title: str, top: int = 8) -> str:
     """Rank correlation of the strongest inputs with each output, largest at the top; the grey band
     is +-2/sqrt(n), what chance alone reaches."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(1, len(outputs), figsize=(2.9 * len(outputs), 3.4), squeeze=False)
     n = report["runs"] - len(report["failed"])
     noise = 2.0 / math.sqrt(max(n, 1))
@@ -118,7 +112,7 @@ def plot_campaign(report: dict, records: list[dict], out_dir) -> list[str]:
 
 def plot_replay(record: dict, out_dir) -> list[str]:
     """One replayed run's three step responses (the record must hold its series)."""
-    plt = _pyplot()
+    plt = pyplot()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))

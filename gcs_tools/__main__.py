@@ -46,6 +46,13 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as e:
         print(f"uav-gcs: error: {e}", file=sys.stderr)
         return 2
+    if getattr(args, "plot", None) or args.command == "plot":   # before a flight, not after it
+        from analysis.plotting import PlotsUnavailable, pyplot
+        try:
+            pyplot()
+        except PlotsUnavailable as e:
+            print(f"uav-gcs {args.command}: error: {e}", file=sys.stderr)
+            return 2
     return SUBCOMMANDS[args.command].run(args)
 
 
@@ -267,8 +274,8 @@ def _fly_fleet(args) -> int:
     (--check), conditions and parameters, as a single `fly` takes them; exit 1 unless every
     vehicle completed and passed."""
     from pathlib import Path
-    from .fleet_fly import assign, fleet_summary, fly_fleet
-    from .fly import check, expectations_for, load_expectations, vehicle_params
+    from .fleet_fly import assign, expecting, fleet_summary, fly_fleet, judged
+    from .fly import expectations_for, load_expectations
     from .missionfile import MissionFileError
     try:
         for option, given in (("--connect", args.connect), ("--plot", args.plot)):
@@ -278,35 +285,24 @@ def _fly_fleet(args) -> int:
         assignments = assign(paths, args.count, args.sysid_start, args.seed if args.seed is not None else 0)
         extra = _settings(args.param, args.sim)
         for a in assignments:
+            doc = {}
             if args.check:
                 exp = expectations_for(a.path) if args.check == "auto" else Path(args.check)
                 if exp is None:
                     raise ValueError(f"{a.path}: no expectations file {a.path.with_suffix('.expect.toml')}")
-                a.doc = load_expectations(exp)
-            cond = a.doc.get("conditions", {})
-            a.wind = _wind(args.wind) if args.wind else cond.get("wind")
-            if args.seed is None and cond.get("seed") is not None:
-                a.seed = cond["seed"] + a.index
-            a.max_sim_s = cond.get("max_sim_s", 1800.0)
-            a.params = {**vehicle_params(a.doc), **extra}
+                doc = load_expectations(exp)
+            expecting(a, doc, _wind(args.wind) if args.wind else None, args.seed, extra)
     except (MissionFileError, ValueError) as e:
         print(f"uav-gcs fly: error: {e}", file=sys.stderr)
         return 2
     progress = None if args.json else (lambda line: print(line, flush=True))
     reports = fly_fleet(assignments, args.speedup, progress)
-    vehicles, passed = [], True
-    for a, r in zip(assignments, reports):
-        d = {"sysid": a.sysid, **r.as_dict()}
-        if a.doc:
-            d["check_failures"] = check(r, a.doc)
-        ok = r.completed if "completed" not in a.doc.get("expect", {}) else True
-        passed &= ok and not d.get("check_failures")
-        vehicles.append(d)
+    vehicles, passed = judged(assignments, reports)
     result = {"fleet": {**fleet_summary(assignments, reports), "passed": passed}, "vehicles": vehicles}
     if args.json:
         print(json.dumps(result, indent=2))
     else:
-        f = lambda v, d=1: "-" if v is None else f"{v:.{d}f}"  # noqa: E731
+        f = _f
         print("| sysid | mission | completed | landed | waypoints | xtrack RMS m | sim s | wall s | battery left % |")
         print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
         for d in vehicles:
@@ -625,30 +621,75 @@ def _settings(params: list[str], sims: list[str]) -> dict[str, float]:
                 help="set a vehicle parameter before every flight, over each file's [params] "
                      "(e.g. AHRS_EKF_TYPE=10: fly on the simulator's truth)"),
             arg("--sim", action="append", default=[], metavar="NAME=VALUE",
-                help="set a SIM_ parameter before every flight, over each file's [sim]"), JSON)
+                help="set a SIM_ parameter before every flight, over each file's [sim]"),
+            arg("--count", type=int, default=1, metavar="N",
+                help="fly each mission with N vehicles at once on one clock (as fly --count N: the file "
+                     "moved to each vehicle's home, seed + i each); a mission passes when every vehicle does"),
+            JSON)
 def regress(args) -> int:
     from pathlib import Path
-    from .fly import expectations_for, fly_with_expectations
-    rows, failed = [], 0
+    from .fly import expectations_for, load_expectations
     try:
         extra = _settings(args.param, args.sim)
+        if args.count != 1:
+            from harness.fleet import check_count
+            check_count(args.count, 1)
     except ValueError as e:
         print(f"uav-gcs regress: {e}", file=sys.stderr)
         return 2
-    for m in sorted(Path(args.directory).iterdir()):
-        if m.suffix not in (".waypoints", ".plan") or expectations_for(m) is None:
-            continue
+    missions = [m for m in sorted(Path(args.directory).iterdir())
+                if m.suffix in (".waypoints", ".plan") and expectations_for(m) is not None]
+    if args.count == 1:
+        return _regress_one(missions, extra, args.json)
+    from .fleet_fly import assign, expecting, fleet_summary, fly_fleet, judged
+    rows = []
+    for m in missions:
+        doc = load_expectations(expectations_for(m))
+        assignments = [expecting(a, doc, extra=extra) for a in assign([m], args.count)]
+        reports = fly_fleet(assignments, "max")
+        vehicles, passed = judged(assignments, reports)
+        rows.append({"mission": m.name, "passed": passed, "fleet": fleet_summary(assignments, reports),
+                     "vehicles": vehicles})
+    if args.json:
+        print(json.dumps(rows, indent=2))
+    else:
+        worst = lambda vs, k: max((v[k] for v in vs if v[k] is not None), default=None)  # noqa: E731
+        print(f"| mission | result | vehicles passed (of {args.count}) | completed | landed | worst xtrack RMS m | "
+              "worst capture m | worst alt err RMS m | worst estimate err: pos m | sim s max | wall s |")
+        print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+        for r in rows:
+            vs, s = r["vehicles"], r["fleet"]
+            ok = sum(not v.get("check_failures") and v["completed"] for v in vs)
+            pos = [v["estimation"].get("position_err_max_m") for v in vs]
+            print(f"| {r['mission']} | {'pass' if r['passed'] else 'FAIL'} | {ok} | {s['completed']} | {s['landed']} | "
+                  f"{_f(worst(vs, 'xtrack_rms_m'))} | {_f(worst(vs, 'capture_worst_m'), 0)} | "
+                  f"{_f(worst(vs, 'alt_err_rms_m'))} | {_f(max((p for p in pos if p is not None), default=None))} | "
+                  f"{_f(s['sim_time_s_max'], 0)} | {_f(s['wall_time_s'])} |")
+            for v in vs:
+                for failure in v.get("check_failures", []):
+                    print(f"  {r['mission']} sysid {v['sysid']}: {failure}")
+    return 0 if all(r["passed"] for r in rows) else 1
+
+
+def _f(v, digits: int = 1) -> str:
+    return "-" if v is None else f"{v:.{digits}f}"
+
+
+def _regress_one(missions, extra: dict, as_json: bool) -> int:
+    from .fly import expectations_for, fly_with_expectations
+    rows, failed = [], 0
+    for m in missions:
         report, failures = fly_with_expectations(m, expectations_for(m), extra_params=extra)
         failed += bool(failures)
         rows.append({**report.as_dict(), "mission": m.name, "passed": not failures, "failures": failures})
-    if args.json:
+    if as_json:
         print(json.dumps(rows, indent=2))
     else:
         print("| mission | result | completed | landed | waypoints | xtrack RMS / max m | legs: worst capture m | "
               "legs: mean mid-80 % RMS m | legs: worst overshoot m | alt err RMS m | estimate err max: att deg / pos m / wind m/s | "
               "sim s | wall s | battery left % |")
         print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
-        f = lambda v, d=1: "-" if v is None else f"{v:.{d}f}"  # noqa: E731
+        f = _f
         for r in rows:
             never = f" ({r['legs_uncaptured']}/{len(r['legs'])} never)" if r["legs_uncaptured"] else ""
             est = r["estimation"]

@@ -72,6 +72,36 @@ def assign(paths: list[Path], count: int, sysid_start: int = 1, seed: int | None
     return out
 
 
+def expecting(a: Assignment, doc: dict, wind=None, seed: int | None = None, extra=None) -> Assignment:
+    """Vehicle `a` flies under its file's expectations as a single `fly --check` does: the
+    [conditions] (wind, the time limit, the seed plus the vehicle's index: each its own noise) and
+    the [params]; a wind or seed given here wins, and `extra` parameters go over the file's."""
+    from .fly import vehicle_params
+    cond = doc.get("conditions", {})
+    a.doc = doc
+    a.wind = wind if wind is not None else cond.get("wind")
+    if seed is None and cond.get("seed") is not None:
+        a.seed = cond["seed"] + a.index
+    a.max_sim_s = cond.get("max_sim_s", 1800.0)
+    a.params = {**vehicle_params(doc), **(extra or {})}
+    return a
+
+
+def judged(assignments: list[Assignment], reports: list) -> tuple[list[dict], bool]:
+    """Each vehicle's report with its check failures (against its own expectations), and whether
+    the fleet passed: every vehicle completed (unless its file expects otherwise) and met them."""
+    from .fly import check
+    vehicles, passed = [], True
+    for a, r in zip(assignments, reports):
+        d = {"sysid": a.sysid, **r.as_dict()}
+        if a.doc:
+            d["check_failures"] = check(r, a.doc)
+        ok = r.completed if "completed" not in a.doc.get("expect", {}) else True
+        passed &= ok and not d.get("check_failures")
+        vehicles.append(d)
+    return vehicles, passed
+
+
 def fly_fleet(assignments: list[Assignment], speedup: str = "max", progress=None) -> list:
     """Fly every assignment at once; the reports in vehicle order (a vehicle whose flight raised
     has its error in `end_reason` and completed False: the others fly on)."""

@@ -543,9 +543,8 @@ def expectations_for(mission: Path) -> Path | None:
 
 
 def plot_report(report: Report, out: str | Path, plan: missionfile.Plan | None = None) -> str:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from analysis.plotting import pyplot
+    plt = pyplot()
     plan = plan if plan is not None else missionfile.load(report.mission)
     h = plan.home
     home = Home(*h)

@@ -170,9 +170,8 @@ def read_log(path: str) -> dict:
 
 
 def plot(path: str, out_png: str, mission: str | None = None) -> int:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from analysis.plotting import pyplot
+    plt = pyplot()
     d = read_log(path)
     if mission:  # the mission's waypoints, when the upload is not in the log
         from .missionfile import load

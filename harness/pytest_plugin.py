@@ -4,7 +4,9 @@ installed): mission files as regression tests, and fixtures for users' own tests
 - Every mission file (`.waypoints`, `.plan`, `.txt` in QGC WPL form) with a `NAME.expect.toml`
   beside it is collected: the file is one test node, each expectation of its `[expect]` table one
   item. The mission is flown once per file, by the two programs in lockstep over UDP
-  (`uav-gcs fly FILE --speedup max`), and each item reports its measured figure.
+  (`uav-gcs fly FILE --speedup max`), and each item reports its measured figure. With
+  `--uav-count N` each file is flown by N vehicles at once on one clock (`uav-gcs fly FILE
+  --count N`), and an item passes when every vehicle meets it.
 - `uav_stack`: a running simulator and autopilot, serving one TCP ground-station link.
 - `uav_fleet`: N of them on one clock, as `uav-gcs up --count N` starts them.
 - `uav_lockstep`: a factory of in-process lockstep flights (no sockets, no clock).
@@ -27,6 +29,9 @@ def pytest_addoption(parser) -> None:
     group = parser.getgroup("uav_sitl", "uav-sitl mission regression")
     group.addoption("--uav-speedup", default="max",
                     help="speedup of the stacks that fly mission files and of uav_stack: N or 'max' (lockstep)")
+    group.addoption("--uav-count", type=int, default=1, metavar="N",
+                    help="fly each mission file with N vehicles at once on one clock (as uav-gcs fly --count N); "
+                         "an expectation holds when it holds for every vehicle")
 
 
 def pytest_configure(config) -> None:
@@ -60,18 +65,27 @@ class MissionFile(pytest.File):
             yield Expectation.from_parent(self, name=key)
 
     def flown(self):
-        """The report of the one flight of this file (flown by the first item that asks)."""
+        """The flight of this file, flown once (by the first item that asks): per vehicle its
+        system id, report and judged expectations, or the error that kept it from being flown."""
         if not hasattr(self, "_flight"):
-            from gcs_tools.fly import evaluate, fly, vehicle_params
-            cond = self.doc.get("conditions", {})
             try:
-                report = fly(self.path, self.config.getoption("uav_speedup"), wind=cond.get("wind"),
-                             seed=cond.get("seed"), max_sim_s=cond.get("max_sim_s", 1800.0),
-                             params=vehicle_params(self.doc))
-                self._flight = (report, {o.key: o for o in evaluate(report, self.doc)}, None)
+                self._flight = (self._fly(), None)
             except Exception as e:  # the flight could not be flown: every item says why
-                self._flight = (None, {}, f"{type(e).__name__}: {e}")
+                self._flight = ([], f"{type(e).__name__}: {e}")
         return self._flight
+
+    def _fly(self) -> list[tuple]:
+        from gcs_tools.fly import evaluate, fly, vehicle_params
+        speedup, count = self.config.getoption("uav_speedup"), self.config.getoption("uav_count")
+        if count == 1:
+            cond = self.doc.get("conditions", {})
+            reports = [(1, fly(self.path, speedup, wind=cond.get("wind"), seed=cond.get("seed"),
+                               max_sim_s=cond.get("max_sim_s", 1800.0), params=vehicle_params(self.doc)))]
+        else:
+            from gcs_tools.fleet_fly import assign, expecting, fly_fleet
+            assignments = [expecting(a, self.doc) for a in assign([self.path], count)]
+            reports = [(a.sysid, r) for a, r in zip(assignments, fly_fleet(assignments, speedup))]
+        return [(sysid, r, {o.key: o for o in evaluate(r, self.doc)}) for sysid, r in reports]
 
 
 LEG_KEYS = ("capture_m_max", "xtrack_mid_rms_m_max", "overshoot_m_max")  # gcs_tools/legs.py's figures
@@ -83,18 +97,24 @@ class ExpectationFailed(AssertionError):
 
 class Expectation(pytest.Item):
     def runtest(self) -> None:
-        report, outcomes, error = self.parent.flown()
+        flights, error = self.parent.flown()
         if error is not None:
             raise ExpectationFailed(f"{self.parent.path.name}: not flown: {error}")
-        o = outcomes[self.name]
-        self.user_properties.append(("measured", o.text))  # in --junitxml reports
-        self.add_report_section("call", "measured", o.text)  # shown by -rP
+        outcomes = [(sysid, report, o[self.name]) for sysid, report, o in flights]
+        fleet = len(outcomes) > 1
+        text = "; ".join(f"sysid {sysid}: {o.text}" if fleet else o.text for sysid, _, o in outcomes)
+        self.user_properties.append(("measured", text))  # in --junitxml reports
+        self.add_report_section("call", "measured", text)  # shown by -rP
+        failed = [(sysid, report, o) for sysid, report, o in outcomes if not o.passed]
+        sysid, report, o = (failed or outcomes)[0]   # the legs and the ending of the first that failed
         if self.name in LEG_KEYS and report.legs:  # which legs made the figure
             from gcs_tools.legs import Leg, table
             self.add_report_section("call", "legs", table([Leg(**d) for d in report.legs]))
-        if not o.passed:
-            raise ExpectationFailed(f"{self.parent.path.name}: {o.text} (end: {report.end_reason}; "
-                                    f"last STATUSTEXTs {report.statustext[-4:]})")
+        if failed:
+            who = f"sysid {sysid}: " if fleet else ""
+            raise ExpectationFailed(f"{self.parent.path.name}: {who}{o.text} (end: {report.end_reason}; "
+                                    f"last STATUSTEXTs {report.statustext[-4:]})"
+                                    + (f"; {len(failed)} of {len(outcomes)} vehicles failed" if fleet else ""))
 
     def repr_failure(self, excinfo):
         if isinstance(excinfo.value, ExpectationFailed):

@@ -285,3 +285,24 @@ def test_a_fleet_shares_one_clock_so_a_stopped_vehicle_holds_the_others(tmp_path
         on = c1.wait("GLOBAL_POSITION_INT", START_S, cond=lambda m: m.time_boot_ms > ref + 2000)
         assert on is not None, "the fleet did not go on"
         c1.close()
+
+
+def test_regress_count_flies_each_mission_with_the_fleet_and_fails_the_one_a_vehicle_missed(tmp_path, uav_gcs):
+    # Two short flights (the square's first 40 s): one within its expectations, one whose time
+    # limit no vehicle can meet. Each is flown by two vehicles at once, each judged on its own.
+    square = open(SQUARE).read()
+    for name, limit in (("a_within", 60.0), ("b_beyond", 10.0)):
+        (tmp_path / f"{name}.waypoints").write_text(square)
+        (tmp_path / f"{name}.expect.toml").write_text(
+            f"[conditions]\nseed = 1\nmax_sim_s = 40\n[expect]\ncompleted = false\nsim_time_max_s = {limit}\n")
+    p = uav_gcs("regress", str(tmp_path), "--count", "2", "--json", timeout=600)
+    assert p.returncode == 1, (p.stdout[-2000:], p.stderr[-2000:])
+    import json
+    rows = json.loads(p.stdout)
+    assert [r["mission"] for r in rows] == ["a_within.waypoints", "b_beyond.waypoints"]
+    assert [r["passed"] for r in rows] == [True, False]
+    for r in rows:
+        assert [v["sysid"] for v in r["vehicles"]] == [1, 2] and r["fleet"]["crashed"] == 0
+        assert all(39.0 <= v["sim_time_s"] <= 42.0 for v in r["vehicles"])
+    assert all(v["check_failures"] == [] for v in rows[0]["vehicles"])
+    assert all(any("exceeds 10.0" in f for f in v["check_failures"]) for v in rows[1]["vehicles"])

@@ -53,3 +53,15 @@ def test_an_expectations_file_s_params_must_be_numbers(tmp_path):
         load_expectations(f)
     f.write_text('[params]\nBATT_LOW_MAH = 1500\n')
     assert load_expectations(f)["params"] == {"BATT_LOW_MAH": 1500}
+
+
+@pytest.mark.parametrize("argv", [["fly", "missions/square.waypoints", "--plot", "out.png"],
+                                  ["plot", "flight.tlog", "--out", "out.png"]])
+def test_a_plot_without_matplotlib_is_refused_before_anything_is_flown(argv, monkeypatch, capsys):
+    # The Docker image leaves matplotlib out: a plot asked for there says so at once, in one line
+    # (the mission is not flown first, the log not read).
+    import sys
+    monkeypatch.setitem(sys.modules, "matplotlib", None)   # `import matplotlib` raises ImportError
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"uav-gcs {argv[0]}: error: plots need matplotlib") and err.count("\n") == 1

@@ -83,3 +83,19 @@ def test_uav_fleet_fixture_serves_each_vehicle_on_its_own_port_with_its_own_id(p
     """)
     result = pytester.runpytest_subprocess("-q")
     result.assert_outcomes(passed=1)
+
+
+def test_uav_count_flies_each_mission_file_with_a_fleet_and_names_the_vehicle_that_failed(pytester):
+    # The short flight again, with two vehicles on one clock: the battery holds for both, the
+    # time limit fails for both, and each item reports both vehicles' figures.
+    (pytester.path / "short.waypoints").write_text((MISSIONS / "square.waypoints").read_text())
+    (pytester.path / "short.expect.toml").write_text(
+        "[conditions]\nseed = 1\nmax_sim_s = 40\n"
+        "[expect]\nsim_time_max_s = 10.0\nbattery_remaining_min_pct = 50.0\n")
+    result = pytester.runpytest_subprocess("-q", "-rA", "--uav-count", "2")
+    result.assert_outcomes(passed=2, failed=1)  # battery and not crashed pass
+    out = result.stdout.str()
+    failure = [line for line in out.splitlines() if line.startswith("short.waypoints: sysid ")]
+    assert len(failure) == 1 and "2 of 2 vehicles failed" in failure[0], out[-3000:]
+    measured = [line for line in out.splitlines() if line.startswith("sysid 1: battery_remaining_pct")]
+    assert measured and "; sysid 2: battery_remaining_pct" in measured[0], out[-3000:]
