@@ -40,3 +40,26 @@ def test_flies_a_mission_through_the_published_port(container):
     mission = Path(__file__).resolve().parent.parent / "missions" / "square.waypoints"
     report = fly(mission, connect="tcp:127.0.0.1:25760", max_sim_s=600)
     assert report.completed and report.landed, report.end_reason
+
+
+def _in_image(*cmd):
+    return subprocess.run(["docker", "run", "--rm", "--entrypoint", cmd[0], "uav-sitl", *cmd[1:]],
+                          capture_output=True, text=True, timeout=120)
+
+
+def test_the_image_holds_only_what_runs_the_stack_under_500_mb():
+    size = subprocess.run(["docker", "image", "inspect", "uav-sitl", "--format", "{{.Size}}"],
+                          capture_output=True, text=True, check=True).stdout
+    assert int(size) < 500e6, f"{int(size) / 1e6:.0f} MB"
+
+
+def test_the_kernels_are_compiled_into_the_image_for_its_user():
+    # A container that compiled them at start would take tens of seconds per process.
+    p = _in_image("sh", "-c", "whoami; find $HOME/.cache/uav-sitl/numba -name '*.nbi' | wc -l")
+    user, count = p.stdout.split()
+    assert user == "uav" and int(count) >= 10, p.stdout + p.stderr
+
+
+def test_a_plot_asked_for_in_the_container_says_how_to_get_matplotlib():
+    p = _in_image("uav-gcs", "plot", "flight.tlog", "--out", "out.png")
+    assert p.returncode == 2 and p.stderr.startswith("uav-gcs plot: error: plots need matplotlib"), p.stderr
