@@ -106,3 +106,46 @@ def test_a_member_that_says_it_leaves_is_not_waited_for(started):
     b.sock.send(wire.leave(b.mav))
     a.ask(40_000)
     assert a.granted(2.0) == 40_000 and clock.members == 1
+
+
+def test_a_members_lag_holds_its_grant_behind_the_paced_time_but_never_past_the_least_request():
+    reqs = {"a": 40_000, "b": 40_000}
+    assert grantable(reqs, 2, 1.0, 0.041, lag_us=0) == 40_000
+    assert grantable(reqs, 2, 1.0, 0.041, lag_us=5_000) == 36_000   # 5 ms of wall behind at 1x
+    assert grantable(reqs, 2, 1.0, 0.046, lag_us=5_000) == 40_000
+    assert grantable({"a": 20_000, "b": 40_000}, 2, 1.0, 1.0, lag_us=5_000) == 20_000
+
+
+def test_a_paced_fleet_is_granted_in_a_stagger_within_each_step():
+    """Real time, two members stepping 20 ms: the second to have joined gets each step's grant
+    about STAGGER * 20 ms / 2 = 5 ms after the first (the median over ten steps), so the two
+    simulators and their autopilots do not wake at one instant."""
+    import select
+    from harness.clock import STAGGER
+    clock = FleetClock(2, speedup=1.0)
+    try:
+        a, b = Member(clock), Member(clock)
+        a.ask(20_000)
+        time.sleep(0.05)   # a is first in the stagger
+        b.ask(20_000)
+        assert a.granted(5.0) == 20_000 and b.granted(5.0) == 20_000
+        gaps = []
+        for step in range(2, 13):
+            a.ask(20_000 * step)
+            b.ask(20_000 * step)
+            got = {}
+            deadline = time.monotonic() + 5.0
+            while len(got) < 2 and time.monotonic() < deadline:
+                ready, _, _ = select.select([a.sock, b.sock], [], [], 0.5)
+                for s in ready:
+                    t = time.monotonic()
+                    if any(tc1 >= 20_000 * step for tc1, _ in wire.decode(a.rx, s.recv(4096))):
+                        got.setdefault(s, t)
+            assert len(got) == 2, f"step {step}: not both granted"
+            if step > 2:   # (the first paced step learns each member's step)
+                gaps.append(got[b.sock] - got[a.sock])
+        gaps.sort()
+        expected = STAGGER * 0.020 / 2
+        assert 0.5 * expected <= gaps[len(gaps) // 2] <= 3.0 * expected, gaps
+    finally:
+        clock.stop()
