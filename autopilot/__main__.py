@@ -37,7 +37,8 @@ def main(argv: list[str] | None = None) -> int:
                          "as ArduPilot SITL's logs/)")
     ap.add_argument("--terrain", metavar="DIR",
                     help="SRTM .hgt tiles (S36E149.hgt, SRTM1 or SRTM3) for the terrain frame and TERRAIN_REPORT; "
-                         "without it terrain-frame items are flown above level ground at home's altitude")
+                         "without it the terrain is asked of the ground stations (TERRAIN_REQUEST, as ArduPilot), "
+                         "and until it arrives terrain-frame items are flown above home")
     ap.add_argument("--sysid", type=int, metavar="N",
                     help="set SYSID_THISMAV to N (1-255) in STATE_DIR's parameters before starting, as "
                          "ArduPilot SITL's --sysid (uav-gcs up --count gives each vehicle its own)")
@@ -59,7 +60,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.sysid is not None and not 1 <= args.sysid <= 255:
             raise ValueError(f"--sysid {args.sysid}: a MAVLink system id is 1-255")
         from uavmath.terrain import SrtmTerrain
-        terrain = SrtmTerrain(args.terrain) if args.terrain else None
+        from .terrain_grid import GcsTerrain
+        # Without tiles of its own, what the ground stations send (TERRAIN_REQUEST), as ArduPilot.
+        terrain = SrtmTerrain(args.terrain) if args.terrain else GcsTerrain()
     except ValueError as e:
         print(f"uav-autopilot: error: {e}", file=sys.stderr)
         return 2

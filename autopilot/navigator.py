@@ -641,7 +641,8 @@ class MissionRunner:
     def _terrain_at_home(self) -> float | None:
         if self.terrain is None:
             return None
-        if self._terrain_home is None or self._terrain_home[0] != self.home:
+        if self._terrain_home is None or self._terrain_home[0] != self.home or self._terrain_home[1] is None:
+            # (asked again while there is none: terrain asked of a ground station arrives later)
             self._terrain_home = (self.home, self.terrain(self.home.lat_deg, self.home.lon_deg))
         return self._terrain_home[1]
 

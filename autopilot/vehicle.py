@@ -403,6 +403,8 @@ class Autopilot:
         """The terrain's height (m AMSL) at (lat, lon); None without data there (no tile, disabled)."""
         if not self.terrain_enabled:
             return None
+        if hasattr(self.terrain, "set_spacing"):   # asked of the ground station at TERRAIN_SPACING
+            self.terrain.set_spacing(int(self.params["TERRAIN_SPACING"]))
         try:
             return self.terrain.height_amsl(lat_deg, lon_deg)
         except TerrainError:

@@ -36,7 +36,8 @@ def uav_gcs():
 # it is named here (or marks itself with @pytest.mark.slow).
 SLOW_MODULES = {
     "test_cli", "test_compare_paths", "test_docker", "test_e2e_dronekit", "test_e2e_logs", "test_e2e_mavproxy",
-    "test_e2e_mavsdk", "test_e2e_persistence", "test_e2e_pymavlink", "test_e2e_signing", "test_failsafes_lockstep",
+    "test_e2e_mavsdk", "test_e2e_persistence", "test_e2e_pymavlink", "test_e2e_signing", "test_e2e_terrain",
+    "test_failsafes_lockstep",
     "test_fuzz", "test_link_drops", "test_qgc_connect",
     "test_lossy_link", "test_mission_check", "test_missions_lockstep", "test_montecarlo", "test_pytest_plugin",
     "test_security", "test_sim_link_loss", "test_soak", "test_trim_modes", "test_up",
@@ -60,7 +61,8 @@ SLOW_TESTS = (
 # machine to itself as it would alone. The mission files (flown by `uav-gcs fly` over UDP) too.
 SERIAL_MODULES = {
     "test_cli", "test_docker", "test_e2e_dronekit", "test_e2e_ground_view", "test_e2e_logs", "test_e2e_mavproxy",
-    "test_e2e_mavsdk", "test_e2e_persistence", "test_e2e_pymavlink", "test_e2e_signing", "test_fleet", "test_fuzz",
+    "test_e2e_mavsdk", "test_e2e_persistence", "test_e2e_pymavlink", "test_e2e_signing", "test_e2e_terrain",
+    "test_fleet", "test_fuzz",
     "test_locations", "test_lossy_link", "test_montecarlo", "test_persistence", "test_plot_logs", "test_pytest_plugin",
     "test_qgc_connect", "test_security", "test_sim_link_loss", "test_sim_params", "test_simulator",
     "test_takeoff_first", "test_up", "test_mission_check", "test_gcs_cli", "test_endpoints",

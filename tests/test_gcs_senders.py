@@ -67,5 +67,12 @@ def test_senders_of_the_aircraft_state_wait_for_a_state_and_a_home():
 def test_autopilot_version_reports_the_capabilities_and_the_system_id(located_session):
     from autopilot.services import firmware
     v = SENDERS["AUTOPILOT_VERSION"](located_session)
-    assert v.capabilities == telemetry.CAPABILITIES and v.uid == firmware.uid(located_session.sysid) != 0
+    assert v.capabilities == telemetry.CAPABILITIES | mav.MAV_PROTOCOL_CAPABILITY_TERRAIN   # TERRAIN_ENABLE 1
+    assert v.uid == firmware.uid(located_session.sysid) != 0
     assert v.capabilities & mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    params = located_session.hub.ap.params
+    params.set("TERRAIN_ENABLE", 0)
+    try:
+        assert SENDERS["AUTOPILOT_VERSION"](located_session).capabilities == telemetry.CAPABILITIES
+    finally:
+        params.set("TERRAIN_ENABLE", 1)

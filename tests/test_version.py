@@ -52,9 +52,9 @@ def test_fields_as_arduplane_sitl_fills_them():
 def test_capabilities_are_arduplanes_that_this_vehicle_has():
     caps = version_of(session()).capabilities
     for bit in ("PARAM_FLOAT", "MISSION_FLOAT", "MISSION_INT", "COMMAND_INT", "MAVLINK2", "MISSION_FENCE",
-                "MISSION_RALLY", "FTP"):
+                "MISSION_RALLY", "FTP", "TERRAIN"):   # (TERRAIN: TERRAIN_ENABLE 1, as AP_Terrain sets it)
         assert caps & getattr(mav, f"MAV_PROTOCOL_CAPABILITY_{bit}"), bit
-    for bit in ("SET_POSITION_TARGET_GLOBAL_INT", "SET_ATTITUDE_TARGET", "COMPASS_CALIBRATION", "TERRAIN",
+    for bit in ("SET_POSITION_TARGET_GLOBAL_INT", "SET_ATTITUDE_TARGET", "COMPASS_CALIBRATION",
                 "FLIGHT_TERMINATION", "PARAM_ENCODE_C_CAST"):
         assert not caps & getattr(mav, f"MAV_PROTOCOL_CAPABILITY_{bit}"), bit
 

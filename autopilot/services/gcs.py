@@ -290,6 +290,11 @@ class GcsSession:
             return []
         if kind == "TERRAIN_CHECK":  # AP_Terrain::handle_terrain_check: the report for that place
             return [terrain_report(ap, msg.lat, msg.lon)]
+        if kind == "TERRAIN_DATA":   # AP_Terrain::handle_terrain_data: a 4x4 grid asked for (else ignored)
+            take = getattr(ap.terrain, "take", None) if ap.params["TERRAIN_ENABLE"] == 1 else None
+            if take is not None:
+                take(msg.lat, msg.lon, msg.grid_spacing, msg.gridbit, msg.data)
+            return []
         if kind in ("MANUAL_CONTROL", "RC_CHANNELS_OVERRIDE"):
             # RC input (autopilot/rc_input.py), from our ground station only, as ArduPilot's
             # handle_rc_channels_override and handle_manual_control ("Only accept control from our gcs")
@@ -459,7 +464,8 @@ class GcsSession:
         name = MSG_NAMES.get(msg_id)
         if name is None:
             return mavlink.MAV_RESULT_FAILED, []
-        return mavlink.MAV_RESULT_ACCEPTED, [self._message(name)]
+        m = self._message(name)
+        return mavlink.MAV_RESULT_ACCEPTED, m if isinstance(m, list) else [m]
 
     def _set_message_interval(self, p) -> int:
         """GCS_MAVLINK::handle_command_set_message_interval, with ArduPilot's answers: an unknown
@@ -533,7 +539,9 @@ class GcsSession:
         # NAV_CONTROLLER_OUTPUT for the next leg must not arrive before that leg's MISSION_CURRENT).
         out: list = self._events()
         if self.hub.ap.state is not None:
-            out += [self._message(name) for name in self.streams.due(sim_t)]
+            for name in self.streams.due(sim_t):
+                m = self._message(name)
+                out += m if isinstance(m, list) else [m]   # (MSG_TERRAIN is a report and a request)
         return self._pack(out) if out else b""
 
     def _events(self) -> list:

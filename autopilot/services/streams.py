@@ -45,8 +45,8 @@ class Stream:
 # (one IMU, one barometer), MEMINFO (no heap to report), FENCE_STATUS and
 # POSITION_TARGET_GLOBAL_INT (the breach count and the target location are not kept), RPM,
 # AOA_SSA, PID_TUNING, DISTANCE_SENSOR, and the RAW_CTRL and ADSB groups (empty here, so they have
-# no parameter). TERRAIN_REPORT (MSG_TERRAIN) goes out while
-# TERRAIN_ENABLE is 1, saying spacing 0 (no data) without --terrain, as ArduPlane does without tiles.
+# no parameter). TERRAIN_REPORT (MSG_TERRAIN) goes out while TERRAIN_ENABLE is 1, saying
+# spacing 0 while there is no data, with a TERRAIN_REQUEST when grids are to be asked for.
 # GIMBAL_DEVICE_ATTITUDE_STATUS goes out only with a gimbal (MNT1_TYPE 1), as AP_Mount's.
 STREAMS: tuple[Stream, ...] = (
     # The readings reach the services only when the driver hands them over (VehicleHub.take_hil);

@@ -30,10 +30,9 @@ if TYPE_CHECKING:
 
 # ArduPlane's capabilities (GCS_MAVLINK_Plane::capabilities and GCS_MAVLINK::capabilities), only
 # those this vehicle has: missions as MISSION_ITEM and MISSION_ITEM_INT, COMMAND_INT, MAVLink 2,
-# fence and rally plans, the parameter protocol, MAVLink FTP (@PARAM/param.pck). Left out as it
-# does not do them:
-# SET_POSITION_TARGET_GLOBAL_INT, SET_ATTITUDE_TARGET, COMPASS_CALIBRATION, TERRAIN,
-# FLIGHT_TERMINATION.
+# fence and rally plans, the parameter protocol, MAVLink FTP (@PARAM/param.pck); TERRAIN while
+# TERRAIN_ENABLE is 1 (AP_Terrain::update sets it so). Left out as it does not do them:
+# SET_POSITION_TARGET_GLOBAL_INT, SET_ATTITUDE_TARGET, COMPASS_CALIBRATION, FLIGHT_TERMINATION.
 CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
                 | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
                 | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
@@ -105,7 +104,8 @@ def send_autopilot_version(link):
     """As ArduPilot SITL fills it: no middleware, OS version 0 (no --build-dates), board 0, no USB
     vendor or product; the git hash as flight_custom_version; uid2 empty (no board id)."""
     return mavlink.MAVLink_autopilot_version_message(
-        CAPABILITIES, firmware.flight_sw_version(), 0, 0, 0, firmware.custom_version(), [0] * 8, [0] * 8,
+        CAPABILITIES | (mavlink.MAV_PROTOCOL_CAPABILITY_TERRAIN if link.hub.params["TERRAIN_ENABLE"] == 1 else 0),
+        firmware.flight_sw_version(), 0, 0, 0, firmware.custom_version(), [0] * 8, [0] * 8,
         0, 0, firmware.uid(link.sysid), [0] * 18)
 
 
@@ -391,8 +391,9 @@ def terrain_report(ap, lat_e7: int, lon_e7: int):
     """AP_Terrain::send_terrain_report for a location (1e7 degrees): with terrain data there and at
     home, the grid spacing (TERRAIN_SPACING), the terrain's height there (m AMSL) and the aircraft's
     height above it (its height above home plus home's terrain minus that terrain's); without, all
-    three 0. Nothing is pending: the tiles are on disk, not asked of a ground station; `loaded`
-    counts the tiles opened (ArduPilot counts its cached 4x4 grids)."""
+    three 0. `pending` and `loaded`: the 4x4 grids still asked of the ground station and those
+    held (terrain from the ground station, autopilot/terrain_grid.py); with tiles on disk
+    (--terrain) nothing is pending and `loaded` counts the tiles opened."""
     home, st = ap.home, ap.state
     here = ap.terrain_at(lat_e7 / 1e7, lon_e7 / 1e7)
     at_home = ap.terrain_at(home.lat_deg, home.lon_deg) if home is not None else None
@@ -400,20 +401,29 @@ def terrain_report(ap, lat_e7: int, lon_e7: int):
     if st is not None and here is not None and at_home is not None:
         spacing, height = int(ap.params["TERRAIN_SPACING"]), here
         current = st.altitude + at_home - here
-    loaded = ap.terrain.tiles_loaded if ap.terrain_enabled else 0
-    return mavlink.MAVLink_terrain_report_message(lat_e7, lon_e7, spacing, height, current, 0, min(loaded, 0xFFFF))
+    pending, loaded = 0, 0
+    if ap.terrain_enabled:
+        stats = getattr(ap.terrain, "statistics", None)
+        pending, loaded = stats() if stats is not None else (0, ap.terrain.tiles_loaded)
+    return mavlink.MAVLink_terrain_report_message(lat_e7, lon_e7, spacing, height, current,
+                                                  min(pending, 0xFFFF), min(loaded, 0xFFFF))
 
 
 @sender("TERRAIN_REPORT", located=True)
 def send_terrain_report(link):
     """MSG_TERRAIN (AP_Terrain::send_request): the report at the aircraft, unless TERRAIN_ENABLE
-    is 0 (without --terrain it says there is no data: spacing 0). The TERRAIN_REQUEST grid download
-    from a ground station is not done."""
+    is 0, and, with terrain asked of the ground stations, a TERRAIN_REQUEST for what is missing
+    around the aircraft (at most every 2 s on each link)."""
     ap = link.hub.ap
     if ap.params["TERRAIN_ENABLE"] != 1:
         return None
     lat, lon, _ = _position(ap)
-    return terrain_report(ap, int(round(lat * 1e7)), int(round(lon * 1e7)))
+    report = terrain_report(ap, int(round(lat * 1e7)), int(round(lon * 1e7)))
+    ask = getattr(ap.terrain, "request", None)
+    wanted = ask(link, ap.state_time or 0.0, lat, lon) if ask is not None else None
+    if wanted is None:
+        return report
+    return [report, mavlink.MAVLink_terrain_request_message(*wanted)]
 
 
 @sender("SIMSTATE", located=True)
