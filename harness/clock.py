@@ -7,7 +7,8 @@ less the member's lag. The lags stagger a paced fleet: member i (in the order th
 is granted each step i/N of STAGGER of a step after member 0, so the N simulators, and the N
 autopilots they wake, do not all want the processor at one instant of every period (ten pairs
 woken at once on two cores ran their last frames 5 ms late). No member is ever granted past the
-least request, so none is ever a step ahead of another.
+least request, so none is ever a step ahead of another; the last member has the rest of the
+step (a fifth, and its share) to ask for its next before the first's next grant is due.
 """
 from __future__ import annotations
 
@@ -20,7 +21,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from uavlink import clock as wire
 
 
-STAGGER = 0.5   # of a step: the spread of a paced fleet's grants within each step
+STAGGER = 0.8   # of a step: the spread of a paced fleet's grants within each step
 
 
 def grantable(requests: dict, members: int, speedup: float | None, wall_since_start_s: float | None,

@@ -118,7 +118,7 @@ def test_a_members_lag_holds_its_grant_behind_the_paced_time_but_never_past_the_
 
 def test_a_paced_fleet_is_granted_in_a_stagger_within_each_step():
     """Real time, two members stepping 20 ms: the second to have joined gets each step's grant
-    about STAGGER * 20 ms / 2 = 5 ms after the first (the median over ten steps), so the two
+    about STAGGER * 20 ms / 2 = 8 ms after the first (the median over ten steps), so the two
     simulators and their autopilots do not wake at one instant."""
     import select
     from harness.clock import STAGGER
