@@ -100,8 +100,7 @@ class GcsTerrain:
     def __init__(self, spacing_m: int = 100) -> None:
         self.spacing = int(spacing_m)
         self.blocks: list[Block] = []
-        self._asked: dict = {}        # link -> when it last sent a TERRAIN_REQUEST
-        self._clock = 0.0             # the time of the latest call that gave one (use order)
+        self._clock = 0.0             # the time of the latest request (the blocks' use order)
 
     def set_spacing(self, spacing_m: int) -> None:
         """TERRAIN_SPACING changed: blocks of another spacing are of no use (ArduPilot ignores them)."""
@@ -135,12 +134,13 @@ class GcsTerrain:
         east = (1.0 - info.frac_x) * float(h[x, y + 1]) + info.frac_x * float(h[x + 1, y + 1])
         return (1.0 - info.frac_y) * west + info.frac_y * east
 
-    def request(self, link, now_s: float, lat_deg: float, lon_deg: float) -> tuple[int, int, int, int] | None:
-        """The TERRAIN_REQUEST (corner lat, lon in 1e-7 deg, spacing, mask of missing pieces)
-        `link` sends now with the aircraft at (lat, lon), or None (all held, or asked < 2 s ago)."""
+    def request(self, now_s: float, lat_deg: float, lon_deg: float,
+                last_asked_s: float | None = None) -> tuple[int, int, int, int] | None:
+        """The TERRAIN_REQUEST (corner lat, lon in 1e-7 deg, spacing, mask of missing pieces) a
+        link sends now with the aircraft at (lat, lon), or None: all held, or that link (the
+        caller keeps when: AP_Terrain's last_request_time_ms per channel) asked < 2 s ago."""
         self._clock = max(self._clock, now_s)
-        last = self._asked.get(link)
-        if last is not None and now_s - last < REQUEST_INTERVAL_S:
+        if last_asked_s is not None and now_s - last_asked_s < REQUEST_INTERVAL_S:
             return None
         lat, lon = int(round(lat_deg * 1e7)), int(round(lon_deg * 1e7))
         here = grid_info(lat, lon, self.spacing).corner
@@ -153,7 +153,6 @@ class GcsTerrain:
         for corner in corners:
             b = self._block(corner, create=True)
             if b.pieces != ALL_PIECES:
-                self._asked[link] = now_s
                 return corner[0], corner[1], self.spacing, ALL_PIECES & ~b.pieces
         return None
 

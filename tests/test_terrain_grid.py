@@ -26,10 +26,10 @@ class Slope:
         return 100.0 + (lat - 23.15) * 1113.0 + (lon - 113.35) * 512.0
 
 
-def served(terrain: GcsTerrain, model, lat: float, lon: float, link="gcs", t0: float = 0.0) -> int:
+def served(terrain: GcsTerrain, model, lat: float, lon: float, t0: float = 0.0) -> int:
     """Answer the requests a link makes at (lat, lon), 2 s apart, until it asks for nothing."""
     for k in range(50):
-        r = terrain.request(link, t0 + 2.0 * k, lat, lon)
+        r = terrain.request(t0 + 2.0 * k, lat, lon, None if k == 0 else t0 + 2.0 * (k - 1))
         if r is None:
             return k
         for m in terrain_data(SimpleNamespace(lat=r[0], lon=r[1], grid_spacing=r[2], mask=r[3]), model):
@@ -78,23 +78,22 @@ def test_heights_arrive_from_the_ground_station_and_are_interpolated_within_a_me
     for _ in range(200):   # anywhere within 1 km
         la, lo = lat + rng.uniform(-0.009, 0.009), lon + rng.uniform(-0.009, 0.009)
         assert t.height_amsl(la, lo) == pytest.approx(Slope().height_amsl(la, lo), abs=1.0)
-    assert t.request("gcs", 1000.0, lat, lon) is None   # all held: nothing more to ask
+    assert t.request(1000.0, lat, lon) is None   # all held: nothing more to ask
 
 
-def test_a_link_asks_at_most_every_2_s_and_each_link_asks_for_itself():
+def test_a_link_asks_at_most_every_2_s():
     t = GcsTerrain(100)
     lat, lon = DEFAULT_HOME.lat_deg, DEFAULT_HOME.lon_deg
-    first = t.request("a", 10.0, lat, lon)
+    first = t.request(10.0, lat, lon)
     assert first is not None and first[2] == 100 and first[3] == ALL_PIECES
     assert first[:2] == grid_info(int(lat * 1e7), int(lon * 1e7), 100).corner   # the block under the aircraft first
-    assert t.request("a", 11.9, lat, lon) is None
-    assert t.request("b", 11.9, lat, lon) is not None
-    assert t.request("a", 12.0, lat, lon) is not None
+    assert t.request(11.9, lat, lon, last_asked_s=10.0) is None
+    assert t.request(12.0, lat, lon, last_asked_s=10.0) is not None
 
 
 def test_data_for_a_block_not_asked_for_another_spacing_or_a_bad_gridbit_is_ignored():
     t = GcsTerrain(100)
-    lat, lon, spacing, _ = t.request("a", 0.0, DEFAULT_HOME.lat_deg, DEFAULT_HOME.lon_deg)
+    lat, lon, spacing, _ = t.request(0.0, DEFAULT_HOME.lat_deg, DEFAULT_HOME.lon_deg)
     heights = [50] * 16
     assert not t.take(lat + 1, lon, spacing, 0, heights)
     assert not t.take(lat, lon, 30, 0, heights)
@@ -123,6 +122,9 @@ def test_the_terrain_report_counts_the_grids_and_the_link_asks_for_what_is_missi
     report, request = SENDERS["TERRAIN_REPORT"](session)
     assert report.spacing == 0 and report.pending > 0 and report.loaded == 0   # nothing yet: asked
     assert isinstance(request, mav.MAVLink_terrain_request_message) and request.mask == ALL_PIECES
+    assert not isinstance(SENDERS["TERRAIN_REPORT"](session), list)   # this link again within 2 s: no
+    other = GcsSession(session.hub, 0.0)   # another link asks for itself (the link keeps when)
+    assert isinstance(SENDERS["TERRAIN_REPORT"](other), list)
     served(ap.terrain, Slope(), DEFAULT_HOME.lat_deg, DEFAULT_HOME.lon_deg, t0=100.0)
     ls.run(2.1)
     got = SENDERS["TERRAIN_REPORT"](session)

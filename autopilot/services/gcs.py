@@ -194,6 +194,7 @@ class GcsSession:
         self.sent_current = hub.ap.mission_current
         self.sent_control = hub.ap.payload.mount.control  # the gimbal's primary control, as last told
         self.sent_mode = (hub.ap.armed, hub.ap.mode)  # as the last HEARTBEAT on this link said
+        self.terrain_asked: float | None = None  # when this link last sent a TERRAIN_REQUEST (AP_Terrain's per channel)
         self.bad_frames = 0  # frames that did not parse
         self.refused = 0  # frames refused by signing
         self.dropped: Counter[str] = Counter()  # decoded messages whose handling raised, by type

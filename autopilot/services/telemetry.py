@@ -420,9 +420,11 @@ def send_terrain_report(link):
     lat, lon, _ = _position(ap)
     report = terrain_report(ap, int(round(lat * 1e7)), int(round(lon * 1e7)))
     ask = getattr(ap.terrain, "request", None)
-    wanted = ask(link, ap.state_time or 0.0, lat, lon) if ask is not None else None
+    now = ap.state_time or 0.0
+    wanted = ask(now, lat, lon, link.terrain_asked) if ask is not None else None
     if wanted is None:
         return report
+    link.terrain_asked = now
     return [report, mavlink.MAVLink_terrain_request_message(*wanted)]
 
 
