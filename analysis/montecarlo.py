@@ -32,7 +32,7 @@ import numpy as np
 
 from autopilot.params import Params
 from sitl.airframe import Airframe, load_airframe
-from uavlink.sim_params import SIM_BY_NAME, sim_param_check
+from uavlink.sim_params import SIM_BY_NAME, sim_name, sim_param_check
 
 from . import mc_scenarios as S
 from .step_response import PAPER_TABLE
@@ -96,7 +96,6 @@ def sample(af: Airframe, seed: int, index: int, distribution: str = "normal",
 def sim_range(setting: str) -> tuple[str, float, float]:
     """`NAME=LO:HI` (or `NAME=VALUE`, SIM_ optional) as a campaign's SIM_ range, checked against
     the parameter's own (ValueError naming what is wrong)."""
-    from gcs_tools.fly import sim_name
     name, _, values = setting.partition("=")
     name = sim_name(name)
     p = SIM_BY_NAME.get(name)

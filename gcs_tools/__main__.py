@@ -603,7 +603,7 @@ def logs(args) -> int:
 
 def _settings(params: list[str], sims: list[str]) -> dict[str, float]:
     """--param NAME=VALUE and --sim NAME=VALUE (SIM_ optional) as the vehicle's parameters."""
-    from .fly import sim_name
+    from uavlink.sim_params import sim_name
     out = {}
     for option, settings in (("--param", params), ("--sim", sims)):
         for setting in settings:
@@ -653,17 +653,15 @@ def regress(args) -> int:
     if args.json:
         print(json.dumps(rows, indent=2))
     else:
-        worst = lambda vs, k: max((v[k] for v in vs if v[k] is not None), default=None)  # noqa: E731
         print(f"| mission | result | vehicles passed (of {args.count}) | completed | landed | worst xtrack RMS m | "
               "worst capture m | worst alt err RMS m | worst estimate err: pos m | sim s max | wall s |")
         print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
         for r in rows:
             vs, s = r["vehicles"], r["fleet"]
             ok = sum(not v.get("check_failures") and v["completed"] for v in vs)
-            pos = [v["estimation"].get("position_err_max_m") for v in vs]
             print(f"| {r['mission']} | {'pass' if r['passed'] else 'FAIL'} | {ok} | {s['completed']} | {s['landed']} | "
-                  f"{_f(worst(vs, 'xtrack_rms_m'))} | {_f(worst(vs, 'capture_worst_m'), 0)} | "
-                  f"{_f(worst(vs, 'alt_err_rms_m'))} | {_f(max((p for p in pos if p is not None), default=None))} | "
+                  f"{_f(s['xtrack_rms_m_worst'])} | {_f(s['capture_worst_m_worst'], 0)} | "
+                  f"{_f(s['alt_err_rms_m_worst'])} | {_f(s['position_err_max_m_worst'])} | "
                   f"{_f(s['sim_time_s_max'], 0)} | {_f(s['wall_time_s'])} |")
             for v in vs:
                 for failure in v.get("check_failures", []):

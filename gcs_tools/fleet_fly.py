@@ -131,7 +131,8 @@ def fly_fleet(assignments: list[Assignment], speedup: str = "max", progress=None
 def fleet_summary(assignments: list[Assignment], reports: list) -> dict:
     """The fleet's figures: how many completed, crashed, landed; the worst of each vehicle's."""
     def worst(key):
-        vals = [getattr(r, key) for r in reports if isinstance(getattr(r, key), float) and math.isfinite(getattr(r, key))]
+        figures = [r.estimation.get(key[11:]) if key.startswith("estimation.") else getattr(r, key) for r in reports]
+        vals = [v for v in figures if isinstance(v, float) and math.isfinite(v)]
         return max(vals) if vals else None
     return {
         "vehicles": len(reports),
@@ -140,6 +141,9 @@ def fleet_summary(assignments: list[Assignment], reports: list) -> dict:
         "landed": sum(r.landed for r in reports),
         "all_completed": all(r.completed for r in reports),
         "xtrack_rms_m_worst": worst("xtrack_rms_m"),
+        "capture_worst_m_worst": worst("capture_worst_m"),
+        "alt_err_rms_m_worst": worst("alt_err_rms_m"),
+        "position_err_max_m_worst": worst("estimation.position_err_max_m"),
         "sim_time_s_max": worst("sim_time_s"),
         "wall_time_s": worst("wall_time_s"),
         "sysids": [a.sysid for a in assignments],

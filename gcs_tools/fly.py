@@ -19,6 +19,7 @@ from autopilot import modes as M
 from autopilot.mission import NAV_COMMANDS
 from autopilot.navigator import SKIPPED_NAV
 from autopilot.vehicle import LANDED_TEXT, failsafe_kind
+from uavlink.sim_params import sim_name
 from uavmath.geodesy import Home, geodetic_to_ned
 
 from . import legs as legs_mod
@@ -507,12 +508,6 @@ def evaluate(report: Report, expect_doc: dict) -> list[Outcome]:
     return out
 
 
-def sim_name(name: str) -> str:
-    """A SIM_ parameter's name as [sim] and --sim take it: SIM_WIND_SPD or WIND_SPD."""
-    name = name.strip().upper()
-    return name if name.startswith("SIM_") else "SIM_" + name
-
-
 def vehicle_params(doc: dict) -> dict[str, float]:
     """What an expectations file sets on the vehicle before the flight: [params], then [sim] (the
     simulated world's SIM_ parameters, which the vehicle relays to its simulator)."""
@@ -527,13 +522,20 @@ def check(report: Report, expect_doc: dict) -> list[str]:
 CONDITION_KEYS = ("wind", "seed", "max_sim_s")
 
 
+def fly_expecting(mission: Path, doc: dict, speedup: str = "max", progress=None,
+                  extra_params: dict[str, float] | None = None) -> Report:
+    """Fly the mission under an expectations document's [conditions] and [params] (a fleet's
+    vehicle: gcs_tools.fleet_fly.expecting); `extra_params` go over the file's."""
+    cond = doc.get("conditions", {})
+    return fly(mission, speedup, wind=cond.get("wind"), seed=cond.get("seed"),
+               max_sim_s=cond.get("max_sim_s", 1800.0), progress=progress,
+               params={**vehicle_params(doc), **(extra_params or {})})
+
+
 def fly_with_expectations(mission: Path, expect: Path | None = None, speedup: str = "max", progress=None,
                           extra_params: dict[str, float] | None = None):
     doc = load_expectations(expect) if expect else {}
-    cond = doc.get("conditions", {})
-    report = fly(mission, speedup, wind=cond.get("wind"), seed=cond.get("seed"),
-                 max_sim_s=cond.get("max_sim_s", 1800.0), progress=progress,
-                 params={**vehicle_params(doc), **(extra_params or {})})
+    report = fly_expecting(mission, doc, speedup, progress, extra_params)
     return report, check(report, doc) if doc else []
 
 

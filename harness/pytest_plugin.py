@@ -75,12 +75,10 @@ class MissionFile(pytest.File):
         return self._flight
 
     def _fly(self) -> list[tuple]:
-        from gcs_tools.fly import evaluate, fly, vehicle_params
+        from gcs_tools.fly import evaluate, fly_expecting
         speedup, count = self.config.getoption("uav_speedup"), self.config.getoption("uav_count")
         if count == 1:
-            cond = self.doc.get("conditions", {})
-            reports = [(1, fly(self.path, speedup, wind=cond.get("wind"), seed=cond.get("seed"),
-                               max_sim_s=cond.get("max_sim_s", 1800.0), params=vehicle_params(self.doc)))]
+            reports = [(1, fly_expecting(self.path, self.doc, speedup))]
         else:
             from gcs_tools.fleet_fly import assign, expecting, fly_fleet
             assignments = [expecting(a, self.doc) for a in assign([self.path], count)]

@@ -65,6 +65,12 @@ SIM_PARAMS: tuple[SimParamDef, ...] = (
 SIM_BY_NAME = {p.name: p for p in SIM_PARAMS}
 
 
+def sim_name(name: str) -> str:
+    """A SIM_ parameter's name as an expectations file's [sim] and --sim take it: SIM_WIND_SPD or WIND_SPD."""
+    name = name.strip().upper()
+    return name if name.startswith("SIM_") else "SIM_" + name
+
+
 def sim_param_check(name: str, value: float) -> float | None:
     """The value as the simulator takes it, or None when it is not one (unknown name, out of range)."""
     p = SIM_BY_NAME.get(name)
