@@ -65,9 +65,10 @@ _SURFACE_FUNCTIONS = ", ".join(f"{n} {name}" for n, (name, _, _) in SERVO_FUNCTI
 
 
 # ARMING_CHECK's bits (AP_Arming.h, ArduPilot 4.5) that this vehicle's checks fall under; the
-# others (baro 2, compass 4, GPS 8, parameters 32, voltage 128, airspeed 512, logging 1024, safety
-# switch 2048, GPS config 4096, system 8192, mission 16384 ...) are accepted and skip nothing.
+# others (baro 2, compass 4, GPS 8, voltage 128, airspeed 512, logging 1024, safety switch 2048, GPS
+# config 4096, system 8192, mission 16384 ...) are accepted and skip nothing.
 ARMING_CHECK_ALL, ARMING_CHECK_INS, ARMING_CHECK_RC, ARMING_CHECK_BATTERY = 1, 1 << 4, 1 << 6, 1 << 8
+ARMING_CHECK_PARAMETERS = 1 << 5   # (AP_Arming::terrain_checks falls under it)
 
 
 # The tuned gains come from successive loop closure on the linear model (`uav-gcs tune`);

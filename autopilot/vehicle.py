@@ -26,12 +26,14 @@ from .control.mixer import output_layout
 from .control.stability import StabilityController
 from .fence import Fence, fence_message
 from .guidance.follower import PathFollower, cross_track_error
-from .mission import FENCE, MISSION, MissionItem, PlanStore
+from .mission import FENCE, MISSION, RALLY, MissionItem, PlanStore
 from .modes.base import Mode
 from .navigator import LandTask, MissionRunner, NavOutput, NavState, at_rest, on_ground
-from .params import ARMING_CHECK_ALL, ARMING_CHECK_BATTERY, ARMING_CHECK_INS, ARMING_CHECK_RC, Params
+from .params import (ARMING_CHECK_ALL, ARMING_CHECK_BATTERY, ARMING_CHECK_INS, ARMING_CHECK_PARAMETERS,
+                     ARMING_CHECK_RC, Params)
 from .payload import Payload
 from .rc_input import RcInput
+from . import terrain_prefetch
 
 # What the vehicle says when a failsafe acts, ArduPlane's words (AP_BattMonitor, Plane's events.cpp,
 # AC_Fence): tools that follow a flight from its STATUSTEXTs key on these.
@@ -112,6 +114,7 @@ class Autopilot:
         self.params = params or Params()
         self.plans = plans or PlanStore()
         self.terrain = terrain                    # the terrain data (uavmath.terrain); None: none
+        self.terrain_prefetch = terrain_prefetch.TerrainPrefetch()  # the mission's and rally points'
         self.home: Home | None = None
         self.mode = M.MANUAL
         self.armed = False
@@ -213,6 +216,11 @@ class Autopilot:
                 probs.append("Battery 1 unhealthy")
             elif self.battery.voltage < p["BATT_ARM_VOLT"]:
                 probs.append("Battery 1 below minimum arming voltage")
+        if enabled(ARMING_CHECK_PARAMETERS) and terrain_prefetch.needs_terrain(self.plans.get(MISSION)):
+            if p["TERRAIN_ENABLE"] != 1:   # AP_Arming::terrain_checks
+                probs.append(terrain_prefetch.DISABLED)
+            elif self.terrain is not None and not self.terrain_ready():
+                probs.append(terrain_prefetch.WAITING)
         if (why := self.flight_mode.arming_problem(self)) is not None:
             probs.append(why)  # (ArduPlane's mode checks have no bit: always made)
         return probs
@@ -378,6 +386,7 @@ class Autopilot:
         if t >= self._nav_due or self._nav is None:
             self._nav_due = t + NAV_PERIOD_S - 1e-9  # (a float sum of 0.02 s steps lands a hair short)
             self._failsafes(t)
+            self._fetch_terrain()
             out = self.flight_mode.navigate(self, st)
             self._nav = (out, self._guide(st, out))
         out, guidance = self._nav
@@ -409,6 +418,27 @@ class Autopilot:
             return self.terrain.height_amsl(lat_deg, lon_deg)
         except TerrainError:
             return None
+
+    def _pending_terrain(self) -> int:
+        stats = getattr(self.terrain, "statistics", None)   # (tiles on disk: nothing is ever pending)
+        return stats()[0] if stats is not None else 0
+
+    def _fetch_terrain(self) -> None:
+        """AP_Terrain::update's look-ahead over the mission and the rally points (10 Hz there)."""
+        if self.terrain_enabled and self.home is not None:
+            spacing = self.params["TERRAIN_SPACING"]
+            key = (self.plans.version(MISSION), self.plans.version(RALLY), spacing)
+            self.terrain_prefetch.update(key, self.plans.get(MISSION), self.plans.get(RALLY), spacing,
+                                         self.terrain_at, self._pending_terrain())
+
+    def terrain_ready(self) -> bool:
+        """AP_Terrain::pre_arm_checks: nothing pending, the terrain here and at home known, the
+        mission's and the rally points' looked up."""
+        if self.home is None or self.state is None or self._pending_terrain():
+            return False
+        lat, lon, _ = ned_to_geodetic(self.home, *self.state.pos)
+        return (self.terrain_prefetch.done and self.terrain_at(lat, lon) is not None
+                and self.terrain_at(self.home.lat_deg, self.home.lon_deg) is not None)
 
     def _replan(self) -> None:
         """What is flown changed (mode, task, mission item, home): navigate at the next step."""

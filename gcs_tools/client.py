@@ -58,6 +58,7 @@ class Client:
         self._hb_next = 0.0
         self.statustexts: list[str] = []
         self.camera_feedback: list = []  # every CAMERA_FEEDBACK received (a shot each)
+        self.terrain = None  # a terrain model (uavmath.terrain) to answer TERRAIN_REQUEST from; None: not answered
         self.sysid = sysid  # None until the first autopilot's heartbeat names it
         self.heartbeat()
         connect_timeout = timeout if connect_timeout is None else connect_timeout
@@ -81,6 +82,21 @@ class Client:
         if msg is None:
             raise ClientError(f"no position from the vehicle within {timeout:.0f} s (is the simulator running?)")
         return msg
+
+    def wait_ready_to_arm(self, timeout: float = 120.0) -> bool:
+        """Wait until SYS_STATUS says the prearm checks pass (what QGroundControl shows as "Ready
+        To Fly", and ArduPilot's autotest waits for: wait_ready_to_arm), asking for it each second
+        (a link may have turned its stream off). False if they never do within `timeout` s."""
+        bit = mavlink.MAV_SYS_STATUS_PREARM_CHECK
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            self.m.mav.command_long_send(*self.target, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
+                                         mavlink.MAVLINK_MSG_ID_SYS_STATUS, 0, 0, 0, 0, 0, 0)
+            s = self.wait("SYS_STATUS", 1.0)
+            if s is not None and (not s.onboard_control_sensors_enabled & bit
+                                  or s.onboard_control_sensors_health & bit):
+                return True
+        return False
 
     def heartbeat(self) -> None:
         self.m.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE)
@@ -114,6 +130,10 @@ class Client:
             self.camera_feedback.append(msg)
         elif kind == "HEARTBEAT" and msg.get_srcComponent() == mavlink.MAV_COMP_ID_AUTOPILOT1:
             self.last_heartbeat = msg
+        elif kind == "TERRAIN_REQUEST" and self.terrain is not None:  # as MAVProxy's terrain module
+            from .terrain_server import terrain_data
+            for data in terrain_data(msg, self.terrain):
+                self.m.mav.send(data)
 
     def latest(self, kind: str, timeout: float = 5.0):
         """The newest message of a type: drain what is queued, else wait for the next one."""

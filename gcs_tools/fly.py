@@ -26,7 +26,7 @@ from . import legs as legs_mod
 from . import missionfile
 from .client import Client, ClientError
 from harness.takeoff_first import TAKEOFF_LIMIT_S, TAKEOFF_SHORT_M, needs_takeoff_first, takeoff_note
-from harness.stack import Stack, free_port
+from harness.stack import Stack, free_port, terrain_args
 
 NAV = NAV_COMMANDS
 # The NAV items a report counts as waypoints: those the vehicle flies (ArduPlane skips VTOL
@@ -161,6 +161,8 @@ def fly(path: str | Path, speedup: str = "max", wind=None, seed: int | None = No
     try:
         # Generous waits: a stack just started on a loaded machine takes seconds to import and bind.
         c = Client(connect, signing_key=signing_key, connect_timeout=60.0, sysid=sysid)
+        if stack is not None:   # the ground station answers terrain requests from the simulator's world
+            c.terrain = world_terrain(home, sim_args)
         c.wait_ready(60.0)
         for name, value in (params or {}).items():
             try:
@@ -184,6 +186,8 @@ def fly(path: str | Path, speedup: str = "max", wind=None, seed: int | None = No
         # hundreds of times faster than at 1x, and these would be most of them.
         for name in UNREAD_STREAMS:
             c.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, getattr(mavlink, f"MAVLINK_MSG_ID_{name}"), -1)
+        if not c.last_heartbeat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
+            c.wait_ready_to_arm(120.0)   # (e.g. terrain data still arriving; if never, the arm says why)
         if needs_takeoff_first(plan.mission):
             _take_off_first(c, report, progress)
         if c.set_mode(M.AUTO) != mavlink.MAV_RESULT_ACCEPTED:
@@ -199,6 +203,14 @@ def fly(path: str | Path, speedup: str = "max", wind=None, seed: int | None = No
             stack.stop()
             tmp.cleanup()
     return report
+
+
+def world_terrain(home: Home, sim_args: list[str]):
+    """The terrain the started simulator flies over: its --terrain tiles, else level ground at
+    home's altitude (what `fly`, as ground station, answers TERRAIN_REQUEST from)."""
+    from uavmath.terrain import Flat, SrtmTerrain
+    given = terrain_args(sim_args)
+    return SrtmTerrain(given[1]) if given else Flat(home.alt_m)
 
 
 def _take_off_first(c: Client, report: Report, progress) -> None:

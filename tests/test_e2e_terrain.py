@@ -3,7 +3,10 @@ ground station for the grids around it (TERRAIN_REQUEST), a ground station answe
 tiles as MAVProxy's terrain module does (gcs_tools/terrain_server.py), and TERRAIN_REPORT and
 TERRAIN_CHECK then give the tiles' heights, as ArduPlane's do."""
 import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from autopilot import modes as M
+from autopilot.mission import MissionItem
 from gcs_tools.client import Client
 from gcs_tools.terrain_server import terrain_data
 from harness.stack import udp_and_tcp
@@ -57,6 +60,45 @@ def test_an_autopilot_without_tiles_asks_the_ground_station_and_reports_its_heig
         # (bilinear between points 100 m apart, over a hill of 250 m sigma: up to 3 m under its top)
         assert top.terrain_height == pytest.approx(tiles.height_amsl(lat, lon), abs=3.0)
         assert top.terrain_height > DEFAULT_HOME.alt_m + 0.8 * HILL_HEIGHT_M
+        c.close()
+    finally:
+        st.stop()
+
+
+def terrain_mission():
+    """Takeoff, then a waypoint 3 km north (a block away) at 80 m above the terrain."""
+    h = DEFAULT_HOME
+    lat, lon, _ = ned_to_geodetic(h, 3000.0, 0.0, 0.0)
+    return [MissionItem(0, mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL, lat_deg=h.lat_deg,
+                        lon_deg=h.lon_deg, alt_m=h.alt_m),
+            MissionItem(1, mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, alt_m=40.0),
+            MissionItem(2, mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT,
+                        lat_deg=lat, lon_deg=lon, alt_m=80.0)]
+
+
+def test_a_terrain_mission_arms_only_once_the_ground_station_has_sent_its_terrain(tmp_path, tiles):
+    """AP_Arming::terrain_checks: a mission with items above the terrain needs the terrain under
+    the aircraft, at home and around its waypoints: until a ground station has sent them the
+    arm is refused, "Arm: waiting for terrain data", and SYS_STATUS says not ready (QGroundControl's
+    "Not Ready"); once one answers (as MAVProxy's terrain module), the vehicle is ready and arms,
+    and the waypoint's terrain, 3 km away, is already known (fetched ahead of the flight)."""
+    st, _, tcp = udp_and_tcp("max", str(tmp_path))
+    try:
+        c = Client(f"tcp:127.0.0.1:{tcp}", connect_timeout=60)
+        c.wait_ready(60)
+        assert c.upload(terrain_mission()) == mavlink.MAV_MISSION_ACCEPTED
+        assert c.set_mode(M.AUTO) == mavlink.MAV_RESULT_ACCEPTED
+        assert not c.wait_ready_to_arm(3.0)                  # nobody answers: never ready
+        assert c.arm() != mavlink.MAV_RESULT_ACCEPTED
+        assert "Arm: waiting for terrain data" in c.statustexts
+        c.terrain = tiles                                     # now the ground station answers
+        assert c.wait_ready_to_arm(WAIT_S)
+        lat, lon, _ = ned_to_geodetic(DEFAULT_HOME, 3000.0, 0.0, 0.0)
+        c.m.mav.terrain_check_send(int(lat * 1e7), int(lon * 1e7))
+        far = c.wait("TERRAIN_REPORT", WAIT_S, cond=lambda r: abs(r.lat - int(lat * 1e7)) < 2)
+        assert far is not None and far.spacing == 100        # known before anything flew there
+        assert far.terrain_height == pytest.approx(tiles.height_amsl(lat, lon), abs=3.0)
+        assert c.arm() == mavlink.MAV_RESULT_ACCEPTED
         c.close()
     finally:
         st.stop()

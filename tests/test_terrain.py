@@ -255,3 +255,39 @@ def test_terrain_check_is_answered_with_the_report_for_that_place(hill_terrain):
     assert r.terrain_height == pytest.approx(hill_terrain.height_amsl(lat, lon), abs=1e-3)
     at_home = hill_terrain.height_amsl(HOME.lat_deg, HOME.lon_deg)
     assert r.current_height == pytest.approx(60.0 - (r.terrain_height - at_home), abs=1e-3)
+
+
+def terrain_frame_plan():
+    items = list(mission(HOME, (C.MAV_CMD_NAV_TAKEOFF, 0, 0, 40.0), (C.MAV_CMD_NAV_WAYPOINT, 600.0, 0.0, 50.0)))
+    items[2] = dataclasses.replace(items[2], frame=C.MAV_FRAME_GLOBAL_TERRAIN_ALT)
+    return tuple(items)
+
+
+def test_a_terrain_mission_will_not_arm_with_terrain_disabled_or_before_its_terrain_is_known(hill_terrain):
+    """AP_Arming::terrain_checks, under ARMING_CHECK's parameters bit: TERRAIN_ENABLE 0 refuses,
+    "terrain disabled"; with tiles, the look-ahead over the mission's waypoints (five points
+    each: 10 grid spacings out at 45, 135, 225, 315 degrees, then the waypoint) must be done
+    first, and a waypoint off the tiles keeps it "waiting for terrain data"."""
+    from autopilot.mission import MISSION
+    from autopilot.terrain_prefetch import mission_points
+    ap = located_ap(hill_terrain, 0.0, 0.0)
+    assert not ap.plans.replace(MISSION, terrain_frame_plan())
+    assert "waiting for terrain data" in ap.arming_problems()    # not looked ahead yet
+    ap._fetch_terrain()
+    assert not any("terrain" in p for p in ap.arming_problems())
+    ap.params.set("TERRAIN_ENABLE", 0)
+    assert "terrain disabled" in ap.arming_problems()
+    ap.params.set("ARMING_CHECK", 1 << 4)                      # INS only: the terrain check is not made
+    assert not any("terrain" in p for p in ap.arming_problems())
+    ap.params.set("ARMING_CHECK", 1)
+    ap.params.set("TERRAIN_ENABLE", 1)
+    wp = ap.plans.get(MISSION)[2]
+    pts = mission_points(ap.plans.get(MISSION), 100.0)
+    assert len(pts) == 5 and pts[-1] == (wp.lat_deg, wp.lon_deg)
+    first = geodetic_to_ned(HOME, *pts[0], 0.0)                 # 1 km out at 45 degrees from the waypoint
+    there = geodetic_to_ned(HOME, wp.lat_deg, wp.lon_deg, 0.0)
+    assert (first[0] - there[0], first[1] - there[1]) == pytest.approx((707.1, 707.1), abs=5.0)  # (flat earth)
+    far = dataclasses.replace(wp, lat_deg=wp.lat_deg + 3.0)      # no tile there
+    assert not ap.plans.replace(MISSION, ap.plans.get(MISSION)[:2] + (far,))
+    ap._fetch_terrain()
+    assert "waiting for terrain data" in ap.arming_problems()
