@@ -835,8 +835,34 @@ class MissionRunner:
         n, e, d = st.pos
         out = self.task.update(st._replace(pos=(n, e, d + self._rise_here)))
         return dataclasses.replace(
-            out, altitude=None if out.altitude is None else out.altitude + self._rise_here,
+            out, altitude=None if out.altitude is None else out.altitude + self._rise_here + self._lookahead(st, out),
             target=None if out.target is None else self._from_terrain(out.target))
+
+    def _lookahead(self, st: NavState, out: NavOutput) -> float:
+        """Plane::lookahead_adjustment with AP_Terrain::lookahead: how much higher to fly now to
+        clear the terrain rising ahead, toward the target and at most TERRAIN_LOOKAHD, climbing at
+        half TECS_CLMB_MAX over the ground; none while loitering or descending to the target by
+        more than that (m, 0..1000)."""
+        if out.target is None or out.altitude is None or isinstance(out.path, Orbit):
+            return 0.0
+        n, e, _ = st.pos
+        dn, de = out.target[0] - n, out.target[1] - e
+        distance = min(math.hypot(dn, de), self.params["TERRAIN_LOOKAHD"])
+        speed = math.hypot(st.vel[0], st.vel[1])
+        spacing = self.params["TERRAIN_SPACING"]
+        base = self._rise(n, e)
+        if distance <= 0.0 or speed < 1.0 or base is None:
+            return 0.0
+        ratio = 0.5 * self.params["TECS_CLMB_MAX"] / speed
+        un, ue = dn / math.hypot(dn, de), de / math.hypot(dn, de)
+        rise, k = 0.0, 1
+        while (k - 1) * spacing < distance:     # (AP_Terrain: steps of the grid spacing)
+            r = self._rise(n + un * k * spacing, e + ue * k * spacing)
+            if r is not None:
+                rise = max(rise, r - base - ratio * k * spacing)
+            k += 1
+        rise += min(0.0, -out.target[2] - out.altitude)   # heading down to the target: less to climb
+        return max(0.0, min(1000.0, rise))
 
     def _walk_to_nav(self, st: NavState, ev: MissionEvents) -> None:
         """From the current item: start DO items and take jumps up to the next NAV item, and start

@@ -151,6 +151,7 @@ TABLE: tuple[ParamDef, ...] = (
     _p("BATT_ARM_VOLT", 15.2, 0, 60, "V", "Arming refused below this battery voltage"),
     # terrain (AP_Terrain's): the data is the --terrain directory's SRTM tiles
     _p("TERRAIN_ENABLE", 1, 0, 1, "", "Terrain data: 0 unused (terrain-frame items flown above home, no TERRAIN_REPORT or TERRAIN_REQUEST), 1 used: --terrain's tiles, else asked of the ground stations", INT8),
+    _p("TERRAIN_LOOKAHD", 2000, 0, 10000, "m", "Terrain lookahead: how far ahead (never past the next waypoint) terrain following looks for rising ground to climb for early, at half TECS_CLMB_MAX (ArduPlane's)", INT16),
     _p("TERRAIN_SPACING", 100, 1, 32767, "m", "Terrain grid spacing: asked of the ground stations (TERRAIN_REQUEST) and reported in TERRAIN_REPORT (ArduPilot's default)", INT16),
     _p("FENCE_ENABLE", 1, 0, 1, "", "Geofence: 0 off, 1 on when a fence is stored", INT8),
     _p("FENCE_ACTION", 1, 0, 2, "", "Fence breach action: 0 report only, 1 RTL, 2 land", INT8),

@@ -9,6 +9,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.navigator import NavState
+from autopilot.params import Params
 from autopilot.services.gcs import GcsSession, VehicleHub
 from autopilot.vehicle import TERRAIN_TEXT, Autopilot
 from harness.inprocess import fly, simulator
@@ -291,3 +292,35 @@ def test_a_terrain_mission_will_not_arm_with_terrain_disabled_or_before_its_terr
     assert not ap.plans.replace(MISSION, ap.plans.get(MISSION)[:2] + (far,))
     ap._fetch_terrain()
     assert "waiting for terrain data" in ap.arming_problems()
+
+
+def ridge(n: int = SRTM3) -> np.ndarray:
+    """N23E113: level at home's altitude, then a 100 m rise over 200 m from 700 m north of home
+    (a slope of 1 in 2, steeper than this aircraft climbs at its cruise speed), level on top."""
+    i = np.mgrid[0:n, 0:n][0]
+    lat = 24.0 - i / (n - 1)
+    top_lat, _, _ = ned_to_geodetic(HOME, 900.0, 0.0, 0.0)
+    dn = (lat - top_lat) * 110_770.0
+    return np.round(HOME.alt_m + 100.0 * np.clip((dn + 200.0) / 200.0, 0.0, 1.0)).astype(np.int16)
+
+
+@pytest.mark.parametrize("lookahead", [0, 2000])
+def test_terrain_lookahead_climbs_early_for_a_ridge_too_steep_to_follow(tmp_path, lookahead):
+    """Plane::lookahead_adjustment: 40 m above the terrain toward a ridge that rises 100 m in
+    200 m. Looking ahead (TERRAIN_LOOKAHD, ArduPlane's 2000 m) the aircraft climbs early, at half
+    TECS_CLMB_MAX, and clears the ridge by more than 30 m; tracking only the terrain under it
+    (TERRAIN_LOOKAHD 0) it cannot climb as fast as the ground rises and flies into the slope."""
+    write_tile(tmp_path, "N23E113.hgt", ridge())
+    t = SrtmTerrain(tmp_path)
+    items = list(mission(HOME, TAKEOFF, (C.MAV_CMD_NAV_WAYPOINT, 400.0, 0, 40.0),
+                         (C.MAV_CMD_NAV_WAYPOINT, 1600.0, 0, 40.0)))
+    for k in (2, 3):
+        items[k] = dataclasses.replace(items[k], frame=C.MAV_FRAME_GLOBAL_TERRAIN_ALT)
+    p = Params()
+    p.set("TERRAIN_LOOKAHD", lookahead)
+    f = fly(tuple(items), params=p, seed=1, max_s=300, terrain=t, stop_when=lambda ls: 3 in ls.ap.reached)
+    if lookahead:
+        assert not f.sim.crashed and 3 in f.ap.reached
+        assert min(clearances(f, t, lambda s: s.current == 3)) > 30.0
+    else:
+        assert f.sim.crashed and 3 not in f.ap.reached
