@@ -37,8 +37,9 @@ def main(argv: list[str] | None = None) -> int:
                          "as ArduPilot SITL's logs/)")
     ap.add_argument("--terrain", metavar="DIR",
                     help="SRTM .hgt tiles (S36E149.hgt, SRTM1 or SRTM3) for the terrain frame and TERRAIN_REPORT; "
-                         "without it the terrain is asked of the ground stations (TERRAIN_REQUEST, as ArduPilot), "
-                         "and until it arrives terrain-frame items are flown above home")
+                         "without it the terrain is asked of the ground stations (TERRAIN_REQUEST, as ArduPilot) and "
+                         "kept in STATE_DIR/terrain (ArduPilot's .DAT files); until it arrives terrain-frame items "
+                         "are flown above home and a mission with them does not arm")
     ap.add_argument("--sysid", type=int, metavar="N",
                     help="set SYSID_THISMAV to N (1-255) in STATE_DIR's parameters before starting, as "
                          "ArduPilot SITL's --sysid (uav-gcs up --count gives each vehicle its own)")
@@ -60,13 +61,15 @@ def main(argv: list[str] | None = None) -> int:
         if args.sysid is not None and not 1 <= args.sysid <= 255:
             raise ValueError(f"--sysid {args.sysid}: a MAVLink system id is 1-255")
         from uavmath.terrain import SrtmTerrain
+        from .terrain_disk import TerrainStore
         from .terrain_grid import GcsTerrain
-        # Without tiles of its own, what the ground stations send (TERRAIN_REQUEST), as ArduPilot.
-        terrain = SrtmTerrain(args.terrain) if args.terrain else GcsTerrain()
+        state = Path(args.state_dir)
+        # Without tiles of its own, what the ground stations send (TERRAIN_REQUEST), kept in
+        # STATE_DIR/terrain as ArduPilot SITL keeps it in terrain/.
+        terrain = SrtmTerrain(args.terrain) if args.terrain else GcsTerrain(store=TerrainStore(state / "terrain"))
     except ValueError as e:
         print(f"uav-autopilot: error: {e}", file=sys.stderr)
         return 2
-    state = Path(args.state_dir)
     state.mkdir(parents=True, exist_ok=True)
     params = Path(args.params) if args.params else state / "params.parm"
     plans = Path(args.plans) if args.plans else state / "plans.json"

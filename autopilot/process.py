@@ -321,6 +321,9 @@ class AutopilotProcess:
             ep.close()
         if self.flight_log is not None:
             self.flight_log.close()  # stopped while armed: the log as far as it went
+        flush = getattr(self.ap.terrain, "flush", None)
+        if flush is not None:
+            flush(most=len(self.ap.terrain.blocks))   # terrain not yet on disk: kept for the next run
         self._save_signing()
 
     def _watchdogs(self, now: float) -> None:

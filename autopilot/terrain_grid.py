@@ -13,8 +13,8 @@ up; heights are int16 metres, bilinear between points; a height is known only wh
 points around it have arrived. Positions use ArduPilot's own flat-earth arithmetic on 1e-7
 degree integers (Location's offset and get_distance_NE), so the corners asked for are the ones
 ArduPilot would ask for, and a ground station that answers ArduPilot answers this.
-*Differs*: nothing is kept on disk (ArduPilot's terrain/ directory on its SD card): a restarted
-autopilot asks again.
+Blocks are kept on disk as ArduPilot keeps them (terrain_disk.py: its terrain/ directory of .DAT
+files), so a restarted autopilot asks only for what it has never been sent.
 """
 from __future__ import annotations
 
@@ -63,17 +63,20 @@ class GridInfo:
     idx_y: int
     frac_x: float
     frac_y: float
+    degrees: tuple[int, int] = (0, 0)    # the whole degrees the lattice starts from (lat, lon)
+    grid_idx: tuple[int, int] = (0, 0)   # the block's place on that lattice (north, east)
 
 
 def grid_info(lat_e7: int, lon_e7: int, spacing_m: int) -> GridInfo:
     # blocks start on whole degrees, rounded down (AP_Terrain: "(lat<0 ? lat-9999999 : lat) / 1e7")
-    ref = (lat_e7 // 10_000_000 * 10_000_000, lon_e7 // 10_000_000 * 10_000_000)
+    degrees = (lat_e7 // 10_000_000, lon_e7 // 10_000_000)
+    ref = (degrees[0] * 10_000_000, degrees[1] * 10_000_000)
     north, east = distance_ne(*ref, lat_e7, lon_e7)
     ix, iy = int(north / spacing_m), int(east / spacing_m)
     gx, gy = ix // STEP_X, iy // STEP_Y
     corner = offset(*ref, gx * STEP_X * float(spacing_m), gy * STEP_Y * float(spacing_m))
     return GridInfo(corner, ix % STEP_X, iy % STEP_Y, (north - ix * spacing_m) / spacing_m,
-                    (east - iy * spacing_m) / spacing_m)
+                    (east - iy * spacing_m) / spacing_m, degrees, (gx, gy))
 
 
 def piece_bit(x: int, y: int) -> int:
@@ -88,6 +91,9 @@ class Block:
     heights: np.ndarray = field(default_factory=lambda: np.zeros((SIZE_X, SIZE_Y), dtype=np.int16))
     pieces: int = 0            # bitmap of the pieces arrived
     used: float = 0.0          # when last looked up (least recently used is given up)
+    degrees: tuple[int, int] = (0, 0)    # (GridInfo's: where the block is kept on disk)
+    grid_idx: tuple[int, int] = (0, 0)
+    dirty: bool = False        # pieces arrived that the disk does not have yet
 
     def has(self, x: int, y: int) -> bool:
         return bool(self.pieces >> piece_bit(x, y) & 1)
@@ -97,35 +103,58 @@ class GcsTerrain:
     """The terrain model (uavmath.terrain's interface: height_amsl, tiles_loaded, describe) of
     what the ground stations sent, and what to ask them for."""
 
-    def __init__(self, spacing_m: int = 100) -> None:
+    def __init__(self, spacing_m: int = 100, store=None) -> None:
+        """`store` (terrain_disk.TerrainStore): where blocks are kept between runs; None: nowhere."""
         self.spacing = int(spacing_m)
         self.blocks: list[Block] = []
+        self.store = store
         self._clock = 0.0             # the time of the latest request (the blocks' use order)
 
     def set_spacing(self, spacing_m: int) -> None:
         """TERRAIN_SPACING changed: blocks of another spacing are of no use (ArduPilot ignores them)."""
         if int(spacing_m) != self.spacing:
+            for b in self.blocks:
+                self._save(b)
             self.spacing = int(spacing_m)
             self.blocks = [b for b in self.blocks if b.spacing == self.spacing]
 
-    def _block(self, corner: tuple[int, int], create: bool) -> Block | None:
+    def _block(self, corner: tuple[int, int], info: GridInfo | None = None) -> Block | None:
+        """The block held with this corner; with `info` (the place's), made when not held: read
+        from the store if it has it, else empty (the least recently used given up for it)."""
         for b in self.blocks:
             if b.corner == corner and b.spacing == self.spacing:
                 b.used = self._clock
                 return b
-        if not create:
+        if info is None:
             return None
         if len(self.blocks) >= BLOCKS_HELD:
-            self.blocks.remove(min(self.blocks, key=lambda b: b.used))
-        b = Block(corner, self.spacing, used=self._clock)
+            old = min(self.blocks, key=lambda b: b.used)
+            self._save(old)
+            self.blocks.remove(old)
+        b = Block(corner, self.spacing, used=self._clock, degrees=info.degrees, grid_idx=info.grid_idx)
+        if self.store is not None:
+            kept = self.store.read(b)
+            if kept is not None:
+                b.pieces, b.heights = kept
         self.blocks.append(b)
         return b
+
+    def _save(self, b: Block) -> None:
+        if b.dirty and self.store is not None:
+            self.store.write(b)
+        b.dirty = False
+
+    def flush(self, most: int = 1) -> None:
+        """Write up to `most` blocks with new pieces to the store (AP_Terrain writes one at a time,
+        from its IO thread, as they change)."""
+        for b in [b for b in self.blocks if b.dirty][:most]:
+            self._save(b)
 
     def height_amsl(self, lat_deg: float, lon_deg: float) -> float:
         """The height (m AMSL) at a point, bilinear in its block; TerrainError where not all
         four points around it have arrived."""
         info = grid_info(int(round(lat_deg * 1e7)), int(round(lon_deg * 1e7)), self.spacing)
-        b = self._block(info.corner, create=True)   # (a lookup makes the block wanted, as find_grid_cache)
+        b = self._block(info.corner, info)   # (a lookup makes the block wanted, as find_grid_cache)
         x, y = info.idx_x, info.idx_y
         if not (b.has(x, y) and b.has(x, y + 1) and b.has(x + 1, y) and b.has(x + 1, y + 1)):
             raise TerrainError(f"no terrain data yet at {lat_deg:.6f},{lon_deg:.6f} (asked of the ground station)")
@@ -143,16 +172,15 @@ class GcsTerrain:
         if last_asked_s is not None and now_s - last_asked_s < REQUEST_INTERVAL_S:
             return None
         lat, lon = int(round(lat_deg * 1e7)), int(round(lon_deg * 1e7))
-        here = grid_info(lat, lon, self.spacing).corner
-        corners = [here]
+        places = [grid_info(lat, lon, self.spacing)]
         for dx in (-1, 0, 1):
             for dy in (-1, 0, 1):
                 n, e = dx * SIZE_X * NEIGHBOUR_REACH * self.spacing, dy * SIZE_Y * NEIGHBOUR_REACH * self.spacing
-                corners.append(grid_info(*offset(lat, lon, n, e), self.spacing).corner)
-        corners += [b.corner for b in self.blocks if b.spacing == self.spacing]
-        for corner in corners:
-            b = self._block(corner, create=True)
-            if b.pieces != ALL_PIECES:
+                places.append(grid_info(*offset(lat, lon, n, e), self.spacing))
+        wanted = [(p.corner, p) for p in places] + [(b.corner, None) for b in self.blocks if b.spacing == self.spacing]
+        for corner, info in wanted:
+            b = self._block(corner, info)
+            if b is not None and b.pieces != ALL_PIECES:
                 return corner[0], corner[1], self.spacing, ALL_PIECES & ~b.pieces
         return None
 
@@ -161,12 +189,13 @@ class GcsTerrain:
         handle_terrain_data) for a block not held, another spacing, or a gridbit beyond 55."""
         if spacing != self.spacing or not 0 <= gridbit < PIECES_X * PIECES_Y:
             return False
-        b = self._block((lat_e7, lon_e7), create=False)
+        b = self._block((lat_e7, lon_e7))
         if b is None:
             return False
         x0, y0 = (gridbit // PIECES_Y) * PIECE, (gridbit % PIECES_Y) * PIECE
         b.heights[x0:x0 + PIECE, y0:y0 + PIECE] = np.asarray(data, dtype=np.int16).reshape(PIECE, PIECE)
         b.pieces |= 1 << gridbit
+        b.dirty = True
         return True
 
     def statistics(self) -> tuple[int, int]:

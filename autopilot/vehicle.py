@@ -430,6 +430,9 @@ class Autopilot:
             key = (self.plans.version(MISSION), self.plans.version(RALLY), spacing)
             self.terrain_prefetch.update(key, self.plans.get(MISSION), self.plans.get(RALLY), spacing,
                                          self.terrain_at, self._pending_terrain())
+            flush = getattr(self.terrain, "flush", None)   # (AP_Terrain::schedule_disk_io)
+            if flush is not None:
+                flush()
 
     def terrain_ready(self) -> bool:
         """AP_Terrain::pre_arm_checks: nothing pending, the terrain here and at home known, the

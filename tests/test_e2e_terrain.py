@@ -102,3 +102,38 @@ def test_a_terrain_mission_arms_only_once_the_ground_station_has_sent_its_terrai
         c.close()
     finally:
         st.stop()
+
+
+def test_a_restarted_autopilot_flies_on_the_terrain_it_kept_without_asking_again(tmp_path, tiles):
+    """As ArduPilot keeps what it is sent in terrain/ (on a board, the SD card's APM/TERRAIN): the
+    second run of the same state directory has the grids at once, from STATE_DIR/terrain's .DAT
+    files, with no ground station answering."""
+    st, _, tcp = udp_and_tcp("max", str(tmp_path))
+    try:
+        c = Client(f"tcp:127.0.0.1:{tcp}", connect_timeout=60)
+        c.terrain = tiles
+        c.wait_ready(60)
+        done = lambda r: r.spacing == 100 and r.pending == 0   # noqa: E731
+        assert c.wait("TERRAIN_REPORT", WAIT_S, cond=done) is not None      # the block under it ...
+        t0 = c.wait("ATTITUDE", WAIT_S).time_boot_ms                         # ... and, asked for 2 s apart,
+        assert c.wait("ATTITUDE", WAIT_S, cond=lambda m: m.time_boot_ms > t0 + 6000) is not None
+        first = c.wait("TERRAIN_REPORT", WAIT_S, cond=done)                   # the blocks around it
+        assert first is not None and first.loaded > 56
+        c.close()
+    finally:
+        st.stop()                   # (what is not on disk yet is written as the autopilot stops)
+    assert list(tmp_path.rglob("terrain/N23E113.DAT"))
+    st, _, tcp = udp_and_tcp("max", str(tmp_path))
+    try:
+        c = Client(f"tcp:127.0.0.1:{tcp}", connect_timeout=60)   # (answers nothing)
+        c.wait_ready(60)
+        # Nobody answers, so what it holds can only have come from the disk. (It may want a block
+        # more than the first run did: the blocks around are taken 0.7 of a block away from a
+        # position that wanders by centimetres at rest, and this home is near such an edge.)
+        report = c.wait("TERRAIN_REPORT", WAIT_S, cond=lambda r: r.spacing == 100 and r.loaded >= first.loaded)
+        assert report is not None
+        here = tiles.height_amsl(report.lat / 1e7, report.lon / 1e7)
+        assert report.terrain_height == pytest.approx(here, abs=1.0)
+        c.close()
+    finally:
+        st.stop()
