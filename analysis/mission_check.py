@@ -6,9 +6,11 @@ apply where they apply, and ArduPlane's rules for what it ignores.
 Refused (each problem names the item):
 - whatever the vehicle itself would refuse at upload (autopilot.mission.validate_plan: bad
   parameters and frames, a DO_JUMP to an item that does not exist, to home or to itself, ...);
-- an altitude below the terrain clearance (there is no terrain model: the ground is taken level
-  with home), or above FENCE_ALT_MAX where the fence is on (a fence plan stored, FENCE_ENABLE, and
-  no DO_FENCE_ENABLE 0 before it; with FENCE_ACTION 0 the breach is only reported: a warning);
+- an altitude on or below the ground (ArduPlane flies down to it), or above FENCE_ALT_MAX where the
+  fence is on (a fence plan stored, FENCE_ENABLE, and no DO_FENCE_ENABLE 0 before it; with
+  FENCE_ACTION 0 the breach is only reported: a warning). The ground is the terrain model's
+  (`--terrain DIR`: SRTM tiles, as the simulator's) under each item, else level with home; one
+  above the ground but lower than the terrain clearance is a warning: ArduPlane flies it;
 - a LAND whose touchdown point is below the ground (an absolute altitude under home's, as
   ArduPlane's own deep-stall file has: 0 m AMSL): its glide slope runs into the ground, and the
   flare, aimed at the touchdown point's height, never comes;
@@ -43,10 +45,11 @@ from autopilot.control.from_params import gains_from, limits_from
 from autopilot.control.stability import StabilityController
 from autopilot.guidance.follower import min_turn_radius
 from autopilot.mission import NAV_COMMANDS, MissionItem, command_name
-from autopilot.navigator import MIN_APPROACH_M, SKIPPED_NAV
+from autopilot.navigator import MIN_APPROACH_M, SKIPPED_NAV, holds_altitude, loiter_radius
 from autopilot.params import Params
 from autopilot.vehicle import LANDED_TEXT, SPEED_CRUISE, failsafe_kind
 from uavmath.geodesy import Home
+from uavmath.terrain import TerrainError
 
 from gcs_tools import missionfile
 
@@ -60,8 +63,10 @@ MAX_ITEMS_WALKED = 20_000  # a counted loop this long shows its legs many times 
 
 
 def check(path, wind=(0.0, 0.0, 0.0), battery_pct: float = 100.0, seed: int = 0, params: Params | None = None,
-          clearance_m: float = TERRAIN_CLEARANCE_M, max_s: float = 3600.0) -> dict:
+          clearance_m: float = TERRAIN_CLEARANCE_M, max_s: float = 3600.0, terrain=None) -> dict:
     """The check's result as `--json` prints it. wind = (speed m/s, from deg, W20 turbulence m/s).
+    `terrain` (uavmath.terrain): the ground, for the clearances and the predicting flight (both
+    programs fly over it, the autopilot's terrain frame on it); None: level with home.
     Raises MissionFileError for a file that is not a mission file at all."""
     params = params or Params()
     plan = missionfile.parse(path)
@@ -75,7 +80,7 @@ def check(path, wind=(0.0, 0.0, 0.0), battery_pct: float = 100.0, seed: int = 0,
     if not problems:
         route = flight_order(plan.mission, has_fence=bool(plan.fence), fence_enabled=bool(params["FENCE_ENABLE"]))
         found, warnings = flyability(plan.mission, home, params, radius, clearance_m,
-                                     minimum_turn_radius(params, plan.mission, 0.0), route)
+                                     minimum_turn_radius(params, plan.mission, 0.0), route, Ground(home, terrain))
         problems += found
     result = {"file": str(path), "feasible": False, "problems": problems, "warnings": warnings,
               "conditions": {"wind_mps": wind[0], "wind_from_deg": wind[1], "turbulence_w20_mps": wind[2],
@@ -87,7 +92,8 @@ def check(path, wind=(0.0, 0.0, 0.0), battery_pct: float = 100.0, seed: int = 0,
     if problems:
         return result
     prediction, flight_problems, flight_warnings = predict(plan, home, params, wind, battery_pct / 100.0, seed,
-                                                           max_s, endless=route.endless is not None)
+                                                           max_s, endless=route.endless is not None,
+                                                           terrain=terrain)
     result.update(prediction)
     result["problems"] = flight_problems
     result["warnings"] = warnings + flight_warnings
@@ -117,7 +123,8 @@ def minimum_turn_radius(params: Params, items, wind_speed: float) -> float:
 @dataclass
 class Route:
     """The NAV items in the order the vehicle flies them, whether the fence is on at each, and the
-    DO_JUMP that repeats for ever, if one is met (the walk goes once round its loop)."""
+    DO_JUMP that repeats for ever or the LOITER_UNLIM that never ends, if one is met (the walk goes
+    once round the loop)."""
     order: list[MissionItem] = field(default_factory=list)
     fence_on: list[bool] = field(default_factory=list)
     endless: MissionItem | None = None
@@ -145,6 +152,9 @@ def flight_order(items, has_fence: bool = False, fence_enabled: bool = True) -> 
         elif it.command in NAV_COMMANDS and it.command not in SKIPPED_NAV:
             route.order.append(it)
             route.fence_on.append(has_fence and fence_enabled)
+            if it.command == C.MAV_CMD_NAV_LOITER_UNLIM:   # never completes: the mission ends there
+                route.endless = it
+                break
         k += 1
     return route
 
@@ -172,8 +182,39 @@ def _turn(p, w, n) -> float:
     return abs(math.remainder(b - a, 2.0 * math.pi))
 
 
+class Ground:
+    """How high an item is above the ground under it: the terrain model's rise from home's
+    terrain (as both programs take it), or level with home without one."""
+
+    def __init__(self, home: Home, terrain=None) -> None:
+        self.home, self.terrain = home, terrain
+        self.base = self._at(home.lat_deg, home.lon_deg) if terrain is not None else None
+        self.words = "the ground taken level with home" if self.base is None else f"over {terrain.describe()}"
+
+    def _at(self, lat: float, lon: float) -> float | None:
+        try:
+            return self.terrain.height_amsl(lat, lon)
+        except TerrainError:
+            return None
+
+    def rise(self, lat: float, lon: float) -> float:
+        h = self._at(lat, lon) if self.base is not None else None
+        return 0.0 if h is None else h - self.base
+
+    def height(self, it: MissionItem) -> float:
+        """Above the ground under the item (an item "here" is taken over home's ground)."""
+        if it.frame == C.MAV_FRAME_GLOBAL_TERRAIN_ALT:
+            return it.alt_m
+        return it.height_above(self.home) - (self.rise(it.lat_deg, it.lon_deg) if _placed(it) else 0.0)
+
+
+def _placed(it: MissionItem) -> bool:
+    return bool(it.lat_deg or it.lon_deg)
+
+
 def flyability(items, home: Home, params: Params, radius: float, clearance_m: float,
-               still_air_radius: float | None = None, route: Route | None = None) -> tuple[list[dict], list[dict]]:
+               still_air_radius: float | None = None, route: Route | None = None,
+               ground: Ground | None = None) -> tuple[list[dict], list[dict]]:
     """(problems, warnings). `radius` is the minimum turn radius in the wind, at its worst
     (downwind); `still_air_radius` the one no wind helps with. A loiter tighter than the still-air
     radius cannot be flown; one tighter than the wind's, and NAV_TURN_RAD below it, are flown wide
@@ -182,6 +223,7 @@ def flyability(items, home: Home, params: Params, radius: float, clearance_m: fl
     warnings: ArduPlane flies them wide, and the flight shows whether that completes."""
     still_air_radius = radius if still_air_radius is None else still_air_radius
     route = route or flight_order(items)
+    ground = ground or Ground(home)
     problems: dict[tuple, dict] = {}
     warnings: dict[tuple, dict] = {}
 
@@ -192,14 +234,15 @@ def flyability(items, home: Home, params: Params, radius: float, clearance_m: fl
                   f"{radius:.0f} m in this wind: fillets are flown wide downwind", to=warnings)
     if route.endless is not None:
         j = route.endless
-        add(j.seq, f"item {j.seq} {command_name(j.command)}: endless: repeats for ever, so the mission flies "
+        forever = "loiters" if j.command == C.MAV_CMD_NAV_LOITER_UNLIM else "repeats"
+        add(j.seq, f"item {j.seq} {command_name(j.command)}: endless: {forever} for ever, so the mission flies "
                    f"until the battery failsafe", to=warnings)
     for it, fence_on in zip(route.order, route.fence_on):
-        if it.command in _AT_ALTITUDE:
-            _check_altitude(it, it.height_above(home), fence_on, params, clearance_m, add, warnings)
+        if it.command in _AT_ALTITUDE and not holds_altitude(it):
+            _check_altitude(it, it.height_above(home), ground, fence_on, params, clearance_m, add, warnings)
     for it in items[1:]:
         if it.command in _LOITERS:
-            r = abs(it.param2 if it.command == C.MAV_CMD_NAV_LOITER_TO_ALT else it.param3) or params["WP_LOITER_RAD"]
+            r = loiter_radius(it, params)[0]
             if r < still_air_radius - 0.5:
                 add(it.seq, f"item {it.seq} {command_name(it.command)}: loiter radius {r:.0f} m is tighter than the "
                             f"minimum turn radius {still_air_radius:.0f} m: flown at that radius, as ArduPlane "
@@ -211,19 +254,21 @@ def flyability(items, home: Home, params: Params, radius: float, clearance_m: fl
             add(it.seq, _ignored_speed(it, params), to=warnings)
     order, pos = _distinct_places(route.order, home)
     _check_legs(order, pos, radius, lambda *a, **k: add(*a, **k, to=warnings))
-    _check_landings(order, pos, home, add, warnings)
+    _check_landings(order, pos, home, ground, add, warnings)
     return list(problems.values()), list(warnings.values())
 
 
-def _check_altitude(it: MissionItem, h: float, fence_on: bool, params: Params, clearance_m: float, add,
-                    warnings) -> None:
+def _check_altitude(it: MissionItem, h: float, ground: Ground, fence_on: bool, params: Params, clearance_m: float,
+                    add, warnings) -> None:
+    above = ground.height(it)
     where = f"item {it.seq} {command_name(it.command)}: altitude {h:.0f} m above home"
-    if h < 0.0:
-        add(it.seq, f"{where} is below the ground (the ground taken level with home): ArduPlane would fly "
-                    f"down to it")
-    elif h < clearance_m:
-        add(it.seq, f"{where} is below the terrain clearance {clearance_m:g} m (the ground taken level with home)")
-    elif fence_on and h > params["FENCE_ALT_MAX"]:
+    if above < SAME_PLACE_M:
+        add(it.seq, f"{where}, {above:.0f} m above the ground ({ground.words}): on or below it, and ArduPlane "
+                    f"would fly down to it")
+    elif above < clearance_m:
+        add(it.seq, f"{where}, {above:.0f} m above the ground ({ground.words}): lower than the terrain "
+                    f"clearance {clearance_m:g} m; ArduPlane flies it", to=warnings)
+    if fence_on and h > params["FENCE_ALT_MAX"]:
         text = f"{where} is above the limit {params['FENCE_ALT_MAX']:g} m (FENCE_ALT_MAX)"
         if params["FENCE_ACTION"] == 0:
             add(it.seq, text + ": FENCE_ACTION 0 only reports the breach", to=warnings)
@@ -275,14 +320,14 @@ def _check_legs(order, pos, radius: float, add) -> None:
                 key=("leg", a.seq, b.seq))
 
 
-def _check_landings(order, pos, home: Home, add, warnings) -> None:
+def _check_landings(order, pos, home: Home, ground: Ground, add, warnings) -> None:
     for k, it in enumerate(order):
         if it.command != C.MAV_CMD_NAV_LAND:
             continue
         h = it.height_above(home)
-        if h < -SAME_PLACE_M and pos[k] is not None:
-            add(it.seq, f"item {it.seq} LAND: touchdown altitude {h:.0f} m above home is below the ground (the "
-                        f"ground taken level with home): the glide slope runs into the ground and the flare, "
+        if ground.height(it) < -SAME_PLACE_M and pos[k] is not None:
+            add(it.seq, f"item {it.seq} LAND: touchdown altitude {h:.0f} m above home is below the ground "
+                        f"({ground.words}): the glide slope runs into the ground and the flare, "
                         f"aimed at that height, never comes, as in ArduPlane (LAND_TYPE 0)")
         prev = next((j for j in range(k - 1, -1, -1) if pos[j] is not None), None)
         if pos[k] is None:
@@ -298,7 +343,7 @@ def _check_landings(order, pos, home: Home, add, warnings) -> None:
 
 
 def predict(plan, home: Home, params: Params, wind, charge: float, seed: int, max_s: float,
-            endless: bool = False) -> tuple[dict, list, list]:
+            endless: bool = False, terrain=None) -> tuple[dict, list, list]:
     """Fly it in lockstep in-process; (prediction, problems the flight shows, findings). An
     endless mission's battery failsafe is its expected end: a finding, unless the flight crashes."""
     from sitl.simulator import Simulator
@@ -306,11 +351,12 @@ def predict(plan, home: Home, params: Params, wind, charge: float, seed: int, ma
     from harness.inprocess import fly
     speed, from_deg, w20 = wind
     wm = WindModel(random.Random(f"{seed}/wind"), WindModel.steady_from(speed, from_deg), w20_mps=w20)
-    sim = Simulator(home=home, seed=seed, wind=wm, battery_charge=charge)
+    sim = Simulator(home=home, seed=seed, wind=wm, battery_charge=charge, terrain=terrain)
     watch = vehicle_watch()
     t0 = time.perf_counter()
     try:
-        flight = fly(plan.mission, params, sim=sim, max_s=max_s, stop_when=watch, fence=plan.fence, rally=plan.rally)
+        flight = fly(plan.mission, params, sim=sim, max_s=max_s, stop_when=watch, fence=plan.fence, rally=plan.rally,
+                     terrain=terrain)
     except RuntimeError as e:  # arming or AUTO refused (a battery below BATT_ARM_VOLT)
         return {"wall_time_s": time.perf_counter() - t0}, [{"item": None, "reason": f"not flown: {e}"}], []
     wall = time.perf_counter() - t0
@@ -381,6 +427,8 @@ def summarize_flight(flight, items, watch) -> dict:
     landed = not ap.armed and not s["crashed"] and any(t.startswith(LANDED_TEXT) for _, t in ap.events)
     nav = {it.seq for it in items if it.command in NAV_COMMANDS - SKIPPED_NAV and it.seq > 0}
     done = set(ap.reached) | ({watch.handed_over} if getattr(watch, "handed_over", None) else set())
+    if getattr(watch, "handed_over", None):   # the RTL item ends the mission: what follows is not owed
+        nav = {seq for seq in nav if seq <= watch.handed_over}
     ended = "crashed" if s["crashed"] else ("landed" if landed else (
         "mission complete" if watch.mission_complete else ("disarmed" if not ap.armed else "time limit")))
     s.update(landed=landed, end_reason=ended, waypoints_reached=len(nav & done),

@@ -93,6 +93,29 @@ def _placed(item: MissionItem) -> bool:
     return bool(item.lat_deg or item.lon_deg)
 
 
+# Items whose "here" at altitude 0 stays at altitude 0: a takeoff to 0 m means nothing, and a
+# landing here touches down here. (ArduPlane's set_next_WP takes altitude 0 with latitude and
+# longitude 0 as the current altitude for these too: a difference, kept because its landing would
+# then aim to touch down at the height it starts from.)
+KEEP_ZERO_ALT = frozenset((mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_NAV_LAND))
+
+
+def holds_altitude(item: MissionItem) -> bool:
+    """An item "here" (latitude and longitude 0) at altitude 0: flown at the current altitude."""
+    return item.lat_deg == 0.0 and item.lon_deg == 0.0 and item.alt_m == 0.0 and item.command not in KEEP_ZERO_ALT
+
+
+def loiter_radius(item: MissionItem, params: Params) -> tuple[float, int]:
+    """The radius (m) and direction (1 clockwise, -1 counter-clockwise) a loiter item is flown at,
+    as ArduPlane flies it: AP_Mission keeps LOITER_UNLIM's and LOITER_TURNS' radius (param3) and
+    LOITER_TO_ALT's (param2), but no room is left for LOITER_TIME's, which flies WP_LOITER_RAD;
+    any radius of 1 m or less is WP_LOITER_RAD too (Plane::update_loiter). The sign gives the
+    direction in every case."""
+    signed = item.param2 if item.command == mavlink.MAV_CMD_NAV_LOITER_TO_ALT else item.param3
+    kept = item.command != mavlink.MAV_CMD_NAV_LOITER_TIME and abs(signed) > 1.0
+    return (abs(signed) if kept else params["WP_LOITER_RAD"]), (-1 if signed < 0 else 1)
+
+
 def on_ground(st: NavState) -> bool:
     """Resting or sliding on the belly near home level."""
     return st.altitude < 0.8 and abs(st.climb_rate) < 0.7
@@ -615,6 +638,8 @@ class MissionRunner:
         and land, and as ArduPilot's Location::sanitize reads them), at the item's altitude. Under
         terrain following, in the terrain's frame (its down is the item's below the terrain)."""
         here = item.lat_deg == 0.0 and item.lon_deg == 0.0
+        if holds_altitude(item):
+            return self._to_terrain(st.pos) if self._follow else st.pos   # Plane::set_next_WP: "here", as high
         if self._follow and item.frame == C.MAV_FRAME_GLOBAL_TERRAIN_ALT:
             n, e, _ = (st.pos if here else item.position_ned(self.home))
             return (n, e, -item.alt_m)
@@ -967,9 +992,7 @@ class MissionRunner:
 
     def _loiter(self, item: MissionItem, st: NavState) -> LoiterTask:
         cmd = item.command
-        radius_param = item.param2 if cmd == mavlink.MAV_CMD_NAV_LOITER_TO_ALT else item.param3
-        radius = abs(radius_param) or self.params["WP_LOITER_RAD"]
-        direction = -1 if radius_param < 0 else 1
+        radius, direction = loiter_radius(item, self.params)
         kind, amount = {
             mavlink.MAV_CMD_NAV_LOITER_UNLIM: ("unlim", 0.0),
             mavlink.MAV_CMD_NAV_LOITER_TURNS: ("turns", item.param1),

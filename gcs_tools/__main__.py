@@ -446,7 +446,8 @@ def _nonnegative(v: float, name: str) -> float:
             arg("--battery", type=float, metavar="PCT", default=100.0, help="check: initial charge, percent"),
             arg("--seed", type=int, default=0, help="check: seed of the predicting flight"),
             arg("--clearance", type=float, default=20.0, metavar="M",
-                help="check: lowest altitude above home allowed (terrain clearance; the ground is level with home)"),
+                help="check: lowest height above the ground below which an item is a warning"),
+            arg("--terrain", metavar="DIR", help="check: SRTM .hgt tiles for the ground (by default level with home)"),
             JSON)
 def mission(args) -> int:
     return _mission_check(args) if args.action == "check" else _mission_transfer(args)
@@ -480,7 +481,12 @@ def _mission_check(args) -> int:
             raise ValueError(f"--battery {args.battery:g}: percent within (0, 100]")
         if not args.clearance >= 0.0:
             raise ValueError(f"--clearance {args.clearance:g}: metres >= 0")
-        result = check(args.file, wind=wind, battery_pct=args.battery, seed=args.seed, clearance_m=args.clearance)
+        terrain = None
+        if args.terrain:
+            from uavmath.terrain import SrtmTerrain
+            terrain = SrtmTerrain(args.terrain)
+        result = check(args.file, wind=wind, battery_pct=args.battery, seed=args.seed, clearance_m=args.clearance,
+                       terrain=terrain)
     except (MissionFileError, ValueError) as e:
         print(f"uav-gcs mission check: error: {e}", file=sys.stderr)
         return 2

@@ -141,8 +141,12 @@ def fly(path: str | Path, speedup: str = "max", wind=None, seed: int | None = No
     report = Report(mission=str(path))
     nav_seqs = [it.seq for it in plan.mission if it.command in FLOWN_NAV and it.seq > 0]
     report.waypoints_total = len(nav_seqs)
-    lat, lon, alt = plan.home
-    home = Home(lat, lon, alt)
+    home, note = flight_home(plan)
+    lat, lon, alt = home.lat_deg, home.lon_deg, home.alt_m
+    if note:
+        report.notes.append(note)
+        if progress is not None:
+            progress(note)
     stack = None
     tmp = None
     if connect is None:
@@ -203,6 +207,32 @@ def fly(path: str | Path, speedup: str = "max", wind=None, seed: int | None = No
             stack.stop()
             tmp.cleanup()
     return report
+
+
+NAMED_HOME_REACH_M = 50_000.0   # a named SITL location this near the mission's first point is its field
+
+
+def flight_home(plan) -> tuple[Home, str | None]:
+    """Where the started simulator puts the aircraft: the file's home, unless that is 0,0 (no home
+    written: ArduPilot ignores row 0 and takes home from its GPS, and its autotest files written so
+    start at the SITL location they were made at). Then the named location (sitl/data/locations.txt,
+    ArduPilot's) nearest the mission's first point, within 50 km; else that point, at 0 m AMSL.
+    The second value says which, when it is not the file's."""
+    lat, lon, alt = plan.home or (0.0, 0.0, 0.0)
+    if lat != 0.0 or lon != 0.0:
+        return Home(lat, lon, alt), None
+    first = next(((it.lat_deg, it.lon_deg) for it in plan.mission[1:] if it.lat_deg or it.lon_deg), None)
+    if first is None:
+        return Home(lat, lon, alt), None
+    from sitl.locations import read_locations
+    from uavmath.geodesy import geodetic_to_ned
+    def reach(loc) -> float:
+        n, e, _ = geodetic_to_ned(loc.home, first[0], first[1], loc.home.alt_m)
+        return math.hypot(n, e)
+    name, loc = min(read_locations().items(), key=lambda kv: reach(kv[1]))
+    if reach(loc) <= NAMED_HOME_REACH_M:
+        return loc.home, f"home is 0,0 in the file: starting at {name}, the SITL location nearest the mission"
+    return Home(first[0], first[1], 0.0), "home is 0,0 in the file: starting under the mission's first point, at 0 m"
 
 
 def world_terrain(home: Home, sim_args: list[str]):
@@ -371,6 +401,11 @@ class _Follower:
     def finish(self) -> None:
         r = self.r
         nav_seqs = set(s for s, cmd in self.item_cmd.items() if cmd in FLOWN_NAV and s > 0)
+        if self.handed_over is not None:
+            # ArduPlane's RTL item ends the mission: what follows it (a DO_LAND_START landing, say)
+            # is flown only if something jumps there, so it is not owed
+            nav_seqs = {s for s in nav_seqs if s <= self.handed_over}
+            r.waypoints_total = len(nav_seqs)
         done = set(r.reached_sequence) | ({self.handed_over} if self.handed_over is not None else set())
         r.waypoints_reached = len(done & nav_seqs)
         failsafe = any(failsafe_kind(t) for t in r.statustext)

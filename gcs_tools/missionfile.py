@@ -190,10 +190,9 @@ def parse_waypoints(text: str, source: str) -> Plan:
     """A QGC WPL 110 file: a mission (row 0 home), or MAVProxy's fence or rally save."""
     _check_wpl_header(_lines(text)[0], source)
     rows = [_wpl_row(line, lineno, source) for lineno, line in _content_lines(text, skip_first=True)]
-    for expected, row in enumerate(rows):
-        if row.seq != expected:
-            raise MissionFileError(f"{source}: line {row.lineno}: seq {row.seq}, expected {expected} "
-                                   "(rows are numbered 0, 1, 2... in order)")
+    # Numbered by their order in the file, whatever their first column says, as MAVProxy's loader
+    # (mavwp, which ArduPilot's autotest uses) and QGroundControl renumber them.
+    rows = [row._replace(seq=k) for k, row in enumerate(rows)]
     kind = _wpl_plan_kind(rows, source)
     if kind == FENCE:
         return Plan(fence=[row.item(FENCE) for row in rows])

@@ -6,6 +6,7 @@ file, the line or key, and what was expected.
 The counts, homes and item values below were read off each file by hand, not computed from it.
 `parse` is used throughout; whether the vehicle takes a file's commands is `load`'s question: it
 takes what ArduPlane takes, and refuses the others with ArduPlane's answer (tested below)."""
+import dataclasses
 import json
 import math
 import re
@@ -322,11 +323,13 @@ def test_line_numbers_count_comment_lines(tmp_path):
         parse(f)
 
 
-def test_rows_out_of_order_are_refused(tmp_path):
+def test_rows_are_numbered_by_their_order_in_the_file(tmp_path):
+    """ArduPilot's own DO_CHANGE_RADIUS test mission numbers its rows 0 2 2 2 3 2 4 2 4 5: MAVProxy's
+    loader (mavwp, which the autotest uses) and QGroundControl number them by their order."""
     f = broken(tmp_path, "qgc/MissionPlanner.waypoints", edit_line(4, lambda line: b"7" + line[1:]))
-    with pytest.raises(MissionFileError, match=r"MissionPlanner\.waypoints: line 4: seq 7, expected 2 "
-                                               r"\(rows are numbered 0, 1, 2\.\.\. in order\)"):
-        parse(f)
+    plan = parse(f)
+    assert [it.seq for it in plan.mission] == list(range(len(plan.mission)))
+    assert plan.mission[2] == dataclasses.replace(parse(CORPUS / "qgc/MissionPlanner.waypoints").mission[2])
 
 
 def test_unknown_wpl_version_is_refused(tmp_path):

@@ -62,7 +62,7 @@ REFUSED_BY_CHECK = {
     "ardupilot/DeepStall_plane-deepstall-mission.txt": (4, "touchdown altitude -584 m above home is below the ground"),
     # frame 0 at 15 m AMSL, home at 15 m: its waypoints lie on the ground. ArduPlane flies down to
     # them (there is no terrain avoidance in AUTO) and so into the ground; so does this vehicle.
-    "mavsdk/mission_planner_sample.txt": (1, "altitude 0 m above home is below the terrain clearance 20 m"),
+    "mavsdk/mission_planner_sample.txt": (1, "altitude 0 m above home, 0 m above the ground (the ground taken level with home): on or below it"),
 }
 
 EXPECTED: dict[str, Expect] = {

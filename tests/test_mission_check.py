@@ -33,7 +33,7 @@ def problems_at(result, item):
 
 
 @pytest.mark.parametrize("steps, item, words", [
-    ((TAKEOFF, (16, 300, 0, 10.0), *LANDING), 2, "below the terrain clearance"),
+    ((TAKEOFF, (16, 300, 0, -10.0), *LANDING), 2, "on or below it, and ArduPlane would fly down to it"),
     ((TAKEOFF, (21, 0, 0, 0.0)), 2, "no waypoint before it"),
     ((TAKEOFF, (16, 300, 0, 50.0), (C.MAV_CMD_DO_JUMP, 99, 1), *LANDING), 3, "not in this plan"),
     # the touchdown 20 m under home: the glide slope runs into the ground
@@ -118,7 +118,7 @@ def test_cli_json_offline(uav_gcs):
 
 
 def test_cli_infeasible_exits_1_with_the_items(tmp_path, uav_gcs):
-    path = write(tmp_path, TAKEOFF, (16, 300, 0, 10.0), *LANDING)
+    path = write(tmp_path, TAKEOFF, (16, 300, 0, 0.0), *LANDING)
     p = uav_gcs("mission", "check", str(path), "--json")
     r = json.loads(p.stdout)
     assert p.returncode == 1 and r["feasible"] is False and r["problems"][0]["item"] == 2
@@ -195,7 +195,7 @@ def test_an_altitude_below_the_ground_is_refused(tmp_path):
     path = tmp_path / "low.waypoints"
     path.write_text(missionfile.format_waypoints(items))
     r = check(path)
-    assert not r["feasible"] and any("below the ground" in x for x in problems_at(r, 3)), r["problems"]
+    assert not r["feasible"] and any("on or below it" in x for x in problems_at(r, 3)), r["problems"]
 
 
 def test_flight_order_counts_repeats_and_follows_tags():
@@ -216,3 +216,22 @@ def test_an_endless_mission_flies_until_the_battery_failsafe_a_finding(tmp_path)
     b = r["battery_failsafe"]
     assert b["kind"] == "battery low" and b["item"] in (2, 3, 4, 5) and r["flight"]["landed"]
     assert any("the endless mission's end" in w["reason"] for w in r["warnings"])
+
+
+def test_low_but_above_the_ground_is_a_warning_and_the_ground_is_the_terrains_when_given(tmp_path):
+    """ArduPlane flies a waypoint 10 m up: lower than the clearance is a warning. With the terrain
+    (--terrain: SRTM tiles) the ground is the terrain's under each item: 30 m above home over a
+    hill 40 m high is below the ground there, refused; 60 m is flown, and flown over the hill."""
+    from test_terrain import HILL_N_M, hill, write_tile
+    from uavmath.terrain import SrtmTerrain
+    low = check(write(tmp_path, TAKEOFF, (16, 300, 0, 10.0), *LANDING))
+    assert low["feasible"] and any("lower than the terrain clearance 20 m" in w["reason"] for w in low["warnings"])
+    write_tile(tmp_path, "N23E113.hgt", hill())
+    tiles = SrtmTerrain(tmp_path)
+    over = (TAKEOFF, (16, HILL_N_M, 0, 30.0), (16, 1400.0, 0, 60.0), (16, 200.0, 0, 40.0), (C.MAV_CMD_NAV_LAND, -300, 0, 0.0))
+    assert not problems_at(check(write(tmp_path, *over), max_s=1.0), 2)          # level ground: not refused
+    refused = check(write(tmp_path, *over), terrain=tiles)
+    assert any("on or below it" in p and "SRTM tile" in p for p in problems_at(refused, 2)), refused["problems"]
+    higher = (TAKEOFF, (16, HILL_N_M, 0, 70.0), *over[2:])
+    ok = check(write(tmp_path, *higher), terrain=tiles)
+    assert not ok["problems"] and ok["feasible"], ok["problems"]

@@ -247,3 +247,29 @@ def test_do_fence_enable_0_lets_the_mission_leave_the_fence():
     said = [t for _, t in f.ap.events]
     assert "Max Alt and Polygon fences disabled" in said
     assert 4 in f.ap.reached and not any("breached" in t for t in said)
+
+
+@pytest.mark.parametrize("command, p3, flown", [
+    (C.MAV_CMD_NAV_LOITER_UNLIM, 80.0, 80.0),       # AP_Mission keeps LOITER_UNLIM's radius
+    (C.MAV_CMD_NAV_LOITER_UNLIM, 1.0, 60.0),        # 1 m or less: WP_LOITER_RAD (Plane::update_loiter)
+    (C.MAV_CMD_NAV_LOITER_TIME, 80.0, 60.0),        # LOITER_TIME keeps none: WP_LOITER_RAD always
+    (C.MAV_CMD_NAV_LOITER_TIME, -80.0, -60.0),      # ... but its sign: counter-clockwise
+])
+def test_loiter_radius_and_direction_as_arduplane_keeps_them(command, p3, flown):
+    from autopilot.navigator import loiter_radius
+    it = located(2, command, param1=30.0, param3=p3)
+    r, d = loiter_radius(it, Params())
+    assert r * d == flown
+
+
+def test_a_loiter_here_at_altitude_0_holds_the_altitude_it_has():
+    """Plane::set_next_WP: latitude, longitude and altitude 0 is "here, as high as now" (ArduPlane's
+    own ArmFeatures test mission is one LOITER_UNLIM so); it does not dive to 0 m above home."""
+    items = mission(DEFAULT_HOME, TAKEOFF, (C.MAV_CMD_NAV_WAYPOINT, 400, 0, 60.0),
+                    (C.MAV_CMD_NAV_LOITER_UNLIM, 0.0, 0.0, 0.0, 0, 0, 0, 0))
+    items = items[:3] + (dataclasses.replace(items[3], lat_deg=0.0, lon_deg=0.0),)
+    f = fly(items, seed=1, max_s=150)
+    after = [s for s in f.lockstep.log if s.current == 3 and s.mode == M.AUTO]
+    assert after and not f.sim.crashed
+    assert min(-s.pos[2] for s in after) > 50.0                    # still up where it was
+    assert max(math.hypot(s.pos[0] - 400.0, s.pos[1]) for s in after[-100:]) < 150.0   # circling there

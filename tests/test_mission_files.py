@@ -45,8 +45,6 @@ def test_waypoints_file_round_trip(tmp_path):
 
 @pytest.mark.parametrize("text, where", [
     ("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t23.1\t113.3\t20\n", "line 2: expected 12 columns"),
-    ("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t23.1\t113.3\t20\t1\n2\t0\t3\t16\t0\t0\t0\t0\t23.1\t113.3\t20\t1\n",
-     "line 3: seq 2, expected 1"),
     ("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t23.1\tabc\t20\t1\n",
      r"line 2: column 10 \(longitude\): expected a number"),
     ("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t23.1\t113.3\t20\t1\n1\t0\t3\t16\t0\t0\t0\t0\t95.0\t113.3\t20\t1\n",
@@ -68,10 +66,9 @@ def test_malformed_waypoints_refused_naming_the_line(tmp_path, text, where):
 def test_wpl_spaces_crlf_comments_and_blank_lines():
     text = ("QGC WPL 110\r\n# home\r\n" + ROW0.replace("\t", " ") + "\r\n\r\n"
             "   # indented comment\r\n1 0 3 22 15 0 0 0 0 0 40 1\r\n1\t0\t3\t16\t0\t0\t0\t0\t-35.36\t149.16\t80\t1")
-    with pytest.raises(MissionFileError, match=r"x\.txt: line 7: seq 1, expected 2"):
-        parse_waypoints(text, "x.txt")
-    plan = parse_waypoints(text.replace("\n1\t0\t3\t16", "\n2\t0\t3\t16"), "x.txt")
-    assert [(it.seq, it.command, it.alt_m) for it in plan.mission] == [(0, 16, 584.0), (1, 22, 40.0), (2, 16, 80.0)]
+    for t in (text, text.replace("\n1\t0\t3\t16", "\n2\t0\t3\t16")):   # (a repeated 1: numbered in order)
+        plan = parse_waypoints(t, "x.txt")
+        assert [(it.seq, it.command, it.alt_m) for it in plan.mission] == [(0, 16, 584.0), (1, 22, 40.0), (2, 16, 80.0)]
 
 
 @pytest.mark.parametrize("row0", [
