@@ -126,6 +126,8 @@ TABLE: tuple[ParamDef, ...] = (
     _p("WP_RADIUS", 20.0, 1, 500, "m", "Waypoint acceptance radius (the paper's switching radius)"),
     _p("WP_LOITER_RAD", 60.0, 20, 1000, "m", "Loiter radius (RTL, LOITER, CIRCLE, loiter items without one)"),
     _p("RTL_ALTITUDE", 100.0, 10, 500, "m", "Altitude above home for RTL"),
+    _p("RTL_AUTOLAND", 0, 0, 2, "", "RTL then land (ArduPlane's): 0 loiter at home, 1 once there land by the mission's "
+       "DO_LAND_START sequence, 2 go to that sequence at once", INT8),
     # takeoff and landing
     _p("TKOFF_ALT", 50.0, 5, 500, "m", "Takeoff altitude above home for the TAKEOFF mode"),
     _p("TKOFF_LVL_PITCH", 15.0, 0, 30, "deg", "Minimum pitch of the TAKEOFF mode climb (AUTO: the NAV_TAKEOFF item's param1)", scale=D2R),

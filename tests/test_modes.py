@@ -13,7 +13,7 @@ from autopilot.modes.base import Mode, NavigatedMode, StickMode
 from autopilot.navigator import GotoTask, LoiterTask, NavState, TakeoffTask
 from autopilot.params import Params
 from autopilot.vehicle import Autopilot, Battery
-from harness.plan import square
+from harness.plan import mission, square
 from sitl.simulator import DEFAULT_HOME
 
 # ArduPlane's custom_mode numbers, from MAVLink's ardupilotmega PLANE_MODE (FBWA is FLY_BY_WIRE_A)
@@ -164,3 +164,30 @@ def test_retune_gives_a_running_controller_the_limits_a_new_one_would_have():
     for name, pid in running.loops().items():
         other = fresh.loops()[name]
         assert (pid.out_min, pid.out_max) == (other.out_min, other.out_max), name
+
+
+@pytest.mark.parametrize("autoland", [0, 1, 2])
+def test_rtl_autoland_lands_by_the_missions_landing_sequence_as_arduplane(autoland):
+    """ModeRTL::navigate: the mission's NAV_RETURN_TO_LAUNCH hands over to RTL; RTL_AUTOLAND 0
+    loiters at home, 1 goes to the DO_LAND_START sequence once at the RTL point within 10 m of its
+    altitude, 2 at once ("Landing sequence start"), and the landing after it disarms the vehicle."""
+    from harness.inprocess import fly
+    c = mavlink
+    items = mission(DEFAULT_HOME, (c.MAV_CMD_NAV_TAKEOFF, 0, 0, 40.0), (c.MAV_CMD_NAV_WAYPOINT, 700, 0, 80.0),
+                    (c.MAV_CMD_NAV_RETURN_TO_LAUNCH,), (c.MAV_CMD_DO_LAND_START,),
+                    (c.MAV_CMD_NAV_WAYPOINT, -400, 0, 40.0), (c.MAV_CMD_NAV_LAND, 0, 0, 0.0))
+    p = Params()
+    p.set("RTL_AUTOLAND", autoland)
+    f = fly(items, params=p, seed=1, max_s=400)
+    said = [t for _, t in f.ap.events]
+    if autoland == 0:
+        assert "Landing sequence start" not in said and f.ap.armed and f.ap.mode == M.RTL
+        return
+    assert "Landing sequence start" in said and not f.ap.armed and not f.sim.crashed
+    assert "Auto disarmed" in " ".join(said)
+    landing = next(s for s in f.lockstep.log if s.mode == M.AUTO and s.current >= 4)   # the sequence begun
+    away = math.hypot(landing.pos[0], landing.pos[1])
+    if autoland == 1:
+        assert away < 200.0          # it came home first
+    else:
+        assert away > 500.0          # it turned to the landing straight away, 700 m out
