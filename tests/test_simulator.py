@@ -233,3 +233,18 @@ def test_steps_advance_and_uneven_chunks_give_the_same_state():
     whole = flown(lambda s: s.advance(2.0))
     uneven = flown(lambda s: ([s.advance_steps(3) for _ in range(133)], s.advance_steps(1)))
     assert single == whole == uneven
+
+
+def test_this_wing_has_no_deep_stall_so_no_deep_stall_landing():
+    """Why LAND_TYPE 1 (ArduPlane's deep-stall landing, AP_Landing_Deepstall) is not offered: a
+    deep stall needs an airframe that trims stalled, nose high, sinking a few m/s. This flying wing,
+    elevons full up and the motor off from trimmed flight at 15 m/s, trims at 27 degrees alpha with
+    the nose 50-60 degrees down: a steep dive at more than 10 m/s, which the ground check calls an
+    impact (its limit is 3 m/s)."""
+    s = Simulator()
+    s.start_in_trim(15.0, altitude_agl=150.0)
+    s.set_controls(-1.0, -1.0, 0.0)       # trailing edges full up
+    s.advance(8.0)
+    t = s.truth()
+    assert math.degrees(t.alpha) > 20.0 and math.degrees(t.euler[1]) < -45.0
+    assert t.vel_ned[2] > 10.0 and math.hypot(*t.vel_ned[:2]) < 3.0
