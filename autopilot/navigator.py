@@ -546,7 +546,7 @@ SKIPPED_NAV = frozenset({C.MAV_CMD_NAV_GUIDED_ENABLE, C.MAV_CMD_NAV_VTOL_TAKEOFF
 # relay, camera and gimbal-manager ones (payload.PAYLOAD_COMMANDS) act: the vehicle runs them
 # (autopilot/payload.py) as a ("payload", item) action. This vehicle has no gripper, sprayer,
 # parachute, video or script to drive: those are passed over as ArduPlane passes over what it has
-# not got (their verify completes them).
+# not got (their verify completes them), DO_GRIPPER saying AP_Mission's words.
 LIBRARY_DO = frozenset({
     C.MAV_CMD_DO_SET_RELAY, C.MAV_CMD_DO_REPEAT_RELAY, C.MAV_CMD_DO_SET_SERVO, C.MAV_CMD_DO_REPEAT_SERVO,
     C.MAV_CMD_DO_DIGICAM_CONFIGURE, C.MAV_CMD_DO_DIGICAM_CONTROL, C.MAV_CMD_DO_SET_CAM_TRIGG_DIST,
@@ -564,6 +564,8 @@ SKIPPED_DO = frozenset({C.MAV_CMD_CONDITION_YAW, C.MAV_CMD_DO_SET_REVERSE, C.MAV
 # ArduPilot's search for the next NAV item gives up after this many jumps (a loop with nothing to
 # fly): the mission then completes.
 MAX_JUMPS_PER_SEARCH = 64
+# DO_GRIPPER's action (param2: GRIPPER_ACTIONS) and what AP_Mission says for it.
+GRIPPER_WORDS = {float(C.GRIPPER_ACTION_RELEASE): "Gripper Released", float(C.GRIPPER_ACTION_GRAB): "Gripper Grabbed"}
 # Plane::exit_mission_callback's words as AUTO's mission ends and RTL takes over.
 MISSION_COMPLETE_TEXT = "Mission complete, changing mode to RTL"
 _LOITER_DONE_TEXT = {"turns": "Loiter orbits complete", "time": "Loiter time complete",
@@ -1052,6 +1054,10 @@ class MissionRunner:
             self._say(ev, f"Resume repeat dist set to {int(item.param1)} m")
         elif item.command == C.MAV_CMD_JUMP_TAG:
             self.last_tag = int(item.param1)
+        elif item.command == C.MAV_CMD_DO_GRIPPER and item.param2 in GRIPPER_WORDS:
+            # AP_Mission::start_command_do_gripper says so whether or not a gripper is enabled
+            # (ArduPilot's own gripper test waits for these words); there is no gripper to move here.
+            self._say(ev, GRIPPER_WORDS[item.param2])
 
     def _plane_do(self, item: MissionItem, st: NavState, ev: MissionEvents) -> None:
         cmd = item.command

@@ -273,3 +273,15 @@ def test_a_loiter_here_at_altitude_0_holds_the_altitude_it_has():
     assert after and not f.sim.crashed
     assert min(-s.pos[2] for s in after) > 50.0                    # still up where it was
     assert max(math.hypot(s.pos[0] - 400.0, s.pos[1]) for s in after[-100:]) < 150.0   # circling there
+
+
+def test_do_gripper_says_ap_missions_words():
+    """AP_Mission::start_command_do_gripper: "Gripper Grabbed" / "Gripper Released" (ArduPilot's
+    TestGripperMission waits for both), then on to the next item."""
+    items = mission(DEFAULT_HOME, TAKEOFF, (C.MAV_CMD_DO_GRIPPER, 1, C.GRIPPER_ACTION_GRAB),
+                    (C.MAV_CMD_NAV_WAYPOINT, 300, 0, 50.0), (C.MAV_CMD_DO_GRIPPER, 1, C.GRIPPER_ACTION_RELEASE),
+                    (C.MAV_CMD_NAV_WAYPOINT, 300, 300, 50.0))
+    f = fly(items, seed=1, max_s=200, stop_when=lambda ls: 5 in ls.ap.reached)
+    said = [t for _, t in f.ap.events]
+    assert said.index("Gripper Grabbed") < said.index("Gripper Released")
+    assert 5 in f.ap.reached and not f.sim.crashed
