@@ -330,8 +330,9 @@ def _check_landings(order, pos, home: Home, ground: Ground, add, warnings) -> No
                         f"({ground.words}): the glide slope runs into the ground and the flare, "
                         f"aimed at that height, never comes, as in ArduPlane (LAND_TYPE 0)")
         prev = next((j for j in range(k - 1, -1, -1) if pos[j] is not None), None)
-        if pos[k] is None:
-            add(it.seq, f"item {it.seq} LAND: no touchdown point (latitude and longitude 0: 'here'), so no approach")
+        if pos[k] is None:   # Plane::set_next_WP: latitude and longitude 0 are where the item begins
+            add(it.seq, f"item {it.seq} LAND: no touchdown point (latitude and longitude 0): it lands ahead of "
+                        f"wherever the landing begins, as ArduPlane does", to=warnings)
         elif prev is None or order[prev].command == C.MAV_CMD_NAV_TAKEOFF:
             add(it.seq, f"item {it.seq} LAND: no approach: no waypoint before it to line up from")
         else:

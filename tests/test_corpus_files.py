@@ -40,6 +40,37 @@ EXPECTED = {
         (24, 0, 0, (64.1624777, -139.8402246, 1108.84)),
     "ardupilot/TerrainMission_ap-terrain.txt": (8, 0, 0, CMAC),
     "ardupilot/ThrottleFailsafeFence_CMAC-fence.txt": (0, 5, 0, None),
+    "ardupilot/AdvancedNavigationEAHRS_ap1.txt": (6, 0, 0, CMAC),
+    "ardupilot/AerobaticsScripting_rust_mission_rust-aerobatics.txt": (10, 0, 0, (-35.363262, 149.165237, 584.089966)),
+    "ardupilot/AltitudeSlopeMaxHeight_rapid-descent-then-climb.txt": (12, 0, 0, CMAC),
+    "ardupilot/ArmFeatures_test_arming.txt": (2, 0, 0, (-35.363262, 149.165237, -0.11)),
+    "ardupilot/AutoLandMode_autoland_mission.txt": (3, 0, 0, (-35.363262, 149.165238, 584.089966)),
+    "ardupilot/BootInAUTO_mission.txt": (3, 0, 0, (0.0, 0.0, 0.0)),  # row 0 all zeros: no home written
+    "ardupilot/DO_CHANGE_RADIUS_mission.txt": (10, 0, 0, (-35.363262, 149.165237, 584.390015)),
+    "ardupilot/DeepStall_plane-deepstall-relative-mission.txt": (5, 0, 0, CMAC),
+    "ardupilot/EKFlaneswitch_CMAC-circuit.txt": (8, 0, 0, (-35.362938, 149.165085, 585.090027)),
+    "ardupilot/FenceAltCeilFloor_CMAC-mission.txt": (9, 0, 0, (-35.362938, 149.165086, 585.090027)),
+    "ardupilot/FenceBreachedChangeMode_flaps.txt": (12, 0, 0, (-35.363262, 149.165237, 584.390015)),
+    "ardupilot/FlyEachFrame_basic.txt": (12, 0, 0, (-35.363262, 149.165237, 584.390015)),
+    "ardupilot/FullRateClimbout_mission.txt": (5, 0, 0, (-27.274439, 151.290064, 343.100006)),
+    "ardupilot/GUIDEDToAUTO_mission.txt": (35, 0, 0, (-27.272924, 151.290848, 10.0)),
+    "ardupilot/GlidePolar_CMAC-glidepolar.txt": (14, 0, 0, (-35.363263, 149.165238, 584.090027)),
+    "ardupilot/GlideSlopeThresh_rapid-descent-then-climb.txt": (12, 0, 0, CMAC),
+    "ardupilot/LargeMissions_Kingaroy-vlarge.txt": (529, 0, 0, (-26.584778, 151.842333, 0.0)),
+    "ardupilot/MAV_CMD_NAV_DELAY_mission.txt": (13, 0, 0, (-27.274439, 151.290064, 343.100006)),
+    "ardupilot/MAV_CMD_NAV_LOITER_TO_ALT_mission.txt": (9, 0, 0, (-27.274439, 151.290064, 343.100006)),
+    "ardupilot/MissionItemTypes_loiter-unlimited.txt": (8, 0, 0, (-35.362938, 149.165085, 585.0)),
+    "ardupilot/MissionItemTypes_rtl.txt": (9, 0, 0, (-35.362938, 149.165085, 585.0)),
+    "ardupilot/MissionOpaqueID_text.txt": (373, 0, 0, (-35.363261, 149.165230, 584.090027)),
+    "ardupilot/Parachute_plane-parachute-mission.txt": (4, 0, 0, (-35.362045, 149.165878, 584.280029)),
+    "ardupilot/PlaneFollowApplet_ap1.txt": (9, 0, 0, (-35.363261, 149.165230, 584.089966)),
+    "ardupilot/RelocateMission_plane-CMAC-elbow.txt": (9, 0, 0, (-35.363262, 149.165237, 584.09)),
+    "ardupilot/Rewind_On_Resume_mission.txt": (6, 0, 0, (-35.363262, 149.165237, 583.91)),
+    "ardupilot/ShipLanding_takeoff100.txt": (2, 0, 0, (37.625620, -122.332354, 0.1)),
+    "ardupilot/TECS_LAND_ARSPD_mission.txt": (11, 0, 0, (-35.363262, 149.165237, 584.390015)),
+    "ardupilot/TakeoffBadLevelOff_flaps_tkoff_50.txt": (12, 0, 0, (-35.363262, 149.165237, 584.390015)),
+    "ardupilot/TerrainMissionInterrupt_ap-terrain.txt": (8, 0, 0, (-35.363262, 149.165237, 584.09)),
+    "ardupilot/TestGripperMission_plane-gripper-mission.txt": (9, 0, 0, (-35.362045, 149.165878, 584.280029)),
     "quadplane/FlyEachFrame_basic-quadplane.txt": (12, 0, 0, (-35.363262, 149.165237, 584.390015)),
     "quadplane/ICEngineMission_mission.txt": (6, 0, 0, (-27.274439, 151.290064, 343.089996)),
     "quadplane/KalaupapaCanyonRun_mission.txt": (25, 0, 0, (21.16564233, -156.88680160, 165.25)),
@@ -87,6 +118,11 @@ CRLF = {
     "ardupilot/Mission_CMAC-soar.txt", "ardupilot/TerrainAvoidAppletPitching_TopOfTheWorldShort.waypoints",
     "ardupilot/ThrottleFailsafeFence_CMAC-fence.txt", "quadplane/FlyEachFrame_basic-quadplane.txt",
     "quadplane/ICEngineMission_mission.txt", "qgc/MissionPlanner.waypoints", "qgc/OldFileFormat.mission",
+    "ardupilot/ArmFeatures_test_arming.txt", "ardupilot/DeepStall_plane-deepstall-relative-mission.txt",
+    "ardupilot/FenceBreachedChangeMode_flaps.txt", "ardupilot/GUIDEDToAUTO_mission.txt",
+    "ardupilot/GlideSlopeThresh_rapid-descent-then-climb.txt", "ardupilot/Parachute_plane-parachute-mission.txt",
+    "ardupilot/Rewind_On_Resume_mission.txt", "ardupilot/TerrainMissionInterrupt_ap-terrain.txt",
+    "ardupilot/TestGripperMission_plane-gripper-mission.txt",
 }
 
 # Files whose commands and frames the vehicle accepts (autopilot/mission.py, ArduPlane's command set):
@@ -109,6 +145,23 @@ LOADS_TODAY = [
     # quadplane missions: ArduPlane takes their VTOL items at upload (a plain plane skips them in flight)
     "quadplane/FlyEachFrame_basic-quadplane.txt", "quadplane/ICEngineMission_mission.txt",
     "quadplane/KalaupapaCanyonRun_mission.txt", "quadplane/Mission_Dalby-OBC2016.txt",
+    # the autotest's other plane missions; DO_PARACHUTE, DO_GRIPPER, NAV_DELAY, DO_SET_RESUME_REPEAT_DIST,
+    # DO_VTOL_TRANSITION and VTOL items taken as ArduPlane takes them
+    "ardupilot/AdvancedNavigationEAHRS_ap1.txt", "ardupilot/AltitudeSlopeMaxHeight_rapid-descent-then-climb.txt",
+    "ardupilot/ArmFeatures_test_arming.txt", "ardupilot/AutoLandMode_autoland_mission.txt",
+    "ardupilot/BootInAUTO_mission.txt", "ardupilot/DeepStall_plane-deepstall-relative-mission.txt",
+    "ardupilot/EKFlaneswitch_CMAC-circuit.txt", "ardupilot/FenceAltCeilFloor_CMAC-mission.txt",
+    "ardupilot/FenceBreachedChangeMode_flaps.txt", "ardupilot/FlyEachFrame_basic.txt",
+    "ardupilot/FullRateClimbout_mission.txt", "ardupilot/GUIDEDToAUTO_mission.txt",
+    "ardupilot/GlidePolar_CMAC-glidepolar.txt", "ardupilot/GlideSlopeThresh_rapid-descent-then-climb.txt",
+    "ardupilot/LargeMissions_Kingaroy-vlarge.txt", "ardupilot/MAV_CMD_NAV_DELAY_mission.txt",
+    "ardupilot/MAV_CMD_NAV_LOITER_TO_ALT_mission.txt", "ardupilot/MissionItemTypes_loiter-unlimited.txt",
+    "ardupilot/MissionItemTypes_rtl.txt", "ardupilot/MissionOpaqueID_text.txt",
+    "ardupilot/Parachute_plane-parachute-mission.txt", "ardupilot/PlaneFollowApplet_ap1.txt",
+    "ardupilot/RelocateMission_plane-CMAC-elbow.txt", "ardupilot/Rewind_On_Resume_mission.txt",
+    "ardupilot/ShipLanding_takeoff100.txt", "ardupilot/TECS_LAND_ARSPD_mission.txt",
+    "ardupilot/TakeoffBadLevelOff_flaps_tkoff_50.txt", "ardupilot/TerrainMissionInterrupt_ap-terrain.txt",
+    "ardupilot/TestGripperMission_plane-gripper-mission.txt",
 ]
 
 # Files ArduPlane 4.5 refuses, and what it answers (the first problem found).
@@ -121,6 +174,21 @@ REFUSED_BY_ARDUPLANE = {
         ("MAV_MISSION_INVALID_PARAM4", "seq 4 MAV_CMD_IMAGE_START_CAPTURE: param4 (sequence number) is NaN"),
     # a PX4 survey: ArduPilot has no mission item for the camera mode
     "mavsdk/qgroundcontrol_sample_with_survey.plan": ("MAV_MISSION_UNSUPPORTED", "seq 1: command MAV_CMD_SET_CAMERA_MODE"),
+}
+
+
+# Files ArduPlane's autotest flies but this vehicle refuses at upload, and its answer (the first
+# problem found): differences, each for a reason given.
+REFUSED_HERE = {
+    # DO_CHANGE_RADIUS (command 219) between LOITER_TURNS: 219 is unknown to the MAVLink definitions this
+    # project uses (pymavlink's ardupilotmega has no MAV_CMD 219), so its meaning is not known here
+    "ardupilot/DO_CHANGE_RADIUS_mission.txt":
+        ("MAV_MISSION_UNSUPPORTED", "seq 2: command MAV_CMD 219 is not supported in a mission plan"),
+    # NAV_SCRIPT_TIME is run by a Lua script (the autotest sets SCR_ENABLE 1): this vehicle runs no scripts,
+    # as an ArduPlane build without scripting refuses it
+    "ardupilot/AerobaticsScripting_rust_mission_rust-aerobatics.txt":
+        ("MAV_MISSION_UNSUPPORTED", "seq 4: command MAV_CMD_NAV_SCRIPT_TIME is not supported in a mission plan: "
+                                    "this vehicle runs no scripts"),
 }
 
 
@@ -178,16 +246,18 @@ def test_load_takes_the_files_whose_commands_the_vehicle_accepts(name):
             load(CORPUS / name)
 
 
-@pytest.mark.parametrize("name", sorted(REFUSED_BY_ARDUPLANE))
+@pytest.mark.parametrize("name", sorted({**REFUSED_BY_ARDUPLANE, **REFUSED_HERE}))
 def test_load_refuses_what_arduplane_refuses_with_its_answer(name):
-    result, words = REFUSED_BY_ARDUPLANE[name]
+    result, words = {**REFUSED_BY_ARDUPLANE, **REFUSED_HERE}[name]
     with pytest.raises(MissionFileError, match=re.escape(f"{result}: {words}")):
         load(CORPUS / name)
 
 
 def test_every_mission_file_is_either_loaded_or_refused_as_arduplane_does():
     missions = {n for n, (count, *_) in EXPECTED.items() if count > 0}
-    assert missions - {"ardupilot/MISSION_CHECKSUM_empty.txt"} == (set(LOADS_TODAY) | set(REFUSED_BY_ARDUPLANE)) & missions
+    refused = set(REFUSED_BY_ARDUPLANE) | set(REFUSED_HERE)
+    assert missions - {"ardupilot/MISSION_CHECKSUM_empty.txt"} == (set(LOADS_TODAY) | refused) & missions
+    assert not set(LOADS_TODAY) & refused
 
 
 def commands(plan) -> list[int]:
@@ -262,6 +332,29 @@ def test_crlf_file_reads_its_last_column():
     assert all(it.autocontinue for it in plan.mission)
     assert [it.frame for it in plan.mission[2:5]] == [10, 0, 10]
     assert plan.mission[23].command == C.MAV_CMD_NAV_LAND
+
+
+def test_columns_split_on_spaces_as_well_as_tabs():
+    # the DO_PARACHUTE row has spaces where tabs belong: "3\t0\t0      208\t2.000000\t...\t  0.000000\t..."
+    chute = parse(CORPUS / "ardupilot/Parachute_plane-parachute-mission.txt").mission[3]
+    assert (chute.command, chute.frame, chute.param1, chute.lat_deg, chute.lon_deg, chute.alt_m) == (
+        C.MAV_CMD_DO_PARACHUTE, 0, 2.0, 0.0, 0.0, 0.0)
+
+
+def test_rows_out_of_order_in_arduplanes_file_are_taken_in_file_order():
+    plan = parse(CORPUS / "ardupilot/DO_CHANGE_RADIUS_mission.txt")  # its seq column: 0 2 2 2 3 2 4 2 4 5
+    assert commands(plan) == [16, 18, 219, 18, 219, 18, 219, 18, 219, 16]
+    assert [(it.param1, it.param2) for it in plan.mission if it.command == 219] == [
+        (120.0, 1.0), (80.0, 0.0), (120.0, -1.0), (1000.0, -1.0)]
+
+
+def test_here_items_and_a_home_row_of_zeros():
+    loiter = parse(CORPUS / "ardupilot/ArmFeatures_test_arming.txt").mission[1]
+    assert (loiter.command, loiter.frame, loiter.lat_deg, loiter.lon_deg, loiter.alt_m) == (
+        C.MAV_CMD_NAV_LOITER_UNLIM, C.MAV_FRAME_GLOBAL_RELATIVE_ALT, 0.0, 0.0, 0.0)
+    boot = parse(CORPUS / "ardupilot/BootInAUTO_mission.txt").mission
+    assert (boot[1].command, boot[1].lat_deg, boot[1].lon_deg, boot[1].alt_m) == (C.MAV_CMD_NAV_TAKEOFF, 0.0, 0.0, 50.0)
+    assert (boot[2].lat_deg, boot[2].lon_deg, boot[2].alt_m) == (-35.361300, 149.169710, 100.0)
 
 
 def test_mavproxy_fence_files_give_the_return_point_and_the_polygon():
