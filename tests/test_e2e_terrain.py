@@ -90,7 +90,8 @@ def test_a_terrain_mission_arms_only_once_the_ground_station_has_sent_its_terrai
         assert c.set_mode(M.AUTO) == mavlink.MAV_RESULT_ACCEPTED
         assert not c.wait_ready_to_arm(3.0)                  # nobody answers: never ready
         assert c.arm() != mavlink.MAV_RESULT_ACCEPTED
-        assert "Arm: waiting for terrain data" in c.statustexts
+        refusal = "Arm: waiting for terrain data"      # (its STATUSTEXT may come after the COMMAND_ACK)
+        assert refusal in c.statustexts or c.wait("STATUSTEXT", WAIT_S, cond=lambda m: m.text == refusal)
         c.terrain = tiles                                     # now the ground station answers
         assert c.wait_ready_to_arm(WAIT_S)
         lat, lon, _ = ned_to_geodetic(DEFAULT_HOME, 3000.0, 0.0, 0.0)

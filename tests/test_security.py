@@ -84,7 +84,9 @@ FORBIDDEN_MODULES = {"subprocess", "pickle", "marshal", "shelve", "shlex"}
 # (sitl/bench.py: JSBSim's log goes to a scratch directory and its banner to /dev/null; no network)
 FILE_MODULES = {"uavmath/jit.py",  # hashes the kernel sources: the key of the compiled-code cache
                 "autopilot/persistence.py", "autopilot/log_store.py", "autopilot/process.py", "autopilot/__main__.py",
-                "sitl/airframe.py", "sitl/locations.py", "sitl/__main__.py", "sitl/bench.py"}
+                "sitl/airframe.py", "sitl/locations.py", "sitl/__main__.py", "sitl/bench.py",
+                # terrain blocks in STATE_DIR/terrain: names made of a block's whole degrees, nothing a peer names
+                "autopilot/terrain_disk.py"}
 PATH_METHODS = {"read_text", "read_bytes", "write_text", "write_bytes", "unlink", "mkdir", "touch", "chmod",
                 "rmdir", "symlink_to", "hardlink_to"}  # pathlib.Path's (names no other class here uses)
 FILE_MODULE_NAMES = {"os", "tempfile", "shutil", "io", "pathlib"}
