@@ -100,6 +100,15 @@ def _placed(item: MissionItem) -> bool:
 KEEP_ZERO_ALT = frozenset((mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_NAV_LAND))
 
 
+def land_airspeed(params: Params) -> float:
+    """The approach airspeed: TECS_LAND_ARSPD, or below 0 halfway between AIRSPEED_MIN and
+    AIRSPEED_CRUISE (AP_TECS), held within AIRSPEED_MIN..AIRSPEED_MAX as TECS holds its demand."""
+    v = params["TECS_LAND_ARSPD"]
+    if v < 0.0:
+        v = 0.5 * (params["AIRSPEED_MIN"] + params["AIRSPEED_CRUISE"])
+    return min(max(v, params["AIRSPEED_MIN"]), params["AIRSPEED_MAX"])
+
+
 def holds_altitude(item: MissionItem) -> bool:
     """An item "here" (latitude and longitude 0) at altitude 0: flown at the current altitude."""
     return item.lat_deg == 0.0 and item.lon_deg == 0.0 and item.alt_m == 0.0 and item.command not in KEEP_ZERO_ALT
@@ -399,7 +408,7 @@ class LandTask(Task):
         self.flare_sink = params["TECS_LAND_SINK"]
         self.pitch_min = params.si("LAND_PITCH_DEG")
         self._still_since: float | None = None   # near the field and not sinking since
-        self.airspeed = params["LAND_AIRSPEED"]
+        self.airspeed = land_airspeed(params)
         self.start_alt = -start[2]
         self._flare_start: tuple[float, float] | None = None  # (time, height)
         self._ground_since: float | None = None

@@ -136,7 +136,8 @@ TABLE: tuple[ParamDef, ...] = (
     _p("LAND_FLARE_ALT", 2.0, 0.5, 10, "m", "Height above ground at which the flare starts"),
     _p("TECS_LAND_SINK", 0.5, 0.1, 3, "m/s", "Sink rate held in the flare, down to touchdown"),
     _p("LAND_PITCH_DEG", 0.0, -20, 20, "deg", "Least pitch in the flare (ArduPlane's): the nose is not pushed below it to hold the sink rate", scale=D2R),
-    _p("LAND_AIRSPEED", 14.0, 9, 25, "m/s", "Approach airspeed (1.25 x the trimmed stall speed)"),
+    _p("TECS_LAND_ARSPD", 14.0, -1, 25, "m/s", "Approach airspeed (ArduPlane's), within AIRSPEED_MIN..MAX; below 0 "
+       "halfway between AIRSPEED_MIN and AIRSPEED_CRUISE (ArduPlane's default -1). Here 14: 1.25 x the trimmed stall speed"),
     _p("LAND_DISARMDELAY", 2.0, 0, 60, "s", "Disarm this long after touchdown"),
     # failsafes
     _p("FS_GCS_ENABL", 0, 0, 1, "", "Ground-station heartbeat failsafe: 0 off, 1 on", INT8),
@@ -309,7 +310,9 @@ TABLE += tuple(_p(p.name, p.default, p.min, p.max, p.units, p.description, ApTyp
 
 # Names ArduPlane 4.5 changed, with the same meaning and units: a saved file that still has the old
 # name is read under the new one, as ArduPilot converts its stored parameters (PARAMETER_CONVERSION).
-RENAMED = {"ARSPD_FBW_MIN": "AIRSPEED_MIN", "ARSPD_FBW_MAX": "AIRSPEED_MAX"}
+# LAND_AIRSPEED was this project's own name for TECS_LAND_ARSPD (the same metres per second).
+RENAMED = {"ARSPD_FBW_MIN": "AIRSPEED_MIN", "ARSPD_FBW_MAX": "AIRSPEED_MAX", "LAND_AIRSPEED": "TECS_LAND_ARSPD"}
+RENAMED_SINCE = {"LAND_AIRSPEED": "this vehicle took ArduPlane's name"}   # the others: "ArduPlane 4.5"
 
 BY_NAME: dict[str, ParamDef] = {p.name: p for p in TABLE}
 assert len(BY_NAME) == len(TABLE), "duplicate parameter name"

@@ -29,7 +29,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Mapping
 
-from autopilot.params import BY_NAME, RENAMED, TABLE, ParamError, Params
+from autopilot.params import BY_NAME, RENAMED, RENAMED_SINCE, TABLE, ParamError, Params
 
 if TYPE_CHECKING:  # mission imports pymavlink, which is slow: only the plan functions need it
     from autopilot.mission import PlanStore
@@ -236,7 +236,8 @@ def load_params(path) -> tuple[Params, list[str]]:
     for pl in parse_param_lines(text, str(path)):
         if pl.name in RENAMED:
             new = RENAMED[pl.name]
-            warnings.append(f"{path}:{pl.lineno}: {pl.name} is {new} since ArduPlane 4.5: read as {new}")
+            since = RENAMED_SINCE.get(pl.name, "ArduPlane 4.5")
+            warnings.append(f"{path}:{pl.lineno}: {pl.name} is {new} since {since}: read as {new}")
             pl = replace(pl, name=new)
         try:
             values[pl.name] = checker.check(pl.name, pl.value)

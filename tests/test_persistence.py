@@ -330,3 +330,12 @@ def test_a_saved_file_with_arduplane_4_4_airspeed_names_is_read_under_the_4_5_na
     params, warnings = load_params(f)
     assert (params["AIRSPEED_MIN"], params["AIRSPEED_MAX"]) == (13.0, 24.0)
     assert any("ARSPD_FBW_MIN is AIRSPEED_MIN since ArduPlane 4.5" in w for w in warnings)
+
+
+def test_a_saved_land_airspeed_is_read_as_tecs_land_arspd(tmp_path):
+    """This vehicle's LAND_AIRSPEED is ArduPlane's TECS_LAND_ARSPD now; a state file from before keeps its value."""
+    f = tmp_path / "params.parm"
+    f.write_text("LAND_AIRSPEED 15\n")
+    params, warnings = load_params(f)
+    assert params["TECS_LAND_ARSPD"] == 15.0
+    assert any("LAND_AIRSPEED is TECS_LAND_ARSPD since this vehicle took ArduPlane's name" in w for w in warnings)
