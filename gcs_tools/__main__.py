@@ -221,6 +221,8 @@ def bench(args) -> int:
             arg("--sim", action="append", default=[], metavar="NAME=VALUE",
                 help="set a SIM_ parameter of the simulated world before the flight, e.g. SIM_WIND_SPD=5 or "
                      "WIND_SPD=5 (repeatable; over the file's [sim])"),
+            arg("--terrain", metavar="DIR",
+                help="SRTM .hgt tiles the started simulator and autopilot fly over (by default level ground at home)"),
             JSON, arg("--plot", metavar="FILE.png"))
 def fly(args) -> int:
     from pathlib import Path
@@ -241,8 +243,15 @@ def fly(args) -> int:
         seed = args.seed if args.seed is not None else cond.get("seed")
         progress = None if args.json else (lambda line: print(line, flush=True))
         params = {**vehicle_params(doc), **_settings(args.param, args.sim)}
+        sim_args = []
+        if args.terrain:
+            if args.connect:
+                raise ValueError("--terrain is for the stack fly starts: the one at --connect has its own")
+            from uavmath.terrain import SrtmTerrain
+            SrtmTerrain(args.terrain)   # a directory without usable tiles is refused before anything starts
+            sim_args = ["--terrain", args.terrain]
         report = fly_mission(mission, args.speedup, wind, seed, args.connect, cond.get("max_sim_s", 1800.0),
-                     progress=progress, signing_key=args.key, params=params)
+                     progress=progress, signing_key=args.key, params=params, sim_args=sim_args)
     except (MissionFileError, ValueError, RuntimeError) as e:
         print(f"uav-gcs fly: error: {e}", file=sys.stderr)
         return 2
@@ -278,7 +287,7 @@ def _fly_fleet(args) -> int:
     from .fly import expectations_for, load_expectations
     from .missionfile import MissionFileError
     try:
-        for option, given in (("--connect", args.connect), ("--plot", args.plot)):
+        for option, given in (("--connect", args.connect), ("--plot", args.plot), ("--terrain", args.terrain)):
             if given:
                 raise ValueError(f"{option} flies one vehicle: leave out --count")
         paths = [Path(f) for f in args.file]

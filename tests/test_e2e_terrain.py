@@ -138,3 +138,23 @@ def test_a_restarted_autopilot_flies_on_the_terrain_it_kept_without_asking_again
         c.close()
     finally:
         st.stop()
+
+
+def test_uav_gcs_fly_over_srtm_tiles_follows_the_terrain(tmp_path, uav_gcs):
+    """`uav-gcs fly FILE --terrain DIR`: both programs over the tiles, the terrain-frame legs at
+    their height above the hill, not above home; a directory without tiles is refused before
+    anything starts, naming it."""
+    from gcs_tools import missionfile
+    from test_terrain import hill_mission
+    write_tile(tmp_path, "N23E113.hgt", hill())
+    plan = tmp_path / "hill.waypoints"
+    plan.write_text(missionfile.format_waypoints(list(hill_mission(45.0))))
+    from gcs_tools.fly import fly
+    r = fly(plan, sim_args=["--terrain", str(tmp_path)])     # (what `fly --terrain DIR` passes)
+    assert r.completed and not r.crashed and r.waypoints_reached == r.waypoints_total, r.statustext[-5:]
+    over_hill = [alt for _, n, e, alt, *_ in r.track if abs(n - HILL_N_M) < 50.0 and abs(e) < 50.0]
+    assert over_hill and max(over_hill) > HILL_HEIGHT_M + 45.0 - 8.0      # over the top: the hill higher
+    empty = tmp_path / "none"
+    empty.mkdir()
+    bad = uav_gcs("fly", str(plan), "--terrain", str(empty))
+    assert bad.returncode == 2 and str(empty) in bad.stderr
