@@ -102,11 +102,12 @@ KEEP_ZERO_ALT = frozenset((mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_NAV_LAND
 
 def land_airspeed(params: Params) -> float:
     """The approach airspeed: TECS_LAND_ARSPD, or below 0 halfway between AIRSPEED_MIN and
-    AIRSPEED_CRUISE (AP_TECS), held within AIRSPEED_MIN..AIRSPEED_MAX as TECS holds its demand."""
+    AIRSPEED_CRUISE (AP_TECS), at most AIRSPEED_MAX; TECS lowers its minimum to a landing demand
+    below AIRSPEED_MIN, so that is flown as set."""
     v = params["TECS_LAND_ARSPD"]
     if v < 0.0:
         v = 0.5 * (params["AIRSPEED_MIN"] + params["AIRSPEED_CRUISE"])
-    return min(max(v, params["AIRSPEED_MIN"]), params["AIRSPEED_MAX"])
+    return min(v, params["AIRSPEED_MAX"])
 
 
 def holds_altitude(item: MissionItem) -> bool:
@@ -573,6 +574,8 @@ SKIPPED_DO = frozenset({C.MAV_CMD_CONDITION_YAW, C.MAV_CMD_DO_SET_REVERSE, C.MAV
 # ArduPilot's search for the next NAV item gives up after this many jumps (a loop with nothing to
 # fly): the mission then completes.
 MAX_JUMPS_PER_SEARCH = 64
+# The most terrain look-ups a lookahead makes (it looks every TERRAIN_SPACING, or further apart).
+LOOKAHEAD_STEPS = 100
 # DO_GRIPPER's action (param2: GRIPPER_ACTIONS) and what AP_Mission says for it.
 GRIPPER_WORDS = {float(C.GRIPPER_ACTION_RELEASE): "Gripper Released", float(C.GRIPPER_ACTION_GRAB): "Gripper Grabbed"}
 # Plane::exit_mission_callback's words as AUTO's mission ends and RTL takes over.
@@ -877,15 +880,20 @@ class MissionRunner:
     def _lookahead(self, st: NavState, out: NavOutput) -> float:
         """Plane::lookahead_adjustment with AP_Terrain::lookahead: how much higher to fly now to
         clear the terrain rising ahead, toward the target and at most TERRAIN_LOOKAHD, climbing at
-        half TECS_CLMB_MAX over the ground; none while loitering or descending to the target by
-        more than that (m, 0..1000)."""
-        if out.target is None or out.altitude is None or isinstance(out.path, Orbit):
+        half TECS_CLMB_MAX over the ground; none once on a loiter's circle (reached_loiter_target),
+        less by what is left to descend to the target (m, 0..1000). *Differs*: ArduPlane takes off
+        the leg's whole descent (target_altitude.offset_cm) however far along it the aircraft is;
+        here what is left of it, and at most LOOKAHEAD_STEPS looks (TERRAIN_SPACING 1 would be 2000)."""
+        if out.target is None or out.altitude is None:
             return 0.0
         n, e, _ = st.pos
+        if (isinstance(out.path, Orbit) and _dist2(out.path.center, out.target) < 1.0
+                and _dist2(st.pos, out.path.center) < 2.0 * out.path.radius):
+            return 0.0
         dn, de = out.target[0] - n, out.target[1] - e
         distance = min(math.hypot(dn, de), self.params["TERRAIN_LOOKAHD"])
         speed = math.hypot(st.vel[0], st.vel[1])
-        spacing = self.params["TERRAIN_SPACING"]
+        spacing = max(self.params["TERRAIN_SPACING"], distance / LOOKAHEAD_STEPS)
         base = self._rise(n, e)
         if distance <= 0.0 or speed < 1.0 or base is None:
             return 0.0

@@ -136,7 +136,7 @@ TABLE: tuple[ParamDef, ...] = (
     _p("LAND_FLARE_ALT", 2.0, 0.5, 10, "m", "Height above ground at which the flare starts"),
     _p("TECS_LAND_SINK", 0.5, 0.1, 3, "m/s", "Sink rate held in the flare, down to touchdown"),
     _p("LAND_PITCH_DEG", 0.0, -20, 20, "deg", "Least pitch in the flare (ArduPlane's): the nose is not pushed below it to hold the sink rate", scale=D2R),
-    _p("TECS_LAND_ARSPD", 14.0, -1, 25, "m/s", "Approach airspeed (ArduPlane's), within AIRSPEED_MIN..MAX; below 0 "
+    _p("TECS_LAND_ARSPD", 14.0, -1, 25, "m/s", "Approach airspeed (ArduPlane's), at most AIRSPEED_MAX; below 0 "
        "halfway between AIRSPEED_MIN and AIRSPEED_CRUISE (ArduPlane's default -1). Here 14: 1.25 x the trimmed stall speed"),
     _p("LAND_DISARMDELAY", 2.0, 0, 60, "s", "Disarm this long after touchdown"),
     # failsafes

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .terrain_grid import SIZE_X, SIZE_Y, STEP_Y, distance_ne, offset
+from .terrain_grid import ALL_PIECES, SIZE_X, SIZE_Y, STEP_Y, distance_ne, offset
 
 RECORD_BYTES = 2048
 FORMAT_VERSION = 1
@@ -62,7 +62,7 @@ def unpack(record: bytes, corner: tuple[int, int], spacing_m: int) -> tuple[int,
     if len(record) < BLOCK_BYTES:
         return None
     pieces, lat, lon, check, version, spacing = HEADER.unpack_from(record)
-    if (pieces == 0 or version != FORMAT_VERSION or spacing != spacing_m or check != crc(record)
+    if (pieces == 0 or pieces & ~ALL_PIECES or version != FORMAT_VERSION or spacing != spacing_m or check != crc(record)
             or abs(lat - corner[0]) > CORNER_SLACK or abs(lon - corner[1]) > CORNER_SLACK):
         return None
     heights = np.frombuffer(record, dtype="<i2", count=SIZE_X * SIZE_Y, offset=HEADER.size)
@@ -102,8 +102,9 @@ class TerrainStore:
         path, at = self._where(block)
         try:
             self.directory.mkdir(parents=True, exist_ok=True)
+            record = pack(block)   # (struct.error for a block off the earth: none is ever made)
             with open(path, "r+b" if path.exists() else "w+b") as f:
                 f.seek(at)
-                f.write(pack(block))
-        except OSError as e:
+                f.write(record)
+        except (OSError, struct.error) as e:
             self.failed = f"{path}: {e}"

@@ -108,7 +108,7 @@ class GcsTerrain:
         self.spacing = int(spacing_m)
         self.blocks: list[Block] = []
         self.store = store
-        self._clock = 0.0             # the time of the latest request (the blocks' use order)
+        self._uses = 0                # counts every look at a block: its order is the blocks' use order
 
     def set_spacing(self, spacing_m: int) -> None:
         """TERRAIN_SPACING changed: blocks of another spacing are of no use (ArduPilot ignores them)."""
@@ -121,9 +121,10 @@ class GcsTerrain:
     def _block(self, corner: tuple[int, int], info: GridInfo | None = None) -> Block | None:
         """The block held with this corner; with `info` (the place's), made when not held: read
         from the store if it has it, else empty (the least recently used given up for it)."""
+        self._uses += 1
         for b in self.blocks:
             if b.corner == corner and b.spacing == self.spacing:
-                b.used = self._clock
+                b.used = self._uses
                 return b
         if info is None:
             return None
@@ -131,7 +132,7 @@ class GcsTerrain:
             old = min(self.blocks, key=lambda b: b.used)
             self._save(old)
             self.blocks.remove(old)
-        b = Block(corner, self.spacing, used=self._clock, degrees=info.degrees, grid_idx=info.grid_idx)
+        b = Block(corner, self.spacing, used=self._uses, degrees=info.degrees, grid_idx=info.grid_idx)
         if self.store is not None:
             kept = self.store.read(b)
             if kept is not None:
@@ -140,9 +141,11 @@ class GcsTerrain:
         return b
 
     def _save(self, b: Block) -> None:
-        if b.dirty and self.store is not None:
-            self.store.write(b)
-        b.dirty = False
+        try:
+            if b.dirty and self.store is not None:
+                self.store.write(b)
+        finally:
+            b.dirty = False
 
     def flush(self, most: int = 1) -> None:
         """Write up to `most` blocks with new pieces to the store (AP_Terrain writes one at a time,
@@ -153,6 +156,8 @@ class GcsTerrain:
     def height_amsl(self, lat_deg: float, lon_deg: float) -> float:
         """The height (m AMSL) at a point, bilinear in its block; TerrainError where not all
         four points around it have arrived."""
+        if not (-90.0 <= lat_deg <= 90.0 and -180.0 <= lon_deg <= 180.0):   # (a peer's TERRAIN_CHECK may say anything)
+            raise TerrainError(f"no terrain at {lat_deg:.6f},{lon_deg:.6f}: not a place on the earth")
         info = grid_info(int(round(lat_deg * 1e7)), int(round(lon_deg * 1e7)), self.spacing)
         b = self._block(info.corner, info)   # (a lookup makes the block wanted, as find_grid_cache)
         x, y = info.idx_x, info.idx_y
@@ -168,7 +173,6 @@ class GcsTerrain:
         """The TERRAIN_REQUEST (corner lat, lon in 1e-7 deg, spacing, mask of missing pieces) a
         link sends now with the aircraft at (lat, lon), or None: all held, or that link (the
         caller keeps when: AP_Terrain's last_request_time_ms per channel) asked < 2 s ago."""
-        self._clock = max(self._clock, now_s)
         if last_asked_s is not None and now_s - last_asked_s < REQUEST_INTERVAL_S:
             return None
         lat, lon = int(round(lat_deg * 1e7)), int(round(lon_deg * 1e7))

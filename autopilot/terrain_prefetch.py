@@ -55,9 +55,10 @@ class TerrainPrefetch:
         self._mission: list = []   # what is left to look up: (lat, lon) in order
         self._rally: list = []
 
-    @property
-    def done(self) -> bool:
-        return self._key is not None and not self._mission and not self._rally
+    def done_for(self, key) -> bool:
+        """Every look-up made for this mission, these rally points and this spacing (`key`, as
+        update takes it: a plan changed since the last update is not done)."""
+        return self._key == key and not self._mission and not self._rally
 
     def update(self, key, mission, rally, spacing_m: float, terrain_at, pending: int) -> None:
         """Go on with the look-ups (`terrain_at(lat, lon)`: a height or None). `key` changes when

@@ -351,6 +351,7 @@ class Autopilot:
         nearest DO_LAND_START ("Landing sequence start"); with none, "Unable to start landing
         sequence" and FAILED."""
         if self.state is None or self._stored_mission_runner() is None:
+            self.say(mavlink.MAV_SEVERITY_WARNING, "Unable to start landing sequence")
             return False, "no position"
         if not self.runner.jump_to_land_start(self.state):
             self.say(mavlink.MAV_SEVERITY_WARNING, "Unable to start landing sequence")
@@ -423,13 +424,15 @@ class Autopilot:
         stats = getattr(self.terrain, "statistics", None)   # (tiles on disk: nothing is ever pending)
         return stats()[0] if stats is not None else 0
 
+    def _prefetch_key(self) -> tuple:
+        return (self.plans.version(MISSION), self.plans.version(RALLY), self.params["TERRAIN_SPACING"])
+
     def _fetch_terrain(self) -> None:
         """AP_Terrain::update's look-ahead over the mission and the rally points (10 Hz there)."""
         if self.terrain_enabled and self.home is not None:
             spacing = self.params["TERRAIN_SPACING"]
-            key = (self.plans.version(MISSION), self.plans.version(RALLY), spacing)
-            self.terrain_prefetch.update(key, self.plans.get(MISSION), self.plans.get(RALLY), spacing,
-                                         self.terrain_at, self._pending_terrain())
+            self.terrain_prefetch.update(self._prefetch_key(), self.plans.get(MISSION), self.plans.get(RALLY),
+                                         spacing, self.terrain_at, self._pending_terrain())
             flush = getattr(self.terrain, "flush", None)   # (AP_Terrain::schedule_disk_io)
             if flush is not None:
                 flush()
@@ -440,7 +443,7 @@ class Autopilot:
         if self.home is None or self.state is None or self._pending_terrain():
             return False
         lat, lon, _ = ned_to_geodetic(self.home, *self.state.pos)
-        return (self.terrain_prefetch.done and self.terrain_at(lat, lon) is not None
+        return (self.terrain_prefetch.done_for(self._prefetch_key()) and self.terrain_at(lat, lon) is not None
                 and self.terrain_at(self.home.lat_deg, self.home.lon_deg) is not None)
 
     def _replan(self) -> None:

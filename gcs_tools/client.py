@@ -90,12 +90,15 @@ class Client:
         bit = mavlink.MAV_SYS_STATUS_PREARM_CHECK
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
+            asked = time.monotonic()
             self.m.mav.command_long_send(*self.target, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
                                          mavlink.MAVLINK_MSG_ID_SYS_STATUS, 0, 0, 0, 0, 0, 0)
             s = self.wait("SYS_STATUS", 1.0)
             if s is not None and (not s.onboard_control_sensors_enabled & bit
                                   or s.onboard_control_sensors_health & bit):
                 return True
+            self.wait("SYS_STATUS", max(0.0, asked + 1.0 - time.monotonic()),
+                      cond=lambda m: False)   # the rest of the second, still answering what comes
         return False
 
     def heartbeat(self) -> None:

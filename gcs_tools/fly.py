@@ -18,6 +18,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from autopilot import modes as M
 from autopilot.mission import NAV_COMMANDS
 from autopilot.navigator import SKIPPED_NAV
+from autopilot.terrain_prefetch import needs_terrain
 from autopilot.vehicle import LANDED_TEXT, failsafe_kind
 from uavlink.sim_params import sim_name
 from uavmath.geodesy import Home, geodetic_to_ned
@@ -190,8 +191,8 @@ def fly(path: str | Path, speedup: str = "max", wind=None, seed: int | None = No
         # hundreds of times faster than at 1x, and these would be most of them.
         for name in UNREAD_STREAMS:
             c.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, getattr(mavlink, f"MAVLINK_MSG_ID_{name}"), -1)
-        if not c.last_heartbeat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
-            c.wait_ready_to_arm(120.0)   # (e.g. terrain data still arriving; if never, the arm says why)
+        if needs_terrain(plan.mission) and not c.last_heartbeat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
+            c.wait_ready_to_arm(120.0)   # the terrain still arriving (if it never does, the arm says why)
         if needs_takeoff_first(plan.mission):
             _take_off_first(c, report, progress)
         if c.set_mode(M.AUTO) != mavlink.MAV_RESULT_ACCEPTED:

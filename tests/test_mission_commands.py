@@ -287,10 +287,11 @@ def test_do_gripper_says_ap_missions_words():
     assert 5 in f.ap.reached and not f.sim.crashed
 
 
-@pytest.mark.parametrize("value, flown", [(14.0, 14.0), (-1.0, 15.75), (10.0, 13.5), (40.0, 14.0)])
+@pytest.mark.parametrize("value, flown", [(14.0, 14.0), (-1.0, 15.75), (12.0, 12.0), (40.0, 14.0)])
 def test_the_approach_airspeed_is_tecs_land_arspd_as_ardupilot_reads_it(value, flown):
     """TECS_LAND_ARSPD (this project called it LAND_AIRSPEED): below 0, halfway between
-    AIRSPEED_MIN (13.5) and AIRSPEED_CRUISE (18); held within AIRSPEED_MIN..MAX; 40 is refused."""
+    AIRSPEED_MIN (13.5) and AIRSPEED_CRUISE (18); below AIRSPEED_MIN as set (AP_TECS lowers its minimum
+    to a landing demand); 40 is refused."""
     from autopilot.navigator import land_airspeed
     from autopilot.params import ParamError
     p = Params()

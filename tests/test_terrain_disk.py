@@ -98,3 +98,24 @@ def test_an_unwritable_directory_is_noted_and_the_terrain_still_works(tmp_path):
     t.flush(most=99)
     assert store.failed and "terrain" in store.failed
     assert math.isfinite(t.height_amsl(LAT, LON))
+
+
+def test_a_peer_cannot_make_blocks_off_the_earth_or_a_record_claim_pieces_a_block_lacks(tmp_path):
+    """A TERRAIN_CHECK may name any latitude: one off the earth makes no block (it would not fit
+    the record's int8 degrees, and the write would fail every step); a record whose bitmap claims
+    bits beyond the block's 56 pieces (the CRC is no secret) is read as nothing held."""
+    from uavmath.terrain import TerrainError
+    import binascii
+    t = GcsTerrain(store=TerrainStore(tmp_path))
+    with pytest.raises(TerrainError, match="not a place on the earth"):
+        t.height_amsl(150.0, 10.0)
+    assert t.blocks == []
+    filled(tmp_path)
+    info = grid_info(int(LAT * 1e7), int(LON * 1e7), 100)
+    path = tmp_path / "N23E113.DAT"
+    data = bytearray(path.read_bytes())
+    at = (east_blocks(23, 113, 100) * info.grid_idx[0] + info.grid_idx[1]) * RECORD_BYTES
+    data[at:at + 8] = struct.pack("<Q", (1 << 63) | ALL_PIECES)
+    data[at + 16:at + 18] = b"\0\0"
+    data[at + 16:at + 18] = struct.pack("<H", binascii.crc_hqx(bytes(data[at:at + BLOCK_BYTES]), 0))
+    assert unpack(bytes(data[at:at + RECORD_BYTES]), info.corner, 100) is None
