@@ -45,7 +45,7 @@ from autopilot.control.from_params import gains_from, limits_from
 from autopilot.control.stability import StabilityController
 from autopilot.guidance.follower import min_turn_radius
 from autopilot.mission import NAV_COMMANDS, MissionItem, command_name
-from autopilot.navigator import MIN_APPROACH_M, SKIPPED_NAV, holds_altitude, loiter_radius
+from autopilot.navigator import MIN_APPROACH_M, SKIPPED_NAV, holds_altitude, loiter_radius, owed_nav
 from autopilot.params import Params
 from autopilot.vehicle import LANDED_TEXT, SPEED_CRUISE, failsafe_kind
 from uavmath.geodesy import Home
@@ -167,7 +167,7 @@ def _jump_target(items, it: MissionItem) -> int:
 
 def _position(it: MissionItem, home: Home):
     """Local (north, east) of a NAV item, or None where it has none ("here", RTL, no location)."""
-    if it.command == C.MAV_CMD_NAV_RETURN_TO_LAUNCH or (it.lat_deg == 0.0 and it.lon_deg == 0.0):
+    if it.command == C.MAV_CMD_NAV_RETURN_TO_LAUNCH or not it.placed:
         return None
     if it.command in (C.MAV_CMD_NAV_DELAY, C.MAV_CMD_NAV_ALTITUDE_WAIT, C.MAV_CMD_NAV_CONTINUE_AND_CHANGE_ALT):
         return None  # no place of their own: the aircraft flies on from where it is
@@ -205,11 +205,7 @@ class Ground:
         """Above the ground under the item (an item "here" is taken over home's ground)."""
         if it.frame == C.MAV_FRAME_GLOBAL_TERRAIN_ALT:
             return it.alt_m
-        return it.height_above(self.home) - (self.rise(it.lat_deg, it.lon_deg) if _placed(it) else 0.0)
-
-
-def _placed(it: MissionItem) -> bool:
-    return bool(it.lat_deg or it.lon_deg)
+        return it.height_above(self.home) - (self.rise(it.lat_deg, it.lon_deg) if it.placed else 0.0)
 
 
 def flyability(items, home: Home, params: Params, radius: float, clearance_m: float,
@@ -426,10 +422,9 @@ def summarize_flight(flight, items, watch) -> dict:
     s = summarize(flight, items, watch)
     ap, log = flight.ap, flight.lockstep.log
     landed = not ap.armed and not s["crashed"] and any(t.startswith(LANDED_TEXT) for _, t in ap.events)
-    nav = {it.seq for it in items if it.command in NAV_COMMANDS - SKIPPED_NAV and it.seq > 0}
-    done = set(ap.reached) | ({watch.handed_over} if getattr(watch, "handed_over", None) else set())
-    if getattr(watch, "handed_over", None):   # the RTL item ends the mission: what follows is not owed
-        nav = {seq for seq in nav if seq <= watch.handed_over}
+    handed_over = getattr(watch, "handed_over", None)
+    nav = owed_nav(items, handed_over)
+    done = set(ap.reached) | ({handed_over} if handed_over else set())
     ended = "crashed" if s["crashed"] else ("landed" if landed else (
         "mission complete" if watch.mission_complete else ("disarmed" if not ap.armed else "time limit")))
     s.update(landed=landed, end_reason=ended, waypoints_reached=len(nav & done),

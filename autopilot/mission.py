@@ -152,6 +152,11 @@ class MissionItem:
         return geodetic_to_ned(home, self.lat_deg, self.lon_deg,
                                home.alt_m + self.height_above(home, terrain_rise))
 
+    @property
+    def placed(self) -> bool:
+        """Whether it has a position: AP_Mission reads latitude and longitude 0 as "here"."""
+        return bool(self.lat_deg or self.lon_deg)
+
     def height_above(self, home: Home, terrain_rise: float = 0.0) -> float:
         """This item's altitude above home (m), read in its frame: relative to home, or above the
         terrain, else AMSL (MAV_FRAME_GLOBAL, and MAV_FRAME_MISSION, which AP_Mission takes as

@@ -88,11 +88,6 @@ def _dist2(a: Vec3, b: Vec3) -> float:
     return math.hypot(a[0] - b[0], a[1] - b[1])
 
 
-def _placed(item: MissionItem) -> bool:
-    """The item has a position (AP_Mission: a location other than lat/lon 0)."""
-    return bool(item.lat_deg or item.lon_deg)
-
-
 # Items whose "here" at altitude 0 stays at altitude 0: a takeoff to 0 m means nothing, and a
 # landing here touches down here. (ArduPlane's set_next_WP takes altitude 0 with latitude and
 # longitude 0 as the current altitude for these too: a difference, kept because its landing would
@@ -110,9 +105,17 @@ def land_airspeed(params: Params) -> float:
     return min(v, params["AIRSPEED_MAX"])
 
 
+def owed_nav(items, handed_over: int | None = None) -> set[int]:
+    """The NAV items a flight of `items` is to reach (seqs): those the vehicle flies (not SKIPPED_NAV),
+    and, once the mission's RTL item has handed over to RTL mode, none after it (ArduPlane flies
+    them only if something jumps there)."""
+    seqs = {it.seq for it in items if it.command in NAV_COMMANDS - SKIPPED_NAV and it.seq > 0}
+    return seqs if handed_over is None else {s for s in seqs if s <= handed_over}
+
+
 def holds_altitude(item: MissionItem) -> bool:
     """An item "here" (latitude and longitude 0) at altitude 0: flown at the current altitude."""
-    return item.lat_deg == 0.0 and item.lon_deg == 0.0 and item.alt_m == 0.0 and item.command not in KEEP_ZERO_ALT
+    return not item.placed and item.alt_m == 0.0 and item.command not in KEEP_ZERO_ALT
 
 
 def loiter_radius(item: MissionItem, params: Params) -> tuple[float, int]:
@@ -651,7 +654,7 @@ class MissionRunner:
         """Where a location item is; latitude and longitude 0 mean "here" (as QGC sends takeoff
         and land, and as ArduPilot's Location::sanitize reads them), at the item's altitude. Under
         terrain following, in the terrain's frame (its down is the item's below the terrain)."""
-        here = item.lat_deg == 0.0 and item.lon_deg == 0.0
+        here = not item.placed
         if holds_altitude(item):
             return self._to_terrain(st.pos) if self._follow else st.pos   # Plane::set_next_WP: "here", as high
         if self._follow and item.frame == C.MAV_FRAME_GLOBAL_TERRAIN_ALT:
@@ -761,10 +764,10 @@ class MissionRunner:
                 continue
             if st is None:
                 return it.seq
-            at = it if _placed(it) or not unplaced_at_next_nav else self._next_nav(it.seq)
+            at = it if it.placed or not unplaced_at_next_nav else self._next_nav(it.seq)
             if at is None:
                 continue
-            d = _dist2(self._pos(at, st), st.pos) if _placed(at) else 1e12
+            d = _dist2(self._pos(at, st), st.pos) if at.placed else 1e12
             if d < best_d:
                 best, best_d = it.seq, d
         return best
@@ -822,7 +825,7 @@ class MissionRunner:
         here, nxt = self.current, self.items[self.current + 1] if self.current + 1 < len(self.items) else None
         land_start = self.landing_sequence_start(st)
         before = next((it.seq for it in reversed(self.items[1:here]) if it.command in NAV_COMMANDS
-                       and _placed(it)), None)
+                       and it.placed), None)
         if (nxt is not None and nxt.command == C.MAV_CMD_NAV_CONTINUE_AND_CHANGE_ALT and nxt.param1 in (0, 1)):
             self._say(ev, f"Restarted landing sequence. Climbing to {int(nxt.alt_m)}m", NOTICE)
             target = here + 1
@@ -891,14 +894,15 @@ class MissionRunner:
                 and _dist2(st.pos, out.path.center) < 2.0 * out.path.radius):
             return 0.0
         dn, de = out.target[0] - n, out.target[1] - e
-        distance = min(math.hypot(dn, de), self.params["TERRAIN_LOOKAHD"])
+        to_target = math.hypot(dn, de)
+        distance = min(to_target, self.params["TERRAIN_LOOKAHD"])
         speed = math.hypot(st.vel[0], st.vel[1])
-        spacing = max(self.params["TERRAIN_SPACING"], distance / LOOKAHEAD_STEPS)
-        base = self._rise(n, e)
-        if distance <= 0.0 or speed < 1.0 or base is None:
+        base = self._rise(n, e) if distance > 0.0 and speed >= 1.0 else None
+        if base is None:
             return 0.0
+        spacing = max(self.params["TERRAIN_SPACING"], distance / LOOKAHEAD_STEPS)
         ratio = 0.5 * self.params["TECS_CLMB_MAX"] / speed
-        un, ue = dn / math.hypot(dn, de), de / math.hypot(dn, de)
+        un, ue = dn / to_target, de / to_target
         rise, k = 0.0, 1
         while (k - 1) * spacing < distance:     # (AP_Terrain: steps of the grid spacing)
             r = self._rise(n + un * k * spacing, e + ue * k * spacing)

@@ -35,7 +35,7 @@ def mission_points(items, spacing_m: float) -> list[tuple[float, float]]:
     """The places update_mission_data looks up, in its order (lat, lon degrees)."""
     out = []
     for it in items[1:]:                       # (index 0 is home)
-        if it.command not in PREFETCHED or (it.lat_deg == 0.0 and it.lon_deg == 0.0):
+        if it.command not in PREFETCHED or not it.placed:
             continue
         e7 = (int(round(it.lat_deg * 1e7)), int(round(it.lon_deg * 1e7)))
         d = AROUND_SPACINGS * spacing_m

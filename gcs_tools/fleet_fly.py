@@ -29,7 +29,7 @@ def moved(plan: missionfile.Plan, offset: Offset) -> missionfile.Plan:
     def move(items, with_home: bool):
         out = []
         for it in items:
-            if it.lat_deg == 0.0 and it.lon_deg == 0.0:
+            if not it.placed:
                 out.append(it)
                 continue
             lat, lon, _ = ned_to_geodetic(Home(it.lat_deg, it.lon_deg, 0.0), offset.north_m, offset.east_m, 0.0)

@@ -17,7 +17,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot import modes as M
 from autopilot.mission import NAV_COMMANDS
-from autopilot.navigator import SKIPPED_NAV
+from autopilot.navigator import SKIPPED_NAV, owed_nav
 from autopilot.terrain_prefetch import needs_terrain
 from autopilot.vehicle import LANDED_TEXT, failsafe_kind
 from uavlink.sim_params import sim_name
@@ -140,8 +140,7 @@ def fly(path: str | Path, speedup: str = "max", wind=None, seed: int | None = No
     plan = plan if plan is not None else missionfile.load(path)  # refused before anything starts
     extra_sim_args = list(sim_args or [])
     report = Report(mission=str(path))
-    nav_seqs = [it.seq for it in plan.mission if it.command in FLOWN_NAV and it.seq > 0]
-    report.waypoints_total = len(nav_seqs)
+    report.waypoints_total = len(owed_nav(plan.mission))
     home, note = flight_home(plan)
     lat, lon, alt = home.lat_deg, home.lon_deg, home.alt_m
     if note:
@@ -222,7 +221,7 @@ def flight_home(plan) -> tuple[Home, str | None]:
     lat, lon, alt = plan.home or (0.0, 0.0, 0.0)
     if lat != 0.0 or lon != 0.0:
         return Home(lat, lon, alt), None
-    first = next(((it.lat_deg, it.lon_deg) for it in plan.mission[1:] if it.lat_deg or it.lon_deg), None)
+    first = next(((it.lat_deg, it.lon_deg) for it in plan.mission[1:] if it.placed), None)
     if first is None:
         return Home(lat, lon, alt), None
     from sitl.locations import read_locations
@@ -279,6 +278,7 @@ class _Follower:
         self.wind_err: list[float] = []          # m/s, horizontal
         self.armed_seen = armed  # (the HEARTBEAT showing the arming may have come with the arm's ACK)
         self.current: int | None = 0
+        self.mission = plan.mission
         self.item_cmd = {it.seq: it.command for it in plan.mission}
         self.nav_pos = nav_positions(plan, home)
         self.rtl_item: int | None = None     # the NAV_RETURN_TO_LAUNCH item the mission reached
@@ -401,12 +401,8 @@ class _Follower:
 
     def finish(self) -> None:
         r = self.r
-        nav_seqs = set(s for s, cmd in self.item_cmd.items() if cmd in FLOWN_NAV and s > 0)
-        if self.handed_over is not None:
-            # ArduPlane's RTL item ends the mission: what follows it (a DO_LAND_START landing, say)
-            # is flown only if something jumps there, so it is not owed
-            nav_seqs = {s for s in nav_seqs if s <= self.handed_over}
-            r.waypoints_total = len(nav_seqs)
+        nav_seqs = owed_nav(self.mission, self.handed_over)
+        r.waypoints_total = len(nav_seqs)
         done = set(r.reached_sequence) | ({self.handed_over} if self.handed_over is not None else set())
         r.waypoints_reached = len(done & nav_seqs)
         failsafe = any(failsafe_kind(t) for t in r.statustext)

@@ -176,7 +176,7 @@ def plot(path: str, out_png: str, mission: str | None = None) -> int:
     if mission:  # the mission's waypoints, when the upload is not in the log
         from .missionfile import load
         d["wps"] = {it.seq: (it.lat_deg, it.lon_deg) for it in load(mission).mission[1:]
-                    if it.lat_deg or it.lon_deg}
+                    if it.placed}
     lat0, lon0 = d["home"] or (d["lat"][0], d["lon"][0])
     k_n = 111_320.0
     k_e = 111_320.0 * math.cos(math.radians(lat0))
