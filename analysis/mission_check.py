@@ -18,9 +18,9 @@ Refused (each problem names the item):
   MIN_APPROACH_M is a warning: it approaches from due south, wherever it is).
 Warnings, not refusals, for what ArduPlane ignores or flies anyway: a DO_CHANGE_SPEED outside
 AIRSPEED_MIN..AIRSPEED_MAX or not an airspeed (flown on at the speed it had); a leg shorter than the
-turns at its two ends need at the minimum turn radius (the fillet tangents R tan(turn / 2)) and
-than the 3 R a Dubins path needs, and a loiter tighter than that radius: ArduPlane flies both, wide
-(its L1 controller banks at its limit and overshoots), so the flight that follows judges them.
+turns at its two ends need at the minimum turn radius (the fillet tangents R tan(turn / 2)), flown
+here as one Dubins turn onto the next leg, and a loiter tighter than that radius: ArduPlane flies
+both, wide (its L1 controller banks at its limit and overshoots), so the flight that follows judges them.
 The minimum turn radius is the guidance's (Va + W)^2 / (g tan(bank)) at the fastest airspeed the
 mission flies, the bank the roll limit or the stall protection, whichever is smaller. A 0 m leg (a
 NAV item where the one before it is) is no leg: ArduPlane reaches such an item at once and goes on,
@@ -309,11 +309,11 @@ def _check_legs(order, pos, radius: float, add) -> None:
             continue
         length = math.hypot(pos[k + 1][0] - pos[k][0], pos[k + 1][1] - pos[k][1])
         turns = need(k) + need(k + 1)
-        if length < min(turns, 3.0 * radius):
+        if length < turns:
             add(b.seq, f"item {b.seq}: the leg from item {a.seq} is {length:.0f} m; the turns at its ends need "
-                       f"{turns:.0f} m at the minimum turn radius {radius:.0f} m, and a Dubins path "
-                       f"{3 * radius:.0f} m: flown wide, overshooting, as ArduPlane flies it",
-                key=("leg", a.seq, b.seq))
+                       f"{turns:.0f} m at the minimum turn radius {radius:.0f} m: flown as one Dubins turn "
+                       f"from the leg before onto the leg after, not along its line (ArduPlane's L1 flies it "
+                       f"wide, overshooting)", key=("leg", a.seq, b.seq))
 
 
 def _check_landings(order, pos, home: Home, ground: Ground, add, warnings) -> None:

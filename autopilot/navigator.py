@@ -153,46 +153,127 @@ class Task:
         return said
 
 
+# A fillet is flown where it starts at most this many turn radii before its waypoint (turns up to
+# 2 atan 2 = 127 deg); a sharper turn would leave the leg (a survey pass) that much early, so the
+# aircraft flies on to the waypoint and turns back onto the next leg there instead.
+MAX_FILLET_TANGENT_RADII = 2.0
+# Arriving at a leg's start off its course by more than this: turn onto it there (a Dubins path).
+TURN_ON_RAD = math.radians(1.0)
+# A turn onto the next leg ends this many turn radii before the leg's start, on its line: the bank
+# reversals of a bulb turn leave the aircraft off the arc, and the straight run-in lets it settle
+# before the leg (a survey pass) begins rather than on it.
+RUN_IN_RADII = 1.0
+# A leg from where the aircraft was is joined by a Dubins path onto the next leg only when the target
+# is more than this off its course: turning onto the direct line would swing out more than
+# R (1 - cos 45 deg) = 0.3 R; below it the line from here, the follower converging, is flown.
+JOIN_TURN_RAD = math.radians(45.0)
+# AUTO entered in flight (no leg flown before): joined from the aircraft's course when faster than this.
+JOIN_MIN_GROUNDSPEED = 5.0
+# The switches between a path's lines and arcs are made this far ahead of the aircraft (its ground
+# velocity times this): the bank takes about this long to build or to level, so the turn starts
+# where the arc starts instead of after it, and the roll-out ends on the line, not beyond it.
+SWITCH_LEAD_S = 0.8
+
+
+def _ahead(st: NavState) -> Vec3:
+    return (st.pos[0] + st.vel[0] * SWITCH_LEAD_S, st.pos[1] + st.vel[1] * SWITCH_LEAD_S, st.pos[2])
+
+
+def _course(a: Vec3, b: Vec3) -> float:
+    return math.atan2(b[1] - a[1], b[0] - a[0])
+
+
+def _no_room_for_two_fillets(a, b, radius: float) -> bool:
+    return _dist2(a, b) < 2.0 * radius - 1.0  # (1 m: rounding of exact fits)
+
+
+def is_connector(start, target, following, radius: float) -> bool:
+    """A leg shorter than two turn radii with a leg after it: after a waypoint leg, WaypointTask
+    flies it as one Dubins turn from the leg before onto the leg after, not as a line. Positions:
+    (north, east, ...)."""
+    return (following is not None and _dist2(target, following) > 1.0 and _dist2(start, target) >= 1.0
+            and _no_room_for_two_fillets(start, target, radius))
+
+
 class WaypointTask(Task):
-    """Fly to `target` from `start`; with NAV_PATH_MGR = 1 and a following waypoint, turn onto the
-    next leg on a fillet with half-plane switching, or, where no fillet fits (a reversal, or a next
-    leg too short for two fillets), on the Dubins path that arrives at the waypoint already on the
-    next leg's course, when the leg is long enough for one; with 0, the paper's switch within
-    WP_RADIUS."""
+    """Fly to `target` from `start`. With NAV_PATH_MGR 1 the turns are planned so that every leg
+    is flown on its line (B&M ch. 11: fillets and Dubins paths, half-plane switching):
+
+    - a turn onto a following leg at least two turn radii long is a fillet, where the fillet fits
+      and starts at most MAX_FILLET_TANGENT_RADII radii before the waypoint;
+    - otherwise the leg is flown to its waypoint (`exit_course` is then its course), and the next
+      leg, given that course as `in_course`, turns onto itself at its start by a Dubins path;
+    - a leg shorter than two turn radii between two others (a lawnmower's connector between passes
+      closer than a turn diameter) is not flown as a line: its Dubins path goes from its start on
+      the previous leg's course to its end on the next leg's, the bulb beyond the pass ends that
+      arrives on the next pass aligned;
+    - so is a leg that starts `from_here`, where the aircraft happened to be (a takeoff's climb
+      ended, AUTO entered in flight), with a leg after it and its target more than JOIN_TURN_RAD
+      off the aircraft's course: its line means nothing to the mission, arriving on the next leg
+      does (ArduPlane flies the line from there, turning onto it).
+
+    With NAV_PATH_MGR 0, the paper's switch within WP_RADIUS."""
     name = "waypoint"
 
     def __init__(self, params: Params, start: Vec3, target: Vec3, following: Vec3 | None,
-                 airspeed: float | None) -> None:
+                 airspeed: float | None, in_course: float | None = None, from_here: bool = False) -> None:
         self.target = target
         self.airspeed = airspeed
         self._alt_range = sorted((-start[2], -target[2]))
+        self._turn_on_alt = -start[2]  # a turn onto this leg at its start is flown at its altitude
+        self.turn_on: DubinsManager | None = None
+        self.exit_course: float | None = None
+        if params["NAV_PATH_MGR"] != 1:
+            self.manager = RadiusSwitchManager(self._leg_start(start, target), params["WP_RADIUS"])
+            return
         radius = params["NAV_TURN_RAD"]
+        has_next = following is not None and _dist2(target, following) > 1.0
+        # arrived at `start` (a waypoint) on another course, the last leg ended there
+        turned = (in_course is not None and not from_here and _dist2(start, target) >= 1.0
+                  and abs(wrap_pi(_course(start, target) - in_course)) > TURN_ON_RAD)
+        joins = (from_here and in_course is not None and has_next and _dist2(start, target) >= 1.0
+                 and abs(wrap_pi(_course(start, target) - in_course)) > JOIN_TURN_RAD)
+        if joins or (turned and is_connector(start, target, following, radius)):
+            # onto the next leg's line before the target, then straight on to it
+            entry = self._run_in(target, _course(target, following), radius)
+            self.turn_on = DubinsManager([(*start, in_course), (*entry, _course(target, following))], radius)
+            self.manager = FilletManager([entry, target], radius)
+            self._turn_on_alt = -target[2]
+            return
+        if turned:  # onto this leg's line before its start (beyond the waypoint just reached)
+            entry = self._run_in(start, _course(start, target), radius)
+            self.turn_on = DubinsManager([(*start, in_course), (*entry, _course(start, target))], radius)
+        self.manager = None
+        if has_next and not _no_room_for_two_fillets(target, following, radius):
+            try:
+                self.manager = FilletManager([start, target, following], radius,
+                                             max_tangent=MAX_FILLET_TANGENT_RADII * radius)
+            except ValueError:
+                pass  # a reversal, a turn too sharp, or no room for the fillet
+        if self.manager is None:
+            self.manager = FilletManager(self._leg_start(start, target), radius)
+            self.exit_course = _course(start, target) if has_next else None
+
+    @staticmethod
+    def _run_in(point: Vec3, course: float, radius: float) -> Vec3:
+        """RUN_IN_RADII turn radii before `point` on the line through it along `course`."""
+        d = RUN_IN_RADII * radius
+        return (point[0] - d * math.cos(course), point[1] - d * math.sin(course), point[2])
+
+    @staticmethod
+    def _leg_start(start: Vec3, target: Vec3) -> list[Vec3]:
         if _dist2(start, target) < 1.0:  # already there: a zero-length leg
             start = (target[0] - 1.0, target[1], target[2])
-        self.manager = None
-        if params["NAV_PATH_MGR"] == 1 and following is not None and _dist2(target, following) > 1.0:
-            # A next leg shorter than two turn radii leaves no room for its own fillets: arrive on
-            # it instead, by a Dubins path (which needs this leg to be at least 3 R long).
-            short_next = _dist2(target, following) < 2.0 * radius - 1.0  # (1 m: rounding of exact fits)
-            try:
-                if short_next:
-                    raise ValueError("next leg too short for fillets")
-                self.manager = FilletManager([start, target, following], radius)
-            except ValueError:
-                into = math.atan2(target[1] - start[1], target[0] - start[0])
-                out = math.atan2(following[1] - target[1], following[0] - target[0])
-                try:
-                    self.manager = DubinsManager([(*start, into), (*target, out)], radius)
-                except ValueError:
-                    self.manager = None  # too close for a Dubins path: switch at the waypoint
-        if self.manager is None:
-            if params["NAV_PATH_MGR"] == 1:
-                self.manager = FilletManager([start, target], radius)
-            else:
-                self.manager = RadiusSwitchManager([start, target], params["WP_RADIUS"])
+        return [start, target]
 
     def update(self, st: NavState) -> NavOutput:
-        path = self.manager.update(st.pos)
+        if self.turn_on is not None:
+            path = self.turn_on.update(_ahead(st))
+            if not self.turn_on.finished:
+                return NavOutput(path=path, altitude=self._turn_on_alt, airspeed=self.airspeed, done=False,
+                                 target=self.target)
+            self.turn_on = None
+        path = self.manager.update(_ahead(st))
         done = 1 in self.manager.drain_events() or self.manager.finished
         # On a fillet, the waypoint's altitude; on a line, the line's.
         alt = -path.center[2] if isinstance(path, Orbit) else self._line_altitude(path, st.pos)
@@ -646,6 +727,9 @@ class MissionRunner:
         self.finished = len(items) <= 1
         self._last_pos: Vec3 | None = None
         self._last_leg: tuple[Vec3, Vec3] | None = None  # the last waypoint leg flown (start, end)
+        # where and on what course the last leg ended, and whether that place is just where the
+        # aircraft was (a takeoff's end) rather than a waypoint
+        self._arrival: tuple[Vec3, float, bool] | None = None
         self.resume_repeat_dist = 0.0      # DO_SET_RESUME_REPEAT_DIST, m (kept; resuming does not rewind)
         self.last_tag: int | None = None   # the last JUMP_TAG met
 
@@ -751,6 +835,7 @@ class MissionRunner:
     def resume(self) -> None:
         """Fly the current item afresh (AUTO entered again)."""
         self.task = None
+        self._arrival = None  # from wherever the aircraft is now: no turn-on at the last waypoint
         self.handed_over = False
         self._landed = False
 
@@ -974,7 +1059,13 @@ class MissionRunner:
         if cmd == mavlink.MAV_CMD_NAV_WAYPOINT:
             nxt = self._next_nav(self.current)
             following = self._pos(nxt, st) if nxt is not None and nxt.command == mavlink.MAV_CMD_NAV_WAYPOINT else None
-            self.task = WaypointTask(p, start, self._pos(item, st), following, None)
+            arrival, self._arrival = self._arrival, None
+            in_course, from_here = None, False
+            if arrival is not None and arrival[0] == self._last_pos:
+                in_course, from_here = arrival[1], arrival[2]
+            elif self._last_pos is None and st.groundspeed > JOIN_MIN_GROUNDSPEED:
+                in_course, from_here = st.course, True   # AUTO entered in flight: from where it is
+            self.task = WaypointTask(p, start, self._pos(item, st), following, None, in_course, from_here)
         elif cmd == mavlink.MAV_CMD_NAV_TAKEOFF:
             self._takeoff = (self._altitude(item, st), takeoff_pitch_min(item))
             self.task = TakeoffTask(p, self._takeoff[0], st.yaw, self._takeoff[1])
@@ -1034,6 +1125,11 @@ class MissionRunner:
             end = self._from_terrain(self.task.target) if self._follow else self.task.target
             self._last_leg = (self._last_pos or st.pos, end)
         self._last_pos = out.target if out.target is not None else st.pos
+        self._arrival = None
+        if isinstance(self.task, WaypointTask) and self.task.exit_course is not None:
+            self._arrival = (self._last_pos, self.task.exit_course, False)
+        elif isinstance(self.task, TakeoffTask):  # the next leg starts where the climb ended
+            self._arrival = (self._last_pos, st.course, True)
         self.task = None
         self._follow = False
         self.current += 1

@@ -192,6 +192,15 @@ class Client:
             raise ClientError(f"parameter download incomplete: {len(got)} of {count}")
         return {name: value for name, value in got.values()}
 
+    def get_param(self, name: str, timeout: float = 5.0) -> float | None:
+        """One parameter's value (PARAM_REQUEST_READ by name); None when the vehicle does not answer."""
+        for _ in range(3):
+            self.m.mav.param_request_read_send(*self.target, name.encode(), -1)
+            msg = self.wait("PARAM_VALUE", timeout / 3, cond=lambda m: m.param_id == name)
+            if msg is not None:
+                return msg.param_value
+        return None
+
     def set_param(self, name: str, value: float, timeout: float = 5.0) -> float:
         for _ in range(3):
             self.m.mav.param_set_send(*self.target, name.encode(), float(value), mavlink.MAV_PARAM_TYPE_REAL32)

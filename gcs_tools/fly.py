@@ -20,6 +20,7 @@ from autopilot.mission import NAV_COMMANDS
 from autopilot.navigator import SKIPPED_NAV, owed_nav
 from autopilot.terrain_prefetch import needs_terrain
 from autopilot.vehicle import LANDED_TEXT, failsafe_kind
+from uavlink.param_types import float32
 from uavlink.sim_params import sim_name
 from uavmath.geodesy import Home, geodetic_to_ned
 
@@ -173,7 +174,7 @@ def fly(path: str | Path, speedup: str = "max", wind=None, seed: int | None = No
                 got = c.set_param(name, value)
             except ClientError:  # ArduPilot answers nothing for a name it does not have
                 raise RuntimeError(f"parameter {name}: no answer (not a parameter of this vehicle)") from None
-            if got != float(value):
+            if got != float32(float(value)):  # PARAM_VALUE carries a float32: 0.02 comes back 0.0199999995
                 why = "; ".join(c.statustexts[-2:]) or "no PARAM_VALUE with the new value"
                 raise RuntimeError(f"parameter {name} = {value:g} refused ({why})")
         for kind, items in ((mavlink.MAV_MISSION_TYPE_FENCE, plan.fence), (mavlink.MAV_MISSION_TYPE_RALLY, plan.rally),
@@ -190,6 +191,7 @@ def fly(path: str | Path, speedup: str = "max", wind=None, seed: int | None = No
         # hundreds of times faster than at 1x, and these would be most of them.
         for name in UNREAD_STREAMS:
             c.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, getattr(mavlink, f"MAVLINK_MSG_ID_{name}"), -1)
+        turn_radius = c.get_param("NAV_TURN_RAD")  # which legs are flown as turns (legs.py)
         if needs_terrain(plan.mission) and not c.last_heartbeat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
             c.wait_ready_to_arm(120.0)   # the terrain still arriving (if it never does, the arm says why)
         if needs_takeoff_first(plan.mission):
@@ -199,7 +201,7 @@ def fly(path: str | Path, speedup: str = "max", wind=None, seed: int | None = No
         if not c.last_heartbeat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED and c.arm() != mavlink.MAV_RESULT_ACCEPTED:
             raise RuntimeError("arming refused: " + "; ".join(c.statustexts[-3:]))
         _follow(c, report, home, plan, max_sim_s, t_wall0 + max_wall_s, progress,
-                steady_wind_ne(wind, params) if stack is not None else None)
+                steady_wind_ne(wind, params) if stack is not None else None, turn_radius)
         c.close()
     finally:
         report.wall_time_s = time.monotonic() - t_wall0
@@ -274,6 +276,7 @@ class _Follower:
                  steady_wind: tuple[float, float] | None = None) -> None:
         self.r, self.home, self.max_sim_s, self.progress = r, home, max_sim_s, progress
         self.steady_wind = steady_wind   # m/s north, east: what WIND is judged against (None: unknown)
+        self.turn_radius: float | None = None  # the vehicle's NAV_TURN_RAD (None: not known)
         self.airborne_at: float | None = None   # simulator time of the first sample off the ground
         self.wind_err: list[float] = []          # m/s, horizontal
         self.armed_seen = armed  # (the HEARTBEAT showing the arming may have come with the arm's ACK)
@@ -421,7 +424,7 @@ class _Follower:
         if self.wind_err:
             r.estimation.update(wind_err_rms_mps=_rms(self.wind_err), wind_err_max_mps=max(self.wind_err))
         waypoints = {s for s, cmd in self.item_cmd.items() if cmd == mavlink.MAV_CMD_NAV_WAYPOINT}
-        legs = legs_mod.legs_flown(r.track, self.nav_pos, waypoints)
+        legs = legs_mod.legs_flown(r.track, self.nav_pos, waypoints, turn_radius=self.turn_radius)
         r.legs = [leg.as_dict() for leg in legs]
         summary = legs_mod.summarise(legs)
         r.capture_worst_m, r.legs_uncaptured = summary.capture_worst_m, summary.legs_uncaptured
@@ -445,9 +448,10 @@ def _rms(values: list[float]) -> float:
 
 
 def _follow(c: Client, r: Report, home: Home, plan, max_sim_s: float, wall_deadline: float, progress,
-            steady_wind: tuple[float, float] | None = None) -> None:
+            steady_wind: tuple[float, float] | None = None, turn_radius: float | None = None) -> None:
     f = _Follower(r, home, plan, max_sim_s, bool(c.last_heartbeat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED),
                   progress, steady_wind)
+    f.turn_radius = turn_radius
     seen_text, lost = 0, c.m.mav_loss
     while not f.done and time.monotonic() < wall_deadline:
         msg = c.wait(list(FOLLOWED), 5.0)

@@ -22,13 +22,22 @@ Definitions (s: distance along the leg from its start waypoint; x: cross-track, 
   against the path it was following (line, fillet arc or Dubins arc): mid_rms_m well above it
   means the planned path itself left the leg (the turn geometry), not the follower.
 - overshoot_m: the largest x to the outside of the turn onto the leg, over the leg's first half
-  (the second half belongs to the next turn); 0 when the aircraft never crossed to the outside,
-  None when there was no turn (under TURN_MIN_DEG).
+  (0 <= s <= L/2: before its start the aircraft is turning towards the leg, a teardrop beyond the
+  waypoint that joins the leg's line before it begins; the second half belongs to the next turn);
+  0 when the aircraft never crossed to the outside, None when there was no turn (under TURN_MIN_DEG).
+- as_turn: a connector (autopilot.navigator.is_connector: shorter than two turn radii, between
+  two waypoint legs) is flown as one turn from the leg before onto the leg after, not along its
+  line, and so is a leg from where the aircraft was (after a takeoff) with a waypoint leg after
+  it and a turn onto it of more than navigator.JOIN_TURN_RAD: their figures are shown but left
+  out of the summary.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import asdict, dataclass
+
+from autopilot.navigator import JOIN_TURN_RAD, is_connector
 
 # 2 m: the issue's target for a held long leg is a cross-track RMS under 2 m, so "captured"
 # means inside the band the aircraft is then expected to hold.
@@ -50,16 +59,18 @@ class Leg:
     mid_path_rms_m: float | None
     overshoot_m: float | None
     samples: int
+    as_turn: bool = False
 
     def as_dict(self) -> dict:
         return asdict(self)
 
 
 def legs_flown(track, items: dict[int, tuple[float, float] | None], waypoints: set[int],
-               band_m: float = CAPTURE_BAND_M) -> list[Leg]:
+               band_m: float = CAPTURE_BAND_M, turn_radius: float | None = None) -> list[Leg]:
     """`track`: (t, n, e, alt, path_xtrack, seq) samples in time order, seq the current item or
     None (unknown: skipped), path_xtrack the autopilot's NAV_CONTROLLER_OUTPUT one (None: none). `items`: each NAV item's (n, e), None for one without a position; other seqs (DO
-    items) are skipped. `waypoints`: the seqs that are NAV_WAYPOINTs (the legs measured)."""
+    items) are skipped. `waypoints`: the seqs that are NAV_WAYPOINTs (the legs measured).
+    `turn_radius`: NAV_TURN_RAD, which says which legs are connectors (None: none are)."""
     runs: list[tuple[int, list[tuple[float, float]]]] = []
     path_xt: list[list[float | None]] = []
     for sample in track:
@@ -81,7 +92,13 @@ def legs_flown(track, items: dict[int, tuple[float, float] | None], waypoints: s
         origin = origin or pts[0]
         incoming = _incoming(runs, k, items, pts)
         outgoing = next((items[s] for s, _ in runs[k + 1:] if items.get(s) is not None and s != seq), None)
-        out.append(measure_leg(pts, origin, items[seq], incoming, outgoing, band_m, from_seq, seq, path_xt[k]))
+        leg = measure_leg(pts, origin, items[seq], incoming, outgoing, band_m, from_seq, seq, path_xt[k])
+        nxt = next((s for s, _ in runs[k + 1:] if items.get(s) is not None and s != seq), None)
+        joined = from_seq is None and leg.turn_deg is not None and abs(leg.turn_deg) > math.degrees(JOIN_TURN_RAD)
+        if turn_radius is not None and nxt in waypoints and (
+                joined or prev in waypoints and is_connector(origin, items[seq], outgoing, turn_radius)):
+            leg = dataclasses.replace(leg, as_turn=True)
+        out.append(leg)
     return out
 
 
@@ -139,7 +156,7 @@ def measure_leg(pts, origin, target, incoming=None, outgoing=None, band_m: float
     overshoot = None
     if turn is not None and abs(turn) >= TURN_MIN_DEG:
         outside = -math.copysign(1.0, turn)   # a right turn overshoots to the left of the new leg
-        overshoot = max([0.0] + [x[i] * outside for i in range(len(pts)) if s[i] <= 0.5 * length])
+        overshoot = max([0.0] + [x[i] * outside for i in range(len(pts)) if 0.0 <= s[i] <= 0.5 * length])
     return Leg(from_seq, to_seq, length, turn, capture, _rms(mid), max(mid) if mid else None, _rms(path), overshoot,
                len(pts))
 
@@ -158,6 +175,7 @@ class Summary:
 
 
 def summarise(legs: list[Leg]) -> Summary:
+    legs = [leg for leg in legs if not leg.as_turn]
     caps = [leg.capture_m for leg in legs if leg.capture_m is not None]
     rms = [leg.mid_rms_m for leg in legs if leg.mid_rms_m is not None]
     over = [leg.overshoot_m for leg in legs if leg.overshoot_m is not None]
@@ -172,9 +190,10 @@ def table(legs: list[Leg], band_m: float = CAPTURE_BAND_M) -> str:
             f"{'mid max m':>10} {'path RMS m':>11} {'overshoot m':>12}"]
     for leg in legs:
         name = f"{'' if leg.from_seq is None else leg.from_seq}>{leg.to_seq}"
-        cap = "never" if leg.capture_m is None else f(leg.capture_m)
+        cap = "turn" if leg.as_turn else "never" if leg.capture_m is None else f(leg.capture_m)
         rows.append(f"{name:>9} {f(leg.length_m, 0):>9} {f(leg.turn_deg, 0):>9} {cap:>10} {f(leg.mid_rms_m):>10} "
                     f"{f(leg.mid_max_m):>10} {f(leg.mid_path_rms_m):>11} {f(leg.overshoot_m):>12}")
     rows.append(f"(capture: from the leg's start until within {band_m:g} m for good; mid: the leg's middle 80 %;\n"
-                " path RMS: the autopilot's own cross-track there, against the line or arc it was flying)")
+                " path RMS: the autopilot's own cross-track there, against the line or arc it was flying;\n"
+                " turn: flown as one turn onto the next leg (a connector, the climb-out's), left out of the summary)")
     return "\n".join(rows)

@@ -188,6 +188,8 @@ def test_ground_tool_commands_against_the_running_stack(stack, tmp_path):
     assert rc == 1 and "refused, still 75" in out
     rc, out = gcs("param", "get", "WP_LOITER_RAD")
     assert rc == 0 and "75" in out
+    rc, out = gcs("param", "set", "NAV_K_PATH", "0.03")  # not a float32: the echo is 0.0299999993
+    assert rc == 0 and "NAV_K_PATH = 0.03" in out, out
     rc, out = gcs("param", "save", str(tmp_path / "p.parm"))
     assert rc == 0 and "WP_LOITER_RAD" in (tmp_path / "p.parm").read_text()
     rc, out = gcs("mode", "NOSUCHMODE")

@@ -343,9 +343,18 @@ def test_dubins_collinear_poses_do_not_loop():
     assert max(abs(s[3]) for s in samples) < 0.5
 
 
-def test_dubins_manager_rejects_poses_closer_than_3r():
-    with pytest.raises(ValueError, match="poses 1 and 2"):
-        DubinsManager([(0, 0, 0, 0), (300, 0, 0, 0), (300, 100, 0, 0)], 40.0)
+def test_dubins_manager_turns_between_passes_closer_than_a_turn_diameter_beyond_their_ends():
+    """A lawnmower U-turn, passes 60 m apart at R = 40 m: the path turns away, loops beyond the
+    pass end and arrives on the next pass aligned (B&M's CSC needs 3 R between the poses)."""
+    manager = DubinsManager([(0, 0, -ALT, 0.0), (300, 0, -ALT, 0.0), (300, 60, -ALT, math.pi)], TURN_RADIUS)
+    assert manager.paths[1].kind == "LRL"
+    samples = fly(manager, Aircraft(0.0, 0.0, 0.0), 200.0, stop_when_finished=False)
+    assert manager.reached == (1, 2)
+    assert max(s[1] for s in samples) < 300.0 + 2.0 * TURN_RADIUS + 2.0 * math.sqrt(3.0) * TURN_RADIUS
+    between = [s for s in samples if 5.0 < s[2] < 55.0]  # crossing from one pass to the other
+    assert between and min(s[1] for s in between) > 300.0 - 3.0  # beyond the pass ends, not across the survey
+    on_pass = [s for s in samples if s[1] < 280.0 and s[0] > 30.0]  # back on the next pass, going south
+    assert on_pass and max(abs(s[2] - 60.0) for s in on_pass) < 3.0
     with pytest.raises(ValueError, match="at least 2"):
         DubinsManager([(0, 0, 0, 0)], 40.0)
 
@@ -403,9 +412,32 @@ def test_dubins_tangent_points_lie_on_circles_and_path_is_shortest():
         assert c.length == pytest.approx(R * (c.start_arc_rad + c.end_arc_rad) + c.straight_length)
 
 
-def test_dubins_rejects_ends_closer_than_3r():
-    with pytest.raises(ValueError, match="3 x radius"):
-        dubins_path((0, 0, 0), 0.0, (100, 0, 0), 0.0, R)
+@pytest.mark.parametrize("spacing", [0.5 * R, R, 1.5 * R, 1.95 * R])
+def test_dubins_u_turn_closer_than_a_diameter_is_the_bulb_beyond_the_pass_end(spacing):
+    # North to south, the next pass `spacing` east: left beta, right pi + 2 beta, left beta,
+    # beta = acos((spacing + 2R) / 4R) (the three circles' centres form an isosceles triangle).
+    p = dubins_path((0, 0, 0), 0.0, (0, spacing, 0), math.pi, R)
+    beta = math.acos((spacing + 2 * R) / (4 * R))
+    assert p.kind == "LRL"
+    assert p.length == pytest.approx(R * (math.pi + 4 * beta))
+    assert (p.start_arc_rad, p.middle_arc_rad, p.end_arc_rad) == pytest.approx((beta, math.pi + 2 * beta, beta))
+    assert p.middle_center[0] > 0.0  # the loop is beyond the pass end, not back over the survey
+    segs = p.segments()
+    assert [s.path.direction for s in segs] == [-1, 1, -1]
+    assert segs[-1].end == (0.0, spacing, 0.0) and segs[-1].end_dir == pytest.approx((-1.0, 0.0))
+    for a, b in zip(segs, segs[1:]):  # each hand-over is on both circles, tangent
+        for seg in (a, b):
+            c = seg.path.center
+            assert math.hypot(a.end[0] - c[0], a.end[1] - c[1]) == pytest.approx(R)
+
+
+def test_dubins_joins_any_two_poses_and_the_same_pose_has_nothing_to_turn():
+    p = dubins_path((0, 0, 0), 0.0, (0, 0, 0), 0.0, R)
+    assert p.length == 0.0 and len(p.segments()) == 1 and p.segments()[0].sweep == 0.0
+    # back to the same point on the opposite course: the keyhole, 60 + 300 + 60 degrees
+    p = dubins_path((0, 0, 0), 0.0, (0, 0, 0), math.pi, R)
+    assert p.kind in ("RLR", "LRL")
+    assert p.length == pytest.approx(R * (7.0 / 3.0) * math.pi)
 
 
 def test_takeoff_waits_for_a_throw_not_for_one_noisy_altitude_sample():

@@ -82,6 +82,28 @@ def test_legs_as_flown_from_mission_current_after_a_takeoff_and_a_jump():
     assert "never" in L.table(legs) or s.legs_uncaptured == 0
 
 
+def test_a_connector_between_two_passes_is_a_turn_left_out_of_the_summary():
+    """Passes 60 m apart with NAV_TURN_RAD 50: the connector 3>4 is flown as the bulb turn beyond
+    the pass ends, far from its own line; it is shown as a turn and not summed with the passes."""
+    items = {2: (0.0, 0.0), 3: (400.0, 0.0), 4: (400.0, 60.0), 5: (0.0, 60.0)}
+    # the climb-out ended heading east, 90 degrees off the way to item 2
+    track = [(t - 25, -80.0, 30.0 + 4.0 * t, 50.0, 0.0, 2) for t in range(5)]
+    track += [(t - 20, 4.0 * t - 80.0, 30.0 - 1.5 * t, 50.0, 0.0, 2) for t in range(20)]
+    track += [(t, 4.0 * t, 0.0, 50.0, 0.0, 3) for t in range(101)]
+    track += [(100 + k, 400.0 + 90.0 * math.sin(math.pi * k / 20), 30.0 * (1 - math.cos(math.pi * k / 20)),
+               50.0, 0.0, 4) for k in range(1, 21)]
+    track += [(120 + t, 400.0 - 4.0 * t, 60.0, 50.0, 0.0, 5) for t in range(1, 101)]
+    legs = L.legs_flown(track, items, {2, 3, 4, 5}, turn_radius=50.0)
+    # the climb-out's leg (from where the aircraft was) is a turn onto the first pass too
+    assert [(g.to_seq, g.as_turn) for g in legs] == [(2, True), (3, False), (4, True), (5, False)]
+    assert legs[2].mid_rms_m > 50.0  # the turn is nowhere near the connector's line
+    assert L.summarise(legs).xtrack_mid_rms_m == pytest.approx(0.0)
+    assert L.summarise(legs).overshoot_worst_m == pytest.approx(0.0)
+    assert " turn " in L.table(legs)
+    wide = L.legs_flown(track, items, {2, 3, 4, 5}, turn_radius=25.0)  # room for two fillets: a leg
+    assert [g.as_turn for g in wide] == [True, False, False, False] and L.summarise(wide).xtrack_mid_rms_m > 10.0
+
+
 def test_the_expectations_bound_the_leg_figures_and_an_uncaptured_leg_fails_capture(tmp_path):
     r = Report("m", legs=[{}, {}], capture_worst_m=120.0, legs_uncaptured=1, xtrack_mid_rms_m=3.0,
                overshoot_worst_m=9.0)

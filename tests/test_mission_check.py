@@ -47,7 +47,7 @@ def test_unflyable_missions_are_refused_with_the_item(tmp_path, steps, item, wor
 
 
 @pytest.mark.parametrize("steps, item, words", [
-    # 40 m leg between two right angles: the fillets need 2 x 33 m, a Dubins path 99 m
+    # 40 m leg between two right angles: the fillets need 2 x 33 m
     ((TAKEOFF, (16, 300, 0, 50.0), (16, 300, 40, 50.0), (16, 0, 40, 50.0), *LANDING), 3, "leg from item 2"),
     ((TAKEOFF, (16, 300, 0, 50.0), (C.MAV_CMD_NAV_LOITER_TURNS, 300, 0, 50.0, 2, 0, 15), *LANDING), 3,
      "loiter radius 15 m"),

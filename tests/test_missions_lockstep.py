@@ -116,12 +116,19 @@ def test_same_seed_same_flight():
     assert [s.pos for s in a.lockstep.log] == [s.pos for s in b.lockstep.log]
 
 
-def test_narrow_lawnmower_turns_on_dubins_paths_where_fillets_do_not_fit():
-    from autopilot.guidance.manager import DubinsManager
-    from autopilot.navigator import WaypointTask
-    # passes 60 m apart: two 50 m fillets cannot fit on the 60 m connector
-    task = WaypointTask(Params(), (100.0, 0.0, -50.0), (500.0, 0.0, -50.0), (500.0, 60.0, -50.0), None)
-    assert isinstance(task.manager, DubinsManager)
+PASS_RMS_MAX_M = 8.0  # issue #12's target for passes between one turn radius and a diameter apart
+
+
+def test_narrow_lawnmower_turns_beyond_the_pass_ends_and_flies_the_passes_on_their_lines():
+    """Passes 60 m apart (issue #12: spacing between one turn radius and a diameter): each pass is
+    flown to its end, the 60 m connector as one Dubins turn beyond it onto the next pass, aligned."""
+    from autopilot.guidance.manager import DubinsManager, FilletManager
+    from autopilot.navigator import SWITCH_LEAD_S, WaypointTask
+    pass_ = WaypointTask(Params(), (100.0, 0.0, -50.0), (500.0, 0.0, -50.0), (500.0, 60.0, -50.0), None)
+    assert isinstance(pass_.manager, FilletManager) and pass_.exit_course == pytest.approx(0.0)
+    connector = WaypointTask(Params(), (500.0, 0.0, -50.0), (500.0, 60.0, -50.0), (100.0, 60.0, -50.0), None,
+                             in_course=pass_.exit_course)
+    assert isinstance(connector.manager, DubinsManager) and connector.exit_course is None
     steps = [(C.MAV_CMD_NAV_TAKEOFF, 0, 0, 40.0)]
     for k in range(4):
         a, b = (100, 500) if k % 2 == 0 else (500, 100)
@@ -130,6 +137,16 @@ def test_narrow_lawnmower_turns_on_dubins_paths_where_fillets_do_not_fit():
     f = fly(mission(DEFAULT_HOME, *steps), seed=2, max_s=900)
     assert not f.sim.crashed and not f.ap.armed and f.sim.truth().on_ground
     assert reached(f.ap) == list(range(1, 12))
+    for k in range(1, 4):  # the passes after a turn: items 5, 7, 9 (their ends)
+        east = -90 + 60 * k
+        middle = [s for s in f.lockstep.log if s.current == 3 + 2 * k and 140.0 < s.pos[0] < 460.0]
+        rms = math.sqrt(sum((s.pos[1] - east) ** 2 for s in middle) / len(middle))
+        assert rms < PASS_RMS_MAX_M, (k, rms)
+        turn = [s for s in f.lockstep.log if s.current == 2 + 2 * k]  # the connector before it
+        # the turn is flown outside the survey, not across it (begun SWITCH_LEAD_S before the end)
+        beyond = 500.0 if k % 2 else 100.0
+        inside = max((beyond - s.pos[0]) * (1 if k % 2 else -1) for s in turn)
+        assert inside < SWITCH_LEAD_S * 20.0, (k, inside)
 
 
 def test_fbwa_stick_banks_and_manual_moves_the_surfaces():

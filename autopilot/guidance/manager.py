@@ -147,12 +147,13 @@ class FilletManager(_Progress):
     - collinear waypoint (no turn): no fillet, switch on the half-plane through the waypoint;
     - 180-degree reversal: ValueError (no fillet exists; use DubinsManager or add a waypoint);
     - fillets that do not fit on a leg (entry + exit tangent lengths > leg length):
-      ValueError naming the leg, because the aircraft would switch before reaching the leg.
+      ValueError naming the leg, because the aircraft would switch before reaching the leg;
+    - with max_tangent, a fillet that starts farther than that before its waypoint: ValueError.
     """
 
     _LINE, _ORBIT = 1, 2
 
-    def __init__(self, waypoints, turn_radius: float) -> None:
+    def __init__(self, waypoints, turn_radius: float, max_tangent: float = math.inf) -> None:
         super().__init__()
         self.waypoints = wps = _waypoints(waypoints)
         self.turn_radius = radius = _positive("turn_radius", turn_radius)
@@ -161,6 +162,9 @@ class FilletManager(_Progress):
         self._fillets: list[tuple[Orbit, Vec3, Vec3, float] | None] = [None] * len(wps)
         for i in range(1, len(wps) - 1):
             self._fillets[i] = self._fillet(i)
+            if self._fillets[i] is not None and self._fillets[i][3] > max_tangent:
+                raise ValueError(f"waypoint {i}: the fillet starts {self._fillets[i][3]:.1f} m before it, "
+                                 f"more than max_tangent {max_tangent:g} m")
         for k, (_, _, _, length) in enumerate(self._legs):
             need = sum(f[3] for f in (self._fillets[k], self._fillets[k + 1]) if f is not None)
             if need > length + 1e-9:
@@ -238,19 +242,16 @@ class FilletManager(_Progress):
 class DubinsManager(_Progress):
     """B&M Algorithm 8: follow the Dubins path between consecutive poses (n, e, d, course_rad).
 
-    Each path is start circle -> straight -> end circle, switched on the half-planes
-    H1 = (z1, q1), H2 = (z2, q1), H3 = (z3, q3); pose i is reached on crossing H3.
-    B&M wait on H(z1, -q1) before H(z1, q1) so that an arc longer than pi is not cut
-    short; here that wait is used only for such arcs, because after a switch the aircraft
-    is already slightly past the start point, and a (near) zero-length arc would otherwise
-    cost a full circle. Same for the end arc. After the last pose the straight line along
-    its course is continued.
+    Each path is its segments (dubins.Segment: circle, straight, circle, or three circles),
+    each flown until the half-plane at its end; pose i is reached on leaving its last segment.
+    B&M wait on H(z, -q) before H(z, q) so that an arc longer than pi is not cut short; here
+    that wait is used only for such arcs, and zero-length arcs are left out, because after a
+    switch the aircraft is already slightly past the start point and a zero arc would otherwise
+    cost a full circle. After the last pose the straight line along its course is continued.
 
-    Raises ValueError if fewer than 2 poses, or two consecutive poses are closer than 3 x
-    turn_radius (B&M's requirement for Algorithm 7), naming the pair.
+    Any two poses have a path (the CCC words join poses closer than B&M's 3 R); raises
+    ValueError if fewer than 2 poses, or a pose is not finite, naming it.
     """
-
-    _START_WAIT, _START_ARC, _STRAIGHT, _END_WAIT, _END_ARC = 1, 2, 3, 4, 5
 
     def __init__(self, poses, turn_radius: float) -> None:
         super().__init__()
@@ -267,29 +268,19 @@ class DubinsManager(_Progress):
         if len(parsed) < 2:
             raise ValueError(f"need at least 2 poses, got {len(parsed)}")
         self.poses = tuple(parsed)
-        self.paths: tuple[DubinsPath, ...] = tuple(self._solve(k) for k in range(len(parsed) - 1))
+        self.paths: tuple[DubinsPath, ...] = tuple(
+            dubins_path(a[:3], a[3], b[:3], b[3], self.turn_radius) for a, b in zip(parsed, parsed[1:]))
         end = self.paths[-1]
         self._final_line = Line(end.z3, end.q3)
         self._i = 1
         self._enter()
 
-    def _solve(self, k: int) -> DubinsPath:
-        a, b = self.poses[k], self.poses[k + 1]
-        try:
-            return dubins_path(a[:3], a[3], b[:3], b[3], self.turn_radius)
-        except ValueError as err:
-            raise ValueError(f"poses {k} and {k + 1}: {err}") from None
-
     def _enter(self) -> None:
         """Start the Dubins path towards pose self._i."""
-        p = self.paths[self._i - 1]
-        self._path = p
-        self._start_orbit = Orbit(p.start_center, p.radius, p.start_direction)
-        self._end_orbit = Orbit(p.end_center, p.radius, p.end_direction)
-        # Climb or descend along the straight segment.
-        slope = (p.z2[2] - p.z1[2]) / p.straight_length if p.straight_length > 1e-6 else 0.0
-        self._line = Line(p.z1, (p.q1[0], p.q1[1], slope))
-        self._state = self._START_ARC if p.start_arc_rad <= math.pi else self._START_WAIT
+        self._path = self.paths[self._i - 1]
+        self._segments = self._path.segments()
+        self._k = 0
+        self._waiting = self._segments[0].sweep > math.pi
 
     @property
     def active_index(self) -> int:
@@ -305,41 +296,28 @@ class DubinsManager(_Progress):
             pass
         if self._finished:
             return self._final_line
-        if self._state in (self._START_WAIT, self._START_ARC):
-            return self._start_orbit
-        if self._state == self._STRAIGHT:
-            return self._line
-        return self._end_orbit
+        return self._segments[self._k].path
 
     def _advance(self, pn: float, pe: float) -> bool:
         if self._finished:
             return False
-        p, s = self._path, self._state
-        q1n, q1e = p.q1[0], p.q1[1]
-        q3n, q3e = p.q3[0], p.q3[1]
-        if s == self._START_WAIT:
-            if not _in_half_plane(pn, pe, p.z1, -q1n, -q1e):
+        seg = self._segments[self._k]
+        qn, qe = seg.end_dir
+        if self._waiting:
+            if not _in_half_plane(pn, pe, seg.end, -qn, -qe):
                 return False
-            self._state = self._START_ARC
-        elif s == self._START_ARC:
-            if not _in_half_plane(pn, pe, p.z1, q1n, q1e):
-                return False
-            self._state = self._STRAIGHT
-        elif s == self._STRAIGHT:
-            if not _in_half_plane(pn, pe, p.z2, q1n, q1e):
-                return False
-            self._state = self._END_ARC if p.end_arc_rad <= math.pi else self._END_WAIT
-        elif s == self._END_WAIT:
-            if not _in_half_plane(pn, pe, p.z3, -q3n, -q3e):
-                return False
-            self._state = self._END_ARC
-        else:  # END_ARC
-            if not _in_half_plane(pn, pe, p.z3, q3n, q3e):
-                return False
-            self._mark(self._i)
-            if self._i == len(self.poses) - 1:
-                self._finished = True
-            else:
-                self._i += 1
-                self._enter()
+            self._waiting = False
+            return True
+        if not _in_half_plane(pn, pe, seg.end, qn, qe):
+            return False
+        if self._k + 1 < len(self._segments):
+            self._k += 1
+            self._waiting = self._segments[self._k].sweep > math.pi
+            return True
+        self._mark(self._i)
+        if self._i == len(self.poses) - 1:
+            self._finished = True
+        else:
+            self._i += 1
+            self._enter()
         return True
