@@ -113,30 +113,67 @@ def _margins(loop) -> dict:
     return out
 
 
-def inner_loop_margins(af: Airframe, gains: LoopGains, airspeed: float) -> dict:
-    """Loop-at-a-time margins of the four attitude loops (outer loop broken, inner closed)."""
-    c = transfer_coefficients(af, airspeed)
-    def pi(g: Gains, s):
-        return g.kp + g.ki / s
+def _pi(g: Gains, s):
+    return g.kp + g.ki / s
 
+
+def _open_loops(af: Airframe, gains: LoopGains, c: dict) -> dict:
+    """Each loop's open-loop transfer function (broken at its output, the loops inside it closed)."""
     def roll_rate_loop(s):
-        return pi(gains.roll_rate, s) * _servo(af, s) * _delay(s) * c["a_phi2"] / (s + c["a_phi1"])
+        return _pi(gains.roll_rate, s) * _servo(af, s) * _delay(s) * c["a_phi2"] / (s + c["a_phi1"])
 
     def roll_loop(s):
         lp = roll_rate_loop(s)
-        return (gains.roll.kp + gains.roll.ki / s) * lp / (1 + lp) / s
+        return _pi(gains.roll, s) * lp / (1 + lp) / s
 
     def pitch_rate_loop(s):
         # q / (-elevator) on the short-period pair: zero at the heave damping -Zw
         plant = c["a_theta3"] * (s + c["z_w"]) / (s * s + c["a_theta1"] * s + c["a_theta2"])
-        return pi(gains.pitch_rate, s) * _servo(af, s) * _delay(s) * plant
+        return _pi(gains.pitch_rate, s) * _servo(af, s) * _delay(s) * plant
 
     def pitch_loop(s):
         lq = pitch_rate_loop(s)
-        return (gains.pitch.kp + gains.pitch.ki / s) * lq / (1 + lq) / s
+        return _pi(gains.pitch, s) * lq / (1 + lq) / s
 
-    return {"roll_rate": _margins(roll_rate_loop), "roll": _margins(roll_loop),
-            "pitch_rate": _margins(pitch_rate_loop), "pitch": _margins(pitch_loop)}
+    def course_loop(s):
+        # chi / phi = (g/V) / s (coordinated turn)
+        lr = roll_loop(s)
+        return _pi(gains.course, s) * lr / (1 + lr) * G / c["airspeed"] / s
+
+    def altitude_loop(s):
+        # h / theta = V/s through the flight path, which lags the pitch by the heave time 1/Zw;
+        # the loop's D acts on the measured climb rate, so it sits in the loop as kd s
+        lt = pitch_loop(s)
+        h_theta = c["airspeed"] * c["z_w"] / (s + c["z_w"]) / s
+        return (_pi(gains.altitude, s) + gains.altitude.kd * s) * lt / (1 + lt) * h_theta
+
+    def airspeed_loop(s):
+        # throttle -> airspeed a_V2 / (s + a_V1) (the motor settles far faster), the loop's delay
+        return _pi(gains.airspeed, s) * _delay(s) * c["a_V2"] / (s + c["a_V1"])
+
+    return {"roll_rate": roll_rate_loop, "roll": roll_loop, "pitch_rate": pitch_rate_loop,
+            "pitch": pitch_loop, "course": course_loop, "altitude": altitude_loop,
+            "airspeed": airspeed_loop}
+
+
+INNER_LOOPS = ("roll_rate", "roll", "pitch_rate", "pitch")
+
+
+def inner_loop_margins(af: Airframe, gains: LoopGains, airspeed: float,
+                       coefficients: dict | None = None) -> dict:
+    """Loop-at-a-time margins of the four attitude loops (outer loop broken, inner closed).
+    `coefficients`: transfer_coefficients(af, airspeed), when the caller has them already."""
+    return loop_margins(af, gains, airspeed, coefficients, INNER_LOOPS)
+
+
+def loop_margins(af: Airframe, gains: LoopGains, airspeed: float, coefficients: dict | None = None,
+                 loops: tuple[str, ...] | None = None) -> dict:
+    """Loop-at-a-time margins of the seven loops (or of `loops`): the attitude loops as in
+    inner_loop_margins, the course, altitude and airspeed loops on their B&M low-order plants
+    with the attitude loops closed inside them."""
+    c = coefficients or transfer_coefficients(af, airspeed)
+    tfs = _open_loops(af, gains, c)
+    return {name: _margins(tfs[name]) for name in (loops or tuple(tfs))}
 
 
 def rounded(g: LoopGains, digits: int = 4) -> LoopGains:

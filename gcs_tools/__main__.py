@@ -139,8 +139,22 @@ def step_response(args) -> int:
     return 0
 
 
-@subcommand("tune", "successive loop closure on the linear model: gains and margins", JSON)
+@subcommand("tune", "successive loop closure on the linear model: gains and margins; --search: "
+            "gains searched for the paper's step table on the nonlinear closed loop",
+            arg("--search", action="store_true",
+                help="search the seven loops' gains for the paper's step-response table (analysis/tune_search.py)"),
+            arg("--budget", help="--search: evaluations (default 900, about 5 min) or seconds as '300s'"),
+            arg("--seed", type=int, help="--search: seed of the sampling stage (default 0)"),
+            arg("--out", metavar="FILE.param",
+                help="--search: write the found gains here (default tune-search.param; MAVProxy format)"),
+            JSON)
 def tune(args) -> int:
+    if args.search:
+        return _tune_search(args)
+    for option in ("budget", "seed", "out"):
+        if getattr(args, option) is not None:
+            print(f"uav-gcs tune: error: --{option} is an option of --search", file=sys.stderr)
+            return 2
     from dataclasses import asdict
     from sitl.airframe import load_airframe
     from analysis.tune import design, inner_loop_margins, rounded
@@ -158,6 +172,35 @@ def tune(args) -> int:
                 f"{loop} PM {x['phase_margin_deg']:.0f} deg GM {x['gain_margin_db']:.1f} dB" for loop, x in m.items()))
         return "\n".join(lines)
     _print(result, args.json, text)
+    return 0
+
+
+def _tune_search(args) -> int:
+    """`tune --search`: the found gains, a table against the paper's and the defaults, the margins;
+    the gains written as a parameter file (fly it with `--param NAME=VALUE` per line)."""
+    from pathlib import Path
+    from autopilot.persistence import format_param_file
+    from analysis import tune_search as ts
+    from sitl.airframe import load_airframe
+    try:
+        budget = ts.parse_budget(args.budget) if args.budget is not None else ts.Budget(ts.DEFAULT_BUDGET)
+    except ValueError as e:
+        print(f"uav-gcs tune: error: {e}", file=sys.stderr)
+        return 2
+    out = Path(args.out or "tune-search.param")
+    if out.is_dir() or not out.parent.is_dir():
+        print(f"uav-gcs tune: error: --out {out}: not a file in an existing directory", file=sys.stderr)
+        return 2
+    seed = 0 if args.seed is None else args.seed
+    progress = (lambda line: print(line, file=sys.stderr, flush=True)) if not args.json else None
+    result = ts.as_dict(ts.search(load_airframe(), budget=budget, seed=seed, progress=progress))
+    found = {"CTRL_GAIN_SET": 1, **result["found"]["gains"]}   # the gains act only in gain set 1
+    out.write_text(format_param_file(found, comment=(
+        f"uav-gcs tune --search --seed {seed} --budget {args.budget or ts.DEFAULT_BUDGET}: the seven loops' gains; "
+        f"cost {result['found']['cost']:.3f}, margins {'kept' if result['found']['feasible'] else 'NOT kept'}")))
+    result["param_file"] = str(out)
+    result["fly_args"] = " ".join(f"--param {n}={v:g}" for n, v in found.items())
+    _print(result, args.json, lambda r: ts.text(r) + f"\nwrote {r['param_file']}; fly it: uav-gcs fly MISSION {r['fly_args']}")
     return 0
 
 
