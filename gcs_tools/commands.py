@@ -9,6 +9,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot import modes as M
 from autopilot.persistence import StoreError, format_param_file, parse_param_file
+from uavlink.param_types import float32
 
 from . import missionfile
 from .client import Client
@@ -66,7 +67,7 @@ def param(c: Client, action: str, args: list[str], as_json: bool) -> int:
     if action == "set":
         name, value = args
         got = c.set_param(name, float(value))
-        if got != float(value):
+        if got != float32(float(value)):   # (the wire's float32)
             print(f"{name} refused, still {got:g}: " + "; ".join(c.statustexts[-1:]), file=sys.stderr)
             return 1
         print(f"{name} = {got:g}")
@@ -87,7 +88,7 @@ def param(c: Client, action: str, args: list[str], as_json: bool) -> int:
             if name not in known:
                 print(f"skipped {name}: not a parameter of this vehicle")
                 continue
-            if c.set_param(name, value) != value:
+            if c.set_param(name, value) != float32(value):
                 print(f"refused {name} = {value:g}")
                 bad += 1
         print(f"loaded {len(values) - bad} of {len(values)}")

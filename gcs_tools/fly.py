@@ -20,6 +20,7 @@ from autopilot.mission import NAV_COMMANDS
 from autopilot.navigator import SKIPPED_NAV, owed_nav
 from autopilot.terrain_prefetch import needs_terrain
 from autopilot.vehicle import LANDED_TEXT, failsafe_kind
+from uavlink.param_types import float32
 from uavlink.sim_params import sim_name
 from uavmath.geodesy import Home, geodetic_to_ned
 
@@ -173,7 +174,7 @@ def fly(path: str | Path, speedup: str = "max", wind=None, seed: int | None = No
                 got = c.set_param(name, value)
             except ClientError:  # ArduPilot answers nothing for a name it does not have
                 raise RuntimeError(f"parameter {name}: no answer (not a parameter of this vehicle)") from None
-            if got != float(value):
+            if got != float32(value):   # the wire carries float32: 0.04182 comes back as 0.0418199...
                 why = "; ".join(c.statustexts[-2:]) or "no PARAM_VALUE with the new value"
                 raise RuntimeError(f"parameter {name} = {value:g} refused ({why})")
         for kind, items in ((mavlink.MAV_MISSION_TYPE_FENCE, plan.fence), (mavlink.MAV_MISSION_TYPE_RALLY, plan.rally),
