@@ -40,6 +40,7 @@ METRICS = ("rise_time_s", "peak_time_s", "overshoot_pct", "settling_time_s", "st
 DIVERGED_ERROR = 20.0                    # normalised error of each metric of a step that diverged
 MISSING_ERROR = 10.0                     # ... of a metric the step never reached (no 90 % rise)
 MARGIN_WEIGHT = 1000.0                   # cost per normalised unit of margin shortfall: a wall
+DEFAULT_BUDGET = 900                     # evaluations: about 5 minutes on one core (0.3 s each)
 SPAN = 4.0                               # a searched gain lies within start / SPAN .. start x SPAN
 # The course integral is kept small on purpose (a large one winds up through every fillet turn and
 # multiplies the survey legs' cross-track error): the search may lower it, down to almost none,
@@ -82,8 +83,8 @@ def step_errors(loop: str, m: dict) -> dict:
 
 def margin_shortfall(margins: dict) -> float:
     """Sum over speeds and loops of the shortfall below PM_MIN_DEG and GM_MIN_DB, each as a
-    fraction of its minimum; 0 when every margin holds. An unstable or unmeasurable crossing
-    counts as a whole missing margin."""
+    fraction of its minimum; 0 when every margin holds. A margin `_margins` finds no crossing for
+    (the loop gain never crosses 1, the phase never -180 deg) is not short."""
     total = 0.0
     for by_loop in margins.values():
         for m in by_loop.values():
@@ -206,7 +207,7 @@ def search_group(ev: Evaluator, group: str, current: dict, budget: Budget, seed:
         return vals
 
     def f(x: np.ndarray) -> float:
-        if not budget.left(used[0]):
+        if best[0] is not None and not budget.left(used[0]):   # the start is always flown
             raise _ExhaustedBudget
         used[0] += 1
         e = ev(values_at(x), (loop,), margin_loops)
@@ -266,9 +267,6 @@ def search(af: Airframe, base: Params | None = None, budget: Budget | None = Non
     return {"seed": seed, "evaluations": ev.count, "start": start, "found": best,
             "changed": {n: current[n] for n in GAIN_NAMES if current[n] != start_values[n]},
             "history": histories}
-
-
-DEFAULT_BUDGET = 900   # evaluations: about 5 minutes on one core (0.3 s each)
 
 
 # --- reporting ---------------------------------------------------------------------------

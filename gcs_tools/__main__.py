@@ -390,7 +390,7 @@ def _fly_fleet(args) -> int:
                 help="draw a SIM_ parameter uniform in [LO, HI] for each run (NAME=VALUE: fixed), "
                      "e.g. SIM_GPS_LAG_MS=100:400, SIM_BARO_DRIFT=-0.05:0.05"),
             arg("--param", action="append", default=[], metavar="NAME=VALUE",
-                help="mission scenario: a vehicle parameter for every run (AHRS_EKF_TYPE=10: fly the truth)"),
+                help="a vehicle parameter for every run (a mission: AHRS_EKF_TYPE=10 flies the truth; the step tests: the loops' gains)"),
             JSON, arg("--plot", metavar="DIR", help="histograms and tornado charts (a replay: its step responses)"))
 def montecarlo(args) -> int:
     from analysis import montecarlo as mc
