@@ -79,8 +79,7 @@ class Filter:
 
     @property
     def q(self) -> tuple[float, float, float, float]:
-        x = self.x
-        return x[0], x[1], x[2], x[3]
+        return tuple(self.x[0:4].tolist())
 
     @q.setter
     def q(self, q) -> None:

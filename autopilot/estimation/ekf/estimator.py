@@ -90,7 +90,7 @@ class EkfEstimator:
             rates = f.predict(sensors.gyro, sensors.accel, t - self._t)
         self._t = t
         p, v = f.p, f.v
-        airspeed = pitot_airspeed(sensors.diff_pressure_pa, self.origin.alt_m - p[2])
+        airspeed = pitot_airspeed(sensors.diff_pressure_pa, self.origin.alt_m - float(p[2]))
         tu = self.tuning
         if not self.in_flight and airspeed > tu.launch_airspeed and v @ v < tu.rest_speed ** 2:
             self._launch_reset(sensors, airspeed)
@@ -112,9 +112,11 @@ class EkfEstimator:
         if sensors.gps_new and sensors.gps is not None:
             self._fuse_gps(sensors.gps, t)
         self._history.append((t, p.copy(), v.copy()))
-        lat, lon, alt = ned_to_geodetic(self.origin, p[0], p[1], p[2])
-        self._last = Estimate(lat, lon, alt, (v[0], v[1], v[2]), quat_to_euler(*f.q),
-                              (rates[0], rates[1], rates[2]), airspeed if self.use_pitot else self.synthetic_airspeed())
+        # The estimate leaves as plain floats (the same values): the loops' arithmetic on numpy
+        # scalars would cost several times Python's, on every step.
+        lat, lon, alt = ned_to_geodetic(self.origin, *p.tolist())
+        self._last = Estimate(lat, lon, alt, tuple(v.tolist()), quat_to_euler(*f.q), tuple(rates.tolist()),
+                              airspeed if self.use_pitot else self.synthetic_airspeed())
         return self._last
 
     # --- alignment -------------------------------------------------------------------------------
