@@ -111,7 +111,8 @@ def step_response_run(af: Airframe, x: dict, params: Params | None = None,
     out = {"trim_throttle": trimmed.throttle, "trim_alpha_deg": trimmed.alpha_deg}
     series = {}
     for loop in LOOPS:
-        s, cl, sn = copy.deepcopy((sim, c, sensed))
+        # The airframe (frozen) and its packed constants (read-only) are shared, not copied.
+        s, cl, sn = copy.deepcopy((sim, c, sensed), {id(sim.af): sim.af, id(sim.model): sim.model})
         cmd = dict(hold)
         cmd[loop] += STEPS[loop]
         tr = s.truth()

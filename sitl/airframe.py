@@ -6,6 +6,7 @@ missing key, a wrong type, a NaN or a value outside its physical range, naming t
 """
 from __future__ import annotations
 
+import functools
 import math
 import tomllib
 from dataclasses import dataclass, field, fields, replace
@@ -246,7 +247,20 @@ def _check_consistency(af: Airframe, where: str) -> None:
 
 
 def load_airframe(path: str | Path | None = None) -> Airframe:
-    """Load the named TOML file, or the paper's aircraft shipped with the package."""
+    """Load the named TOML file, or the paper's aircraft shipped with the package (read and
+    checked once per process: an Airframe is frozen, so every simulator may share it; a Monte
+    Carlo worker would otherwise parse the TOML twice per run)."""
+    if path is None:
+        return _packaged_airframe()
+    return _load(path)
+
+
+@functools.lru_cache(maxsize=1)
+def _packaged_airframe() -> Airframe:
+    return _load(None)
+
+
+def _load(path: str | Path | None) -> Airframe:
     if path is None:
         ref = resources.files("sitl.data").joinpath(DEFAULT_AIRFRAME)
         where = f"sitl/data/{DEFAULT_AIRFRAME}"
