@@ -73,6 +73,8 @@ class Filter:
         self._phi = np.eye(N)
         self._unit = np.eye(N)
         self._dx = np.zeros(N)
+        self._h = np.zeros(N)        # scratch rows and ratios of the compiled fusions
+        self._ratios = np.zeros(3)
         self._rates = np.zeros(3)
         self._q_rate = np.array([t.gyro_noise ** 2] * 3 + [t.accel_noise ** 2] * 3 + [0.0] * 3
                                 + [t.gyro_bias_noise ** 2] * 3 + [t.accel_bias_noise ** 2] * 3 + [t.wind_noise ** 2] * 2)
@@ -105,6 +107,15 @@ class Filter:
         """One scalar measurement: z - h(x) = innov, dh/dx = h, noise variance var; the error
         estimate is moved into the nominal state at once (kernels.fuse_inject)."""
         kernels.fuse_inject(self.x, self.cov, h, innov, var, self._dx, self.r)
+
+    def compass_ratios(self, field: np.ndarray, m: np.ndarray, var: float, gate: float) -> list[float]:
+        """Each compass axis's test ratio (kernels.compass_ratios: h = R^T field, its rows [R^T field]x)."""
+        kernels.compass_ratios(self.cov, self.r, field, m, var, gate, self._h, self._ratios)
+        return self._ratios.tolist()
+
+    def fuse_compass(self, field: np.ndarray, m: np.ndarray, var: float) -> None:
+        """The three compass axes, one after another (kernels.fuse_compass)."""
+        kernels.fuse_compass(self.x, self.cov, self.r, field, m, var, self._h, self._dx)
 
     def fuse_direct(self, i: int, innov: float, var: float) -> None:
         """A measurement of error state i itself (GPS, baro): H is a unit row, so no products."""

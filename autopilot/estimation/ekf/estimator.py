@@ -20,7 +20,8 @@ from uavmath.rotations import quat_to_euler
 
 from ..estimate import Estimate
 from ..sensed import pitot_airspeed
-from .core import P, TH, V, W, Filter, dcm_quat, triad
+from . import kernels
+from .core import P, TH, V, Filter, dcm_quat, triad
 from uavmath.magfield import dipole_field_ned
 from .tuning import EKF3_PLANE, Tuning
 
@@ -173,22 +174,11 @@ class EkfEstimator:
         f, tu = self.filter, self.tuning
         m = np.asarray(mag_raw) + self.mag_offsets
         var = tu.mag ** 2
-        m_hat = f.r.T @ self._field
-        rows = [self._mag_row(m_hat, m, i) for i in range(3)]
-        ratios = [f.test_ratio(h, innov, var, tu.mag_gate) for h, innov in rows]
+        ratios = f.compass_ratios(self._field, m, var, tu.mag_gate)
         self.ratios["mag"] = max(ratios)
         if max(ratios) >= 1.0:
             return
-        for i in range(3):
-            if i:   # the state moved: the prediction and its Jacobian again
-                rows[i] = self._mag_row(f.r.T @ self._field, m, i)
-            f.fuse(rows[i][0], rows[i][1], var)
-
-    @staticmethod
-    def _mag_row(m_hat, m, i: int):
-        h = np.zeros(17)
-        h[TH:TH + 3] = _skew_row(m_hat, i)
-        return h, m[i] - m_hat[i]
+        f.fuse_compass(self._field, m, var)   # each axis against the state the last one left
 
     def _fuse_air_data(self, airspeed: float, t: float) -> None:
         """The pitot reads the air's speed along body x; a fixed wing flies with little sideslip,
@@ -214,14 +204,8 @@ class EkfEstimator:
     def _air_jacobian(self, axis: int):
         """h = (R^T (v - w))[axis] and its row: d/dtheta from a' = a - theta x a."""
         f = self.filter
-        r = f.r
-        rel = f.v - (f.w[0], f.w[1], 0.0)
-        a = r.T @ rel
-        h = np.zeros(17)
-        h[TH:TH + 3] = (0.0, -a[2], a[1]) if axis == 0 else (a[2], 0.0, -a[0])
-        h[V:V + 3] = r[:, axis]
-        h[W:W + 2] = -r[0:2, axis]
-        return h, a
+        h = np.empty(17)
+        return h, kernels.air_row(f.x, f.r, axis, h)
 
     def _fuse_gps(self, fix: GpsFix, t: float) -> None:
         f, tu = self.filter, self.tuning
@@ -308,8 +292,3 @@ class EkfEstimator:
         w = self.filter.w if self.filter is not None else (0.0, 0.0)
         return float(w[0]), float(w[1]), 0.0
 
-
-def _skew_row(m, i: int):
-    """Row i of [m]x."""
-    x, y, z = m
-    return ((0.0, -z, y), (z, 0.0, -x), (-y, x, 0.0))[i]

@@ -121,6 +121,63 @@ def fuse_inject(x, cov, h, innov, var, dx, r):
 
 
 @_jit
+def _compass_row(r, field, m, i, h):
+    """h <- row i of the compass's dh/dtheta = [R^T B]x (zero elsewhere), B the earth field;
+    returns the innovation m[i] - (R^T B)[i]."""
+    b0 = r[0, 0] * field[0] + r[1, 0] * field[1] + r[2, 0] * field[2]
+    b1 = r[0, 1] * field[0] + r[1, 1] * field[1] + r[2, 1] * field[2]
+    b2 = r[0, 2] * field[0] + r[1, 2] * field[1] + r[2, 2] * field[2]
+    h[:] = 0.0
+    if i == 0:
+        h[1], h[2] = -b2, b1
+        return m[0] - b0
+    if i == 1:
+        h[0], h[2] = b2, -b0
+        return m[1] - b1
+    h[0], h[1] = -b1, b0
+    return m[2] - b2
+
+
+@_jit
+def compass_ratios(cov, r, field, m, var, gate, h, ratios):
+    """ratios <- each compass axis's test ratio (EKF3's: innovation squared over gate^2 times its
+    variance). h is a 17-float scratch."""
+    for i in range(3):
+        innov = _compass_row(r, field, m, i, h)
+        ratios[i] = innov * innov / (gate * gate * innovation_variance(cov, h, var))
+
+
+@_jit
+def fuse_compass(x, cov, r, field, m, var, h, dx):
+    """The three compass axes fused one after another, each against the prediction the last
+    fusion left (fuse_inject). h is a 17-float scratch."""
+    for i in range(3):
+        innov = _compass_row(r, field, m, i, h)
+        fuse_inject(x, cov, h, innov, var, dx, r)
+
+
+@_jit
+def air_row(x, r, axis, h):
+    """The air-relative velocity in the body frame, a = R^T (v - w) (w the wind, none vertical),
+    returned as (a0, a1, a2); h <- the row of a[axis] (0: along the nose, what the pitot reads;
+    1: sideways, the synthetic sideslip's): d/dtheta from a' = a - theta x a, d/dv R's column,
+    d/dw minus its horizontal part."""
+    rel0, rel1, rel2 = x[4] - x[16], x[5] - x[17], x[6] - 0.0
+    a0 = r[0, 0] * rel0 + r[1, 0] * rel1 + r[2, 0] * rel2
+    a1 = r[0, 1] * rel0 + r[1, 1] * rel1 + r[2, 1] * rel2
+    a2 = r[0, 2] * rel0 + r[1, 2] * rel1 + r[2, 2] * rel2
+    h[:] = 0.0
+    if axis == 0:
+        h[1], h[2] = -a2, a1
+    else:
+        h[0], h[2] = a2, -a0
+    for i in range(3):
+        h[3 + i] = r[i, axis]
+    h[15], h[16] = -r[0, axis], -r[1, axis]
+    return a0, a1, a2
+
+
+@_jit
 def predict(x, cov, phi, gyro, accel, dt, q_rate, rates, r_out):
     """Strapdown and covariance over dt: x = q(4) v(3) p(3) bg(3) ba(3) w(2), in place. phi is a
     17x17 scratch that starts as the identity; rates receives the bias-corrected body rates, r_out
@@ -169,3 +226,7 @@ def warm_up() -> None:
     predict(x, cov, phi, (0.0, 0.0, 0.0), (0.0, 0.0, -9.8), 0.02, np.zeros(17), np.zeros(3), r)
     innovation_variance(cov, h, 1.0)
     fuse_inject(x, cov, h, 0.0, 1.0, np.zeros(17), r)
+    b = np.array((2e-5, 0.0, 4e-5))
+    compass_ratios(cov, r, b, b, 1e-10, 3.0, h, np.zeros(3))
+    fuse_compass(x, cov, r, b, b, 1e-10, h, np.zeros(17))
+    air_row(x, r, 0, h)
