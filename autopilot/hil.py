@@ -66,6 +66,7 @@ class HilLink:
         self.repeated = False    # the last datagram was the simulator resending the frame answered last
         self.repeats = 0
         self.last_answer = b""   # that answer, to send again
+        self._dcm_due = None     # (readings, armed) of a deferred DCM update
         self._actuator_msg = mavlink.MAVLink_hil_actuator_controls_message(
             0, [0.0] * 16, _DISARMED_MODE, mavlink.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP)
         # The autopilot's clock is the simulator's plus an offset, so it runs on when a restarted
@@ -81,8 +82,13 @@ class HilLink:
         self._sim_version: int | None = None
         self.sim_pending: dict[str, tuple[float, float | None]] = {}
 
-    def receive(self, data: bytes) -> bool:
-        """Apply the frames in `data` (one datagram); True when a new state arrived (step)."""
+    def receive(self, data: bytes, defer_dcm: bool = False) -> bool:
+        """Apply the frames in `data` (one datagram); True when a new state arrived (step).
+
+        `defer_dcm`: leave this sample's DCM update (AHRS2's estimator, which the flight does not
+        read) to `update_dcm()`, so that a process can send its answer first and update DCM
+        while the simulator steps; the next receive does it first if nobody has."""
+        self.update_dcm()
         self.repeated = self.restarted = False
         msgs, bad = parse_datagram(self.mav, data)
         self.bad_frames += bad
@@ -128,10 +134,19 @@ class HilLink:
             if ekf.tas_innovation is not None:
                 self.airspeed_health.update(state.time_s, *ekf.tas_innovation, self.ap.params, self.ap.say)
         if self.last_sensor is not None:
-            self.dcm.update(self.last_sensor, self.ap.params, self.ap.armed)
+            self._dcm_due = (self.last_sensor, self.ap.armed)   # (armed as it is now, before the step)
+            if not defer_dcm:
+                self.update_dcm()
         if est is not None:   # (an EKF has none until it has aligned)
             self.ap.set_state_geodetic(state.time_s, *est)
         return True
+
+    def update_dcm(self) -> None:
+        """The DCM update a receive(defer_dcm=True) left, if any."""
+        if self._dcm_due is not None:
+            sensors, armed = self._dcm_due
+            self._dcm_due = None
+            self.dcm.update(sensors, self.ap.params, armed)
 
     def _choose_estimator(self) -> None:
         """The estimator AHRS_EKF_TYPE names; a change takes effect while disarmed (ArduPilot

@@ -201,7 +201,7 @@ class AutopilotProcess:
                 if self.hil.receive(frame):
                     self.hil_caught_up += 1
             data = frames[-1]
-        if self.hil.receive(data):
+        if self.hil.receive(data, defer_dcm=True):
             self.hil_peer = peer
             self.hil_frames += 1
             now = time.monotonic()
@@ -220,6 +220,7 @@ class AutopilotProcess:
             # The answer first: in lockstep the simulator steps its physics while this process
             # logs and streams to the ground stations, each on its own core.
             self.hil_endpoint.send(self.hil.actuator_frame(act), peer)
+            self.hil.update_dcm()   # AHRS2's estimator: the flight does not wait for it
             if self.flight_log is not None:  # buffered: a file write only every CHUNK_BYTES
                 self.flight_log.step(t, act, self.hil.last_sensor, self.hil.last_state)
             self.hub.actuators = act

@@ -51,3 +51,33 @@ def test_flights_are_bit_identical_to_the_stored_reference():
     assert not wrong, (
         f"the flight trace changed: {wrong}. If the change was meant to be behaviour-neutral it is "
         "not; if it was meant to change flights, regenerate (see this module's docstring) and say why.")
+
+
+def test_a_deferred_dcm_update_reports_and_flies_the_same():
+    """The autopilot process answers the simulator before it updates DCM (receive(defer_dcm=True),
+    then update_dcm()): the same answers, and AHRS2's estimator sees the same samples in the same
+    order, so it reports the same, as when DCM runs inside receive."""
+    from harness.inprocess import lockstep
+    from autopilot import modes as M
+    from autopilot.mission import MISSION
+
+    def flown(defer: bool):
+        ls = lockstep(seed=2, wind=(5.0, 200.0, 2.0))
+        ls.ap.plans.replace(MISSION, square(DEFAULT_HOME, laps=2, land=False))
+        answers, reports = [], []
+        for k in range(700):   # 14 s: at rest, armed in AUTO at 1 s, the throw and the climb
+            if k == 50:
+                assert ls.ap.set_mode(M.AUTO)[0] and ls.ap.arm()[0]
+            sim, ap, link = ls.sim, ls.ap, ls.ap_link
+            truth = sim.truth()
+            if link.receive(ls.sim_link.frames(truth, sim.sample_sensors(truth)), defer_dcm=defer):
+                answer = link.actuator_frame(ap.step(truth.time_s))
+                link.update_dcm()
+                answers.append(answer)
+                for cmd in ls.sim_link.receive(answer):
+                    cmd.apply(sim)
+            d = link.dcm
+            reports.append((d.euler, d.error_rp, d.error_yaw, d.wind, d.omega_i, d.location()))
+            sim.advance(ls.exchange_dt)
+        return answers, reports
+    assert flown(True) == flown(False)
