@@ -169,9 +169,10 @@ RUN_IN_RADII = 1.0
 JOIN_TURN_RAD = math.radians(45.0)
 # AUTO entered in flight (no leg flown before): joined from the aircraft's course when faster than this.
 JOIN_MIN_GROUNDSPEED = 5.0
-# The switches between a path's lines and arcs are made this far ahead of the aircraft (its ground
+# The switches into and out of a path's arcs are made this far ahead of the aircraft (its ground
 # velocity times this): the bank takes about this long to build or to level, so the turn starts
 # where the arc starts instead of after it, and the roll-out ends on the line, not beyond it.
+# (A waypoint flown straight through is reached where it is.)
 SWITCH_LEAD_S = 0.8
 
 
@@ -220,7 +221,8 @@ class WaypointTask(Task):
         self.target = target
         self.airspeed = airspeed
         self._alt_range = sorted((-start[2], -target[2]))
-        self._turn_on_alt = -start[2]  # a turn onto this leg at its start is flown at its altitude
+        self._start_alt = -start[2]
+        self._turn_on_to: tuple[Vec3, Vec3] | None = None  # a turn onto the next leg: from, to
         self.turn_on: DubinsManager | None = None
         self.exit_course: float | None = None
         if params["NAV_PATH_MGR"] != 1:
@@ -238,7 +240,7 @@ class WaypointTask(Task):
             entry = self._run_in(target, _course(target, following), radius)
             self.turn_on = DubinsManager([(*start, in_course), (*entry, _course(target, following))], radius)
             self.manager = FilletManager([entry, target], radius)
-            self._turn_on_alt = -target[2]
+            self._turn_on_to = (start, entry)
             return
         if turned:  # onto this leg's line before its start (beyond the waypoint just reached)
             entry = self._run_in(start, _course(start, target), radius)
@@ -254,6 +256,17 @@ class WaypointTask(Task):
             self.manager = FilletManager(self._leg_start(start, target), radius)
             self.exit_course = _course(start, target) if has_next else None
 
+    def _turn_on_altitude(self, pos: Vec3) -> float:
+        """A turn onto this leg at its start is flown at the start's altitude; a turn onto the next
+        leg climbs or descends to the target's as it nears where it joins that leg's line (held
+        while the turn takes it farther away), never in one step."""
+        if self._turn_on_to is None:
+            return self._start_alt
+        (start, entry) = self._turn_on_to
+        whole = _dist2(start, entry)
+        done = 1.0 if whole < 1.0 else min(max(1.0 - _dist2(pos, entry) / whole, 0.0), 1.0)
+        return -start[2] + (start[2] - entry[2]) * done
+
     @staticmethod
     def _run_in(point: Vec3, course: float, radius: float) -> Vec3:
         """RUN_IN_RADII turn radii before `point` on the line through it along `course`."""
@@ -268,12 +281,12 @@ class WaypointTask(Task):
 
     def update(self, st: NavState) -> NavOutput:
         if self.turn_on is not None:
-            path = self.turn_on.update(_ahead(st))
+            path = self.turn_on.update(st.pos, _ahead(st))
             if not self.turn_on.finished:
-                return NavOutput(path=path, altitude=self._turn_on_alt, airspeed=self.airspeed, done=False,
-                                 target=self.target)
+                return NavOutput(path=path, altitude=self._turn_on_altitude(st.pos), airspeed=self.airspeed,
+                                 done=False, target=self.target)
             self.turn_on = None
-        path = self.manager.update(_ahead(st))
+        path = self.manager.update(st.pos, _ahead(st))
         done = 1 in self.manager.drain_events() or self.manager.finished
         # On a fillet, the waypoint's altitude; on a line, the line's.
         alt = -path.center[2] if isinstance(path, Orbit) else self._line_altitude(path, st.pos)

@@ -119,10 +119,10 @@ TABLE: tuple[ParamDef, ...] = (
     _p("TRIM_THROTTLE", 53, 0, 100, "%", "Throttle at cruise, the airspeed loop works about it", scale=0.01),
     # guidance
     _p("NAV_CHI_INF_DEG", 60, 5, 90, "deg", "Vector-field approach angle far from a line", scale=D2R),
-    _p("NAV_K_PATH", 0.02, 0.001, 1, "1/m", "Vector-field gain: how sharply a line is approached"),
+    _p("NAV_K_PATH", 0.05, 0.001, 1, "1/m", "Vector-field gain: how sharply a line is approached"),
     _p("NAV_K_ORBIT", 2.0, 0.1, 20, "1", "Vector-field gain for orbits"),
     _p("NAV_PATH_MGR", 1, 0, 1, "", "Path manager: 0 = the paper's switch within WP_RADIUS, 1 = planned turns (fillets; Dubins turns where no fillet fits: connectors, teardrops, the climb-out's join) with half-plane switching", INT8),
-    _p("NAV_TURN_RAD", 50.0, 10, 500, "m", "Turn radius of the planned turns: fillets and Dubins paths between legs (33 deg bank at 18 m/s)"),
+    _p("NAV_TURN_RAD", 70.0, 10, 500, "m", "Turn radius of the planned turns: fillets and Dubins paths between legs (45 deg bank at 18 m/s in an 8 m/s wind, 25 deg in calm air)"),
     _p("WP_RADIUS", 20.0, 1, 500, "m", "Waypoint acceptance radius (the paper's switching radius)"),
     _p("WP_LOITER_RAD", 60.0, 20, 1000, "m", "Loiter radius (RTL, LOITER, CIRCLE, loiter items without one)"),
     _p("RTL_ALTITUDE", 100.0, 10, 500, "m", "Altitude above home for RTL"),

@@ -91,7 +91,8 @@ EXPECTED: dict[str, Expect] = {
     "ardupilot/FenceAltCeilFloor_flaps.txt": Expect(
         LANDS, (1, 2, 3, 4, 5, 2, 3, 4, 5, 2, 3, 4, 5, 2, 3, 4, 5, 8, 9, 10, 11),
         "DO_JUMP(2, x3) jumps back three times, so the box is flown four times (AP_Mission), then DO_LAND_START and NAV_LAND; the "
-        "59 m leg from item 5 to 8 is flown wide, as ArduPlane flies it"),
+        "59 m leg from item 5 to 8 is one Dubins turn onto the next leg here (ArduPlane flies it wide); about 620 s with 70 m turns",
+        max_s=900.0),
     "ardupilot/Landing-Drift_ap-circuit.txt": Expect(
         PREFIX, (1,), until=1,
         why="takeoff, then LOITER_TIME 600 s at a 1 m radius (flown at the minimum turn radius, as L1 does): "

@@ -26,9 +26,9 @@ from uavmath.geodesy import Home
 SECONDS = 25.0
 EXPECTED = {
     # The bench mission (hand launch, laps of a 300 m square), calm air, seed 0.
-    "bench_square": "2d71fd9e0d3ed6888ece3501a8a464677759c02833b6ebdebfb4036ece3ada4b",
+    "bench_square": "b7cb1ad44148cc3e26dc781c090e49edd8ca46f2d7421ff4b9acaea8586d42c8",
     # missions/survey_lawnmower.waypoints from its own home, 4 m/s from the east, W20 2 m/s turbulence, seed 1.
-    "survey_lawnmower_turbulent": "dca2811acce0db8b8f2215e340c0347228f4ae73915570714e2834503ed66f38",
+    "survey_lawnmower_turbulent": "eaee59453479b9d19ba9178492cbfe7737d288dcb57cebe66bde7cee069648d9",
 }
 
 

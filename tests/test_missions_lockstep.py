@@ -128,7 +128,9 @@ def test_narrow_lawnmower_turns_beyond_the_pass_ends_and_flies_the_passes_on_the
     assert isinstance(pass_.manager, FilletManager) and pass_.exit_course == pytest.approx(0.0)
     connector = WaypointTask(Params(), (500.0, 0.0, -50.0), (500.0, 60.0, -50.0), (100.0, 60.0, -50.0), None,
                              in_course=pass_.exit_course)
-    assert isinstance(connector.manager, DubinsManager) and connector.exit_course is None
+    # one Dubins turn onto the next pass's line a turn radius before it, then straight to it
+    assert isinstance(connector.turn_on, DubinsManager) and isinstance(connector.manager, FilletManager)
+    assert connector.exit_course is None   # arrives aligned: the pass needs no turn of its own
     steps = [(C.MAV_CMD_NAV_TAKEOFF, 0, 0, 40.0)]
     for k in range(4):
         a, b = (100, 500) if k % 2 == 0 else (500, 100)

@@ -163,14 +163,14 @@ def test_battery_voltage_reinitialises_the_charge():
 
 
 def test_mag_offsets_and_imu_noise_reach_the_readings():
-    ls = loiter(1.0)
-    quiet = ls.ap_link.last_sensor
+    quiet, ls = loiter(1.0), loiter(1.0)   # the same flight twice, one with the faults
     ls.ap.params.set("SIM_MAG1_OFS_X", 205.0)  # 200 mGauss more hard iron
     ls.ap.params.set("SIM_GYR1_RND", 30.0)
+    quiet.run(1.0)
     ls.run(1.0)
-    s = ls.ap_link.last_sensor
-    assert quiet.mag[0] - s.mag[0] == pytest.approx(200e-7, abs=60e-7)  # less the turn's change
-    assert max(abs(w) for w in s.gyro) > 0.05
+    s, q = ls.ap_link.last_sensor, quiet.ap_link.last_sensor
+    assert q.mag[0] - s.mag[0] == pytest.approx(200e-7, abs=20e-7)  # (the flights part a little in 1 s)
+    assert max(abs(a - b) for a, b in zip(s.gyro, q.gyro)) > 0.05   # the gyro noise on top of the turn
 
 
 def test_sim_table_in_expectations_is_read(tmp_path):

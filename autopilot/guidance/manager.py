@@ -1,8 +1,14 @@
 """Path managers: turn a waypoint list into the path segment to follow at each step.
 
 All three share one interface:
-    update(position_ned) -> Line | Orbit   applies every switch whose condition holds, so a
-                                           zero-length segment is skipped within one call
+    update(position_ned, ahead_ned=None) -> Line | Orbit
+                                           applies every switch whose condition holds, so a
+                                           zero-length segment is skipped within one call; a
+                                           switch into or out of an arc is judged at ahead_ned
+                                           (where the aircraft will be once its bank has changed),
+                                           one between lines at position_ned (a straight-through
+                                           waypoint is reached where it is, as ArduPlane's
+                                           turn_distance does for a leg without a turn)
     active_index                           index of the waypoint being flown towards
     reached                                indices reached so far, in order, each once
     drain_events() -> list[int]            indices reached since the previous drain
@@ -32,6 +38,14 @@ _ANGLE_EPS = 1e-6
 def _in_half_plane(pn: float, pe: float, z: Vec3, qn: float, qe: float) -> bool:
     """p in H(z, q) = {p : (p - z) . q >= 0}, horizontally."""
     return (pn - z[0]) * qn + (pe - z[1]) * qe >= 0.0
+
+
+def _lead(here: tuple[float, float], ahead: tuple[float, float], turn: float) -> tuple[float, float]:
+    """The point a switch into or out of an arc of `turn` radians is judged at: `ahead`, brought
+    in for turns under 90 deg in proportion (a small turn needs little bank, as ArduPlane's
+    turn_distance shrinks with the turn angle)."""
+    k = min(1.0, abs(turn) / (0.5 * math.pi))
+    return here[0] + k * (ahead[0] - here[0]), here[1] + k * (ahead[1] - here[1])
 
 
 def _position(position_ned) -> tuple[float, float]:
@@ -111,8 +125,8 @@ class RadiusSwitchManager(_Progress):
     def active_index(self) -> int:
         return self._i
 
-    def update(self, position_ned) -> Line:
-        pn, pe = _position(position_ned)
+    def update(self, position_ned, ahead_ned=None) -> Line:
+        pn, pe = _position(position_ned)   # (lines only: no arc to lead)
         while self._advance(pn, pe):
             pass
         return self._legs[self._i - 1][0]
@@ -160,6 +174,7 @@ class FilletManager(_Progress):
         self._legs = [_leg(wps[k], wps[k + 1]) for k in range(len(wps) - 1)]
         # Per interior waypoint: (orbit, entry point, exit point, tangent length) or None.
         self._fillets: list[tuple[Orbit, Vec3, Vec3, float] | None] = [None] * len(wps)
+        self._turns = [0.0] * len(wps)   # heading change at each waypoint, rad
         for i in range(1, len(wps) - 1):
             self._fillets[i] = self._fillet(i)
             if self._fillets[i] is not None and self._fillets[i][3] > max_tangent:
@@ -196,40 +211,44 @@ class FilletManager(_Progress):
         orbit = Orbit(center, r, 1 if cross > 0.0 else -1)
         z_in = (w[0] - tangent * an, w[1] - tangent * ae, w[2])
         z_out = (w[0] + tangent * bn, w[1] + tangent * be, w[2])
+        self._turns[i] = turn
         return orbit, z_in, z_out, tangent
 
     @property
     def active_index(self) -> int:
         return self._i
 
-    def update(self, position_ned) -> Path:
-        pn, pe = _position(position_ned)
-        while self._advance(pn, pe):
+    def update(self, position_ned, ahead_ned=None) -> Path:
+        here = _position(position_ned)
+        ahead = here if ahead_ned is None else _position(ahead_ned)
+        while self._advance(here, ahead):
             pass
         if self._state == self._ORBIT:
             return self._fillets[self._i][0]
         return self._legs[self._i - 1][0]
 
-    def _advance(self, pn: float, pe: float) -> bool:
+    def _advance(self, here: tuple[float, float], ahead: tuple[float, float]) -> bool:
         if self._finished:
             return False
         i = self._i
         fillet = self._fillets[i]
+        if fillet is not None:
+            ahead = _lead(here, ahead, self._turns[i])
         if self._state == self._ORBIT:
             _, nn, ne, _ = self._legs[i]
-            if not _in_half_plane(pn, pe, fillet[2], nn, ne):
+            if not _in_half_plane(*ahead, fillet[2], nn, ne):
                 return False
             self._mark(i)
             self._i, self._state = i + 1, self._LINE
             return True
         _, qn, qe, _ = self._legs[i - 1]
         if fillet is not None:
-            if not _in_half_plane(pn, pe, fillet[1], qn, qe):
+            if not _in_half_plane(*ahead, fillet[1], qn, qe):
                 return False
             self._state = self._ORBIT
             return True
         # Last waypoint, or straight through: switch on the plane through the waypoint.
-        if not _in_half_plane(pn, pe, self.waypoints[i], qn, qe):
+        if not _in_half_plane(*here, self.waypoints[i], qn, qe):
             return False
         self._mark(i)
         if i == len(self.waypoints) - 1:
@@ -290,18 +309,22 @@ class DubinsManager(_Progress):
     def active_dubins_path(self) -> DubinsPath:
         return self._path
 
-    def update(self, position_ned) -> Path:
-        pn, pe = _position(position_ned)
-        while self._advance(pn, pe):
+    def update(self, position_ned, ahead_ned=None) -> Path:
+        here = _position(position_ned)
+        ahead = here if ahead_ned is None else _position(ahead_ned)
+        while self._advance(here, ahead):
             pass
         if self._finished:
             return self._final_line
         return self._segments[self._k].path
 
-    def _advance(self, pn: float, pe: float) -> bool:
+    def _advance(self, here: tuple[float, float], ahead: tuple[float, float]) -> bool:
         if self._finished:
             return False
         seg = self._segments[self._k]
+        nxt = self._segments[self._k + 1] if self._k + 1 < len(self._segments) else None
+        arcs = [x.sweep for x in (seg, nxt) if x is not None and isinstance(x.path, Orbit)]
+        pn, pe = _lead(here, ahead, max(arcs)) if arcs else here
         qn, qe = seg.end_dir
         if self._waiting:
             if not _in_half_plane(pn, pe, seg.end, -qn, -qe):
