@@ -71,7 +71,8 @@ ARMING_CHECK_ALL, ARMING_CHECK_INS, ARMING_CHECK_RC, ARMING_CHECK_BATTERY = 1, 1
 ARMING_CHECK_PARAMETERS = 1 << 5   # (AP_Arming::terrain_checks falls under it)
 
 
-# The tuned gains come from successive loop closure on the linear model (`uav-gcs tune`);
+# The tuned gains come from successive loop closure on the linear model (`uav-gcs tune`), the
+# airspeed loop's from `uav-gcs tune --search --seed 0` (README, the controllers);
 # CTRL_GAIN_SET = 0 flies the paper's Appendix B gains instead, whatever these say.
 TABLE: tuple[ParamDef, ...] = (
     _p("CTRL_GAIN_SET", 1, 0, 1, "", "Gain set: 0 = the paper's Appendix B gains, 1 = the PTCH_/RLL_/ALT_/CRS_/ARSPD_ gains below", INT8),
@@ -93,8 +94,8 @@ TABLE: tuple[ParamDef, ...] = (
     _p("CRS_P", 1.224, 0, 10, "rad/rad", "Course loop P: bank command per course error"),
     _p("CRS_I", 0.05099, 0, 10, "1/s", "Course loop I"),
     _p("CRS_D", 0.0, 0, 10, "s", "Course loop D"),
-    _p("ARSPD_P", 0.3779, 0, 5, "1/(m/s)", "Airspeed loop P: throttle fraction per airspeed error"),
-    _p("ARSPD_I", 0.449, 0, 5, "1/m", "Airspeed loop I"),
+    _p("ARSPD_P", 0.4911, 0, 5, "1/(m/s)", "Airspeed loop P: throttle fraction per airspeed error"),
+    _p("ARSPD_I", 0.1123, 0, 5, "1/m", "Airspeed loop I"),
     _p("ARSPD_D", 0.0, 0, 5, "s^2/m", "Airspeed loop D (on the longitudinal acceleration)"),
     # limits
     _p("ROLL_LIMIT_DEG", 45, 5, 80, "deg", "Maximum bank angle commanded", scale=D2R),

@@ -26,9 +26,9 @@ from uavmath.geodesy import Home
 SECONDS = 25.0
 EXPECTED = {
     # The bench mission (hand launch, laps of a 300 m square), calm air, seed 0.
-    "bench_square": "b7cb1ad44148cc3e26dc781c090e49edd8ca46f2d7421ff4b9acaea8586d42c8",
+    "bench_square": "1bd858ac60f79562b7263d87d7fa8d49a4c753ea2e56b71f82a51342bc681342",
     # missions/survey_lawnmower.waypoints from its own home, 4 m/s from the east, W20 2 m/s turbulence, seed 1.
-    "survey_lawnmower_turbulent": "eaee59453479b9d19ba9178492cbfe7737d288dcb57cebe66bde7cee069648d9",
+    "survey_lawnmower_turbulent": "81f276a43b77130e0a7efde7b01d1eba8b05472b71d0297109f3d21634b9b602",
 }
 
 
