@@ -72,7 +72,7 @@ ARMING_CHECK_PARAMETERS = 1 << 5   # (AP_Arming::terrain_checks falls under it)
 
 
 # The tuned gains come from successive loop closure on the linear model (`uav-gcs tune`), the
-# airspeed loop's from `uav-gcs tune --search --seed 0` (README, the controllers);
+# airspeed loop's and the course integral from `uav-gcs tune --search --seed 0` (README, the controllers);
 # CTRL_GAIN_SET = 0 flies the paper's Appendix B gains instead, whatever these say.
 TABLE: tuple[ParamDef, ...] = (
     _p("CTRL_GAIN_SET", 1, 0, 1, "", "Gain set: 0 = the paper's Appendix B gains, 1 = the PTCH_/RLL_/ALT_/CRS_/ARSPD_ gains below", INT8),
@@ -92,7 +92,7 @@ TABLE: tuple[ParamDef, ...] = (
     _p("RLL_ANG_I", 0.0, 0, 50, "1/s^2", "Roll loop I"),
     _p("RLL_ANG_D", 0.0, 0, 5, "1", "Roll loop D (on the gyro roll rate)"),
     _p("CRS_P", 1.224, 0, 10, "rad/rad", "Course loop P: bank command per course error"),
-    _p("CRS_I", 0.05099, 0, 10, "1/s", "Course loop I"),
+    _p("CRS_I", 0.01332, 0, 10, "1/s", "Course loop I"),
     _p("CRS_D", 0.0, 0, 10, "s", "Course loop D"),
     _p("ARSPD_P", 0.4911, 0, 5, "1/(m/s)", "Airspeed loop P: throttle fraction per airspeed error"),
     _p("ARSPD_I", 0.1123, 0, 5, "1/m", "Airspeed loop I"),

@@ -1,7 +1,7 @@
-"""The default gains are the successive-loop-closure design but for the airspeed loop's, which are
-`uav-gcs tune --search --seed 0`'s; margins across the envelope; eleven of the paper's fifteen step
-metrics within tolerance; the paper's gains, read in SI, are unstable on this model (the findings
-the README reports)."""
+"""The default gains are the successive-loop-closure design but for the airspeed loop's and the
+course integral, which are `uav-gcs tune --search --seed 0`'s; margins across the envelope; twelve
+of the paper's fifteen step metrics within tolerance; the paper's gains, read in SI, are unstable on
+this model (the findings the README reports)."""
 import dataclasses
 
 import pytest
@@ -14,21 +14,22 @@ from analysis.tune import design, inner_loop_margins, rounded
 from analysis.tune_search import step_errors
 
 
-def test_default_gains_are_the_design_and_the_searched_airspeed_loop(af):
+def test_default_gains_are_the_design_and_the_searched_airspeed_loop_and_course_integral(af):
     designed = rounded(design(af)[0])
     defaults = gains_from(Params())
-    assert dataclasses.replace(defaults, airspeed=designed.airspeed) == designed
-    assert (defaults.airspeed.kp, defaults.airspeed.ki) == (0.4911, 0.1123)  # tune --search --seed 0
+    course = dataclasses.replace(defaults.course, ki=designed.course.ki)
+    assert dataclasses.replace(defaults, airspeed=designed.airspeed, course=course) == designed
+    # tune --search --seed 0
+    assert (defaults.airspeed.kp, defaults.airspeed.ki, defaults.course.ki) == (0.4911, 0.1123, 0.01332)
 
 
-def test_default_gains_reproduce_the_paper_s_step_table_but_four_metrics():
+def test_default_gains_reproduce_the_paper_s_step_table_but_three_metrics():
     """Within 35 % on the times, 10 points on overshoot, under 1 % steady-state error, except the
-    course rise and settling (its small integral: no fillet windup) and the altitude peak and
-    settling (the pitch loop; README, the controllers)."""
+    course peak (its small integral: no fillet windup) and the altitude peak and settling (the
+    pitch loop at its margins; README, the controllers)."""
     outside = {(loop, k) for loop in ("airspeed", "course", "altitude")
                for k, e in step_errors(loop, metrics(fly_step(loop, Params()))).items() if e > 1.0}
-    assert outside == {("course", "rise_time_s"), ("course", "settling_time_s"),
-                       ("altitude", "peak_time_s"), ("altitude", "settling_time_s")}
+    assert outside == {("course", "peak_time_s"), ("altitude", "peak_time_s"), ("altitude", "settling_time_s")}
 
 
 @pytest.mark.parametrize("airspeed", [14.0, 18.0, 24.0])

@@ -26,9 +26,9 @@ from uavmath.geodesy import Home
 SECONDS = 25.0
 EXPECTED = {
     # The bench mission (hand launch, laps of a 300 m square), calm air, seed 0.
-    "bench_square": "1bd858ac60f79562b7263d87d7fa8d49a4c753ea2e56b71f82a51342bc681342",
+    "bench_square": "bdccb6af0ec25abaa6bc28aa1c53f2e8d98dcd9ff18b716cd1cc32ac013a36e1",
     # missions/survey_lawnmower.waypoints from its own home, 4 m/s from the east, W20 2 m/s turbulence, seed 1.
-    "survey_lawnmower_turbulent": "81f276a43b77130e0a7efde7b01d1eba8b05472b71d0297109f3d21634b9b602",
+    "survey_lawnmower_turbulent": "2b951fa7e7d06e9fbe0f0d23b5c20fdacabc36f8697b8538084b94ad0305f2be",
 }
 
 
