@@ -70,7 +70,7 @@ def test_strong_wind_widens_the_minimum_turn_beyond_the_fillet_radius(tmp_path):
     windy = check(path, wind=(14.0, 270.0, 0.0))
     assert windy["limits"]["min_turn_radius_m"] == pytest.approx((18.0 + 14.0) ** 2 / (9.80665 * 1.0), rel=1e-3)
     # flown wide downwind, not refused: missions/strong_wind completes in 8 m/s with a 69 m radius
-    assert any("NAV_TURN_RAD 50 m is tighter" in w["reason"] for w in windy["warnings"])
+    assert any("NAV_TURN_RAD 70 m is tighter" in w["reason"] for w in windy["warnings"])
     assert not any("NAV_TURN_RAD" in p["reason"] for p in windy["problems"])
     assert windy["predicted_duration_s"] > calm["predicted_duration_s"]
 

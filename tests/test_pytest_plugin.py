@@ -16,10 +16,10 @@ def test_collects_one_item_per_expectation_and_skips_files_without_one(pytester)
     result = pytester.runpytest_subprocess("--collect-only", "-q")
     out = result.stdout.str()
     for key in ("completed", "landed", "waypoints", "xtrack_max_m", "alt_err_rms_m", "battery_remaining_min_pct",
-                "sim_time_max_s", "xtrack_mid_rms_m_max", "overshoot_m_max", "crashed"):
+                "sim_time_max_s", "xtrack_mid_rms_m_max", "capture_m_max", "overshoot_m_max", "crashed"):
         assert f"square.waypoints::{key}" in out
     assert "lonely" not in out
-    assert "10 tests collected" in out
+    assert "11 tests collected" in out
 
 
 def test_a_bad_expectations_file_is_a_collection_error_naming_the_key(pytester):
