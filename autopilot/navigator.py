@@ -280,13 +280,14 @@ class WaypointTask(Task):
         return [start, target]
 
     def update(self, st: NavState) -> NavOutput:
+        ahead = _ahead(st)
         if self.turn_on is not None:
-            path = self.turn_on.update(st.pos, _ahead(st))
+            path = self.turn_on.update(st.pos, ahead)
             if not self.turn_on.finished:
                 return NavOutput(path=path, altitude=self._turn_on_altitude(st.pos), airspeed=self.airspeed,
                                  done=False, target=self.target)
             self.turn_on = None
-        path = self.manager.update(st.pos, _ahead(st))
+        path = self.manager.update(st.pos, ahead)
         done = 1 in self.manager.drain_events() or self.manager.finished
         # On a fillet, the waypoint's altitude; on a line, the line's.
         alt = -path.center[2] if isinstance(path, Orbit) else self._line_altitude(path, st.pos)

@@ -192,22 +192,26 @@ class Client:
             raise ClientError(f"parameter download incomplete: {len(got)} of {count}")
         return {name: value for name, value in got.values()}
 
-    def get_param(self, name: str, timeout: float = 5.0) -> float | None:
-        """One parameter's value (PARAM_REQUEST_READ by name); None when the vehicle does not answer."""
+    def _param_answer(self, send, name: str, timeout: float) -> float | None:
+        """`send()` up to three times until a PARAM_VALUE for `name` answers; its value, or None."""
         for _ in range(3):
-            self.m.mav.param_request_read_send(*self.target, name.encode(), -1)
+            send()
             msg = self.wait("PARAM_VALUE", timeout / 3, cond=lambda m: m.param_id == name)
             if msg is not None:
                 return msg.param_value
         return None
 
+    def get_param(self, name: str, timeout: float = 5.0) -> float | None:
+        """One parameter's value (PARAM_REQUEST_READ by name); None when the vehicle does not answer."""
+        return self._param_answer(lambda: self.m.mav.param_request_read_send(*self.target, name.encode(), -1),
+                                  name, timeout)
+
     def set_param(self, name: str, value: float, timeout: float = 5.0) -> float:
-        for _ in range(3):
-            self.m.mav.param_set_send(*self.target, name.encode(), float(value), mavlink.MAV_PARAM_TYPE_REAL32)
-            msg = self.wait("PARAM_VALUE", timeout / 3, cond=lambda m: m.param_id == name)
-            if msg is not None:
-                return msg.param_value
-        raise ClientError(f"no PARAM_VALUE answering the set of {name}")
+        got = self._param_answer(lambda: self.m.mav.param_set_send(
+            *self.target, name.encode(), float(value), mavlink.MAV_PARAM_TYPE_REAL32), name, timeout)
+        if got is None:
+            raise ClientError(f"no PARAM_VALUE answering the set of {name}")
+        return got
 
     # --- missions ---
     def upload(self, items: list[MissionItem], kind: int = mavlink.MAV_MISSION_TYPE_MISSION, timeout: float = 30.0) -> int:
