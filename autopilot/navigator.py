@@ -22,7 +22,7 @@ from uavmath.vectors import Vec3
 
 from .guidance.manager import DubinsManager, FilletManager, RadiusSwitchManager
 from .guidance.paths import Line, Orbit
-from .mission import NAV_COMMANDS, MissionItem, mission_type_name
+from .mission import MISSION_COMMANDS, NAV_COMMANDS, MissionItem, mission_type_name
 from .params import Params
 from .payload import PAYLOAD_COMMANDS
 
@@ -306,23 +306,38 @@ class WaypointTask(Task):
         return min(max(-rd - along * qd / qh, lo), hi)
 
 
+# ArduPlane's isHeadingLinedUp: a loiter is left within 10 deg of the bearing to the next
+# waypoint, 10 deg more for each full circle flown waiting for it (so a wind that keeps the
+# course off never holds the aircraft for ever).
+EXIT_HEADING_RAD = math.radians(10.0)
+EXIT_NEAR_RADII = 1.05  # a next waypoint this close to the centre can never be pointed at: leave at once
+
+
 class LoiterTask(Task):
-    """Orbit a point: for ever, for some turns, for some time, or until an altitude is reached."""
+    """Orbit a point: for ever, for some turns, for some time, or until an altitude is reached.
+
+    A loiter that ends (turns, time, altitude) is left as ArduPlane's verify_loiter_heading leaves
+    it: once that goal is met, the orbit goes on until the course over the ground points at
+    `exit_toward` (the next NAV item's position; None: there is none, leave at once)."""
     name = "loiter"
 
     def __init__(self, center: Vec3, radius: float, direction: int, kind: str = "unlim",
-                 amount: float = 0.0, airspeed: float | None = None) -> None:
+                 amount: float = 0.0, airspeed: float | None = None, exit_toward: Vec3 | None = None,
+                 exit_from_here: bool = False) -> None:
         self.orbit = Orbit(center, radius, direction)
         self.kind, self.amount, self.airspeed = kind, amount, airspeed
+        self.exit_toward = exit_toward
+        self.exit_from_here = exit_from_here  # param4 "xtrack": the next leg starts at the exit, not the centre
         self._swept = 0.0
         self._angle: float | None = None
         self._since: float | None = None
+        self._goal_swept: float | None = None  # the angle swept when the goal was met
 
     def update(self, st: NavState) -> NavOutput:
         c = self.orbit.center
         on_circle = abs(_dist2(st.pos, c) - self.orbit.radius) < max(10.0, 0.25 * self.orbit.radius)
         angle = math.atan2(st.pos[1] - c[1], st.pos[0] - c[0])
-        done = False
+        goal = False
         if on_circle:
             if self._angle is not None:
                 self._swept += abs(wrap_pi(angle - self._angle))
@@ -330,13 +345,24 @@ class LoiterTask(Task):
             if self._since is None:
                 self._since = st.t
         if self.kind == "turns":
-            done = self._swept >= 2 * math.pi * self.amount
+            goal = self._swept >= 2 * math.pi * self.amount
         elif self.kind == "time":
-            done = self._since is not None and st.t - self._since >= self.amount
+            goal = self._since is not None and st.t - self._since >= self.amount
         elif self.kind == "to_alt":
-            done = abs(st.altitude - (-c[2])) < 2.0
+            goal = abs(st.altitude - (-c[2])) < 2.0
+        if goal and self._goal_swept is None:  # the goal is met once (ArduPlane's condition_value)
+            self._goal_swept = self._swept
+        done = self._goal_swept is not None and self._lined_up(st)
         return NavOutput(path=self.orbit, altitude=-c[2], airspeed=self.airspeed, done=done,
                          target=c, status=f"loiter {self.kind}")
+
+    def _lined_up(self, st: NavState) -> bool:
+        toward = self.exit_toward
+        if toward is None or _dist2(self.orbit.center, toward) < EXIT_NEAR_RADII * self.orbit.radius:
+            return True
+        circles = math.floor((self._swept - self._goal_swept) / (2 * math.pi))
+        bearing = math.atan2(toward[1] - st.pos[1], toward[0] - st.pos[0])
+        return abs(wrap_pi(bearing - st.course)) <= EXIT_HEADING_RAD * (1 + circles)
 
 
 THROWN_AFTER_S = 0.2  # off the ground this long before the motor runs up, when not moving fast
@@ -1127,7 +1153,22 @@ class MissionRunner:
             mavlink.MAV_CMD_NAV_LOITER_TIME: ("time", item.param1),
             mavlink.MAV_CMD_NAV_LOITER_TO_ALT: ("to_alt", 0.0),
         }[cmd]
-        return LoiterTask(self._pos(item, st), radius, direction, kind, amount)
+        return LoiterTask(self._pos(item, st), radius, direction, kind, amount,
+                          exit_toward=self._exit_toward(st), exit_from_here=item.param4 > 0)
+
+    def _exit_toward(self, st: NavState) -> Vec3 | None:
+        """Where a loiter ending now should point as it is left: the next NAV item's position
+        (home for an RTL). None, left at once, when there is no next item or it has no position.
+        ArduPlane points at the next item's stored location, which for an RTL or a position-less
+        item is latitude and longitude 0; home is what such a mission means."""
+        nxt = self._next_nav(self.current)
+        if nxt is None:
+            return None
+        if nxt.command == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            return (0.0, 0.0, st.pos[2])
+        if MISSION_COMMANDS[nxt.command].position == "none" or not nxt.placed:
+            return None
+        return self._pos(nxt, st)
 
     def _complete_nav(self, st: NavState, out: NavOutput, ev: MissionEvents) -> None:
         item = self.items[self.current]
@@ -1139,6 +1180,8 @@ class MissionRunner:
             end = self._from_terrain(self.task.target) if self._follow else self.task.target
             self._last_leg = (self._last_pos or st.pos, end)
         self._last_pos = out.target if out.target is not None else st.pos
+        if isinstance(self.task, LoiterTask) and self.task.exit_from_here:
+            self._last_pos = st.pos
         self._arrival = None
         if isinstance(self.task, WaypointTask) and self.task.exit_course is not None:
             self._arrival = (self._last_pos, self.task.exit_course, False)

@@ -42,7 +42,7 @@ def fly(items, params: Params | None = None, seed: int = 0, wind: tuple[float, f
         arm_after_s: float = 1.0) -> Flight:
     """Upload `items`, arm in AUTO and fly until disarmed, crashed, `stop_when(lockstep)` is true or
     max_s of simulated time. wind = (speed m/s, from deg, W20 turbulence m/s); `estimator` is the
-    autopilot's (autopilot.estimation; by default the ground truth). `log_dir`: write the onboard
+    autopilot's (autopilot.estimation; by default the one AHRS_EKF_TYPE names, the EKF). `log_dir`: write the onboard
     log (DataFlash .BIN) there, as the autopilot process does; by default none. `terrain`
     (uavmath.terrain): the ground under the simulator's aircraft and the autopilot's terrain data,
     as --terrain gives both; by default level ground and no data. `takeoff_first`: climb in

@@ -36,7 +36,7 @@ class Lockstep:
     def __init__(self, sim: Simulator, autopilot: Autopilot, exchange_hz: float = 50.0,
                  estimator: Estimator | None = None, log_dir=None) -> None:
         """`estimator`: what the autopilot makes of the frames (autopilot.estimation; by default
-        the ground truth). `log_dir`: write the onboard logs (DataFlash .BIN, one per armed
+        the one AHRS_EKF_TYPE names, the EKF). `log_dir`: write the onboard logs (DataFlash .BIN, one per armed
         flight) there, as the autopilot process does in its state directory; by default none."""
         self.sim = sim
         self.ap = autopilot

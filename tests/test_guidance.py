@@ -464,3 +464,58 @@ def test_takeoff_waits_for_a_throw_not_for_one_noisy_altitude_sample():
     assert out.throttle > 0.0 and not out.launch
     thrown = TakeoffTask(Params(), 50.0, 0.0, math.radians(15.0))
     assert thrown.update(state(0.0, 0.3, vn=9.0)).throttle > 0.0  # a throw with ground speed: at once
+
+
+def _orbit_states(center, radius, t0=0.0, dt=0.5, speed=18.0, direction=1, start_angle=0.0, n=400):
+    """Samples of flight round a circle at `speed` (clockwise seen from above for direction 1)."""
+    w = direction * speed / radius
+    for k in range(n):
+        a = start_angle + w * k * dt
+        pos = (center[0] + radius * math.cos(a), center[1] + radius * math.sin(a), -50.0)
+        vel = (-speed * math.sin(a) * direction, speed * math.cos(a) * direction, 0.0)
+        yield NavState_(t0 + k * dt, pos, vel, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, speed)
+
+
+def NavState_(*a):
+    from autopilot.navigator import NavState
+    return NavState(*a)
+
+
+def test_a_loiter_ends_pointing_at_the_next_waypoint_as_arduplane_leaves_it():
+    """verify_loiter_heading: the turns done, the orbit goes on until the course is within
+    10 deg of the bearing to the next waypoint; at once if there is none or it lies inside."""
+    from autopilot.navigator import EXIT_HEADING_RAD, LoiterTask
+    nxt = (1000.0, 300.0, -50.0)
+    task = LoiterTask((0.0, 0.0, -50.0), 60.0, 1, "turns", 1.0, exit_toward=nxt)
+    swept_done = None
+    for st in _orbit_states((0.0, 0.0), 60.0):
+        out = task.update(st)
+        if swept_done is None and task._swept >= 2 * math.pi:
+            swept_done = st.t
+        if out.done:
+            break
+    assert out.done and st.t > swept_done  # not where the turns happened to end
+    bearing = math.atan2(nxt[1] - st.pos[1], nxt[0] - st.pos[0])
+    assert abs(wrap_pi(bearing - st.course)) <= EXIT_HEADING_RAD
+    # nothing after it, or the next waypoint inside the circle: left as soon as the turns are done
+    for toward in (None, (20.0, 10.0, -50.0)):
+        alone = LoiterTask((0.0, 0.0, -50.0), 60.0, 1, "turns", 1.0, exit_toward=toward)
+        first_done = next(s for s in _orbit_states((0.0, 0.0), 60.0) if alone.update(s).done)
+        assert alone._swept == pytest.approx(2 * math.pi, abs=0.2), first_done
+
+
+def test_a_loiter_that_misses_its_exit_window_widens_it_each_circle():
+    """The course read every 30 deg of the orbit, never within 10 deg of the bearing (always 15 deg
+    or more off): after one more circle the acceptance is 20 deg and the loiter ends, so a course
+    that keeps missing the window (gusts, a wind that makes the orbit lopsided) never holds the
+    aircraft for ever."""
+    from autopilot.navigator import LoiterTask
+    step = math.radians(30.0)
+    task = LoiterTask((0.0, 0.0, -50.0), 60.0, 1, "turns", 1.0, exit_toward=(1e6, 0.0, -50.0))
+    done_at = None
+    for st in _orbit_states((0.0, 0.0), 60.0, dt=step / (18.0 / 60.0), start_angle=math.radians(-75.0), n=100):
+        if task.update(st).done:
+            done_at = task._swept - task._goal_swept
+            break
+    # not within the first circle after the turns were done, within the second
+    assert done_at is not None and 2 * math.pi <= done_at < 4 * math.pi

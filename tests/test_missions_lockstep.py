@@ -75,6 +75,19 @@ def test_loiter_turns_circle_the_point_at_the_radius(calm_flight):
     assert loiter[-1].t - loiter[0].t > 2 * 2 * math.pi * 60 / 18.0 * 0.9  # at least two turns' time
 
 
+def test_the_loiter_is_left_pointing_at_the_next_waypoint(calm_flight):
+    """ArduPlane's verify_loiter_heading: the two turns done, the orbit goes on until the course
+    points at waypoint 8 (300, 0); the leg to it is then flown from the loiter's centre."""
+    log = calm_flight.lockstep.log
+    last = max(i for i, s in enumerate(log) if s.current == 7)
+    a, b = log[last - 10], log[last]
+    course = math.atan2(b.pos[1] - a.pos[1], b.pos[0] - a.pos[0])
+    bearing = math.atan2(0.0 - b.pos[1], 300.0 - b.pos[0])
+    assert abs(math.remainder(bearing - course, 2 * math.pi)) < math.radians(15.0)
+    on_leg = [abs(s.xtrack) for s in log[last + 1:] if s.current == 8]
+    assert max(on_leg[:10]) > 40.0 and max(on_leg[len(on_leg) // 2:]) < 5.0  # the offset from the centre's line, closed
+
+
 def test_mission_in_wind_and_turbulence_completes():
     f = fly(square(DEFAULT_HOME), seed=3, wind=(6.0, 240.0, 7.7), max_s=900)
     t = f.sim.truth()
