@@ -11,13 +11,11 @@ with the gains fixed at the design point.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, replace
+from dataclasses import asdict
 
 import numpy as np
 
-from autopilot.control.from_params import limits_from
-from autopilot.control.stability import Gains, Limits, LoopGains, speed_scaler
-from autopilot.params import Params
+from autopilot.control.stability import Gains, LoopGains
 from sitl.airframe import Airframe
 from sitl.modes import control_derivatives, linearise
 from sitl.trim import TrimCondition
@@ -169,21 +167,13 @@ def inner_loop_margins(af: Airframe, gains: LoopGains, airspeed: float,
 
 
 def loop_margins(af: Airframe, gains: LoopGains, airspeed: float, coefficients: dict | None = None,
-                 loops: tuple[str, ...] | None = None, limits: Limits | None = None) -> dict:
+                 loops: tuple[str, ...] | None = None) -> dict:
     """Loop-at-a-time margins of the seven loops (or of `loops`): the attitude loops as in
     inner_loop_margins, the course, altitude and airspeed loops on their B&M low-order plants
-    with the attitude loops closed inside them. The rate loops' gains are the ones flown at this
-    airspeed: scaled by the speed scaler of `limits` (by default the parameter table's), as the
-    controller scales them."""
+    with the attitude loops closed inside them."""
     c = coefficients or transfer_coefficients(af, airspeed)
-    k = speed_scaler(airspeed, limits or limits_from(Params()))
-    gains = replace(gains, roll_rate=_times(gains.roll_rate, k), pitch_rate=_times(gains.pitch_rate, k))
     tfs = _open_loops(af, gains, c)
     return {name: _margins(tfs[name]) for name in (loops or tuple(tfs))}
-
-
-def _times(g: Gains, k: float) -> Gains:
-    return Gains(g.kp * k, g.ki * k, g.kd * k)
 
 
 def rounded(g: LoopGains, digits: int = 4) -> LoopGains:

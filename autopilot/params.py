@@ -114,10 +114,6 @@ TABLE: tuple[ParamDef, ...] = (
     _p("AIRSPEED_CRUISE", 18.0, 9, 30, "m/s", "Cruise airspeed"),
     _p("AIRSPEED_MIN", 13.5, 8, 30, "m/s", "Minimum airspeed commanded (1.2 x the trimmed stall speed, 11.2 m/s, as ArduPilot asks of ARSPD_FBW_MIN); below it pitch is relieved"),
     _p("AIRSPEED_MAX", 26.0, 10, 40, "m/s", "Maximum airspeed commanded"),
-    _p("SCALING_SPEED", 18.0, 0, 50, "m/s", "Airspeed at which the roll- and pitch-rate gains act as set; away from it their error is "
-       "scaled by SCALING_SPEED / airspeed (ArduPlane's speed scaler, bounded as ArduPlane bounds it; ArduPlane scales the rate "
-       "error by its square, which costs these loops their margins at 14 m/s), so the loops keep their margins from 14 to 24 m/s. "
-       "Here 18, the paper's trim, where the gains were designed (ArduPlane's default 15); 0 turns the scaling off"),
     _p("STALL_PREVENTION", 1, 0, 1, "", "Stall prevention: the bank limited to what AIRSPEED_MIN allows at the airspeed, and AIRSPEED_MIN raised by the bank's load factor (1/sqrt(cos bank)) in turns", INT8),
     _p("THR_MAX", 100, 0, 100, "%", "Maximum throttle", INT8, scale=0.01),
     _p("THR_MIN", 0, 0, 100, "%", "Minimum throttle in flight", INT8, scale=0.01),

@@ -26,9 +26,9 @@ from uavmath.geodesy import Home
 SECONDS = 25.0
 EXPECTED = {
     # The bench mission (hand launch, laps of a 300 m square), calm air, seed 0.
-    "bench_square": "3160a0995023e2599fa5c58a4b878250552eba9ae2336d289be8c2dde5655780",
+    "bench_square": "bdccb6af0ec25abaa6bc28aa1c53f2e8d98dcd9ff18b716cd1cc32ac013a36e1",
     # missions/survey_lawnmower.waypoints from its own home, 4 m/s from the east, W20 2 m/s turbulence, seed 1.
-    "survey_lawnmower_turbulent": "e5236d6d3ad3c6e519ecd0f3e8e87e993b24b4b76f617fe08ed5b4177f6cd200",
+    "survey_lawnmower_turbulent": "2b951fa7e7d06e9fbe0f0d23b5c20fdacabc36f8697b8538084b94ad0305f2be",
 }
 
 

@@ -24,8 +24,7 @@ def limits_from(params: Params) -> Limits:
                   pitch_min=si("PTCH_LIM_MIN_DEG"), roll_rate=si("RLL_RATE_MAX"), pitch_rate=si("PTCH_RATE_MAX"),
                   climb_rate=si("TECS_CLMB_MAX"), sink_rate=si("TECS_SINK_MAX"), altitude_zone=si("ALT_HOLD_ZONE"),
                   throttle_min=si("THR_MIN"), throttle_max=si("THR_MAX"), throttle_trim=si("TRIM_THROTTLE"),
-                  airspeed_min=si("AIRSPEED_MIN"), stall_prevention=bool(params["STALL_PREVENTION"]),
-                  scaling_speed=si("SCALING_SPEED"), airspeed_max=si("AIRSPEED_MAX"))
+                  airspeed_min=si("AIRSPEED_MIN"), stall_prevention=bool(params["STALL_PREVENTION"]))
 
 
 def retune(control: StabilityController, params: Params) -> None:

@@ -53,24 +53,6 @@ class Limits:
     throttle_trim: float
     airspeed_min: float      # m/s: below it the pitch command is relieved to protect from stall
     stall_prevention: bool = True  # STALL_PREVENTION: bank limit and minimum airspeed by load factor
-    scaling_speed: float = 0.0     # m/s, SCALING_SPEED: where the rate gains hold as set (0: never scaled)
-    airspeed_max: float = 0.0      # m/s, AIRSPEED_MAX: bounds the scaler, as ArduPlane's calc_speed_scaler
-
-
-def speed_scaler(airspeed: float, limits: Limits) -> float:
-    """ArduPlane's speed scaler, SCALING_SPEED / airspeed, bounded as calc_speed_scaler bounds it.
-    The rate loops' error is multiplied by it once, so their loop gain stays near what it is at
-    SCALING_SPEED as the dynamic pressure changes. Once, not twice as AP_RollController and
-    AP_PitchController scale the rate error (their feed-forward once): on this airframe's loop
-    models (analysis/tune.loop_margins) one power keeps every loop's margins (phase 45 deg, gain
-    6 dB) at 14, 18 and 24 m/s; two drop the roll loop's phase margin to 40 deg at 14 m/s, none
-    the pitch-rate loop's gain margin to 4.3 dB at 24 m/s."""
-    L = limits
-    if L.scaling_speed <= 0.0:
-        return 1.0
-    lo = min(0.5, L.scaling_speed / (2.0 * L.airspeed_max)) if L.airspeed_max > 0.0 else 0.5
-    hi = max(2.0, L.scaling_speed / (0.7 * L.airspeed_min)) if L.airspeed_min > 0.0 else 2.0
-    return min(max(L.scaling_speed / max(airspeed, 1e-4), lo), hi)
 
 
 @dataclass(frozen=True)
@@ -132,25 +114,20 @@ class StabilityController:
 
     # --- inner loops: attitude to surfaces --------------------------------------------------
     def attitude(self, dt: float, roll: float, pitch: float, p: float, q: float, r: float,
-                 airspeed: float, roll_cmd: float, pitch_cmd: float, groundspeed: float = 0.0) -> tuple[float, float]:
-        """(elevator, aileron) holding a roll and pitch command. The rate loops are scaled for the
-        larger of the airspeed and the ground speed: a pitot that fails reading zero (until its
-        health check disables it, seconds later) would otherwise double their gains in the dive
-        that follows, where ArduPlane doubles them; the ground speed alone lowers them downwind,
-        which costs response, not margin."""
+                 airspeed: float, roll_cmd: float, pitch_cmd: float) -> tuple[float, float]:
+        """(elevator, aileron) holding a roll and pitch command."""
         L = self.limits
         lim = min(L.roll, self.bank_limit(airspeed))
         roll_cmd = max(-lim, min(lim, roll_cmd))
         pitch_cmd = max(L.pitch_min, min(L.pitch_max, pitch_cmd))
         # Roll: the gyro rate is the roll loop's derivative, the rate loop differentiates p.
         p_cmd = self.roll.update(roll_cmd, roll, dt, measurement_rate=p)
-        k = speed_scaler(max(airspeed, groundspeed), L)
-        aileron = self.roll_rate.update(p_cmd * k, p * k, dt)
+        aileron = self.roll_rate.update(p_cmd, p, dt)
         # Pitch: in a banked turn the body pitches at (g/V) tan(phi) sin(phi) just to turn.
         v = max(airspeed, 1.0)
         q_turn = G / v * math.tan(max(-1.2, min(1.2, roll))) * math.sin(roll)
         q_cmd = self.pitch.update(pitch_cmd, pitch, dt, ff=q_turn, measurement_rate=q)
-        nose_up = self.pitch_rate.update(q_cmd * k, q * k, dt)
+        nose_up = self.pitch_rate.update(q_cmd, q, dt)
         return -nose_up, aileron
 
     def hold_attitude_integrators(self) -> None:

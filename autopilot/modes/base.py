@@ -65,7 +65,7 @@ class Mode:
         if throttle == 0.0 and abs(st.altitude) < 5.0 and abs(st.climb_rate) < 0.5 and st.groundspeed < 3.0:
             ap.control.hold_attitude_integrators()   # low, still, no throttle: ArduPlane's stabilize()
         elevator, aileron = ap.control.attitude(dt, st.roll, st.pitch, st.p, st.q, st.r, st.airspeed,
-                                                roll, pitch, st.groundspeed)
+                                                roll, pitch)
         ap.telemetry.nav_roll, ap.telemetry.nav_pitch = roll, pitch
         return elevator, aileron, throttle, launch
 
