@@ -105,4 +105,5 @@ def _set_sysid(params_path: Path, sysid: int) -> None:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from uavlink.lifetime import exit_now
+    exit_now(main())

@@ -166,4 +166,5 @@ def _run(af, args) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from uavlink.lifetime import exit_now
+    exit_now(main())

@@ -33,3 +33,22 @@ def watch_parent(stop: asyncio.Event, period_s: float = 0.5) -> asyncio.Task | N
                 return
             await asyncio.sleep(period_s)
     return asyncio.get_running_loop().create_task(watch())
+
+
+def exit_now(code: int | None) -> None:
+    """End a program whose main has returned without the interpreter's teardown: with numba's
+    compiled kernels loaded that teardown (freeing its type and code graph) takes most of a
+    second, which every stopped stack (each `fly`, each test) waits for. Everything the programs
+    write is closed before main returns; the standard streams and logging are flushed here. Under
+    a profiler or a tracer (coverage), which write their results at exit, the normal exit."""
+    import logging
+    import sys
+    if sys.getprofile() is not None or sys.gettrace() is not None:
+        sys.exit(code)
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code or 0)
