@@ -23,6 +23,7 @@ from uavlink.datagrams import pack_frame, parse_datagram
 from uavlink.hil_types import GpsFix, HilState, SensorReadings
 from uavlink.param_types import MAV_PARAM_TYPES, float32
 from uavlink.sim_params import SIM_COMPONENT, SIM_PARAMS
+from uavlink.wire import encoder
 
 from .estimation import Estimator, estimator_for
 from .estimation.airspeed_health import AirspeedHealth
@@ -37,10 +38,13 @@ EXCHANGE_US = 20_000  # a new simulator timeline starts this long after the old 
 _UNUSED_CONTROLS = (0.0,) * 11  # controls[5:16]
 _DISARMED_MODE = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
 _ARMED_MODE = _DISARMED_MODE | mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+_LOCKSTEP = mavlink.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
 SIM_RESEND_S = 0.5    # a SIM_ PARAM_SET not confirmed this long (autopilot time) is sent again
 GPS_TIMEOUT_S = 4.0   # no HIL_GPS this long: no GPS (AP_GPS's GPS_TIMEOUT_MS)
 _SIM_DEFAULTS = {p.name: float(p.default) for p in SIM_PARAMS}
 _SIM_TYPE = {p.name: MAV_PARAM_TYPES[p.type] for p in SIM_PARAMS}
+# The answer packed straight from its values (uavlink.wire.encoder: pack_frame's bytes, no message built)
+_ACTUATORS = encoder(mavlink.MAVLink_hil_actuator_controls_message)
 
 
 def _valid_position(lat_e7: int, lon_e7: int) -> bool:
@@ -67,8 +71,6 @@ class HilLink:
         self.repeats = 0
         self.last_answer = b""   # that answer, to send again
         self._dcm_due = None     # (readings, armed) of a deferred DCM update
-        self._actuator_msg = mavlink.MAVLink_hil_actuator_controls_message(
-            0, [0.0] * 16, _DISARMED_MODE, mavlink.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP)
         # The autopilot's clock is the simulator's plus an offset, so it runs on when a restarted
         # simulator starts again from zero (see new_timeline).
         self._offset_us = 0
@@ -230,12 +232,11 @@ class HilLink:
         return True
 
     def actuator_frame(self, act: Actuators) -> bytes:
-        msg = self._actuator_msg  # refilled every exchange (building a pymavlink message costs)
-        msg.time_usec = self.last_time_usec or 0
-        msg.controls = (act.servo1, act.servo2, 0.0, act.throttle, 1.0 if act.launch else 0.0) + _UNUSED_CONTROLS
-        msg.mode = _ARMED_MODE if self.ap.armed else _DISARMED_MODE
-        sets = self._sim_param_sets()
-        self.last_answer = sets + pack_frame(self.mav, msg) if sets else pack_frame(self.mav, msg)
+        sets = self._sim_param_sets()   # (first: they go before the command, in sequence)
+        answer = _ACTUATORS(self.mav, self.last_time_usec or 0,
+                            (act.servo1, act.servo2, 0.0, act.throttle, 1.0 if act.launch else 0.0) + _UNUSED_CONTROLS,
+                            _ARMED_MODE if self.ap.armed else _DISARMED_MODE, _LOCKSTEP)
+        self.last_answer = sets + answer if sets else answer
         return self.last_answer
 
     def _sim_param_sets(self) -> bytes:

@@ -1,7 +1,7 @@
 """The simulator's end of the HIL link: MAVLink 2 frames out, actuator commands in.
 
 Sans-I/O: `frames(...)` returns the bytes to send for one exchange step, `receive(bytes)` parses
-what arrived. pymavlink's dialect does all encoding and decoding; unit conversion to MAVLink's
+what arrived. pymavlink's dialect defines all encoding and decoding (uavlink.wire); unit conversion to MAVLink's
 integers happens here and nowhere else on the simulator side.
 
 Contract (docs/hil.md): every exchange step HIL_STATE_QUATERNION (ground truth) and HIL_SENSOR;
@@ -24,6 +24,7 @@ from uavlink.datagrams import pack_frame, parse_datagram
 from uavlink.hil_types import SensorReadings
 from uavlink.param_types import MAV_PARAM_TYPES
 from uavlink.sim_params import SIM_BY_NAME, SIM_COMPONENT, SIM_PARAMS
+from uavlink.wire import encoder
 from uavmath.atmosphere import RHO0
 from uavmath.constants import STANDARD_GRAVITY
 
@@ -35,6 +36,12 @@ MG = STANDARD_GRAVITY / 1000.0
 BATTERY_PERIOD_US = 200_000  # BATTERY_STATUS at 5 Hz of simulator time
 _ALL_SENSOR_FIELDS = 0x1FFF
 _NO_CELLS = [65535] * 9      # voltages[1:]: one voltage for the whole pack, no per-cell readings
+# Every exchange's frames packed straight from their values (uavlink.wire.encoder: the bytes of
+# pack_frame(mav, message), without building the message).
+_STATE = encoder(mavlink.MAVLink_hil_state_quaternion_message)
+_SENSOR = encoder(mavlink.MAVLink_hil_sensor_message)
+_BATTERY = encoder(mavlink.MAVLink_battery_status_message)
+_GPS = encoder(mavlink.MAVLink_hil_gps_message)
 
 
 def _i16(x: float) -> int:
@@ -78,10 +85,6 @@ class SimLink:
         self._crash_reported = False
         self._next_battery_us: int | None = None  # when BATTERY_STATUS is next due
         self.answers: list[tuple[str, float]] = []  # SIM_ values set, to confirm (PARAM_VALUE)
-        # The two frames of every exchange are refilled message objects: building a pymavlink
-        # message costs about a third of packing it, and these go out 50 times a second.
-        self._state_msg = mavlink.MAVLink_hil_state_quaternion_message(0, [1.0, 0.0, 0.0, 0.0], *[0] * 14)
-        self._sensor_msg = mavlink.MAVLink_hil_sensor_message(*[0] * 14, fields_updated=_ALL_SENSOR_FIELDS)
 
     def frames(self, truth: Truth, sensors: SensorReadings) -> bytes:
         t_us = int(round(truth.time_s * 1e6))
@@ -90,42 +93,32 @@ class SimLink:
         ax, ay, az = truth.specific_force
         airspeed = truth.airspeed
         sigma = truth.air_density / RHO0  # density ratio: indicated = true airspeed * sqrt(sigma)
-        st = self._state_msg
-        st.time_usec = t_us
-        st.attitude_quaternion = truth.quat
-        st.rollspeed, st.pitchspeed, st.yawspeed = truth.rates
-        st.lat, st.lon = int(round(truth.lat_deg * 1e7)), int(round(truth.lon_deg * 1e7))
-        st.alt = int(round(truth.alt_m * 1000))
-        st.vx, st.vy, st.vz = _i16(vn * 100), _i16(ve * 100), _i16(vd * 100)
-        st.ind_airspeed = int(min(65535, airspeed * 100 * math.sqrt(max(sigma, 0.0))))
-        st.true_airspeed = int(min(65535, airspeed * 100))
-        st.xacc, st.yacc, st.zacc = _i16(ax / MG), _i16(ay / MG), _i16(az / MG)
-        se = self._sensor_msg
-        se.time_usec = t_us
-        se.xacc, se.yacc, se.zacc = sensors.accel
-        se.xgyro, se.ygyro, se.zgyro = sensors.gyro
         mx, my, mz = sensors.mag
-        se.xmag, se.ymag, se.zmag = mx * T_TO_GAUSS, my * T_TO_GAUSS, mz * T_TO_GAUSS
-        se.abs_pressure, se.diff_pressure = sensors.abs_pressure_pa / 100.0, sensors.diff_pressure_pa / 100.0
-        se.pressure_alt, se.temperature = sensors.pressure_alt_m, sensors.temperature_k - 273.15
-        out = [pack_frame(m, st), pack_frame(m, se)]
+        out = [_STATE(m, t_us, truth.quat, *truth.rates, int(round(truth.lat_deg * 1e7)),
+                      int(round(truth.lon_deg * 1e7)), int(round(truth.alt_m * 1000)),
+                      _i16(vn * 100), _i16(ve * 100), _i16(vd * 100),
+                      int(min(65535, airspeed * 100 * math.sqrt(max(sigma, 0.0)))), int(min(65535, airspeed * 100)),
+                      _i16(ax / MG), _i16(ay / MG), _i16(az / MG)),
+               _SENSOR(m, t_us, *sensors.accel, *sensors.gyro, mx * T_TO_GAUSS, my * T_TO_GAUSS, mz * T_TO_GAUSS,
+                       sensors.abs_pressure_pa / 100.0, sensors.diff_pressure_pa / 100.0, sensors.pressure_alt_m,
+                       sensors.temperature_k - 273.15, _ALL_SENSOR_FIELDS)]
         due = self._next_battery_us
         if due is None or t_us >= due or t_us < due - BATTERY_PERIOD_US:  # (or time went back)
             self._next_battery_us = (t_us // BATTERY_PERIOD_US + 1) * BATTERY_PERIOD_US
-            out.append(pack_frame(m, m.battery_status_encode(
-                0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, 32767,
+            out.append(_BATTERY(
+                m, 0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, 32767,
                 [min(65534, int(truth.battery_voltage * 1000))] + _NO_CELLS,
                 _i16(truth.battery_current * 100), int(round(truth.battery_used_ah * 1000)), -1,
-                int(round(truth.battery_remaining * 100)))))
+                int(round(truth.battery_remaining * 100))))
         if sensors.gps_new and sensors.gps is not None:
             g = sensors.gps
             gvn, gve, gvd = g.vel_ned
             cog = math.degrees(math.atan2(gve, gvn)) % 360.0
-            out.append(pack_frame(m, m.hil_gps_encode(
-                int(round(g.time_s * 1e6)), g.fix_type, int(round(g.lat_deg * 1e7)), int(round(g.lon_deg * 1e7)),
+            out.append(_GPS(
+                m, int(round(g.time_s * 1e6)), g.fix_type, int(round(g.lat_deg * 1e7)), int(round(g.lon_deg * 1e7)),
                 int(round(g.alt_m * 1000)), int(g.eph_m * 100), int(g.epv_m * 100),
                 int(math.hypot(gvn, gve) * 100), _i16(gvn * 100), _i16(gve * 100), _i16(gvd * 100),
-                int(cog * 100) % 36000, g.satellites)))
+                int(cog * 100) % 36000, g.satellites))
         for name, value in self.answers:
             out.append(pack_frame(m, m.param_value_encode(name.encode(), value, MAV_PARAM_TYPES[SIM_BY_NAME[name].type],
                                                           len(SIM_PARAMS), _SIM_INDEX[name])))

@@ -1,6 +1,7 @@
 """uavlink.wire against pymavlink, byte for byte: every message of the dialect it packs, with
 random values and with the zeros MAVLink 2 trims; every frame it parses, field for field; and
 every datagram it does not take (signed, MAVLink 1, corrupt, text) left to pymavlink."""
+import inspect
 import math
 import random
 
@@ -152,3 +153,34 @@ def test_a_flight_is_the_same_bit_for_bit_with_pymavlinks_codec(monkeypatch):
     assert len(ours.lockstep.log) == len(reference.lockstep.log) > 1900
     assert ours.lockstep.log == reference.lockstep.log
     assert list(ours.sim.x) == list(reference.sim.x)
+
+
+@pytest.mark.parametrize("zeros", [False, True], ids=["random", "mostly-zero"])
+def test_every_messages_encoder_writes_pack_frames_bytes_and_sequence(zeros):
+    """wire.encoder(cls)(mav, *args) against pack_frame(mav, cls(*args)) for every message of the
+    dialect (text ones and a signing link go through pymavlink), the defaults of extension
+    fields included."""
+    rng = random.Random(3 if zeros else 2)
+    for cls in mavlink.mavlink_map.values():
+        encode = wire.encoder(cls)
+        for k in range(3):
+            args = [b"abc" if t == "char" else (
+                [_value(rng, t, zeros) for _ in range(cls.array_lengths[cls.orders[i]])]
+                if cls.array_lengths[cls.orders[i]] else _value(rng, t, zeros)) for i, t in enumerate(cls.fieldtypes)]
+            ref_link, our_link = _links(seq=rng.randint(0, 255))
+            expected = pack_frame(ref_link, cls(*args))
+            assert encode(our_link, *args) == expected, f"{cls.msgname} #{k}"
+            assert our_link.seq == ref_link.seq
+        required = [p for p in inspect.signature(cls.__init__).parameters.values()
+                    if p.default is p.empty][1:]
+        if len(required) < len(cls.fieldnames):   # extension fields left to their defaults
+            args = args[:len(required)]
+            ref_link, our_link = _links(seq=5)
+            assert encode(our_link, *args) == pack_frame(ref_link, cls(*args)), cls.msgname
+    signed, ref = _links(seq=9)
+    for link in (signed, ref):
+        link.signing.secret_key = bytes(32)
+        link.signing.sign_outgoing = True
+        link.signing.timestamp = 1
+    hb = (1, 3, 0, 0, 4, 3)
+    assert wire.encoder(mavlink.MAVLink_heartbeat_message)(signed, *hb) == pack_frame(ref, mavlink.MAVLink_heartbeat_message(*hb))

@@ -7,10 +7,14 @@ all from the MAVLink XML) pack and parse whole frames at once. Only the plain ca
 unsigned MAVLink 2 frame of a known message without text fields. Anything else (signing, MAVLink 1,
 an unknown id, a bad checksum, a truncated frame, a text field) returns None, and the caller
 uses pymavlink itself, so every odd datagram gets pymavlink's answer exactly.
+`encoder(cls)` packs a frame straight from the constructor's arguments, for the frames a link sends
+every exchange step; decoding builds each message with one generated call. Both are generated
+from the same classes, as pymavlink generates its own pack and decode.
 tests/test_wire.py checks every message of the dialect byte for byte against pymavlink.
 """
 from __future__ import annotations
 
+import inspect
 import operator
 import struct
 
@@ -88,26 +92,84 @@ def _fill_header(h, incompat: int, compat: int, mlen: int, seq: int, system: int
         incompat, compat, mlen, seq, system, component)
 
 
+def _framed(mav, layout: Layout, full: bytes) -> tuple[bytes, bytes, int]:
+    """(frame, payload, checksum) of a packed payload, with mav's sequence number."""
+    payload = full.rstrip(b"\x00") or full[:1]  # MAVLink 2 drops trailing zeros, keeping one byte
+    msgid = layout.msgid
+    header = _HEADER.pack(MAGIC_V2, len(payload), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent,
+                          msgid & 0xFFFF, msgid >> 16)
+    crc = _crc16(header[1:] + payload + layout.crc_extra)
+    return header + payload + _CRC.pack(crc), payload, crc
+
+
 def pack(mav, msg) -> bytes | None:
     """The frame mav.send would write for msg (with mav's sequence number, not advanced), or None
     where pymavlink must do it (signing, a text field)."""
-    msgid = msg._header.msgId  # (not msg.id: RAW_IMU, HIL_SENSOR and others have a field of that name)
-    layout = LAYOUTS.get(msgid)
+    layout = LAYOUTS.get(msg._header.msgId)  # (not msg.id: RAW_IMU, HIL_SENSOR and others have a field of that name)
     if layout is None or mav.signing.sign_outgoing:
         return None
-    full = layout.payload.pack(*layout.values(msg))
-    payload = full.rstrip(b"\x00") or full[:1]  # MAVLink 2 drops trailing zeros, keeping one byte
-    plen = len(payload)
-    header = _HEADER.pack(MAGIC_V2, plen, 0, 0, mav.seq, mav.srcSystem, mav.srcComponent,
-                          msgid & 0xFFFF, msgid >> 16)
-    crc = _crc16(header[1:] + payload + layout.crc_extra)
-    frame = header + payload + _CRC.pack(crc)
+    frame, payload, crc = _framed(mav, layout, layout.payload.pack(*layout.values(msg)))
     # What pymavlink's pack leaves on the message, for anyone who reads it back (get_msgbuf, get_seq).
     msg._payload = payload
-    _fill_header(msg._header, 0, 0, plen, mav.seq, mav.srcSystem, mav.srcComponent)
+    _fill_header(msg._header, 0, 0, len(payload), mav.seq, mav.srcSystem, mav.srcComponent)
     msg._msgbuf = frame
     msg._crc = crc
     return frame
+
+
+def _frame(mav, layout: Layout, full: bytes) -> bytes:
+    """The frame of a packed payload, with mav's sequence number, then advanced (as MAVLink.send)."""
+    frame = _framed(mav, layout, full)[0]
+    mav.seq = (mav.seq + 1) % 256
+    return frame
+
+
+def encoder(cls):
+    """A function `encode(mav, *args, **kwargs)` that returns the frame pack_frame(mav, cls(*args,
+    **kwargs)) would (uavlink.datagrams: mav's sequence number, then advanced), without making the
+    message: the frames a link sends every exchange step, where building and filling a message
+    object costs as much as packing it. Generated from pymavlink's class, as its own pack method
+    is: the constructor's parameters and defaults, the payload struct and its wire order (arrays
+    element by element). A text message, or a signing link, goes through the message and
+    pymavlink."""
+    from .datagrams import pack_frame
+    layout = LAYOUTS.get(cls.id)
+    params = list(inspect.signature(cls.__init__).parameters.values())[1:]
+    names = [p.name for p in params]
+    if layout is None or names != list(cls.fieldnames):
+        return lambda mav, *args, **kwargs: pack_frame(mav, cls(*args, **kwargs))
+    wire = []
+    for name, length in zip(cls.ordered_fieldnames, cls.lengths):
+        wire += [name] if length == 1 else [f"{name}[{k}]" for k in range(length)]
+    # (the helpers' names cannot be a field's: fields are lower_case words)
+    source = (f"def encode(_mav_, {', '.join(names)}):\n"
+              f"    if _mav_.signing.sign_outgoing:\n"
+              f"        return _pack_frame_(_mav_, _cls_({', '.join(names)}))\n"
+              f"    return _frame_(_mav_, _layout_, _pack_({', '.join(wire)}))\n")
+    scope = {"_pack_frame_": pack_frame, "_cls_": cls, "_frame_": _frame, "_layout_": layout,
+             "_pack_": layout.payload.pack}
+    exec(source, scope)  # (as collections.namedtuple builds its methods)
+    encode = scope["encode"]
+    encode.__defaults__ = tuple(p.default for p in params if p.default is not inspect.Parameter.empty) or None
+    encode.__name__ = encode.__qualname__ = f"encode_{cls.msgname.lower()}"
+    return encode
+
+
+def _decoder(layout: Layout):
+    """A function of the payload struct's values in wire order (arrays flat) that returns the
+    message as pymavlink's constructor makes it (declared order, arrays as lists): generated
+    from the class's field order and lengths, as pymavlink generates its own decode."""
+    cls = layout.cls
+    if not layout._arrays and list(cls.orders) == sorted(cls.orders):
+        return cls   # declared order is wire order: the values are the constructor's arguments
+    slots = [f"v{k}" for k in range(sum(cls.lengths))]
+    args = [slots[s] if length == 1 else f"[{', '.join(slots[s:s + length])}]" for s, length in layout._fields]
+    scope = {"_cls_": cls}
+    exec(f"def make({', '.join(slots)}):\n    return _cls_({', '.join(args)})\n", scope)
+    return scope["make"]
+
+
+DECODERS: dict[int, object] = {i: _decoder(layout) for i, layout in LAYOUTS.items()}
 
 
 def parse(mav, data: bytes) -> list | None:
@@ -128,17 +190,19 @@ def parse(mav, data: bytes) -> list | None:
             return None
         frame = data[i:end]
         crc = _CRC.unpack_from(frame, HEADER_LEN + mlen)[0]
-        if _crc16(frame[1:HEADER_LEN + mlen] + layout.crc_extra) != crc:
+        if _crc16(frame[1:-2] + layout.crc_extra) != crc:
             return None
-        payload = frame[HEADER_LEN:HEADER_LEN + mlen]
-        if mlen < layout.size:
-            payload += bytes(layout.size - mlen)  # the trailing zeros the sender dropped
-        m = layout.cls(*layout.fields(layout.payload.unpack_from(payload)))
+        if mlen < layout.size:   # the trailing zeros the sender dropped
+            m = DECODERS[msgid](*layout.payload.unpack(frame[HEADER_LEN:-2] + bytes(layout.size - mlen)))
+        else:
+            m = DECODERS[msgid](*layout.payload.unpack_from(frame, HEADER_LEN))
         m._signed = False
         m._msgbuf = frame
         m._payload = frame[6:-2]  # (sic: pymavlink's decode slices from 6 in MAVLink 2 too)
         m._crc = crc
-        _fill_header(m._header, incompat, compat, mlen, seq, system, component)  # the one its constructor made
+        h = m._header   # the one its constructor made
+        h.incompat_flags, h.compat_flags, h.mlen, h.seq, h.srcSystem, h.srcComponent = (
+            incompat, compat, mlen, seq, system, component)
         out.append(m)
         i = end
     mav.total_bytes_received += n
