@@ -71,6 +71,11 @@ def _to_int(value: float, scale: float, code: str) -> int:
     return lo if v < lo else hi if v > hi else v
 
 
+def _text(value) -> bytes:
+    """A text column: a str as ASCII (unknown characters as '?'), bytes as they are."""
+    return value.encode("ascii", "replace") if isinstance(value, str) else value
+
+
 @dataclass
 class Format:
     """One message type: its number in this log, name, format characters and column names."""
@@ -82,6 +87,7 @@ class Format:
     multipliers: str = ""  # a MULTIPLIERS character per column, given with units
     _struct: struct.Struct = field(init=False, repr=False)
     _conv: tuple = field(init=False, repr=False)
+    _pack: object = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         cols = self.columns.split(",")
@@ -101,6 +107,25 @@ class Format:
                 raise ValueError(f"{self.name}: unknown unit or multiplier {''.join(sorted(unknown))}")
         self._struct = struct.Struct("<3B" + "".join(code for code, _ in codes))
         self._conv = tuple((code, scale) for code, scale in codes)
+        self._pack = self._packer()
+
+    def _packer(self):
+        """pack's work for this type written out as one function (generated, as namedtuple's
+        methods are): a message is logged every step or two, and a loop over its columns
+        costs more than the packing. Each column converted as `_column` says."""
+        args = [f"v{i}" for i in range(len(self._conv))]
+        exprs = []
+        for a, (code, scale) in zip(args, self._conv):
+            if scale is None:
+                exprs.append(a if code in ("f", "d") else f"_text({a})")
+            elif scale == 1:   # an int in range is packed as it is; anything else as _to_int makes it
+                lo, hi = _INT_RANGES[code[-1]]
+                exprs.append(f"({a} if {a}.__class__ is int and {lo} <= {a} <= {hi} else _to_int({a}, 1, {code[-1]!r}))")
+            else:
+                exprs.append(f"_to_int({a}, {scale!r}, {code[-1]!r})")
+        scope = {"_s": self._struct.pack, "_to_int": _to_int, "_text": _text}
+        exec(f"def pack({', '.join(args)}):\n    return _s(0xA3, 0x95, {self.type}, {', '.join(exprs)})\n", scope)
+        return scope["pack"]
 
     @property
     def length(self) -> int:
@@ -110,13 +135,7 @@ class Format:
     def pack(self, values) -> bytes:
         if len(values) != len(self._conv):
             raise ValueError(f"{self.name}: {len(values)} values for {len(self._conv)} columns")
-        out = []
-        for v, (code, scale) in zip(values, self._conv):
-            if scale is None:
-                out.append(v.encode("ascii", "replace") if isinstance(v, str) else v)
-            else:
-                out.append(_to_int(v, scale, code[-1]))
-        return self._struct.pack(0xA3, 0x95, self.type, *out)
+        return self._pack(*values)
 
 
 FMT = Format(FMT_TYPE, "FMT", "BBnNZ", "Type,Length,Name,Format,Columns", "-b---", "-----")
