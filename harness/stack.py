@@ -12,6 +12,7 @@ from uavlink.lifetime import child_environment
 
 HIL_PORT = 14560
 READY_TIMEOUT_S = 60.0  # a stack starting on a loaded two-core machine can take many seconds
+READY_POLL_S = 0.1      # how often a starting stack is asked for its first position
 
 
 def free_port(kind: int = socket.SOCK_DGRAM) -> int:
@@ -126,7 +127,8 @@ class Stack:
                         time.sleep(0.2)
                         continue
                 m.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
-                if m.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=0.5) is not None:
+                # (asked again each READY_POLL_S: a heartbeat sent before the autopilot bound its port is lost)
+                if m.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=READY_POLL_S) is not None:
                     return
             raise RuntimeError(f"the stack served no position on {url} within {timeout:.0f} s")
         finally:

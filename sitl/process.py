@@ -32,6 +32,8 @@ log = logging.getLogger("uav-sitl")
 EXCHANGE_HZ = 50.0
 COMMAND_TIMEOUT_S = 1.0   # real time: no commands for this long -> receiver failsafe (idle, neutral)
 RESEND_S = 0.25           # lockstep: resend the frame if the autopilot has not answered
+FIRST_RESEND_S = 0.05     # ... until its first answer: an autopilot still starting takes up the
+                          # exchange at most this long after it binds the port (each start-up waits)
 MAX_LAG_S = 0.25          # real time: further behind the wall clock than this (the process was
                           # stopped or starved), take up real time from now rather than race to catch up
 
@@ -56,6 +58,7 @@ class SimProcess:
         self._out = b""    # lockstep: the frame waiting for its answer
         self._sent = 0     # lockstep: frames sent (resends not counted)
         self._frame_usec = -1
+        self._answered = False  # lockstep: an answer has come (the autopilot is up)
         self._last_cmd_wall: float | None = None
         self._failsafe = False
 
@@ -70,6 +73,7 @@ class SimProcess:
                 log.warning("autopilot commands resumed")
             if self.speedup is None:
                 if cmd.time_usec == self._frame_usec and self._waiting_for is None:  # the answer: step on
+                    self._answered = True
                     cmd.apply(self.sim)
                     if self._may_advance():
                         self._step_and_send()
@@ -150,7 +154,7 @@ class SimProcess:
         while not stop.is_set():  # resend a frame whose answer is late (lost, or nobody listens yet)
             sent = self._sent
             try:
-                await asyncio.wait_for(stop.wait(), RESEND_S)
+                await asyncio.wait_for(stop.wait(), RESEND_S if self._answered else FIRST_RESEND_S)
             except asyncio.TimeoutError:
                 if self._waiting_for is not None:   # the clock's grant is late: ask again
                     self.clock.send(fleet_clock.request(self._clock_mav, self._waiting_for))
