@@ -29,23 +29,29 @@ class VibrationMonitor:
         self._square = [0.0, 0.0, 0.0]           # the 2 Hz low-pass of the squared deviations
         self._last_t: float | None = None
         self.clips = 0
+        self._alpha_dt: float | None = None   # the step the filter gains were computed for
+        self._alphas = (0.0, 0.0)
 
     def add(self, t: float, accel: tuple[float, float, float]) -> None:
         """One accelerometer sample (body, m/s^2) at time t (s); a sample not newer than the last
         is the same reading again, and is not counted twice."""
         if self._last_t is not None and t <= self._last_t:
             return
-        if any(abs(a) > CLIP_MSS for a in accel):
+        ax, ay, az = accel
+        if abs(ax) > CLIP_MSS or abs(ay) > CLIP_MSS or abs(az) > CLIP_MSS:
             self.clips += 1
         if self._floor is None:  # the filters start at the first sample, as ArduPilot's do
             self._floor, self._last_t = list(accel), t
             return
         dt, self._last_t = t - self._last_t, t
-        a_floor, a_vibe = _alpha(dt, FLOOR_HZ), _alpha(dt, VIBE_HZ)
+        if dt != self._alpha_dt:   # (every exchange the same step: the gains once)
+            self._alphas, self._alpha_dt = (_alpha(dt, FLOOR_HZ), _alpha(dt, VIBE_HZ)), dt
+        a_floor, a_vibe = self._alphas
+        floor, square = self._floor, self._square
         for i, a in enumerate(accel):
-            self._floor[i] += (a - self._floor[i]) * a_floor
-            deviation = a - self._floor[i]
-            self._square[i] += (deviation * deviation - self._square[i]) * a_vibe
+            floor[i] += (a - floor[i]) * a_floor
+            deviation = a - floor[i]
+            square[i] += (deviation * deviation - square[i]) * a_vibe
 
     def levels(self) -> tuple[float, float, float]:
         """The vibration levels (m/s^2) per body axis."""
