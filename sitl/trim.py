@@ -20,8 +20,9 @@ from uavmath.surfaces import mix
 
 from .airframe import Airframe
 from .aerodynamics import coefficients
-from .battery import terminal_voltage
-from .dynamics import Inputs, Model
+from .battery import battery_constants, voltage
+from .dynamics import Inputs, Model, derivative
+from .jit import jit, packed
 from .servos import surface_layout
 from .state import I_CHARGE, I_OMEGA, I_P, I_PD, I_Q, I_R, I_SURF1, I_SURF2, I_U, I_V, I_W, N_STATE, QUAT
 
@@ -120,23 +121,33 @@ def trim_state(af: Airframe, cond: TrimCondition, z) -> tuple[list[float], Input
     return x, Inputs(s1, s2, thr, 0.0, 0.0, 0.0, 0.0, rho)
 
 
-def _with_voltage(af: Airframe, model: Model, x, inp: Inputs) -> Inputs:
-    # Terminal voltage depends (weakly, R = 6 mOhm) on the current it supplies: two fixed-point passes.
+@jit
+def _balanced(mc, bk, x, inp):
+    """(the battery's terminal voltage, dx/dt) at state x with inputs inp (plain tuples): the
+    voltage depends (weakly, R = 6 mOhm) on the current it supplies, so three fixed-point passes.
+    One compiled call, as the trim's solver evaluates it about a hundred times."""
+    s1, s2, thr, v, wn, we, wd, rho, ground_d = inp
     current = 0.0
     for _ in range(3):
-        inp = inp._replace(v_battery=terminal_voltage(af, x[I_CHARGE], current))
-        current = model.derivative(x, inp, want_aux=True)[1].battery_current
-    return inp
+        v = voltage(bk[0], x[I_CHARGE], current)
+        dx, aux = derivative(mc, x, Inputs(s1, s2, thr, v, wn, we, wd, rho, ground_d))
+        current = aux.battery_current
+    return v, dx
+
+
+def _with_voltage(af: Airframe, model: Model, x, inp: Inputs) -> Inputs:
+    v, _ = _balanced(model.constants, packed(battery_constants(af)), tuple(map(float, x)), tuple(map(float, inp)))
+    return inp._replace(v_battery=v)
 
 
 def trim(af: Airframe, cond: TrimCondition) -> TrimResult:
     model = Model(af)
+    mc, bk = model.constants, packed(battery_constants(af))
     # Residuals scaled to comparable sizes: accelerations per g, angular accelerations per rad/s^2,
     # motor torque imbalance per 0.01 N m.
     def residual(z):
         x, inp = trim_state(af, cond, z)
-        inp = _with_voltage(af, model, x, inp)
-        dx = model.derivative(x, inp)
+        _, dx = _balanced(mc, bk, tuple(x), tuple(inp))  # trim_state's numbers are floats
         g = STANDARD_GRAVITY
         return [dx[I_U] / g, dx[I_V] / g, dx[I_W] / g, dx[I_P], dx[I_Q], dx[I_R],
                 dx[I_OMEGA] * af.rotor_inertia / 0.01]
@@ -207,15 +218,23 @@ def endurance_minutes(af: Airframe, motor_power_w: float, charge: float = 1.0, n
     it1 = (1.0 - af.batt_reserve) * af.batt_C
     if it1 <= it0:
         return 0.0
+    return _endurance_minutes(packed(battery_constants(af)), float(af.avionics_current), float(motor_power_w),
+                              float(it0), float(it1), n)
+
+
+@jit
+def _endurance_minutes(bk, avionics_current: float, motor_power_w: float, it0: float, it1: float, n: int) -> float:
+    """endurance_minutes' integral from it0 to it1 (A h), in n midpoint steps: 1600 voltages, compiled."""
+    k = bk[0]
     h = (it1 - it0) / n
     hours = 0.0
-    for k in range(n):
-        it = it0 + (k + 0.5) * h
-        current = motor_power_w / af.batt_E0 + af.avionics_current
+    for j in range(n):
+        it = it0 + (j + 0.5) * h
+        current = motor_power_w / k.batt_E0 + avionics_current
         for _ in range(4):
-            v = terminal_voltage(af, it, current)
+            v = voltage(k, it, current)
             if v <= 0.0:
                 return 60.0 * hours
-            current = motor_power_w / v + af.avionics_current
+            current = motor_power_w / v + avionics_current
         hours += h / current
     return 60.0 * hours
