@@ -6,6 +6,7 @@ drawn in a fixed order every sample, so the same seed gives the same readings.
 """
 from __future__ import annotations
 
+import copy
 import math
 import random
 from collections import deque
@@ -18,6 +19,7 @@ from uavmath.geodesy import Home, ned_to_geodetic
 from uavmath.magfield import dipole_field_ned
 
 from .airframe import Airframe
+from .copying import deepcopy_object
 
 # The magnetometer's hard-iron offset, ArduPilot SITL's SIM_MAG1_OFS (5, 13, -18) milligauss,
 # subtracted from the field as AP_Compass_SITL does (the autopilot's COMPASS_OFS adds it back).
@@ -31,14 +33,22 @@ class _NoiseRows:
     def __init__(self, rng: random.Random, width: int, block: int = 256) -> None:
         self._gen = np.random.Generator(np.random.PCG64(rng.getrandbits(128)))
         self._shape = (block, width)
-        self._rows = iter(())
+        self._rows: list[list[float]] = []
+        self._i = 0
 
     def next(self) -> list[float]:
-        row = next(self._rows, None)
-        if row is None:
-            self._rows = iter(self._gen.standard_normal(self._shape).tolist())
-            row = next(self._rows)
+        if self._i == len(self._rows):
+            self._rows, self._i = self._gen.standard_normal(self._shape).tolist(), 0
+        row = self._rows[self._i]
+        self._i += 1
         return row
+
+    def __deepcopy__(self, memo) -> "_NoiseRows":
+        # The rows drawn are only read: a copy shares them (a Monte Carlo run copies its simulator
+        # three times; copying a block's 2816 floats was most of that) and goes on from the same row.
+        new = copy.copy(self)
+        new._gen = copy.deepcopy(self._gen, memo)
+        return new
 
 
 class Sensors:
@@ -68,6 +78,9 @@ class Sensors:
         self.baro_drift = 0.0               # m/s of altitude error
         self.mag_offset = MAG_HARD_IRON_T
         self._extra: tuple[float, float, _NoiseRows] | None = None  # gyro, accel sigma and their draws
+
+    def __deepcopy__(self, memo) -> "Sensors":
+        return deepcopy_object(self, memo)
 
     def set_extra_noise(self, gyro_rad_s: float, accel_m_s2: float, rng: random.Random) -> None:
         """White noise added to the IMU (SIM_GYR1_RND, SIM_ACC1_RND), drawn from its own stream

@@ -55,6 +55,7 @@ import math
 import random
 from dataclasses import dataclass
 
+from .copying import deepcopy_object
 from .jit import jit
 
 FT_M = 0.3048
@@ -196,6 +197,9 @@ class WindModel:
         self._c_uv = (0.0, 0.0, 0.0, 0.0)
         self._c_w = (0.0, 0.0, 0.0, 0.0)
         self.reset()
+
+    def __deepcopy__(self, memo) -> "WindModel":
+        return deepcopy_object(self, memo)
 
     def reset(self) -> None:
         """Forget turbulence and gust progress. The rng is untouched: reseed it to replay a run."""
