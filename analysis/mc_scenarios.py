@@ -102,9 +102,9 @@ def step_response_run(af: Airframe, x: dict, params: Params | None = None,
                     trimmed.throttle)
     sensed = Sensed()
     # Engaged holding what the sensors read, as an autopilot holds the present state.
-    m0 = sensed.measured(sim.truth(), sim.sample_sensors())
-    hold = {"airspeed": m0.airspeed, "course": m0.course, "altitude": m0.altitude}
     truth = sim.truth()
+    m0 = sensed.measured(truth, sim.sample_sensors(truth))
+    hold = {"airspeed": m0.airspeed, "course": m0.course, "altitude": m0.altitude}
     v_true0, h_true0 = truth.airspeed, -truth.pos_ned[2]
     for _ in range(round(LEAD_S / CONTROL_DT)):
         _control_step(sim, c, sensed, hold, mixer)
@@ -139,7 +139,7 @@ def step_response_run(af: Airframe, x: dict, params: Params | None = None,
 
 def _control_step(sim: Simulator, c, sensed: Sensed, cmd: dict, mixer):
     tr = sim.truth()
-    m = sensed.measured(tr, sim.sample_sensors())
+    m = sensed.measured(tr, sim.sample_sensors(tr))  # the truth's rotation and velocity, not computed again
     sim.set_controls(*control(c, m, cmd["airspeed"], cmd["course"], cmd["altitude"], mixer))
     sim.advance(CONTROL_DT)
     return tr

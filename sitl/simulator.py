@@ -110,6 +110,7 @@ class Simulator:
         x[I_CHARGE] = (1.0 - battery_charge) * self.af.batt_C
         self.x = x
         self._aux: Aux | None = None     # derived quantities at the present state, computed on demand
+        self._kernel_x: tuple = ()       # the state as the last integration returned it
         self._start: tuple[float, float] | None = None  # (battery current, airspeed) at the start of the last step
         self._state_changed()  # also the battery, wind and air held over each wind step
         self.sim_params = SimSettings(self)
@@ -244,7 +245,7 @@ class Simulator:
         return (self.surf1_cmd, self.surf2_cmd, thr, *env)  # floats: set_controls makes them so
 
     def _evaluate(self) -> Aux:
-        return derivative(self.model, tuple(map(float, self.x)), self._inputs())[1]
+        return derivative(self.model, self._state_tuple(), self._inputs())[1]
 
     @property
     def aux(self) -> Aux:
@@ -283,13 +284,20 @@ class Simulator:
             self.steps += n
             return n
         x, self._start, aux, done, touching = integrate(
-            self.model, tuple(map(float, self.x)), self._input_fields(self._env), self.dt, n)
+            self.model, self._state_tuple(), self._input_fields(self._env), self.dt, n)
         self._aux = Aux._make(aux)
         self.x = list(x)
+        self._kernel_x = x
         self.steps += done
         if touching:
             self._check_crash()
         return done
+
+    def _state_tuple(self) -> tuple:
+        """The state as the kernels take it: floats in a tuple. Usually the very numbers the last
+        integration returned (anyone may have set a slot since: then each is made a float)."""
+        x = tuple(self.x)
+        return x if x == self._kernel_x else tuple(map(float, x))  # == is one C loop; map(float) costs 4x that
 
     def _check_crash(self) -> None:
         x = self.x
