@@ -25,13 +25,26 @@ def packed(constants):
 
     Compiled, it is a one-element read-only structured array. Handing numba a NamedTuple costs
     unboxing every float in it on every call (about 6 us for the airframe's 85 numbers, more than
-    the four RK4 steps of an exchange); an array is one pointer. Uncompiled, it is `(constants,)`."""
+    the four RK4 steps of an exchange); an array is one pointer. Uncompiled, it is `(constants,)`.
+
+    Every array of one structure shares one dtype object (_interned): numba recognises a
+    structured array's type by its dtype object, and for a dtype it has not cached it types the
+    array afresh on every call (about 25 us, more than the four RK4 steps once more), so a second
+    simulator in the process (every Monte Carlo run after the first) paid that on every step."""
     if not ENABLED:
         return (constants,)
-    arr = np.zeros(1, dtype=_dtype_of(constants))
+    arr = np.zeros(1, dtype=_interned(_dtype_of(constants)))
     _fill(arr[0], constants)
     arr.setflags(write=False)
     return arr
+
+
+_DTYPES: dict[np.dtype, np.dtype] = {}
+
+
+def _interned(dtype: np.dtype) -> np.dtype:
+    """The first dtype object equal to this one (equal dtypes hash alike)."""
+    return _DTYPES.setdefault(dtype, dtype)
 
 
 def _dtype_of(nt) -> np.dtype:
