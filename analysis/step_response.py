@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import partial
-from typing import Callable
+from typing import Callable, NamedTuple
 
 from autopilot.control.mixer import output_layout
 from autopilot.control.stability import StabilityController
@@ -83,9 +83,9 @@ def metrics(run: StepRun, step_at: float = STEP_AT) -> dict:
     }
 
 
-@dataclass(frozen=True)
-class Measured:
-    """What the loops read: ground truth here; the Monte Carlo puts sensor errors in."""
+class Measured(NamedTuple):
+    """What the loops read: ground truth here; the Monte Carlo puts sensor errors in. (A NamedTuple:
+    built 50 times a simulated second, a frozen dataclass cost three times as much.)"""
     airspeed: float
     course: float
     altitude: float
