@@ -136,6 +136,13 @@ def _step_coeffs(theta: float) -> tuple[float, float, float, float]:
     return math.exp(-theta), c11, c21, c22
 
 
+@jit
+def _step_coeffs_pair(theta_uv: float, theta_w: float):
+    """_step_coeffs of the u, v and of the w filters in one call (a call into compiled code costs
+    more than the series)."""
+    return _step_coeffs(theta_uv), _step_coeffs(theta_w)
+
+
 @dataclass(frozen=True)
 class Gust:
     """MIL-F-8785C discrete 1-cosine gust.
@@ -304,8 +311,7 @@ class WindModel:
         dist = v * dt_s
         key = (dist / l_uv, dist / l_w)
         if key != self._theta_key:
-            self._c_uv = _step_coeffs(key[0])
-            self._c_w = _step_coeffs(key[1])
+            self._c_uv, self._c_w = _step_coeffs_pair(key[0], key[1])
             self._theta_key = key
 
         g = self._rng.gauss
