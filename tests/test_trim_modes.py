@@ -91,3 +91,32 @@ def test_modes_complete_and_as_the_seed_implies(af):
     # Phugoid ~ sqrt(2) g / V (Lanchester), well within its crudeness.
     assert m["phugoid"]["natural_frequency_rad_s"] == pytest.approx(math.sqrt(2) * 9.81 / 18.0, rel=0.25)
     assert m["short_period"]["damping"] > 0.3 and m["short_period"]["natural_frequency_rad_s"] > 5
+
+
+_TRIM_SCRIPT = """
+import json, math
+from sitl import jit
+from sitl.airframe import load_airframe
+from sitl.trim import TrimCondition, trim
+af = load_airframe().with_values(Cma=-0.3, batt_R=0.02)
+out = [trim(af, TrimCondition(v, climb, radius, battery_charge=0.7)).as_dict()
+       for v, climb, radius in ((18.0, 0.0, math.inf), (15.0, 0.05, 80.0))]
+print(json.dumps({"jit": jit.ENABLED, "trims": out}))
+"""
+
+
+def test_compiled_and_python_trims_agree_bit_for_bit():
+    """The trim's residual and endurance are compiled kernels (sitl/trim.py); with UAV_SITL_JIT=0 the
+    same functions run as Python and every number of the result is the same float."""
+    import json
+    import os
+    import subprocess
+    import sys
+    runs = {}
+    for flag in ("1", "0"):
+        out = subprocess.run([sys.executable, "-c", _TRIM_SCRIPT], env={**os.environ, "UAV_SITL_JIT": flag},
+                             capture_output=True, text=True, check=True, timeout=300).stdout
+        runs[flag] = json.loads(out.splitlines()[-1])
+    assert runs["0"]["jit"] is False
+    assert runs["1"]["trims"] == runs["0"]["trims"]   # json keeps a float's every bit (repr)
+    assert all(t["feasible"] for t in runs["1"]["trims"])
