@@ -104,7 +104,7 @@ def parse_wind(text: str) -> tuple[float, float, float]:
     return (parts[0], parts[1], parts[2] if len(parts) == 3 else 0.0)
 
 
-@jit  # twice per wind step, with a series loop: worth compiling (see jit.py)
+@jit  # twice per wind step (in _dryden_step), with a series loop
 def _step_coeffs(theta: float) -> tuple[float, float, float, float]:
     """exp(-theta) and the Cholesky factor (c11, c21, c22) of one step's noise covariance.
 
@@ -136,11 +136,36 @@ def _step_coeffs(theta: float) -> tuple[float, float, float, float]:
     return math.exp(-theta), c11, c21, c22
 
 
-@jit
-def _step_coeffs_pair(theta_uv: float, theta_w: float):
-    """_step_coeffs of the u, v and of the w filters in one call (a call into compiled code costs
-    more than the series)."""
-    return _step_coeffs(theta_uv), _step_coeffs(theta_w)
+@jit  # every wind step: one compiled call instead of some forty Python float operations
+def _dryden_step(z, sigma_w: float, dt_s: float, altitude_agl_m: float, v: float, heading_rad: float, n):
+    """The three filters advanced over one step (module docstring): from the unit-variance states
+    z = (zu, zv1, zv2, zw1, zw2) and this step's unit draws n (u, v, v, w, w), returns (the new
+    states, the turbulence in NED)."""
+    h_ft = altitude_agl_m / FT_M
+    if h_ft < _H_MIN_FT:
+        h_ft = _H_MIN_FT
+    elif h_ft > _H_MAX_FT:
+        h_ft = _H_MAX_FT
+    p04 = (0.177 + 0.000823 * h_ft) ** 0.4
+    sigma_uv = sigma_w / p04
+    l_w = h_ft * FT_M
+    l_uv = l_w / (p04 * p04 * p04)
+    dist = v * dt_s
+    th, w_th = dist / l_uv, dist / l_w
+    z_u, z_v1, z_v2, z_w1, z_w2 = z
+    n_u, xa, xb, ya, yb = n
+    a, c11, c21, c22 = _step_coeffs(th)
+    zu = a * z_u + c11 * n_u
+    zv2 = a * (th * z_v1 + z_v2) + c21 * xa + c22 * xb
+    zv1 = a * z_v1 + c11 * xa
+    a, c11, c21, c22 = _step_coeffs(w_th)
+    zw2 = a * (w_th * z_w1 + z_w2) + c21 * ya + c22 * yb
+    zw1 = a * z_w1 + c11 * ya
+    u = sigma_uv * zu
+    lat = sigma_uv * (_K1 * zv1 + _K2 * zv2)
+    c = math.cos(heading_rad)
+    s = math.sin(heading_rad)
+    return (zu, zv1, zv2, zw1, zw2), (u * c - lat * s, u * s + lat * c, sigma_w * (_K1 * zw1 + _K2 * zw2))
 
 
 @dataclass(frozen=True)
@@ -199,10 +224,6 @@ class WindModel:
         # Only the rotational gust terms (p, q, r) of MIL-F-8785C depend on the span. They are not
         # produced yet; the span is kept so the call signature does not change when they are.
         self._wingspan = span
-        # Coefficients depend only on the two thetas; at constant speed, height and dt they repeat.
-        self._theta_key: tuple[float, float] | None = None
-        self._c_uv = (0.0, 0.0, 0.0, 0.0)
-        self._c_w = (0.0, 0.0, 0.0, 0.0)
         self.reset()
 
     def __deepcopy__(self, memo) -> "WindModel":
@@ -298,22 +319,6 @@ class WindModel:
 
     def _turbulence(self, dt_s: float, altitude_agl_m: float, v: float,
                     heading_rad: float) -> tuple[float, float, float]:
-        h_ft = altitude_agl_m / FT_M
-        if h_ft < _H_MIN_FT:
-            h_ft = _H_MIN_FT
-        elif h_ft > _H_MAX_FT:
-            h_ft = _H_MAX_FT
-        p04 = (0.177 + 0.000823 * h_ft) ** 0.4
-        sigma_w = self._sigma_w
-        sigma_uv = sigma_w / p04
-        l_w = h_ft * FT_M
-        l_uv = l_w / (p04 * p04 * p04)
-        dist = v * dt_s
-        key = (dist / l_uv, dist / l_w)
-        if key != self._theta_key:
-            self._c_uv, self._c_w = _step_coeffs_pair(key[0], key[1])
-            self._theta_key = key
-
         g = self._rng.gauss
         if not self._started:
             # Stationary start: z1 ~ N(0, 1), z2 | z1 ~ N(z1 / 2, 1 / 4).
@@ -323,28 +328,11 @@ class WindModel:
             self._zw1 = g()
             self._zw2 = 0.5 * self._zw1 + 0.5 * g()
             self._started = True
-
-        th, w_th = key
-        a, c11, c21, c22 = self._c_uv
-        zu = a * self._zu + c11 * g()
-        z1 = self._zv1
-        xa = g()
-        xb = g()
-        zv2 = a * (th * z1 + self._zv2) + c21 * xa + c22 * xb
-        zv1 = a * z1 + c11 * xa
-        a, c11, c21, c22 = self._c_w
-        z1 = self._zw1
-        xa = g()
-        xb = g()
-        zw2 = a * (w_th * z1 + self._zw2) + c21 * xa + c22 * xb
-        zw1 = a * z1 + c11 * xa
-        self._zu, self._zv1, self._zv2, self._zw1, self._zw2 = zu, zv1, zv2, zw1, zw2
-
-        u = sigma_uv * zu
-        lat = sigma_uv * (_K1 * zv1 + _K2 * zv2)
-        c = math.cos(heading_rad)
-        s = math.sin(heading_rad)
-        return (u * c - lat * s, u * s + lat * c, sigma_w * (_K1 * zw1 + _K2 * zw2))
+        # This step's draws, in the order u, v, v, w, w (the tuple is built left to right).
+        z, turb = _dryden_step((self._zu, self._zv1, self._zv2, self._zw1, self._zw2), self._sigma_w, dt_s,
+                               altitude_agl_m, v, heading_rad, (g(), g(), g(), g(), g()))
+        self._zu, self._zv1, self._zv2, self._zw1, self._zw2 = z
+        return turb
 
     @staticmethod
     def _reject(t_s: float, dt_s: float, altitude_agl_m: float, airspeed_mps: float,
