@@ -141,9 +141,11 @@ FINITE_OR_NOT = st.one_of(st.floats(allow_nan=True, allow_infinity=True, width=3
                           st.sampled_from([math.nan, math.inf, -math.inf]))
 
 
-# The parameters a command reads, where not all: DO_CHANGE_SPEED's refusal judges the type and
-# the speed (a NaN throttle is ignored, as ArduPlane ignores one outside 0-100).
-_READS = {mav.MAV_CMD_COMPONENT_ARM_DISARM: (0, 1), mav.MAV_CMD_DO_CHANGE_SPEED: (0, 1)}
+# The parameters whose non-finite value a refusal must name, where not all: ARM_DISARM's param2
+# is only compared with the force code (an inf is no force: a disarm in flight is then refused for
+# the state, silently, as ArduPlane refuses it); DO_CHANGE_SPEED judges its type and speed (a NaN
+# throttle is ignored, as ArduPlane ignores one outside 0-100).
+_READS = {mav.MAV_CMD_COMPONENT_ARM_DISARM: (0,), mav.MAV_CMD_DO_CHANGE_SPEED: (0, 1)}
 
 
 @settings(max_examples=150, deadline=None)
