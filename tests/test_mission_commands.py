@@ -311,20 +311,29 @@ def _orbit(center_n, center_e, radius, k, speed=18.0, alt=50.0):
                     speed)
 
 
+def _loiter_until_left(items, center_e):
+    """Fly the mission's first item, a 60 m loiter at (0, center_e), until it completes."""
+    runner = MissionRunner(Params(), items, DEFAULT_HOME)
+    for k in range(200):
+        st = _orbit(0.0, center_e, 60.0, k)
+        _, ev = runner.update(st)
+        if 1 in ev.reached:
+            return runner, st, ev
+    raise AssertionError("the loiter never ended")
+
+
+def _off(bearing, course):
+    return abs(math.remainder(bearing - course, 2 * math.pi))
+
+
 @pytest.mark.parametrize("xtrack", [0, 1])
 def test_a_loiter_is_left_toward_the_next_waypoint_and_its_leg_starts_where_param4_says(xtrack):
     """AP_Mission's loiter_xtrack (param4 > 0): the next leg is flown from where the loiter was
     left; 0 flies it from the loiter's centre. Either way the loiter is left pointing at it."""
-    items = mission(DEFAULT_HOME, (C.MAV_CMD_NAV_LOITER_TIME, 0, 0, 50.0, 0, 0, 60, xtrack),
-                    (C.MAV_CMD_NAV_WAYPOINT, 1000, -1000, 50.0))
-    runner = MissionRunner(Params(), items, DEFAULT_HOME)
-    for k in range(200):
-        st = _orbit(0.0, 0.0, 60.0, k)
-        _, ev = runner.update(st)
-        if 1 in ev.reached:
-            break
+    runner, st, ev = _loiter_until_left(mission(DEFAULT_HOME, (C.MAV_CMD_NAV_LOITER_TIME, 0, 0, 50.0, 0, 0, 60, xtrack),
+                                                (C.MAV_CMD_NAV_WAYPOINT, 1000, -1000, 50.0)), 0.0)
     assert "Loiter time complete" in [t for _, t in ev.messages]
-    assert abs(math.atan2(-1000.0 - st.pos[1], 1000.0 - st.pos[0]) - st.course) < math.radians(10.0)
+    assert _off(math.atan2(-1000.0 - st.pos[1], 1000.0 - st.pos[0]), st.course) < math.radians(10.0)
     runner.update(st)  # the waypoint's leg starts
     origin = runner.task.update(st).path.origin
     start = st.pos if xtrack else (0.0, 0.0)
@@ -332,13 +341,6 @@ def test_a_loiter_is_left_toward_the_next_waypoint_and_its_leg_starts_where_para
 
 
 def test_a_loiter_before_an_rtl_is_left_pointing_home():
-    items = mission(DEFAULT_HOME, (C.MAV_CMD_NAV_LOITER_TIME, 0, 600, 50.0, 0, 0, 60),
-                    (C.MAV_CMD_NAV_RETURN_TO_LAUNCH,))
-    runner = MissionRunner(Params(), items, DEFAULT_HOME)
-    for k in range(200):
-        st = _orbit(0.0, 600.0, 60.0, k)
-        _, ev = runner.update(st)
-        if 1 in ev.reached:
-            break
-    assert ev.rtl or runner.handed_over or 1 in ev.reached
-    assert abs(math.atan2(-st.pos[1], -st.pos[0]) - st.course) < math.radians(10.0)
+    _, st, _ = _loiter_until_left(mission(DEFAULT_HOME, (C.MAV_CMD_NAV_LOITER_TIME, 0, 600, 50.0, 0, 0, 60),
+                                          (C.MAV_CMD_NAV_RETURN_TO_LAUNCH,)), 600.0)
+    assert _off(math.atan2(-st.pos[1], -st.pos[0]), st.course) < math.radians(10.0)
