@@ -90,6 +90,11 @@ FILE_MODULES = {"uavmath/jit.py",  # hashes the kernel sources: the key of the c
 PATH_METHODS = {"read_text", "read_bytes", "write_text", "write_bytes", "unlink", "mkdir", "touch", "chmod",
                 "rmdir", "symlink_to", "hardlink_to"}  # pathlib.Path's (names no other class here uses)
 FILE_MODULE_NAMES = {"os", "tempfile", "shutil", "io", "pathlib"}
+# exec only where a function is generated, as collections.namedtuple builds its methods: from a
+# fixed template whose names are numbered slots or a MAVLink message's field names (pymavlink's
+# classes, from the XML; checked to be identifiers), never from anything a peer or a file sends.
+CODEGEN_MODULES = {"uavlink/wire.py",         # the HIL frames' encoders and decoders
+                   "autopilot/dataflash.py"}  # the onboard log's per-type packers
 
 
 def _sources():
@@ -109,6 +114,8 @@ def test_no_shell_no_eval_no_unpickling_in_the_programs():
                 name = f.id if isinstance(f, ast.Name) else f.attr if isinstance(f, ast.Attribute) else ""
                 base = f.value.id if isinstance(f, ast.Attribute) and isinstance(f.value, ast.Name) else ""
                 builtin = isinstance(f, ast.Name) or base == "builtins"  # not re.compile
+                if name == "exec" and builtin and rel in CODEGEN_MODULES:
+                    continue
                 if (builtin and name in ("eval", "exec", "compile", "__import__")) or \
                         (base == "os" and (name in ("system", "popen") or name.startswith(("exec", "spawn")))):
                     pytest.fail(f"{rel}:{node.lineno}: {name}")
@@ -126,7 +133,7 @@ def test_only_the_file_modules_touch_files():
                 name = f.id if isinstance(f, ast.Name) else f.attr if isinstance(f, ast.Attribute) else ""
                 base = f.value.id if isinstance(f, ast.Attribute) and isinstance(f.value, ast.Name) else ""
                 touches = ((isinstance(f, ast.Name) and name == "open") or name in PATH_METHODS
-                           or (base in FILE_MODULE_NAMES and name not in ("fspath", "times", "urandom", "getpid", "getppid")))
+                           or (base in FILE_MODULE_NAMES and name not in ("fspath", "times", "urandom", "getpid", "getppid", "_exit")))
                 assert not touches, f"{rel}:{node.lineno}: {base + '.' if base else ''}{name}()"
 
 

@@ -15,6 +15,7 @@ tests/test_wire.py checks every message of the dialect byte for byte against pym
 from __future__ import annotations
 
 import inspect
+import keyword
 import operator
 import struct
 
@@ -124,6 +125,11 @@ def _frame(mav, layout: Layout, full: bytes) -> bytes:
     return frame
 
 
+def _is_name(name: str) -> bool:
+    """A field name that can stand in generated source as itself (tests/test_security.py)."""
+    return name.isidentifier() and not keyword.iskeyword(name) and not name.startswith("_")
+
+
 def encoder(cls):
     """A function `encode(mav, *args, **kwargs)` that returns the frame pack_frame(mav, cls(*args,
     **kwargs)) would (uavlink.datagrams: mav's sequence number, then advanced), without making the
@@ -136,7 +142,7 @@ def encoder(cls):
     layout = LAYOUTS.get(cls.id)
     params = list(inspect.signature(cls.__init__).parameters.values())[1:]
     names = [p.name for p in params]
-    if layout is None or names != list(cls.fieldnames):
+    if layout is None or names != list(cls.fieldnames) or not all(_is_name(n) for n in names):
         return lambda mav, *args, **kwargs: pack_frame(mav, cls(*args, **kwargs))
     wire = []
     for name, length in zip(cls.ordered_fieldnames, cls.lengths):
