@@ -15,10 +15,11 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(BIN)/uav-gcs up
 
-# Two parts: the in-process tests two at a time (one per core), then the real-time ones alone
-# (tests/conftest.py's SERIAL_MODULES and the mission files).
+# Two parts: the in-process tests and the lockstep mission files two at a time (one per core;
+# a mission file's items on one worker), then the real-time ones alone (tests/conftest.py's
+# SERIAL_MODULES).
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n 2 -m "not serial"
+	$(BIN)/python -m pytest -q -n 2 --dist loadgroup -m "not serial"
 	$(BIN)/python -m pytest -q -m serial
 
 # The pure cores' tests, in under a minute: the loop while editing (`make test` is CI's).

@@ -61,8 +61,13 @@ class MissionFile(pytest.File):
         keys = list(self.doc.get("expect", {}))
         if "crashed" not in keys:
             keys.append("crashed")  # implied: an aircraft not expected to crash must not
+        # One group per file: under pytest-xdist's --dist loadgroup every item of the file runs on
+        # one worker, so the file is flown once there (without xdist the mark does nothing).
+        group = pytest.mark.xdist_group(str(self.path))
         for key in keys:
-            yield Expectation.from_parent(self, name=key)
+            item = Expectation.from_parent(self, name=key)
+            item.add_marker(group)
+            yield item
 
     def flown(self):
         """The flight of this file, flown once (by the first item that asks): per vehicle its
