@@ -106,10 +106,7 @@ def measured_truth(tr) -> Measured:
 def control(c: StabilityController, m: Measured, v_cmd: float, chi_cmd: float, h_cmd: float,
             mixer: Mixer) -> tuple[float, float, float]:
     """One 50 Hz step of the three outer loops and the attitude loops: (surface 1, surface 2, throttle)."""
-    roll_c = c.course_to_roll(CONTROL_DT, chi_cmd, m.course)
-    pitch_c = c.altitude_to_pitch(CONTROL_DT, h_cmd, m.altitude, m.climb_rate, m.airspeed)
-    thr = c.airspeed_to_throttle(CONTROL_DT, v_cmd, m.airspeed)
-    e, a = c.attitude(CONTROL_DT, m.roll, m.pitch, m.p, m.q, m.r, m.airspeed, roll_c, pitch_c)
+    e, a, thr = c.step(CONTROL_DT, v_cmd, chi_cmd, h_cmd, *m)   # Measured's fields in step's order
     return (*mixer(e, a), thr)
 
 

@@ -31,6 +31,7 @@ from uavlink.endpoints import TcpServer, UdpEndpoint
 from uavlink.lifetime import watch_parent
 from uavlink.urls import Url
 
+from .control.stability import warm_up as warm_up_control
 from .estimation.ekf.kernels import warm_up
 from .flight_log import FlightLogger
 from .hil import HilLink
@@ -289,6 +290,7 @@ class AutopilotProcess:
 
     async def start(self) -> None:
         warm_up()   # the EKF's compiled kernels loaded now, not at the first frame a streaming simulator sends
+        warm_up_control()   # and the stability controller's
         self.hil_endpoint = UdpEndpoint(self.sim_url, self._on_hil_datagram)
         await self.hil_endpoint.start()
         for link, url in enumerate(self.gcs_urls):

@@ -184,7 +184,7 @@ def test_navigation_at_10_hz_and_a_mode_change_acts_at_the_next_step():
     every 50 Hz exchange; a command re-plans at once rather than up to 0.1 s later."""
     f = fly(square(DEFAULT_HOME, laps=5, land=False), seed=1, max_s=60)
     ls, ap = f.lockstep, f.ap
-    calls = {"nav": 0, "roll_rate": 0}
+    calls = {"nav": 0, "attitude": 0}
 
     def counting(obj, name, key):
         original = getattr(obj, name)
@@ -194,9 +194,9 @@ def test_navigation_at_10_hz_and_a_mode_change_acts_at_the_next_step():
             return original(*a, **k)
         setattr(obj, name, counted)
     counting(ap.runner, "update", "nav")
-    counting(ap.control.roll_rate, "update", "roll_rate")
+    counting(ap.control, "attitude", "attitude")   # the attitude loops: roll, roll rate, pitch, pitch rate
     ls.run(5.0)
-    assert calls == {"nav": 50, "roll_rate": 250}
+    assert calls == {"nav": 50, "attitude": 250}
     assert ap.mode == M.AUTO
     ok, _ = ap.set_mode(M.RTL)
     assert ok

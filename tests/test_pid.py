@@ -2,6 +2,7 @@
 import math
 import random
 
+import numpy as np
 import pytest
 
 from autopilot.control.pid import PID, PIDInfo
@@ -220,3 +221,90 @@ def test_constructor_rejects_bad_limits():
         PID(1.0, 0.0, 0.0, -1.0, 1.0, integrator_limit=-0.1)
     with pytest.raises(ValueError, match="d_filter_tau_s"):
         PID(1.0, 0.0, 0.0, -1.0, 1.0, d_filter_tau_s=-0.01)
+
+
+# --- the stability controller's compiled loops ----------------------------------------------
+
+_CONTROLLER_SCRIPT = """
+import json, random, sys
+from autopilot.control import pid
+from autopilot.control.from_params import gains_from, limits_from
+from autopilot.control.stability import StabilityController
+from autopilot.params import Params
+c = StabilityController(gains_from(Params()), limits_from(Params()))
+rng = random.Random(5)
+out = []
+for k in range(3000):   # every loop through saturation, wrap-around, the underspeed and back
+    v = rng.uniform(5.0, 30.0) if k % 500 < 250 else rng.uniform(13.0, 20.0)
+    args = (0.02, rng.uniform(10, 25), rng.uniform(-4, 4), rng.uniform(50, 150), v, rng.uniform(-4, 4),
+            rng.uniform(50, 150), rng.uniform(-5, 5), rng.uniform(-1, 1), rng.uniform(-0.5, 0.5),
+            rng.uniform(-2, 2), rng.uniform(-2, 2), rng.uniform(-1, 1))
+    out.append(c.step(*args))
+    out.append(c.attitude(0.02, *args[8:11], *args[11:13], v, rng.uniform(-1, 1), rng.uniform(-0.5, 0.5)))
+    out.append((c.course_to_roll(0.02, args[2], args[5], 0.1), c.altitude_to_pitch(0.02, *args[3:5], 0.5, v),
+                c.airspeed_to_throttle(0.02, args[1], v, accel=0.3 if k % 2 else None), c.underspeed))
+print(json.dumps({"jit": pid.ENABLED, "out": [repr(o) for o in out]}))
+"""
+
+
+def test_compiled_and_python_controllers_give_the_same_commands_bit_for_bit():
+    """numba is an accelerator, not a second controller: with UAV_CONTROL_JIT=0 the same loops
+    run as Python and every command of 3000 hostile steps is the same to the last bit."""
+    import importlib.util
+    import json
+    import os
+    import subprocess
+    import sys
+    runs = {}
+    for flag in ("1", "0"):
+        out = subprocess.run([sys.executable, "-c", _CONTROLLER_SCRIPT], env={**os.environ, "UAV_CONTROL_JIT": flag},
+                             capture_output=True, text=True, check=True, timeout=300).stdout
+        runs[flag] = json.loads(out.splitlines()[-1])
+    assert runs["0"]["jit"] is False and runs["1"]["jit"] is (importlib.util.find_spec("numba") is not None)
+    assert runs["1"]["out"] == runs["0"]["out"]
+    assert any("True" in o for o in runs["0"]["out"])   # the underspeed was flown
+
+
+def test_the_kernels_read_each_limit_from_its_own_slot():
+    from dataclasses import fields
+    from autopilot.control import stability as S
+    from autopilot.control.from_params import limits_from
+    from autopilot.params import Params
+    L = limits_from(Params())
+    packed = S._packed(L)
+    for f in fields(L):
+        assert packed[getattr(S, f.name.upper())] == float(getattr(L, f.name)), f.name
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf])
+def test_a_non_finite_input_to_a_loop_is_refused_by_name_and_changes_nothing(bad):
+    from autopilot.control.from_params import gains_from, limits_from
+    from autopilot.control.stability import StabilityController
+    from autopilot.params import Params
+    c = StabilityController(gains_from(Params()), limits_from(Params()))
+    c.step(0.02, 18.0, 0.1, 100.0, 17.0, 0.0, 99.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    before = c._pids.copy(), c._mem.copy()
+    with pytest.raises(ValueError, match="attitude: q must be finite"):
+        c.attitude(0.02, 0.0, 0.0, 0.0, bad, 0.0, 18.0, 0.0, 0.0)
+    with pytest.raises(ValueError, match="step: climb_rate must be finite"):
+        c.step(0.02, 18.0, 0.1, 100.0, 17.0, 0.0, 99.0, bad, 0.0, 0.0, 0.0, 0.0, 0.0)
+    with pytest.raises(ValueError, match="airspeed_to_throttle: dt must be > 0"):
+        c.airspeed_to_throttle(0.0, 18.0, 17.0)
+    assert np.array_equal(c._pids, before[0], equal_nan=True) and np.array_equal(c._mem, before[1])
+
+
+def test_a_copied_controller_flies_on_alone():
+    """The Monte Carlo continues one trimmed flight three ways from copies: a copy's PIDs are its
+    own rows, not the original's."""
+    import copy
+    from autopilot.control.from_params import gains_from, limits_from
+    from autopilot.control.stability import StabilityController
+    from autopilot.params import Params
+    c = StabilityController(gains_from(Params()), limits_from(Params()))
+    args = (0.02, 18.0, 0.3, 105.0, 17.0, 0.0, 99.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    c.step(*args)
+    twin = copy.deepcopy(c)
+    assert twin.roll.row.base is twin._pids and np.array_equal(twin._pids, c._pids, equal_nan=True)
+    first = twin.step(*args)
+    assert not np.array_equal(twin._pids, c._pids, equal_nan=True)   # the copy moved, the original did not
+    assert c.step(*args) == first

@@ -17,7 +17,7 @@ import os
 from pathlib import Path
 
 _ROOT = Path(__file__).resolve().parent.parent
-KERNEL_SOURCES = ("sitl", "uavmath", "autopilot/estimation")  # the packages whose kernels inline each other
+KERNEL_SOURCES = ("sitl", "uavmath", "autopilot/estimation", "autopilot/control")  # the packages whose kernels inline each other
 
 
 def cache_dir() -> Path:
@@ -50,3 +50,13 @@ def compiler(env_var: str):
     if njit is None:
         return False, lambda func: func
     return True, lambda func: njit(cache=True, nogil=True)(func)
+
+
+def inlinable(enabled: bool):
+    """A decorator for a helper that compiled kernels call: with `enabled` it is registered with
+    numba (register_jitable), so a kernel compiles it inline, while Python callers keep calling
+    the plain function at Python's cost (no dispatch); otherwise it is returned unchanged."""
+    if not enabled:
+        return lambda func: func
+    from numba.extending import register_jitable
+    return register_jitable

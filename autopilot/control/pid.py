@@ -10,13 +10,32 @@ Design choices:
 - anti-windup by conditional integration: never integrate in the direction that deepens
   output saturation, and stop exactly at the saturation boundary;
 - inputs are validated before any state changes, so a NaN can never get into the state.
+
+The arithmetic is one function, `pid_update`, over a PID's row of floats (gains, limits, memory
+and the last update's terms, slots named below). The stability controller keeps its seven PIDs
+as the rows of one array and runs whole loops in compiled kernels (stability.py) that call it;
+`PID` is the object view of one row. With numba missing, or UAV_CONTROL_JIT=0, the same source
+runs as Python (uavmath/jit.py).
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
 
-from uavmath.rotations import wrap_pi
+import numpy as np
+
+from uavmath.jit import compiler, inlinable
+from uavmath.rotations import wrap_2pi, wrap_pi
+
+ENABLED, jit = compiler("UAV_CONTROL_JIT")
+inline = inlinable(ENABLED)   # helpers the controller's kernels compile in
+inline(wrap_2pi)
+inline(wrap_pi)
+
+# A PID's row: its gains and limits, its memory, then the last update's terms (PIDInfo's order).
+(KP, KI, KD, OUT_MIN, OUT_MAX, I_LIMIT, TAU, WRAP, INTEGRAL, D_RATE, PREV, HAS_PREV, ALPHA_DT, ALPHA_TAU, ALPHA,
+ TARGET, ACTUAL, P, I, D, FF, OUTPUT, SATURATED) = range(23)
+WIDTH = 23
 
 
 @dataclass(frozen=True)
@@ -44,7 +63,77 @@ def _finite(name: str, value: float) -> float:
     return value
 
 
+@inline
+def pid_update(s, target: float, measurement: float, dt: float, ff: float, rate_in: float, has_rate: bool) -> float:
+    """One update of the PID in row `s` (inputs already checked finite, dt > 0): its output."""
+    error = target - measurement
+    wrap = s[WRAP] != 0.0
+    if wrap:
+        error = wrap_pi(error)
+
+    # Derivative of the measurement (not of the error): no kick on setpoint steps.
+    if has_rate:
+        rate = rate_in
+    elif s[HAS_PREV] == 0.0:
+        rate = 0.0
+    else:
+        delta = measurement - s[PREV]
+        if wrap:
+            delta = wrap_pi(delta)  # crossing +-pi is not a 2 pi jump
+        raw = delta / dt
+        tau = s[TAU]
+        if dt != s[ALPHA_DT] or tau != s[ALPHA_TAU]:  # nearly always the same: one exp
+            # Exact discretisation of 1/(tau s + 1): stable for any dt.
+            s[ALPHA] = 1.0 if tau == 0.0 else 1.0 - math.exp(-dt / tau)
+            s[ALPHA_DT] = dt
+            s[ALPHA_TAU] = tau
+        rate = s[D_RATE] + s[ALPHA] * (raw - s[D_RATE])
+    s[D_RATE] = rate
+    s[PREV] = measurement
+    s[HAS_PREV] = 1.0
+
+    p = s[KP] * error
+    d = -s[KD] * rate
+    base = p + d + ff
+
+    # Conditional integration: integrate freely inside the limits, but never push the
+    # output further into saturation; stop exactly at the boundary.
+    integral = s[INTEGRAL]
+    step = s[KI] * error * dt
+    trial = integral + step
+    held = False  # integration cut short by the output limit: the loop is saturated
+    out_min, out_max = s[OUT_MIN], s[OUT_MAX]
+    if step > 0.0 and base + trial > out_max:
+        room = out_max - base
+        trial = room if room > integral else integral
+        held = True
+    elif step < 0.0 and base + trial < out_min:
+        room = out_min - base
+        trial = room if room < integral else integral
+        held = True
+    lim = s[I_LIMIT]   # inf: no limit
+    trial = lim if trial > lim else (-lim if trial < -lim else trial)
+    s[INTEGRAL] = trial
+
+    unclamped = p + trial + d + ff  # same order as PIDInfo documents
+    output = out_max if unclamped > out_max else (out_min if unclamped < out_min else unclamped)
+    s[TARGET] = target
+    s[ACTUAL] = measurement
+    s[P] = p
+    s[I] = trial
+    s[D] = d
+    s[FF] = ff
+    s[OUTPUT] = output
+    s[SATURATED] = 1.0 if held or unclamped != output else 0.0
+    return output
+
+
+_update = jit(pid_update)   # a PID updated on its own (the controller's kernels call pid_update inline)
+
+
 class PID:
+    """One loop's PID: the object view of its row (`row`: a row of a controller's array, or its own)."""
+
     def __init__(
         self,
         kp: float,
@@ -55,44 +144,51 @@ class PID:
         d_filter_tau_s: float = 0.02,
         integrator_limit: float | None = None,
         wrap_error: bool = False,
+        row: np.ndarray | None = None,
     ) -> None:
+        self.row = np.zeros(WIDTH) if row is None else row
+        self.row[ALPHA_DT] = self.row[ALPHA_TAU] = math.nan  # the filter's coefficient: for no dt yet
         self.set_gains(kp, ki, kd)
         self.set_limits(out_min, out_max, integrator_limit)
-        self.d_filter_tau_s = _finite("d_filter_tau_s", d_filter_tau_s)
-        if self.d_filter_tau_s < 0.0:
-            raise ValueError(f"d_filter_tau_s must be >= 0, got {d_filter_tau_s!r}")
-        self.wrap_error = bool(wrap_error)
-        self._alpha_dt = self._alpha_tau = self._alpha = math.nan  # the filter's coefficient for one dt, tau
-        # The last update's terms, in PIDInfo's field order; the PIDInfo itself is built only
-        # when asked for (building one per update costs more than the update's arithmetic).
-        self._terms = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, False)
-        self._info: PIDInfo | None = None
+        self.d_filter_tau_s = d_filter_tau_s
+        self.row[WRAP] = 1.0 if wrap_error else 0.0
         self.reset()
 
-    # Gains are plain attributes guarded by properties: settable in flight, state untouched.
+    # Gains and limits are slots of the row guarded by properties: settable in flight, state untouched.
+    def _slot(index: int, name: str):
+        def get(self) -> float:
+            return float(self.row[index])
+
+        def put(self, value: float) -> None:
+            self.row[index] = _finite(name, value)
+        return property(get, put)
+
+    kp = _slot(KP, "kp")
+    ki = _slot(KI, "ki")
+    kd = _slot(KD, "kd")
+    out_min = property(lambda self: float(self.row[OUT_MIN]))
+    out_max = property(lambda self: float(self.row[OUT_MAX]))
+    del _slot
+
     @property
-    def kp(self) -> float:
-        return self._kp
+    def d_filter_tau_s(self) -> float:
+        return float(self.row[TAU])
 
-    @kp.setter
-    def kp(self, value: float) -> None:
-        self._kp = _finite("kp", value)
-
-    @property
-    def ki(self) -> float:
-        return self._ki
-
-    @ki.setter
-    def ki(self, value: float) -> None:
-        self._ki = _finite("ki", value)
+    @d_filter_tau_s.setter
+    def d_filter_tau_s(self, value: float) -> None:
+        value = _finite("d_filter_tau_s", value)
+        if value < 0.0:
+            raise ValueError(f"d_filter_tau_s must be >= 0, got {value!r}")
+        self.row[TAU] = value
 
     @property
-    def kd(self) -> float:
-        return self._kd
+    def wrap_error(self) -> bool:
+        return bool(self.row[WRAP])
 
-    @kd.setter
-    def kd(self, value: float) -> None:
-        self._kd = _finite("kd", value)
+    @property
+    def integrator_limit(self) -> float | None:
+        lim = float(self.row[I_LIMIT])
+        return None if lim == math.inf else lim
 
     def set_gains(self, kp: float | None = None, ki: float | None = None, kd: float | None = None) -> None:
         """Change any of the gains without touching integrator or derivative state."""
@@ -113,9 +209,9 @@ class PID:
             integrator_limit = _finite("integrator_limit", integrator_limit)
             if integrator_limit < 0.0:
                 raise ValueError(f"integrator_limit must be >= 0, got {integrator_limit!r}")
-        self.out_min = out_min
-        self.out_max = out_max
-        self.integrator_limit = integrator_limit
+        self.row[OUT_MIN] = out_min
+        self.row[OUT_MAX] = out_max
+        self.row[I_LIMIT] = math.inf if integrator_limit is None else integrator_limit
 
     def reset(self, measurement: float | None = None) -> None:
         """Clear integrator and derivative memory (mode change, re-engagement).
@@ -125,27 +221,27 @@ class PID:
         """
         if measurement is not None:
             measurement = _finite("measurement", measurement)
-        self._integral = 0.0
-        self._d_rate = 0.0  # filtered d(measurement)/dt
-        self._prev_measurement = measurement
+        self.row[INTEGRAL] = 0.0
+        self.row[D_RATE] = 0.0  # filtered d(measurement)/dt
+        self.row[PREV] = 0.0 if measurement is None else measurement
+        self.row[HAS_PREV] = 0.0 if measurement is None else 1.0
 
     @property
     def integrator(self) -> float:
         """Integral term, output units."""
-        return self._integral
+        return float(self.row[INTEGRAL])
 
     def set_integrator(self, value: float) -> None:
         """Start the integral term at `value` (output units, within integrator_limit): engaging at a
         known steady state without the transient of winding up to it."""
         value = _finite("value", value)
-        lim = self.integrator_limit
-        self._integral = value if lim is None else min(lim, max(-lim, value))
+        lim = float(self.row[I_LIMIT])
+        self.row[INTEGRAL] = min(lim, max(-lim, value))
 
     @property
     def info(self) -> PIDInfo:
-        if self._info is None:
-            self._info = PIDInfo(*self._terms)
-        return self._info
+        r = self.row
+        return PIDInfo(*(float(v) for v in r[TARGET:SATURATED]), bool(r[SATURATED]))
 
     def update(
         self,
@@ -155,9 +251,9 @@ class PID:
         ff: float = 0.0,
         measurement_rate: float | None = None,
     ) -> float:
-        # Validate everything before touching state. One sum catches any NaN or inf (this runs
-        # seven times per control step); only then is each input examined and the culprit named.
-        # A sum of huge finite inputs may overflow: the slow path then finds nothing and goes on.
+        # Validate everything before touching state. One sum catches any NaN or inf; only then is
+        # each input examined and the culprit named. A sum of huge finite inputs may overflow:
+        # the slow path then finds nothing and goes on.
         rate_in = 0.0 if measurement_rate is None else measurement_rate
         if not (math.isfinite(target + measurement + dt + ff + rate_in) and dt > 0.0):
             target = _finite("target", target)
@@ -168,55 +264,5 @@ class PID:
             ff = _finite("ff", ff)
             if measurement_rate is not None:
                 measurement_rate = _finite("measurement_rate", measurement_rate)
-
-        error = target - measurement
-        if self.wrap_error:
-            error = wrap_pi(error)
-
-        # Derivative of the measurement (not of the error): no kick on setpoint steps.
-        if measurement_rate is not None:
-            rate = measurement_rate
-        elif self._prev_measurement is None:
-            rate = 0.0
-        else:
-            delta = measurement - self._prev_measurement
-            if self.wrap_error:
-                delta = wrap_pi(delta)  # crossing +-pi is not a 2 pi jump
-            raw = delta / dt
-            tau = self.d_filter_tau_s
-            if dt != self._alpha_dt or tau != self._alpha_tau:  # nearly always the same: one exp
-                # Exact discretisation of 1/(tau s + 1): stable for any dt.
-                self._alpha = 1.0 if tau == 0.0 else 1.0 - math.exp(-dt / tau)
-                self._alpha_dt, self._alpha_tau = dt, tau
-            rate = self._d_rate + self._alpha * (raw - self._d_rate)
-        self._d_rate = rate
-        self._prev_measurement = measurement
-
-        p = self._kp * error
-        d = -self._kd * rate
-        base = p + d + ff
-
-        # Conditional integration: integrate freely inside the limits, but never push the
-        # output further into saturation; stop exactly at the boundary.
-        # (Conditionals rather than min/max: this runs seven times a step, and calls cost.)
-        integral = self._integral
-        step = self._ki * error * dt
-        trial = integral + step
-        held = False  # integration cut short by the output limit: the loop is saturated
-        out_min, out_max = self.out_min, self.out_max
-        if step > 0.0 and base + trial > out_max:
-            room = out_max - base
-            trial, held = (room if room > integral else integral), True
-        elif step < 0.0 and base + trial < out_min:
-            room = out_min - base
-            trial, held = (room if room < integral else integral), True
-        lim = self.integrator_limit
-        if lim is not None:
-            trial = lim if trial > lim else (-lim if trial < -lim else trial)
-        self._integral = trial
-
-        unclamped = p + trial + d + ff  # same order as PIDInfo documents
-        output = out_max if unclamped > out_max else (out_min if unclamped < out_min else unclamped)
-        self._terms = (target, measurement, p, trial, d, ff, output, held or unclamped != output)
-        self._info = None
-        return output
+        return float(_update(self.row, float(target), float(measurement), float(dt), float(ff), float(rate_in),
+                             measurement_rate is not None))
