@@ -58,17 +58,23 @@ SLOW_TESTS = (
 # `make test` runs the rest two at a time (pytest-xdist: -n 2, one per core) and these modules one
 # at a time after them: each starts the two programs, a client or a process pool, and runs in
 # real time (a stack at 1x, a link's timeouts, a pool that wants both cores), so it gets the
-# machine to itself as it would alone. The mission files are flown in the first part: `uav-gcs
-# fly --speedup max` in lockstep waits on nothing but the two programs, so a loaded machine makes
-# it slower, not different (each file on one worker: harness/pytest_plugin.py's xdist_group).
+# machine to itself as it would alone. Flights in lockstep are in the first part (the mission
+# files, the pytest plugin's, the take-off-first one, the two-process SIM_ one): `uav-gcs fly
+# --speedup max` waits on nothing but the two programs, so a loaded machine makes it slower, not
+# different (a mission file's items on one worker: harness/pytest_plugin.py's xdist_group).
 SERIAL_MODULES = {
     "test_cli", "test_docker", "test_e2e_dronekit", "test_e2e_ground_view", "test_e2e_logs", "test_e2e_mavproxy",
     "test_e2e_mavsdk", "test_e2e_persistence", "test_e2e_pymavlink", "test_e2e_signing", "test_e2e_terrain",
     "test_fleet", "test_fuzz",
-    "test_locations", "test_lossy_link", "test_montecarlo", "test_persistence", "test_plot_logs", "test_pytest_plugin",
-    "test_qgc_connect", "test_security", "test_sim_link_loss", "test_sim_params", "test_simulator",
-    "test_takeoff_first", "test_up", "test_gcs_cli", "test_endpoints",
+    "test_locations", "test_lossy_link", "test_montecarlo", "test_persistence", "test_plot_logs",
+    "test_qgc_connect", "test_security", "test_sim_link_loss",
+    "test_up", "test_gcs_cli", "test_endpoints",
 }
+# Fleets flown in lockstep (`fly`/`regress --count`): slower on a loaded machine, not different.
+PARALLEL_TESTS = (
+    "tests/test_fleet.py::test_fly_count_flies_a_mission_per_vehicle_and_reports_each_and_the_fleet",
+    "tests/test_fleet.py::test_regress_count_flies_each_mission_with_the_fleet_and_fails_the_one_a_vehicle_missed",
+)
 
 
 def pytest_configure(config):
@@ -82,5 +88,5 @@ def pytest_collection_modifyitems(config, items):
         name = module.rsplit("/", 1)[-1].removesuffix(".py")
         if module.startswith("missions/") or name in SLOW_MODULES or item.nodeid.startswith(SLOW_TESTS):
             item.add_marker(pytest.mark.slow)
-        if module.startswith("tests/") and name in SERIAL_MODULES:
+        if module.startswith("tests/") and name in SERIAL_MODULES and not item.nodeid.startswith(PARALLEL_TESTS):
             item.add_marker(pytest.mark.serial)
