@@ -227,7 +227,7 @@ def test_constructor_rejects_bad_limits():
 
 _CONTROLLER_SCRIPT = """
 import json, random, sys
-from autopilot.control import pid
+from autopilot.control.kernels import kernels
 from autopilot.control.from_params import gains_from, limits_from
 from autopilot.control.stability import StabilityController
 from autopilot.params import Params
@@ -243,7 +243,7 @@ for k in range(3000):   # every loop through saturation, wrap-around, the unders
     out.append(c.attitude(0.02, *args[8:11], *args[11:13], v, rng.uniform(-1, 1), rng.uniform(-0.5, 0.5)))
     out.append((c.course_to_roll(0.02, args[2], args[5], 0.1), c.altitude_to_pitch(0.02, *args[3:5], 0.5, v),
                 c.airspeed_to_throttle(0.02, args[1], v, accel=0.3 if k % 2 else None), c.underspeed))
-print(json.dumps({"jit": pid.ENABLED, "out": [repr(o) for o in out]}))
+print(json.dumps({"jit": kernels().enabled, "out": [repr(o) for o in out]}))
 """
 
 

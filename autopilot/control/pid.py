@@ -13,9 +13,8 @@ Design choices:
 
 The arithmetic is one function, `pid_update`, over a PID's row of floats (gains, limits, memory
 and the last update's terms, slots named below). The stability controller keeps its seven PIDs
-as the rows of one array and runs whole loops in compiled kernels (stability.py) that call it;
-`PID` is the object view of one row. With numba missing, or UAV_CONTROL_JIT=0, the same source
-runs as Python (uavmath/jit.py).
+as the rows of one array and runs whole loops in compiled kernels (stability.py, kernels.py)
+that compile it in; `PID` is the object view of one row.
 """
 from __future__ import annotations
 
@@ -24,13 +23,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uavmath.jit import compiler, inlinable
-from uavmath.rotations import wrap_2pi, wrap_pi
+from uavmath.rotations import wrap_pi
 
-ENABLED, jit = compiler("UAV_CONTROL_JIT")
-inline = inlinable(ENABLED)   # helpers the controller's kernels compile in
-inline(wrap_2pi)
-inline(wrap_pi)
+from .kernels import kernels
 
 # A PID's row: its gains and limits, its memory, then the last update's terms (PIDInfo's order).
 (KP, KI, KD, OUT_MIN, OUT_MAX, I_LIMIT, TAU, WRAP, INTEGRAL, D_RATE, PREV, HAS_PREV, ALPHA_DT, ALPHA_TAU, ALPHA,
@@ -63,7 +58,6 @@ def _finite(name: str, value: float) -> float:
     return value
 
 
-@inline
 def pid_update(s, target: float, measurement: float, dt: float, ff: float, rate_in: float, has_rate: bool) -> float:
     """One update of the PID in row `s` (inputs already checked finite, dt > 0): its output."""
     error = target - measurement
@@ -128,9 +122,6 @@ def pid_update(s, target: float, measurement: float, dt: float, ff: float, rate_
     return output
 
 
-_update = jit(pid_update)   # a PID updated on its own (the controller's kernels call pid_update inline)
-
-
 class PID:
     """One loop's PID: the object view of its row (`row`: a row of a controller's array, or its own)."""
 
@@ -146,6 +137,7 @@ class PID:
         wrap_error: bool = False,
         row: np.ndarray | None = None,
     ) -> None:
+        kernels()   # compiled (or loaded) now, not at the first update
         self.row = np.zeros(WIDTH) if row is None else row
         self.row[ALPHA_DT] = self.row[ALPHA_TAU] = math.nan  # the filter's coefficient: for no dt yet
         self.set_gains(kp, ki, kd)
@@ -264,5 +256,5 @@ class PID:
             ff = _finite("ff", ff)
             if measurement_rate is not None:
                 measurement_rate = _finite("measurement_rate", measurement_rate)
-        return float(_update(self.row, float(target), float(measurement), float(dt), float(ff), float(rate_in),
+        return float(kernels().update(self.row, float(target), float(measurement), float(dt), float(ff), float(rate_in),
                              measurement_rate is not None))

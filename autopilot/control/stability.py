@@ -9,7 +9,7 @@ nose down), so the pitch-rate loop's "nose up" output is negated. Aileron is pos
 roll. The vehicle mixes the two onto its output channels (uavmath.surfaces, control/mixer.py).
 Every gain and limit comes in through `LoopGains` and `Limits`, built from the parameter table.
 
-The loops run in compiled kernels (numba, as the PID: pid.py) over the controller's arrays: the
+The loops run in compiled kernels (numba: kernels.py) over the controller's arrays: the
 seven PIDs' rows, the limits as floats, and the controller's own memory (TECS's underspeed and
 the last throttle). `StabilityController` checks the inputs, hands the arrays in, and names what
 it holds; `step` is one 50 Hz step of all seven loops in one call (the Monte Carlo's step tests).
@@ -23,7 +23,8 @@ import numpy as np
 
 from uavmath.constants import STANDARD_GRAVITY as G
 
-from .pid import PID, WIDTH, inline, jit, pid_update
+from .kernels import kernels
+from .pid import PID, WIDTH, pid_update
 
 
 @dataclass(frozen=True)
@@ -93,17 +94,14 @@ def _packed(L: Limits) -> np.ndarray:
     return np.array([float(getattr(L, name)) for name in Limits.__dataclass_fields__])
 
 
-@inline
 def _min(a: float, b: float) -> float:
     return b if b < a else a   # Python's min(a, b), signed zeros included
 
 
-@inline
 def _max(a: float, b: float) -> float:
     return b if b > a else a   # Python's max(a, b)
 
 
-@inline
 def bank_limit_for(airspeed: float, airspeed_min: float, roll_limit: float, stall_prevention: bool) -> float:
     """Stall protection: a bank of phi needs a load factor 1/cos(phi), which raises the stall
     speed by its square root; keep (V / airspeed_min)^2 >= 1/cos(phi), with 10 deg always allowed."""
@@ -113,7 +111,6 @@ def bank_limit_for(airspeed: float, airspeed_min: float, roll_limit: float, stal
     return _max(BANK_FLOOR, math.acos(_min(1.0, 1.0 / n)) if n > 1.0 else 0.0)
 
 
-@inline
 def attitude_loops(P, L, dt, roll, pitch, p, q, r, airspeed, roll_cmd, pitch_cmd):
     """(elevator, aileron) holding a roll and pitch command."""
     lim = _min(L[ROLL], bank_limit_for(airspeed, L[AIRSPEED_MIN], L[ROLL], L[STALL_PREVENTION] != 0.0))
@@ -130,7 +127,6 @@ def attitude_loops(P, L, dt, roll, pitch, p, q, r, airspeed, roll_cmd, pitch_cmd
     return -nose_up, aileron
 
 
-@inline
 def altitude_loop(P, L, S, dt, altitude_cmd, altitude, climb_rate, airspeed):
     """Pitch command from altitude, with the zone scheme and climb-rate and stall limits."""
     # Zone scheme: far from the target the loop sees a clamped error, so it commands the
@@ -146,7 +142,6 @@ def altitude_loop(P, L, S, dt, altitude_cmd, altitude, climb_rate, airspeed):
     return underspeed_pitch(L, S, dt, pitch, airspeed)
 
 
-@inline
 def underspeed_pitch(L, S, dt, pitch, airspeed):
     """ArduPlane's TECS underspeed: at full throttle and below 0.9 AIRSPEED_MIN (a stopped or
     weak motor, a climb too steep for it) height can no longer be had without losing speed, so the
@@ -166,19 +161,16 @@ def underspeed_pitch(L, S, dt, pitch, airspeed):
     return _min(pitch, speed_pitch)
 
 
-@inline
 def airspeed_loop(P, L, S, dt, airspeed_cmd, airspeed, accel, has_accel):
     delta = pid_update(P[R_AIRSPEED], airspeed_cmd, airspeed, dt, 0.0, accel, has_accel)
     S[THROTTLE] = _max(L[THROTTLE_MIN], _min(L[THROTTLE_MAX], L[THROTTLE_TRIM] + delta))
     return S[THROTTLE]
 
 
-@inline
 def course_loop(P, dt, course_cmd, course, roll_ff):
     return pid_update(P[R_COURSE], course_cmd, course, dt, roll_ff, 0.0, False)
 
 
-@inline
 def all_loops(P, L, S, dt, airspeed_cmd, course_cmd, altitude_cmd, airspeed, course, altitude, climb_rate,
               roll, pitch, p, q, r):
     """One step of the three outer loops and the attitude loops: (elevator, aileron, throttle)."""
@@ -187,14 +179,6 @@ def all_loops(P, L, S, dt, airspeed_cmd, course_cmd, altitude_cmd, airspeed, cou
     throttle = airspeed_loop(P, L, S, dt, airspeed_cmd, airspeed, 0.0, False)
     elevator, aileron = attitude_loops(P, L, dt, roll, pitch, p, q, r, airspeed, roll_cmd, pitch_cmd)
     return elevator, aileron, throttle
-
-
-# The kernels Python calls (each a compiled entry when numba is on).
-_attitude = jit(attitude_loops)
-_altitude = jit(altitude_loop)
-_airspeed = jit(airspeed_loop)
-_course = jit(course_loop)
-_all = jit(all_loops)
 
 
 def _check(where: str, names: str, values) -> None:
@@ -280,7 +264,7 @@ class StabilityController:
         """(elevator, aileron) holding a roll and pitch command."""
         _check("attitude", "dt roll pitch p q r airspeed roll_cmd pitch_cmd",
                (dt, roll, pitch, p, q, r, airspeed, roll_cmd, pitch_cmd))
-        e, a = _attitude(self._pids, self._lim, float(dt), float(roll), float(pitch), float(p), float(q), float(r),
+        e, a = kernels().attitude(self._pids, self._lim, float(dt), float(roll), float(pitch), float(p), float(q), float(r),
                          float(airspeed), float(roll_cmd), float(pitch_cmd))
         return float(e), float(a)
 
@@ -311,7 +295,7 @@ class StabilityController:
     # --- outer loops ----------------------------------------------------------------------
     def course_to_roll(self, dt: float, course_cmd: float, course: float, roll_ff: float = 0.0) -> float:
         _check("course_to_roll", "dt course_cmd course roll_ff", (dt, course_cmd, course, roll_ff))
-        return float(_course(self._pids, float(dt), float(course_cmd), float(course), float(roll_ff)))
+        return float(kernels().course(self._pids, float(dt), float(course_cmd), float(course), float(roll_ff)))
 
     def altitude_to_pitch(self, dt: float, altitude_cmd: float, altitude: float, climb_rate: float,
                           airspeed: float) -> float:
@@ -319,7 +303,7 @@ class StabilityController:
         TECS's underspeed (altitude_loop)."""
         _check("altitude_to_pitch", "dt altitude_cmd altitude climb_rate airspeed",
                (dt, altitude_cmd, altitude, climb_rate, airspeed))
-        return float(_altitude(self._pids, self._lim, self._mem, float(dt), float(altitude_cmd), float(altitude),
+        return float(kernels().altitude(self._pids, self._lim, self._mem, float(dt), float(altitude_cmd), float(altitude),
                                float(climb_rate), float(airspeed)))
 
     def takeoff_pitch(self, airspeed: float, cruise: float, pitch_min: float, roll_error: float) -> float:
@@ -339,7 +323,7 @@ class StabilityController:
                              accel: float | None = None) -> float:
         _check("airspeed_to_throttle", "dt airspeed_cmd airspeed accel",
                (dt, airspeed_cmd, airspeed, 0.0 if accel is None else accel))
-        return float(_airspeed(self._pids, self._lim, self._mem, float(dt), float(airspeed_cmd), float(airspeed),
+        return float(kernels().airspeed(self._pids, self._lim, self._mem, float(dt), float(airspeed_cmd), float(airspeed),
                                0.0 if accel is None else float(accel), accel is not None))
 
     def step(self, dt: float, airspeed_cmd: float, course_cmd: float, altitude_cmd: float, airspeed: float,
@@ -351,7 +335,7 @@ class StabilityController:
                   p, q, r)
         _check("step", "dt airspeed_cmd course_cmd altitude_cmd airspeed course altitude climb_rate roll pitch p q r",
                values)
-        e, a, t = _all(self._pids, self._lim, self._mem, *map(float, values))
+        e, a, t = kernels().all(self._pids, self._lim, self._mem, *map(float, values))
         return float(e), float(a), float(t)
 
 
