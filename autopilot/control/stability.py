@@ -4,7 +4,7 @@
     lateral:       course   --PID--> roll  --PID--> roll rate  --PID--> aileron
     throttle:      airspeed --PID--> throttle (about the trim throttle)
 
-Seven loops, one PID class. Elevator follows the paper's sign (positive = trailing edge down,
+Seven loops, one PID arithmetic (pid.py). Elevator follows the paper's sign (positive = trailing edge down,
 nose down), so the pitch-rate loop's "nose up" output is negated. Aileron is positive for a right
 roll. The vehicle mixes the two onto its output channels (uavmath.surfaces, control/mixer.py).
 Every gain and limit comes in through `LoopGains` and `Limits`, built from the parameter table.
