@@ -39,6 +39,8 @@ def pytest_configure(config) -> None:
                                        "how the uav_stack fixture starts the simulator and the autopilot")
     config.addinivalue_line("markers", "uav_fleet(count=..., speedup=..., sim_args=[...]): "
                                        "how the uav_fleet fixture starts its vehicles")
+    if not config.pluginmanager.hasplugin("xdist"):   # its mark on mission files (below), known without it too
+        config.addinivalue_line("markers", "xdist_group(name): pytest-xdist's --dist loadgroup runs a group on one worker")
 
 
 def pytest_collect_file(file_path: Path, parent):

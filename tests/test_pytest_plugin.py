@@ -22,6 +22,18 @@ def test_collects_one_item_per_expectation_and_skips_files_without_one(pytester)
     assert "11 tests collected" in out
 
 
+@pytest.mark.parametrize("xdist", [True, False])
+def test_mission_files_collect_under_strict_markers_with_or_without_xdist(pytester, xdist):
+    """Each file's items carry pytest-xdist's xdist_group mark (so `-n 2 --dist loadgroup` flies a
+    file once, on one worker); a user's `--strict-markers` run without xdist must not refuse it."""
+    (pytester.path / "square.waypoints").write_text((MISSIONS / "square.waypoints").read_text())
+    (pytester.path / "square.expect.toml").write_text((MISSIONS / "square.expect.toml").read_text())
+    result = pytester.runpytest_subprocess("--collect-only", "-q", "--strict-markers",
+                                           *(() if xdist else ("-p", "no:xdist")))
+    assert result.ret == 0, result.stdout.str()[-2000:]
+    assert "11 tests collected" in result.stdout.str()
+
+
 def test_a_bad_expectations_file_is_a_collection_error_naming_the_key(pytester):
     (pytester.path / "m.waypoints").write_text((MISSIONS / "square.waypoints").read_text())
     (pytester.path / "m.expect.toml").write_text("[expect]\nxtrack_maxx_m = 3.0\n")
