@@ -65,7 +65,7 @@ SLOW_TESTS = (
 SERIAL_MODULES = {
     "test_cli", "test_docker", "test_e2e_dronekit", "test_e2e_ground_view", "test_e2e_logs", "test_e2e_mavproxy",
     "test_e2e_mavsdk", "test_e2e_persistence", "test_e2e_pymavlink", "test_e2e_signing", "test_e2e_terrain",
-    "test_fleet", "test_fuzz",
+    "test_fleet", "test_fleet_clock", "test_fuzz",
     "test_locations", "test_lossy_link", "test_montecarlo", "test_persistence", "test_plot_logs",
     "test_qgc_connect", "test_security", "test_sim_link_loss",
     "test_up", "test_gcs_cli", "test_endpoints",
